@@ -1,0 +1,623 @@
+//! One TOML file holds every parameter of a run. `Config::paper(task)` is exactly the paper
+//! where the paper says something (Sec. 4.2 and 4.3) and our documented choice where it is
+//! silent; a file only needs to say what differs. Every value is range-checked and an error
+//! names the file, the field, the value and what is allowed.
+
+use crate::ga::{Crossover, GaParams};
+use crate::task::Task;
+use serde::{Deserialize, Serialize};
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct ConfigError {
+    pub file: Option<PathBuf>,
+    pub field: String,
+    pub value: String,
+    pub allowed: String,
+}
+
+impl fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        if let Some(file) = &self.file {
+            write!(f, "{}: ", file.display())?;
+        }
+        if self.value.is_empty() {
+            write!(f, "{}: {}", self.field, self.allowed)
+        } else {
+            write!(
+                f,
+                "field `{}` = {} is out of range: allowed {}",
+                self.field, self.value, self.allowed
+            )
+        }
+    }
+}
+
+impl std::error::Error for ConfigError {}
+
+/// Whether the internal model is evolved or is the identity (Sec. 4.2: "the internal state is,
+/// in this case, directly the predicted distance").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum InternalKind {
+    Identity,
+    Network,
+}
+
+/// A population of networks evolved against the short-term memory.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ModelConfig {
+    /// Hidden layer sizes (Sec. 4.2: "two hidden layers with 4 neurons each").
+    pub hidden: Vec<usize>,
+    pub population: usize,
+    pub crossover: f32,
+    pub mutation: f32,
+    pub mutation_sigma: f32,
+    pub tournament: usize,
+    pub elite: usize,
+    pub crossover_kind: Crossover,
+    /// Generations evolved after each new action-perception pair.
+    pub generations: usize,
+    /// Weights are kept within ±weight_limit.
+    pub weight_limit: f32,
+    /// Initial weights are uniform in ±init_range.
+    pub init_range: f32,
+}
+
+impl ModelConfig {
+    pub fn ga(&self) -> GaParams {
+        GaParams {
+            population: self.population,
+            crossover: self.crossover,
+            mutation: self.mutation,
+            mutation_sigma: self.mutation_sigma,
+            tournament: self.tournament,
+            elite: self.elite,
+            crossover_kind: self.crossover_kind,
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InternalModelConfig {
+    pub kind: InternalKind,
+    /// The evolved network, used when `kind = "network"`.
+    pub network: ModelConfig,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StrategyConfig {
+    pub population: usize,
+    pub crossover: f32,
+    pub mutation: f32,
+    pub mutation_sigma: f32,
+    pub tournament: usize,
+    pub elite: usize,
+    pub crossover_kind: Crossover,
+    /// Generations evolved for each new strategy.
+    pub generations: usize,
+}
+
+impl StrategyConfig {
+    pub fn ga(&self) -> GaParams {
+        GaParams {
+            population: self.population,
+            crossover: self.crossover,
+            mutation: self.mutation,
+            mutation_sigma: self.mutation_sigma,
+            tournament: self.tournament,
+            elite: self.elite,
+            crossover_kind: self.crossover_kind,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SwingShape {
+    /// swing = A sin θ.
+    Sine,
+    /// swing = A (2/π) asin(sin θ): constant-speed stance with the sine's turning points.
+    Triangle,
+}
+
+/// The gait generator shared by both tasks (see `environment::gait`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GaitConfig {
+    /// Stride frequency (Hz).
+    pub frequency: f32,
+    /// Swing amplitude A (rad).
+    pub amplitude: f32,
+    /// Lift amplitude B (rad).
+    pub lift: f32,
+    pub swing: SwingShape,
+    /// Joint targets are ramped in over this time at the start of an episode (s).
+    pub ramp_seconds: f32,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WalkConfig {
+    /// Sec. 4.2: "13 seconds in simulation".
+    pub episode_seconds: f32,
+    /// Sec. 4.2: the cone is at (0, 1) m.
+    pub cone_distance: f32,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TurnConfig {
+    /// Length of one bout of walking (one iteration), s.
+    pub bout_seconds: f32,
+    /// Sec. 4.3: "a random distance between 50 and 100 cm".
+    pub min_distance: f32,
+    pub max_distance: f32,
+    /// Sec. 4.3: reached below 20 cm, lost beyond 100 cm.
+    pub reach_radius: f32,
+    pub lose_radius: f32,
+    /// The fixed gait's phases (rad, L1 L2 L3 R1 R2 R3): the tripod learnt in Sec. 4.2.
+    pub phases: [f32; 6],
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SensorConfig {
+    /// Standard deviation of the virtual sensor's distance noise (m).
+    pub distance_noise: f32,
+    /// Standard deviation of its angle noise (rad).
+    pub angle_noise: f32,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PhysicsConfig {
+    pub steps_per_second: u32,
+    pub solver_iterations: u32,
+    /// Coulomb friction of feet and ground.
+    pub friction: f32,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TimeoutConfig {
+    /// How long a role waits for a peer before it says so (and, where it can, goes on with
+    /// what it has).
+    pub peer_seconds: f32,
+    /// How long the orchestrator waits for the children to be ready.
+    pub startup_seconds: f32,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Config {
+    pub task: Task,
+    /// One seed determines the whole run (each role derives its own stream from it).
+    pub seed: u64,
+    pub iterations: u64,
+    /// Short-term memory capacity (Sec. 4.2: 40 pairs).
+    pub stm_capacity: usize,
+    pub world_model: ModelConfig,
+    pub internal_model: InternalModelConfig,
+    pub strategy: StrategyConfig,
+    pub gait: GaitConfig,
+    pub walk: WalkConfig,
+    pub turn: TurnConfig,
+    pub sensor: SensorConfig,
+    pub physics: PhysicsConfig,
+    pub timeouts: TimeoutConfig,
+}
+
+const PI: f32 = std::f32::consts::PI;
+
+impl Config {
+    /// The paper's experiment for `task`, with our choices where the paper is silent.
+    pub fn paper(task: Task) -> Self {
+        let model = |population, hidden: Vec<usize>| ModelConfig {
+            hidden,
+            population,
+            crossover: 0.6,
+            mutation: 0.02,
+            mutation_sigma: 0.1,
+            tournament: 2,
+            elite: 2,
+            crossover_kind: Crossover::OnePoint,
+            generations: 10,
+            weight_limit: 5.0,
+            init_range: 1.0,
+        };
+        let (wm_pop, im_kind) = match task {
+            Task::Walk => (700, InternalKind::Identity),
+            Task::Turn => (600, InternalKind::Network),
+        };
+        Self {
+            task,
+            seed: 1,
+            iterations: match task {
+                Task::Walk => 300,
+                Task::Turn => 500,
+            },
+            stm_capacity: 40,
+            world_model: model(wm_pop, vec![4, 4]),
+            internal_model: InternalModelConfig {
+                kind: im_kind,
+                network: model(300, vec![3, 3]),
+            },
+            strategy: StrategyConfig {
+                population: 120,
+                crossover: 0.6,
+                mutation: 0.06,
+                mutation_sigma: 0.1,
+                tournament: 2,
+                elite: 2,
+                crossover_kind: match task {
+                    Task::Walk => Crossover::Uniform,
+                    Task::Turn => Crossover::Blend,
+                },
+                generations: 20,
+            },
+            gait: GaitConfig {
+                frequency: 0.5,
+                amplitude: 0.4,
+                lift: 0.5,
+                swing: SwingShape::Triangle,
+                ramp_seconds: 0.5,
+            },
+            walk: WalkConfig {
+                episode_seconds: 13.0,
+                cone_distance: 1.0,
+            },
+            turn: TurnConfig {
+                bout_seconds: 4.0,
+                min_distance: 0.5,
+                max_distance: 1.0,
+                reach_radius: 0.2,
+                lose_radius: 1.0,
+                phases: [0.0, PI, 0.0, PI, 0.0, PI],
+            },
+            sensor: SensorConfig {
+                distance_noise: 0.0,
+                angle_noise: 0.0,
+            },
+            physics: PhysicsConfig {
+                steps_per_second: 60,
+                solver_iterations: 1,
+                friction: 1.0,
+            },
+            timeouts: TimeoutConfig {
+                peer_seconds: 10.0,
+                startup_seconds: 30.0,
+            },
+        }
+    }
+
+    /// Parses TOML text: the file's values over [`Config::paper`] of the file's task
+    /// (walk when it names none), then validates.
+    pub fn from_toml_str(text: &str, file: Option<&Path>) -> Result<Self, ConfigError> {
+        let err = |field: String, allowed: String| ConfigError {
+            file: file.map(Path::to_path_buf),
+            field,
+            value: String::new(),
+            allowed,
+        };
+        let user: toml::Table = text
+            .parse()
+            .map_err(|e: toml::de::Error| err("syntax".into(), e.to_string()))?;
+        let task = match user.get("task") {
+            None => Task::Walk,
+            Some(toml::Value::String(s)) => s.parse().map_err(|e: String| err("task".into(), e))?,
+            Some(v) => {
+                return Err(err(
+                    "task".into(),
+                    format!("must be a string `walk` or `turn`, found {v}"),
+                ))
+            }
+        };
+        let mut base = toml::Table::try_from(Config::paper(task))
+            .map_err(|e| err("defaults".into(), e.to_string()))?;
+        merge(&mut base, user);
+        let cfg: Config = toml::Value::Table(base)
+            .try_into()
+            .map_err(|e: toml::de::Error| err("type".into(), e.to_string()))?;
+        cfg.validate().map_err(|mut e| {
+            e.file = file.map(Path::to_path_buf);
+            e
+        })?;
+        Ok(cfg)
+    }
+
+    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|e| ConfigError {
+            file: Some(path.to_path_buf()),
+            field: "file".into(),
+            value: String::new(),
+            allowed: format!("cannot be read: {e}"),
+        })?;
+        Self::from_toml_str(&text, Some(path))
+    }
+
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).unwrap_or_else(|e| format!("# config could not be serialised: {e}\n"))
+    }
+
+    /// Checks every range; the error names the first field out of range.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let mut c = Checker::default();
+        c.int("iterations", self.iterations, 1, 1_000_000);
+        c.int("stm_capacity", self.stm_capacity as u64, 1, 100_000);
+        c.model("world_model", &self.world_model);
+        c.model("internal_model.network", &self.internal_model.network);
+        let s = &self.strategy;
+        c.int("strategy.population", s.population as u64, 2, 1_000_000);
+        c.real("strategy.crossover", s.crossover, 0.0, 1.0);
+        c.real("strategy.mutation", s.mutation, 0.0, 1.0);
+        c.real("strategy.mutation_sigma", s.mutation_sigma, 0.0, 10.0);
+        c.int(
+            "strategy.tournament",
+            s.tournament as u64,
+            1,
+            s.population as u64,
+        );
+        c.int("strategy.elite", s.elite as u64, 0, s.population as u64 - 1);
+        c.int("strategy.generations", s.generations as u64, 0, 100_000);
+        let g = &self.gait;
+        c.real("gait.frequency", g.frequency, 0.05, 5.0);
+        c.real("gait.amplitude", g.amplitude, 0.0, 1.2);
+        c.real("gait.lift", g.lift, 0.0, 1.2);
+        c.real("gait.ramp_seconds", g.ramp_seconds, 0.0, 10.0);
+        c.real(
+            "walk.episode_seconds",
+            self.walk.episode_seconds,
+            0.1,
+            600.0,
+        );
+        c.real("walk.cone_distance", self.walk.cone_distance, 0.05, 100.0);
+        let t = &self.turn;
+        c.real("turn.bout_seconds", t.bout_seconds, 0.1, 600.0);
+        c.real("turn.min_distance", t.min_distance, 0.0, 100.0);
+        c.real("turn.max_distance", t.max_distance, t.min_distance, 100.0);
+        c.real("turn.reach_radius", t.reach_radius, 0.0, t.min_distance);
+        c.real("turn.lose_radius", t.lose_radius, t.max_distance, 1000.0);
+        for (i, p) in t.phases.iter().enumerate() {
+            c.real(&format!("turn.phases[{i}]"), *p, -100.0, 100.0);
+        }
+        c.real(
+            "sensor.distance_noise",
+            self.sensor.distance_noise,
+            0.0,
+            10.0,
+        );
+        c.real("sensor.angle_noise", self.sensor.angle_noise, 0.0, PI);
+        c.int(
+            "physics.steps_per_second",
+            self.physics.steps_per_second as u64,
+            30,
+            10_000,
+        );
+        c.int(
+            "physics.solver_iterations",
+            self.physics.solver_iterations as u64,
+            1,
+            100,
+        );
+        c.real("physics.friction", self.physics.friction, 0.0, 10.0);
+        c.real(
+            "timeouts.peer_seconds",
+            self.timeouts.peer_seconds,
+            0.01,
+            3600.0,
+        );
+        c.real(
+            "timeouts.startup_seconds",
+            self.timeouts.startup_seconds,
+            0.1,
+            3600.0,
+        );
+        match c.first {
+            Some(e) => Err(e),
+            None => Ok(()),
+        }
+    }
+
+    /// The world model's layer sizes: sensed values and genes in, sensed values out.
+    pub fn world_layers(&self) -> Vec<usize> {
+        let mut l = vec![self.task.world_inputs()];
+        l.extend(&self.world_model.hidden);
+        l.push(self.task.n_sensed());
+        l
+    }
+
+    /// The internal model's layer sizes: sensed values in, the internal state out.
+    pub fn internal_layers(&self) -> Vec<usize> {
+        let mut l = vec![self.task.n_sensed()];
+        l.extend(&self.internal_model.network.hidden);
+        l.push(1);
+        l
+    }
+}
+
+fn merge(base: &mut toml::Table, user: toml::Table) {
+    for (k, v) in user {
+        match (base.get_mut(&k), v) {
+            (Some(toml::Value::Table(b)), toml::Value::Table(u)) => merge(b, u),
+            (_, v) => {
+                base.insert(k, v);
+            }
+        }
+    }
+}
+
+#[derive(Default)]
+struct Checker {
+    first: Option<ConfigError>,
+}
+
+impl Checker {
+    fn fail(&mut self, field: &str, value: String, allowed: String) {
+        if self.first.is_none() {
+            self.first = Some(ConfigError {
+                file: None,
+                field: field.into(),
+                value,
+                allowed,
+            });
+        }
+    }
+    fn int(&mut self, field: &str, v: u64, lo: u64, hi: u64) {
+        if v < lo || v > hi {
+            self.fail(field, v.to_string(), format!("{lo}..={hi}"));
+        }
+    }
+    fn real(&mut self, field: &str, v: f32, lo: f32, hi: f32) {
+        if !v.is_finite() || v < lo || v > hi {
+            self.fail(field, v.to_string(), format!("{lo}..={hi}"));
+        }
+    }
+    fn model(&mut self, name: &str, m: &ModelConfig) {
+        if m.hidden.len() > crate::messages::MAX_LAYERS - 2 {
+            self.fail(
+                &format!("{name}.hidden"),
+                format!("{:?}", m.hidden),
+                format!("at most {} hidden layers", crate::messages::MAX_LAYERS - 2),
+            );
+        }
+        for (i, h) in m.hidden.iter().enumerate() {
+            self.int(&format!("{name}.hidden[{i}]"), *h as u64, 1, 64);
+        }
+        self.int(
+            &format!("{name}.population"),
+            m.population as u64,
+            2,
+            1_000_000,
+        );
+        self.real(&format!("{name}.crossover"), m.crossover, 0.0, 1.0);
+        self.real(&format!("{name}.mutation"), m.mutation, 0.0, 1.0);
+        self.real(
+            &format!("{name}.mutation_sigma"),
+            m.mutation_sigma,
+            0.0,
+            10.0,
+        );
+        self.int(
+            &format!("{name}.tournament"),
+            m.tournament as u64,
+            1,
+            m.population as u64,
+        );
+        self.int(
+            &format!("{name}.elite"),
+            m.elite as u64,
+            0,
+            m.population.saturating_sub(1) as u64,
+        );
+        self.int(
+            &format!("{name}.generations"),
+            m.generations as u64,
+            0,
+            100_000,
+        );
+        self.real(
+            &format!("{name}.weight_limit"),
+            m.weight_limit,
+            0.01,
+            1000.0,
+        );
+        self.real(
+            &format!("{name}.init_range"),
+            m.init_range,
+            0.0,
+            m.weight_limit,
+        );
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_default_is_the_paper() {
+        let c = Config::paper(Task::Walk);
+        assert_eq!(
+            (
+                c.world_model.population,
+                c.world_model.crossover,
+                c.world_model.mutation
+            ),
+            (700, 0.6, 0.02)
+        );
+        assert_eq!(
+            (
+                c.strategy.population,
+                c.strategy.crossover,
+                c.strategy.mutation
+            ),
+            (120, 0.6, 0.06)
+        );
+        assert_eq!(c.world_layers(), vec![7, 4, 4, 1]);
+        assert_eq!(c.stm_capacity, 40);
+        assert_eq!(c.walk.episode_seconds, 13.0);
+        assert_eq!(c.internal_model.kind, InternalKind::Identity);
+        let t = Config::paper(Task::Turn);
+        assert_eq!(
+            (
+                t.world_model.population,
+                t.internal_model.network.population
+            ),
+            (600, 300)
+        );
+        assert_eq!(
+            (t.world_layers(), t.internal_layers()),
+            (vec![3, 4, 4, 2], vec![2, 3, 3, 1])
+        );
+        assert!(c.validate().is_ok() && t.validate().is_ok());
+    }
+
+    #[test]
+    fn a_file_overrides_only_what_it_says_and_round_trips() {
+        let c = Config::from_toml_str(
+            "task = \"turn\"\nseed = 9\n[world_model]\npopulation = 50\n",
+            None,
+        )
+        .unwrap();
+        assert_eq!(
+            (c.task, c.seed, c.world_model.population),
+            (Task::Turn, 9, 50)
+        );
+        assert_eq!(
+            c.internal_model.network.population, 300,
+            "task defaults apply to what the file omits"
+        );
+        let again = Config::from_toml_str(&c.to_toml(), None).unwrap();
+        assert_eq!(c, again);
+    }
+
+    #[test]
+    fn bad_values_name_the_field_value_and_range() {
+        let e = Config::from_toml_str("[world_model]\npopulation = 0\n", Some(Path::new("x.toml")))
+            .unwrap_err();
+        assert_eq!(e.field, "world_model.population");
+        let msg = e.to_string();
+        assert!(
+            msg.contains("x.toml") && msg.contains("= 0") && msg.contains("2..=1000000"),
+            "{msg}"
+        );
+        let e = Config::from_toml_str("[strategy]\nmutation = 1.5\n", None).unwrap_err();
+        assert_eq!(e.field, "strategy.mutation");
+    }
+
+    #[test]
+    fn wrong_types_and_unknown_keys_are_named() {
+        let e = Config::from_toml_str("[world_model]\npopulation = \"many\"\n", None).unwrap_err();
+        assert!(e.to_string().contains("population"), "{e}");
+        let e = Config::from_toml_str("[strategy]\npopulatoin = 3\n", None).unwrap_err();
+        assert!(e.to_string().contains("populatoin"), "{e}");
+        let e = Config::from_toml_str("task = \"swim\"\n", None).unwrap_err();
+        assert!(e.to_string().contains("swim"), "{e}");
+        assert!(Config::from_toml_str("seed = [", None).is_err());
+    }
+}

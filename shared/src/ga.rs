@@ -1,0 +1,416 @@
+//! One genetic algorithm for world models, internal models and strategies; only the fitness
+//! differs (Sec. 4.2 gives populations and rates; the selection scheme is ours: tournament).
+//!
+//! A [`Population`] is the paper's *model memory*: it persists between calls, so every
+//! iteration continues from the population the previous one left ("these contents are
+//! maintained from one iteration to the next in order to obtain a generally good population of
+//! models and not a superindividual"). Fitness is maximised. The RNG is part of the
+//! population's state, so saving and restoring a population resumes the exact same run.
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+/// How two parents make a child.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Crossover {
+    /// Genes before a random cut from one parent, after it from the other.
+    OnePoint,
+    /// Each gene from either parent with probability 1/2.
+    Uniform,
+    /// Each gene drawn on the segment between the parents, widened by 25 % (BLX-0.25);
+    /// the only kind that means something for a one-gene strategy.
+    Blend,
+}
+
+/// Parameters of one GA (one block of the config file).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GaParams {
+    /// Individuals in the population.
+    pub population: usize,
+    /// Probability that a pair of selected parents is recombined (the paper: 0.6).
+    pub crossover: f32,
+    /// Per-gene mutation probability (the paper: 0.02 for models, 0.06 for strategies).
+    pub mutation: f32,
+    /// Standard deviation of a mutation, as a fraction of the gene's range.
+    pub mutation_sigma: f32,
+    /// Individuals per selection tournament.
+    pub tournament: usize,
+    /// Best individuals copied unchanged into the next generation.
+    pub elite: usize,
+    pub crossover_kind: Crossover,
+}
+
+/// Bounds of one gene. `wrap` genes are angles: mutation wraps them around instead of clamping.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct GeneRange {
+    pub min: f32,
+    pub max: f32,
+    pub wrap: bool,
+}
+
+impl GeneRange {
+    pub fn clamped(min: f32, max: f32) -> Self {
+        Self {
+            min,
+            max,
+            wrap: false,
+        }
+    }
+    pub fn circular(min: f32, max: f32) -> Self {
+        Self {
+            min,
+            max,
+            wrap: true,
+        }
+    }
+    fn width(&self) -> f32 {
+        self.max - self.min
+    }
+    fn confine(&self, v: f32) -> f32 {
+        if self.wrap {
+            self.min + (v - self.min).rem_euclid(self.width())
+        } else {
+            v.clamp(self.min, self.max)
+        }
+    }
+}
+
+/// A population of real-valued genomes with their fitness, persisting between calls.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Population {
+    params: GaParams,
+    n_genes: usize,
+    ranges: Vec<GeneRange>,
+    /// `genes[i * n_genes..][..n_genes]` is individual `i`.
+    genes: Vec<f32>,
+    fitness: Vec<f32>,
+    evaluated: Vec<bool>,
+    generation: u64,
+    rng: ChaCha8Rng,
+    #[serde(skip)]
+    scratch: Vec<f32>,
+    #[serde(skip)]
+    order: Vec<usize>,
+}
+
+impl Population {
+    /// A random population: gene `g` uniform in `init[g]` (or `init[0]` for all if one range is
+    /// given), later kept within `bounds` the same way.
+    pub fn random(
+        params: GaParams,
+        n_genes: usize,
+        init: &[GeneRange],
+        bounds: &[GeneRange],
+        seed: u64,
+    ) -> Self {
+        assert!(n_genes > 0 && params.population >= 2 && !init.is_empty() && !bounds.is_empty());
+        let ranges: Vec<GeneRange> = (0..n_genes)
+            .map(|g| bounds[g.min(bounds.len() - 1)])
+            .collect();
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let n = params.population;
+        let mut genes = Vec::with_capacity(n * n_genes);
+        for _ in 0..n {
+            for g in 0..n_genes {
+                let r = init[g.min(init.len() - 1)];
+                genes.push(rng.random_range(r.min..r.max));
+            }
+        }
+        Self {
+            params,
+            n_genes,
+            ranges,
+            genes,
+            fitness: vec![f32::NEG_INFINITY; n],
+            evaluated: vec![false; n],
+            generation: 0,
+            rng,
+            scratch: Vec::new(),
+            order: Vec::new(),
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.params.population
+    }
+    pub fn is_empty(&self) -> bool {
+        false
+    }
+    pub fn n_genes(&self) -> usize {
+        self.n_genes
+    }
+    pub fn generation(&self) -> u64 {
+        self.generation
+    }
+    pub fn params(&self) -> &GaParams {
+        &self.params
+    }
+    pub fn individual(&self, i: usize) -> &[f32] {
+        &self.genes[i * self.n_genes..(i + 1) * self.n_genes]
+    }
+    pub fn fitness(&self, i: usize) -> f32 {
+        self.fitness[i]
+    }
+    pub fn all_genes(&self) -> &[f32] {
+        &self.genes
+    }
+
+    /// The data the fitness depends on changed (a new pair in the STM, new current models):
+    /// every individual must be evaluated again.
+    pub fn invalidate(&mut self) {
+        self.evaluated.fill(false);
+    }
+
+    /// Evaluates every individual whose fitness is not known. A non-finite fitness counts as
+    /// the worst possible.
+    pub fn evaluate(&mut self, mut fitness: impl FnMut(&[f32]) -> f32) {
+        for i in 0..self.params.population {
+            if !self.evaluated[i] {
+                let f = fitness(&self.genes[i * self.n_genes..(i + 1) * self.n_genes]);
+                self.fitness[i] = if f.is_finite() { f } else { f32::NEG_INFINITY };
+                self.evaluated[i] = true;
+            }
+        }
+    }
+
+    /// Index of the fittest individual (lowest index among equals). Call after [`evaluate`].
+    ///
+    /// [`evaluate`]: Population::evaluate
+    pub fn best(&self) -> usize {
+        let mut best = 0;
+        for i in 1..self.params.population {
+            if self.fitness[i] > self.fitness[best] {
+                best = i;
+            }
+        }
+        best
+    }
+
+    /// Indices of the `k` fittest individuals, best first.
+    pub fn best_k(&self, k: usize) -> Vec<usize> {
+        let mut order: Vec<usize> = (0..self.params.population).collect();
+        order.sort_by(|&a, &b| self.fitness[b].total_cmp(&self.fitness[a]).then(a.cmp(&b)));
+        order.truncate(k);
+        order
+    }
+
+    fn tournament(&mut self) -> usize {
+        let n = self.params.population;
+        let mut winner = self.rng.random_range(0..n);
+        for _ in 1..self.params.tournament.max(1) {
+            let c = self.rng.random_range(0..n);
+            if self.fitness[c] > self.fitness[winner]
+                || (self.fitness[c] == self.fitness[winner] && c < winner)
+            {
+                winner = c;
+            }
+        }
+        winner
+    }
+
+    fn gaussian(&mut self) -> f32 {
+        // Box-Muller; u1 in (0, 1] so the log is finite.
+        let u1: f32 = 1.0 - self.rng.random::<f32>();
+        let u2: f32 = self.rng.random::<f32>();
+        (-2.0 * u1.ln()).sqrt() * (std::f32::consts::TAU * u2).cos()
+    }
+
+    /// Breeds the next generation from the current, evaluated one: elites survive with their
+    /// fitness; the rest are children of tournament winners, recombined and mutated.
+    pub fn breed(&mut self) {
+        let n = self.params.population;
+        let g = self.n_genes;
+        let elite = self.params.elite.min(n);
+        let mut next = std::mem::take(&mut self.scratch);
+        next.clear();
+        next.resize(n * g, 0.0);
+        let mut next_fitness = vec![f32::NEG_INFINITY; n];
+        let mut next_evaluated = vec![false; n];
+
+        let mut order = std::mem::take(&mut self.order);
+        order.clear();
+        order.extend(0..n);
+        order.sort_by(|&a, &b| self.fitness[b].total_cmp(&self.fitness[a]).then(a.cmp(&b)));
+        for (slot, &i) in order.iter().take(elite).enumerate() {
+            next[slot * g..(slot + 1) * g].copy_from_slice(&self.genes[i * g..(i + 1) * g]);
+            next_fitness[slot] = self.fitness[i];
+            next_evaluated[slot] = self.evaluated[i];
+        }
+        self.order = order;
+
+        let mut slot = elite;
+        while slot < n {
+            let (pa, pb) = (self.tournament(), self.tournament());
+            let recombine = self.rng.random::<f32>() < self.params.crossover;
+            let second = slot + 1 < n;
+            for k in 0..g {
+                let (a, b) = (self.genes[pa * g + k], self.genes[pb * g + k]);
+                next[slot * g + k] = a;
+                if second {
+                    next[(slot + 1) * g + k] = b;
+                }
+            }
+            if recombine {
+                self.recombine(&mut next, slot, pa, pb, second);
+            }
+            for s in slot..(slot + if second { 2 } else { 1 }) {
+                for k in 0..g {
+                    if self.rng.random::<f32>() < self.params.mutation {
+                        let r = self.ranges[k];
+                        let v = next[s * g + k]
+                            + self.gaussian() * self.params.mutation_sigma * r.width();
+                        next[s * g + k] = r.confine(v);
+                    }
+                }
+            }
+            slot += 2;
+        }
+        self.scratch = std::mem::replace(&mut self.genes, next);
+        self.fitness = next_fitness;
+        self.evaluated = next_evaluated;
+        self.generation += 1;
+    }
+
+    fn recombine(&mut self, next: &mut [f32], slot: usize, pa: usize, pb: usize, second: bool) {
+        let g = self.n_genes;
+        let kind = if g == 1 {
+            Crossover::Blend
+        } else {
+            self.params.crossover_kind
+        };
+        match kind {
+            Crossover::OnePoint => {
+                let cut = self.rng.random_range(1..g);
+                for k in cut..g {
+                    next[slot * g + k] = self.genes[pb * g + k];
+                    if second {
+                        next[(slot + 1) * g + k] = self.genes[pa * g + k];
+                    }
+                }
+            }
+            Crossover::Uniform => {
+                for k in 0..g {
+                    if self.rng.random::<bool>() {
+                        next[slot * g + k] = self.genes[pb * g + k];
+                        if second {
+                            next[(slot + 1) * g + k] = self.genes[pa * g + k];
+                        }
+                    }
+                }
+            }
+            Crossover::Blend => {
+                for s in slot..(slot + if second { 2 } else { 1 }) {
+                    for k in 0..g {
+                        let (a, b) = (self.genes[pa * g + k], self.genes[pb * g + k]);
+                        let u = self.rng.random_range(-0.25f32..1.25);
+                        next[s * g + k] = self.ranges[k].confine(a + u * (b - a));
+                    }
+                }
+            }
+        }
+    }
+
+    /// One iteration's worth of evolution: evaluate, then `generations` times breed and
+    /// evaluate. Returns the index of the best individual.
+    pub fn evolve(&mut self, generations: usize, mut fitness: impl FnMut(&[f32]) -> f32) -> usize {
+        self.evaluate(&mut fitness);
+        for _ in 0..generations {
+            self.breed();
+            self.evaluate(&mut fitness);
+        }
+        self.best()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn params(n: usize) -> GaParams {
+        GaParams {
+            population: n,
+            crossover: 0.6,
+            mutation: 0.06,
+            mutation_sigma: 0.1,
+            tournament: 2,
+            elite: 2,
+            crossover_kind: Crossover::Uniform,
+        }
+    }
+
+    #[test]
+    fn evolves_toward_a_target_and_keeps_the_elite() {
+        let target = [0.3f32, -0.7, 0.1, 0.9];
+        let fit = |g: &[f32]| {
+            -g.iter()
+                .zip(&target)
+                .map(|(a, b)| (a - b).powi(2))
+                .sum::<f32>()
+        };
+        let r = [GeneRange::clamped(-1.0, 1.0)];
+        let mut p = Population::random(params(60), 4, &r, &r, 7);
+        p.evaluate(fit);
+        let first = p.fitness(p.best());
+        let mut last = first;
+        for _ in 0..50 {
+            let b = p.evolve(1, fit);
+            assert!(p.fitness(b) >= last, "elitism: best fitness never drops");
+            last = p.fitness(b);
+        }
+        assert!(last > first * 0.05, "{first} -> {last}");
+        assert_eq!(p.generation(), 50);
+    }
+
+    #[test]
+    fn same_seed_same_population_bit_for_bit_and_serde_resumes() {
+        let fit = |g: &[f32]| g.iter().sum::<f32>();
+        let r = [GeneRange::circular(0.0, std::f32::consts::TAU)];
+        let mut a = Population::random(params(30), 6, &r, &r, 42);
+        let mut b = Population::random(params(30), 6, &r, &r, 42);
+        a.evolve(5, fit);
+        b.evolve(5, fit);
+        assert_eq!(a.all_genes(), b.all_genes());
+        let saved = bincode::serde::encode_to_vec(&a, bincode::config::standard()).unwrap();
+        let (mut c, _): (Population, _) =
+            bincode::serde::decode_from_slice(&saved, bincode::config::standard()).unwrap();
+        a.evolve(3, fit);
+        c.evolve(3, fit);
+        assert_eq!(
+            a.all_genes(),
+            c.all_genes(),
+            "a restored population continues identically"
+        );
+        assert!(a
+            .all_genes()
+            .iter()
+            .all(|&v| (0.0..std::f32::consts::TAU).contains(&v)));
+    }
+
+    #[test]
+    fn circular_genes_wrap_and_clamped_genes_clamp() {
+        let c = GeneRange::circular(0.0, 10.0);
+        assert!((c.confine(12.5) - 2.5).abs() < 1e-6);
+        assert!((c.confine(-1.0) - 9.0).abs() < 1e-6);
+        assert_eq!(GeneRange::clamped(-1.0, 1.0).confine(3.0), 1.0);
+    }
+
+    #[test]
+    fn a_nan_fitness_ranks_last() {
+        let r = [GeneRange::clamped(-1.0, 1.0)];
+        let mut p = Population::random(params(4), 1, &r, &r, 1);
+        let mut calls = 0;
+        p.evaluate(|_| {
+            calls += 1;
+            if calls == 1 {
+                f32::NAN
+            } else {
+                1.0
+            }
+        });
+        assert_eq!(p.fitness(0), f32::NEG_INFINITY);
+        assert_ne!(p.best(), 0);
+    }
+}

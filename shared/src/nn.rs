@@ -1,0 +1,270 @@
+//! Small feed-forward networks whose weights are one flat gene vector (Sec. 4.2: "57 genes
+//! corresponding to the weights and bias of the 7-4-4-1 neural network").
+//!
+//! Layout of the gene vector: layer after layer; within a layer, neuron after neuron; each
+//! neuron is its bias followed by one weight per input. Hidden layers use `tanh`; the output
+//! layer is linear, so a model can predict any range of sensed values.
+//!
+//! Evaluation is batched over the whole short-term memory in a feature-major layout: for
+//! each neuron, one pass over all samples, so the innermost loop runs over the samples and the
+//! compiler vectorises it. A [`BatchEvaluator`] owns its scratch buffers: evaluating a model
+//! allocates nothing.
+
+use std::fmt;
+
+/// Layer sizes, inputs first and outputs last, e.g. `[7, 4, 4, 1]`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Topology {
+    layers: Vec<usize>,
+}
+
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct TopologyError(pub String);
+
+impl fmt::Display for TopologyError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+impl std::error::Error for TopologyError {}
+
+impl Topology {
+    pub fn new(layers: &[usize]) -> Result<Self, TopologyError> {
+        if layers.len() < 2 {
+            return Err(TopologyError(format!(
+                "a network needs an input and an output layer, got {layers:?}"
+            )));
+        }
+        if layers.contains(&0) {
+            return Err(TopologyError(format!(
+                "every layer needs at least one neuron, got {layers:?}"
+            )));
+        }
+        Ok(Self {
+            layers: layers.to_vec(),
+        })
+    }
+    pub fn layers(&self) -> &[usize] {
+        &self.layers
+    }
+    pub fn inputs(&self) -> usize {
+        self.layers[0]
+    }
+    pub fn outputs(&self) -> usize {
+        self.layers[self.layers.len() - 1]
+    }
+    /// Weights and biases, i.e. the number of genes.
+    pub fn n_weights(&self) -> usize {
+        self.layers.windows(2).map(|w| (w[0] + 1) * w[1]).sum()
+    }
+    fn widest(&self) -> usize {
+        self.layers.iter().copied().max().unwrap_or(1)
+    }
+}
+
+/// `tanh` as a clamped [7/6] Padé approximant (max. abs. error ≈ 1e-4, at the clamp).
+/// Branch-free, so it vectorises; and it is ours, so every process and build computes the
+/// same bits.
+#[inline(always)]
+pub fn tanh(x: f32) -> f32 {
+    let x = x.clamp(-4.97, 4.97);
+    let x2 = x * x;
+    let p = x * (135135.0 + x2 * (17325.0 + x2 * (378.0 + x2)));
+    let q = 135135.0 + x2 * (62370.0 + x2 * (3150.0 + x2 * 28.0));
+    (p / q).clamp(-1.0, 1.0)
+}
+
+/// Samples in feature-major order: `inputs[f * n + s]` is feature `f` of sample `s`.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Dataset {
+    n: usize,
+    n_inputs: usize,
+    n_targets: usize,
+    inputs: Vec<f32>,
+    targets: Vec<f32>,
+}
+
+impl Dataset {
+    pub fn new(n_inputs: usize, n_targets: usize) -> Self {
+        Self {
+            n: 0,
+            n_inputs,
+            n_targets,
+            inputs: Vec::new(),
+            targets: Vec::new(),
+        }
+    }
+    /// Rebuilds from sample-major rows (reusing the buffers).
+    pub fn fill<'a>(&mut self, rows: impl IntoIterator<Item = (&'a [f32], &'a [f32])>) {
+        let rows: Vec<_> = rows.into_iter().collect();
+        self.n = rows.len();
+        self.inputs.clear();
+        self.inputs.resize(self.n * self.n_inputs, 0.0);
+        self.targets.clear();
+        self.targets.resize(self.n * self.n_targets, 0.0);
+        for (s, (x, y)) in rows.iter().enumerate() {
+            for (f, v) in x.iter().take(self.n_inputs).enumerate() {
+                self.inputs[f * self.n + s] = *v;
+            }
+            for (f, v) in y.iter().take(self.n_targets).enumerate() {
+                self.targets[f * self.n + s] = *v;
+            }
+        }
+    }
+    pub fn len(&self) -> usize {
+        self.n
+    }
+    pub fn is_empty(&self) -> bool {
+        self.n == 0
+    }
+    pub fn n_inputs(&self) -> usize {
+        self.n_inputs
+    }
+    pub fn inputs(&self) -> &[f32] {
+        &self.inputs
+    }
+}
+
+/// Scratch space for batched forward passes.
+#[derive(Debug, Clone, Default)]
+pub struct BatchEvaluator {
+    a: Vec<f32>,
+    b: Vec<f32>,
+}
+
+impl BatchEvaluator {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Runs the network on `n` samples given feature-major in `inputs`; returns the outputs,
+    /// feature-major (`out[o * n + s]`).
+    pub fn forward(
+        &mut self,
+        topo: &Topology,
+        weights: &[f32],
+        inputs: &[f32],
+        n: usize,
+    ) -> &[f32] {
+        debug_assert_eq!(weights.len(), topo.n_weights());
+        debug_assert!(inputs.len() >= topo.inputs() * n);
+        let cap = topo.widest() * n;
+        if self.a.len() < cap {
+            self.a.resize(cap, 0.0);
+            self.b.resize(cap, 0.0);
+        }
+        let last = topo.layers.len() - 2;
+        let mut w = weights;
+        let (mut src, mut dst) = (&mut self.a, &mut self.b);
+        for (l, pair) in topo.layers.windows(2).enumerate() {
+            let (n_in, n_out) = (pair[0], pair[1]);
+            let x: &[f32] = if l == 0 {
+                &inputs[..n_in * n]
+            } else {
+                &src[..n_in * n]
+            };
+            for j in 0..n_out {
+                let (neuron, rest) = w.split_at(n_in + 1);
+                w = rest;
+                let acc = &mut dst[j * n..(j + 1) * n];
+                acc.fill(neuron[0]);
+                for (i, &wi) in neuron[1..].iter().enumerate() {
+                    for (a, &xi) in acc.iter_mut().zip(&x[i * n..(i + 1) * n]) {
+                        *a += wi * xi;
+                    }
+                }
+                if l != last {
+                    for a in acc.iter_mut() {
+                        *a = tanh(*a);
+                    }
+                }
+            }
+            std::mem::swap(&mut src, &mut dst);
+        }
+        &src[..topo.outputs() * n]
+    }
+
+    /// Mean squared error of the network over the dataset, averaged over samples and outputs.
+    /// An empty dataset has error 0.
+    pub fn mse(&mut self, topo: &Topology, weights: &[f32], data: &Dataset) -> f32 {
+        if data.n == 0 {
+            return 0.0;
+        }
+        let out = self.forward(topo, weights, &data.inputs, data.n);
+        let mut sum = 0.0f32;
+        for (o, t) in out.iter().zip(&data.targets) {
+            let d = o - t;
+            sum += d * d;
+        }
+        sum / (data.n * data.n_targets) as f32
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn topology_counts_the_papers_gene_numbers() {
+        assert_eq!(Topology::new(&[7, 4, 4, 1]).unwrap().n_weights(), 57);
+        assert_eq!(Topology::new(&[3, 4, 4, 2]).unwrap().n_weights(), 46);
+        assert_eq!(Topology::new(&[2, 3, 3, 1]).unwrap().n_weights(), 25);
+        assert!(Topology::new(&[3]).is_err());
+        assert!(Topology::new(&[3, 0, 1]).is_err());
+    }
+
+    #[test]
+    fn fast_tanh_matches_std() {
+        let mut worst = 0.0f32;
+        for i in -1000..=1000 {
+            let x = i as f32 / 100.0;
+            worst = worst.max((tanh(x) - x.tanh()).abs());
+        }
+        assert!(worst < 2e-4, "worst error {worst}");
+    }
+
+    #[test]
+    fn forward_pass_equals_hand_computation() {
+        // 2-2-1: h_j = tanh(b_j + w_j0 x0 + w_j1 x1); y = c + v0 h0 + v1 h1.
+        let topo = Topology::new(&[2, 2, 1]).unwrap();
+        let w = [0.1, 0.5, -0.3, -0.2, 0.8, 0.4, 0.05, 1.5, -2.0];
+        let (x0, x1) = (0.7f32, -1.2f32);
+        let h0 = (0.1f32 + 0.5 * x0 - 0.3 * x1).tanh();
+        let h1 = (-0.2f32 + 0.8 * x0 + 0.4 * x1).tanh();
+        let y = 0.05 + 1.5 * h0 - 2.0 * h1;
+        // y by hand: h0 = tanh(0.81) = 0.66959..., h1 = tanh(-0.12) = -0.11943..., y ≈ 1.2933
+        assert!((y - 1.2933).abs() < 1e-3);
+        let mut ev = BatchEvaluator::new();
+        let out = ev.forward(&topo, &w, &[x0, x1], 1);
+        assert!((out[0] - y).abs() < 1e-5, "{} vs {y}", out[0]);
+    }
+
+    #[test]
+    fn batch_equals_one_sample_at_a_time_and_mse_is_mean() {
+        let topo = Topology::new(&[3, 4, 2]).unwrap();
+        let w: Vec<f32> = (0..topo.n_weights())
+            .map(|i| ((i * 37 % 11) as f32 - 5.0) / 7.0)
+            .collect();
+        let rows: Vec<(Vec<f32>, Vec<f32>)> = (0..5)
+            .map(|s| {
+                (
+                    vec![s as f32 * 0.1, 1.0 - s as f32 * 0.3, 0.5],
+                    vec![0.2 * s as f32, -0.1],
+                )
+            })
+            .collect();
+        let mut data = Dataset::new(3, 2);
+        data.fill(rows.iter().map(|(x, y)| (x.as_slice(), y.as_slice())));
+        let mut ev = BatchEvaluator::new();
+        let batch = ev.forward(&topo, &w, data.inputs(), 5).to_vec();
+        let mut sq = 0.0;
+        for (s, (x, y)) in rows.iter().enumerate() {
+            let one = ev.forward(&topo, &w, x, 1).to_vec();
+            for o in 0..2 {
+                assert!((one[o] - batch[o * 5 + s]).abs() < 1e-6);
+                sq += (one[o] - y[o]).powi(2);
+            }
+        }
+        assert!((ev.mse(&topo, &w, &data) - sq / 10.0).abs() < 1e-6);
+    }
+}

@@ -1,0 +1,566 @@
+//! The iceoryx2 transport, generic over the service type: `ipc::Service` between processes,
+//! `local::Service` between threads of one process (the tests and `orchestrator up --in-process`).
+//!
+//! One place, [`topics`], defines every topic: its service name, payload type, buffer and
+//! history, and which roles subscribe. Waking is event-driven: each role owns one *inbox*
+//! event service; a publisher notifies the inbox of every role that subscribes to its topic
+//! after each send, and a role sleeps in [`Endpoint::wait`] until its inbox is notified (or a
+//! timeout passes). Nothing polls.
+//!
+//! Every name lives under a per-run prefix, so two runs or two tests never see each other.
+
+use crate::messages::Validate;
+use iceoryx2::node::NodeWaitFailure;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+use std::fmt;
+use std::marker::PhantomData;
+use std::time::Duration;
+
+/// The five blocks of Fig. 1 that run as processes (or threads).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[repr(u32)]
+pub enum Role {
+    Environment = 0,
+    WorldEvolver = 1,
+    InternalEvolver = 2,
+    StrategyEvolver = 3,
+    Orchestrator = 4,
+}
+
+impl Role {
+    /// The four children the orchestrator starts, in start order.
+    pub const CHILDREN: [Role; 4] = [
+        Role::Environment,
+        Role::WorldEvolver,
+        Role::InternalEvolver,
+        Role::StrategyEvolver,
+    ];
+
+    /// Also the name of the role's binary.
+    pub fn name(self) -> &'static str {
+        match self {
+            Role::Environment => "environment",
+            Role::WorldEvolver => "world-evolver",
+            Role::InternalEvolver => "internal-evolver",
+            Role::StrategyEvolver => "strategy-evolver",
+            Role::Orchestrator => "orchestrator",
+        }
+    }
+    pub fn from_u32(v: u32) -> Option<Self> {
+        Some(match v {
+            0 => Role::Environment,
+            1 => Role::WorldEvolver,
+            2 => Role::InternalEvolver,
+            3 => Role::StrategyEvolver,
+            4 => Role::Orchestrator,
+            _ => return None,
+        })
+    }
+    pub fn bit(self) -> u32 {
+        1 << (self as u32)
+    }
+    /// Names of the roles in a [`crate::messages::Status::waiting_on`] mask.
+    pub fn names_in(mask: u32) -> Vec<&'static str> {
+        (0..5)
+            .filter(|i| mask & (1 << i) != 0)
+            .filter_map(Role::from_u32)
+            .map(Role::name)
+            .collect()
+    }
+}
+
+impl std::str::FromStr for Role {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        (0..5)
+            .filter_map(Role::from_u32)
+            .find(|r| r.name() == s)
+            .ok_or_else(|| format!("unknown role `{s}`: expected environment, world-evolver, internal-evolver, strategy-evolver or orchestrator"))
+    }
+}
+
+/// A topic: service name, payload type, who listens, and how many samples are kept.
+pub struct Topic<T> {
+    pub name: &'static str,
+    pub subscribers: &'static [Role],
+    /// Samples a subscriber can hold before the oldest is overwritten.
+    pub buffer: usize,
+    /// Samples a late-joining subscriber receives on connection.
+    pub history: usize,
+    _payload: PhantomData<fn() -> T>,
+}
+
+impl<T> Topic<T> {
+    const fn new(
+        name: &'static str,
+        subscribers: &'static [Role],
+        buffer: usize,
+        history: usize,
+    ) -> Self {
+        Self {
+            name,
+            subscribers,
+            buffer,
+            history,
+            _payload: PhantomData,
+        }
+    }
+}
+
+/// Every topic of the mechanism (Fig. 1's arrows).
+pub mod topics {
+    use super::{Role::*, Topic};
+    use crate::messages::*;
+
+    /// environment → strategy evolver: what the robot senses before strategy k.
+    pub const PERCEPTION: Topic<Perception> =
+        Topic::new("perception", &[StrategyEvolver, Orchestrator], 64, 1);
+    /// environment → model evolvers (their short-term memories): pair k.
+    pub const PAIRS: Topic<ActionPerceptionPair> = Topic::new(
+        "pairs",
+        &[WorldEvolver, InternalEvolver, Orchestrator],
+        64,
+        1,
+    );
+    /// world evolver → strategy evolver: Current World Model.
+    pub const WORLD_MODEL: Topic<CurrentModel> =
+        Topic::new("world-model", &[StrategyEvolver, Orchestrator], 64, 1);
+    /// internal evolver → strategy evolver: Current Internal Model.
+    pub const INTERNAL_MODEL: Topic<CurrentModel> =
+        Topic::new("internal-model", &[StrategyEvolver, Orchestrator], 64, 1);
+    /// strategy evolver → environment (effectors): Current Strategy.
+    pub const STRATEGY: Topic<CurrentStrategy> =
+        Topic::new("strategy", &[Environment, Orchestrator], 64, 1);
+    /// environment → orchestrator: efficiency and trajectory, for the records only.
+    pub const EPISODE: Topic<EpisodeReport> = Topic::new("episode", &[Orchestrator], 64, 0);
+    /// orchestrator → everyone.
+    pub const CONTROL: Topic<Control> = Topic::new(
+        "control",
+        &[Environment, WorldEvolver, InternalEvolver, StrategyEvolver],
+        16,
+        1,
+    );
+    /// everyone → orchestrator.
+    pub const STATUS: Topic<Status> = Topic::new("status", &[Orchestrator], 256, 0);
+}
+
+/// Publishers, subscribers and nodes a service admits: room for every role plus restarts.
+const MAX_PORTS: usize = 16;
+
+#[derive(Debug)]
+pub struct TransportError(pub String);
+
+impl fmt::Display for TransportError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+impl std::error::Error for TransportError {}
+
+fn terr(what: impl fmt::Display, e: impl fmt::Debug) -> TransportError {
+    TransportError(format!("{what}: {e:?}"))
+}
+
+/// Why [`Endpoint::wait`] returned.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Wake {
+    /// The inbox was notified: something may have arrived.
+    Event,
+    /// The timeout passed with no notification.
+    Timeout,
+    /// SIGINT or SIGTERM: shut down.
+    Terminate,
+}
+
+/// A role's connection to a run: its node and its inbox.
+pub struct Endpoint<S: Service> {
+    node: Node<S>,
+    role: Role,
+    inbox: Listener<S>,
+    prefix: String,
+}
+
+fn inbox_name(role: Role) -> String {
+    format!("mdb/inbox/{}", role.name())
+}
+
+/// Checks that a run prefix is usable as a file-name prefix.
+pub fn validate_prefix(prefix: &str) -> Result<(), TransportError> {
+    if prefix.is_empty()
+        || prefix.len() > 64
+        || !prefix
+            .bytes()
+            .all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-')
+    {
+        return Err(TransportError(format!(
+            "run prefix `{prefix}` must be 1-64 characters of [A-Za-z0-9_-]"
+        )));
+    }
+    Ok(())
+}
+
+/// A fresh prefix for a new run: unique per process and moment.
+pub fn new_prefix() -> String {
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_nanos())
+        .unwrap_or(0);
+    format!("mdb_{}_{:x}_", std::process::id(), nanos & 0xffff_ffff_ffff)
+}
+
+/// The iceoryx2 configuration of a run.
+pub fn run_config(prefix: &str) -> Result<Config, TransportError> {
+    validate_prefix(prefix)?;
+    let mut cfg = Config::default();
+    cfg.global.prefix =
+        FileName::new(prefix.as_bytes()).map_err(|e| terr(format!("run prefix `{prefix}`"), e))?;
+    Ok(cfg)
+}
+
+impl<S: Service> Endpoint<S> {
+    /// Joins the run `prefix` as `role`.
+    pub fn open(role: Role, prefix: &str) -> Result<Self, TransportError> {
+        let cfg = run_config(prefix)?;
+        let name =
+            NodeName::new(&format!("mdb-{}", role.name())).map_err(|e| terr("node name", e))?;
+        let node = NodeBuilder::new()
+            .name(&name)
+            .config(&cfg)
+            .create::<S>()
+            .map_err(|e| terr(format!("cannot create the {} node", role.name()), e))?;
+        let inbox = Self::event_service(&node, &inbox_name(role))?
+            .listener_builder()
+            .create()
+            .map_err(|e| {
+                terr(
+                    format!("cannot create the {} inbox listener", role.name()),
+                    e,
+                )
+            })?;
+        Ok(Self {
+            node,
+            role,
+            inbox,
+            prefix: prefix.to_string(),
+        })
+    }
+
+    fn event_service(
+        node: &Node<S>,
+        name: &str,
+    ) -> Result<iceoryx2::service::port_factory::event::PortFactory<S>, TransportError> {
+        let sname =
+            ServiceName::new(name).map_err(|e| terr(format!("service name `{name}`"), e))?;
+        node.service_builder(&sname)
+            .event()
+            .max_notifiers(MAX_PORTS * 4)
+            .max_listeners(MAX_PORTS)
+            .max_nodes(MAX_PORTS * 2)
+            .open_or_create()
+            .map_err(|e| terr(format!("cannot open event service `{name}`"), e))
+    }
+
+    fn pubsub<T: fmt::Debug + ZeroCopySend + 'static>(
+        &self,
+        topic: &Topic<T>,
+    ) -> Result<
+        iceoryx2::service::port_factory::publish_subscribe::PortFactory<S, T, ()>,
+        TransportError,
+    > {
+        let name = format!("mdb/{}", topic.name);
+        let sname =
+            ServiceName::new(&name).map_err(|e| terr(format!("service name `{name}`"), e))?;
+        self.node
+            .service_builder(&sname)
+            .publish_subscribe::<T>()
+            .history_size(topic.history)
+            .subscriber_max_buffer_size(topic.buffer)
+            .max_publishers(MAX_PORTS)
+            .max_subscribers(MAX_PORTS)
+            .max_nodes(MAX_PORTS * 2)
+            .open_or_create()
+            .map_err(|e| terr(format!("cannot open topic `{name}`"), e))
+    }
+
+    /// A publisher on `topic` that wakes every subscribing role after each send.
+    pub fn publisher<T: fmt::Debug + ZeroCopySend + Copy + 'static>(
+        &self,
+        topic: &Topic<T>,
+    ) -> Result<Outlet<S, T>, TransportError> {
+        let publisher = self
+            .pubsub(topic)?
+            .publisher_builder()
+            .create()
+            .map_err(|e| terr(format!("cannot publish on `{}`", topic.name), e))?;
+        let mut notifiers = Vec::with_capacity(topic.subscribers.len());
+        for role in topic.subscribers {
+            let n = Self::event_service(&self.node, &inbox_name(*role))?
+                .notifier_builder()
+                .create()
+                .map_err(|e| terr(format!("cannot notify the {} inbox", role.name()), e))?;
+            notifiers.push(n);
+        }
+        Ok(Outlet {
+            publisher,
+            notifiers,
+            topic: topic.name,
+        })
+    }
+
+    /// A subscriber on `topic`; this role must be one of the topic's subscribers, or it
+    /// would never be woken for it.
+    pub fn subscriber<T: fmt::Debug + ZeroCopySend + Copy + Validate + 'static>(
+        &self,
+        topic: &Topic<T>,
+    ) -> Result<Inlet<S, T>, TransportError> {
+        if !topic.subscribers.contains(&self.role) {
+            return Err(TransportError(format!(
+                "{} is not a subscriber of topic `{}` in the topic table",
+                self.role.name(),
+                topic.name
+            )));
+        }
+        let subscriber = self
+            .pubsub(topic)?
+            .subscriber_builder()
+            .buffer_size(topic.buffer)
+            .history_request(topic.history)
+            .create()
+            .map_err(|e| terr(format!("cannot subscribe to `{}`", topic.name), e))?;
+        Ok(Inlet {
+            subscriber,
+            topic: topic.name,
+            invalid: 0,
+            last_error: None,
+        })
+    }
+
+    /// Sleeps until the inbox is notified, `timeout` passes, or a termination signal comes.
+    pub fn wait(&self, timeout: Duration) -> Result<Wake, TransportError> {
+        let mut notified = false;
+        let r = self.inbox.timed_wait(|_| notified = true, timeout);
+        // Drain coalesced notifications so the next wait really sleeps.
+        let _ = self.inbox.try_wait(|_| notified = true);
+        if self.termination_requested() {
+            return Ok(Wake::Terminate);
+        }
+        match r {
+            Ok(_) if notified => Ok(Wake::Event),
+            Ok(_) => Ok(Wake::Timeout),
+            Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => {
+                Ok(Wake::Terminate)
+            }
+            Err(e) => Err(terr(format!("{} inbox wait failed", self.role.name()), e)),
+        }
+    }
+
+    /// True once SIGINT or SIGTERM has been received.
+    pub fn termination_requested(&self) -> bool {
+        matches!(
+            self.node.wait(Duration::ZERO),
+            Err(NodeWaitFailure::TerminationRequest | NodeWaitFailure::Interrupt)
+        )
+    }
+
+    /// Removes what dead nodes of this run left behind (a killed peer, say).
+    pub fn cleanup_dead_nodes(&self) {
+        let _ = self.node.try_cleanup_dead_nodes();
+    }
+
+    pub fn role(&self) -> Role {
+        self.role
+    }
+    pub fn prefix(&self) -> &str {
+        &self.prefix
+    }
+}
+
+/// The sending end of a topic.
+pub struct Outlet<S: Service, T: fmt::Debug + ZeroCopySend + 'static> {
+    publisher: Publisher<S, T, ()>,
+    notifiers: Vec<Notifier<S>>,
+    topic: &'static str,
+}
+
+impl<S: Service, T: fmt::Debug + ZeroCopySend + Copy + 'static> Outlet<S, T> {
+    /// Sends a copy of `msg` into shared memory and wakes the subscribers.
+    pub fn send(&self, msg: &T) -> Result<(), TransportError> {
+        let sample = self
+            .publisher
+            .loan_uninit()
+            .map_err(|e| terr(format!("cannot loan a sample on `{}`", self.topic), e))?;
+        sample
+            .write_payload(*msg)
+            .send()
+            .map_err(|e| terr(format!("cannot send on `{}`", self.topic), e))?;
+        for n in &self.notifiers {
+            n.notify()
+                .map_err(|e| terr(format!("cannot notify subscribers of `{}`", self.topic), e))?;
+        }
+        Ok(())
+    }
+}
+
+/// The receiving end of a topic. Samples that fail [`Validate`] are dropped and counted.
+pub struct Inlet<S: Service, T: fmt::Debug + ZeroCopySend + 'static> {
+    subscriber: Subscriber<S, T, ()>,
+    topic: &'static str,
+    invalid: u64,
+    last_error: Option<String>,
+}
+
+impl<S: Service, T: fmt::Debug + ZeroCopySend + Copy + Validate + 'static> Inlet<S, T> {
+    /// The next valid sample, if any has arrived.
+    pub fn receive(&mut self) -> Result<Option<T>, TransportError> {
+        loop {
+            match self
+                .subscriber
+                .receive()
+                .map_err(|e| terr(format!("cannot receive on `{}`", self.topic), e))?
+            {
+                None => return Ok(None),
+                Some(sample) => {
+                    let msg: T = *sample.payload();
+                    match msg.validate() {
+                        Ok(()) => return Ok(Some(msg)),
+                        Err(e) => {
+                            self.invalid += 1;
+                            self.last_error = Some(e.to_string());
+                        }
+                    }
+                }
+            }
+        }
+    }
+    /// Every valid sample that has arrived, oldest first.
+    pub fn drain(&mut self) -> Result<Vec<T>, TransportError> {
+        let mut out = Vec::new();
+        while let Some(m) = self.receive()? {
+            out.push(m);
+        }
+        Ok(out)
+    }
+    /// Samples dropped so far because they failed validation.
+    pub fn invalid(&self) -> u64 {
+        self.invalid
+    }
+    /// Why the last invalid sample was dropped.
+    pub fn last_error(&self) -> Option<&str> {
+        self.last_error.as_deref()
+    }
+}
+
+/// Removes files a finished run may have left in `/dev/shm` and iceoryx2's folder. Call only
+/// when every process of the run has exited.
+pub fn remove_run_files(prefix: &str) -> usize {
+    if validate_prefix(prefix).is_err() {
+        return 0;
+    }
+    let mut removed = 0;
+    for dir in [
+        "/dev/shm",
+        "/tmp/iceoryx2",
+        "/tmp/iceoryx2/services",
+        "/tmp/iceoryx2/nodes",
+    ] {
+        let Ok(entries) = std::fs::read_dir(dir) else {
+            continue;
+        };
+        for e in entries.flatten() {
+            if e.file_name().to_string_lossy().starts_with(prefix) {
+                let p = e.path();
+                let ok = if p.is_dir() {
+                    std::fs::remove_dir_all(&p).is_ok()
+                } else {
+                    std::fs::remove_file(&p).is_ok()
+                };
+                removed += ok as usize;
+            }
+        }
+    }
+    removed
+}
+
+/// Files of the run `prefix` present now (for tests and `orchestrator down`).
+pub fn run_files(prefix: &str) -> Vec<std::path::PathBuf> {
+    let mut out = Vec::new();
+    for dir in [
+        "/dev/shm",
+        "/tmp/iceoryx2",
+        "/tmp/iceoryx2/services",
+        "/tmp/iceoryx2/nodes",
+    ] {
+        let Ok(entries) = std::fs::read_dir(dir) else {
+            continue;
+        };
+        out.extend(
+            entries
+                .flatten()
+                .filter(|e| e.file_name().to_string_lossy().starts_with(prefix))
+                .map(|e| e.path()),
+        );
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::messages::Control;
+
+    #[test]
+    fn roles_parse_and_mask_names() {
+        assert_eq!("world-evolver".parse::<Role>().unwrap(), Role::WorldEvolver);
+        assert!("brain".parse::<Role>().is_err());
+        assert_eq!(
+            Role::names_in(Role::WorldEvolver.bit() | Role::Environment.bit()),
+            vec!["environment", "world-evolver"]
+        );
+        assert!(validate_prefix("ok_1-").is_ok());
+        assert!(validate_prefix("bad/prefix").is_err());
+    }
+
+    #[test]
+    fn local_round_trip_wakes_the_subscriber() {
+        let prefix = format!("{}t1_", new_prefix());
+        let orch = Endpoint::<local::Service>::open(Role::Orchestrator, &prefix).unwrap();
+        let env = Endpoint::<local::Service>::open(Role::Environment, &prefix).unwrap();
+        let mut inlet = env.subscriber(&topics::CONTROL).unwrap();
+        let outlet = orch.publisher(&topics::CONTROL).unwrap();
+        assert_eq!(env.wait(Duration::from_millis(10)).unwrap(), Wake::Timeout);
+        outlet
+            .send(&Control {
+                command: 1,
+                last_iteration: 7,
+            })
+            .unwrap();
+        assert_eq!(env.wait(Duration::from_secs(5)).unwrap(), Wake::Event);
+        assert_eq!(
+            inlet.receive().unwrap(),
+            Some(Control {
+                command: 1,
+                last_iteration: 7
+            })
+        );
+        outlet
+            .send(&Control {
+                command: 99,
+                last_iteration: 0,
+            })
+            .unwrap();
+        assert_eq!(
+            inlet.receive().unwrap(),
+            None,
+            "an invalid sample is dropped"
+        );
+        assert_eq!(inlet.invalid(), 1);
+        assert!(
+            env.subscriber(&topics::STATUS).is_err(),
+            "the topic table says who may subscribe"
+        );
+    }
+}
