@@ -1,1 +1,210 @@
-fn main() {}
+//! `environment`: the hexapod as a process of the cycle, and commands for people.
+
+use clap::{Parser, Subcommand};
+use mdb_environment::efficiency::efficiency;
+use mdb_environment::gait::{classify, parse_phases, Gait};
+use mdb_environment::landscape;
+use mdb_environment::robot::{Pose2, RobotSpec};
+use mdb_environment::sim::run_episode;
+use mdb_shared::config::Config;
+use mdb_shared::task::Task;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Instant;
+
+#[derive(Parser)]
+#[command(name = "environment", version, about = "The MDB environment: a Hermes-II-like hexapod in rapier3d")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run one episode of a gait, without the rest of the system.
+    TryGait(TryGait),
+    /// Score many gaits on the walk task and say where the tripod ranks.
+    Landscape(Landscape),
+    // JOIN_PLACEHOLDER
+    // RUN_PLACEHOLDER
+}
+
+#[derive(clap::Args)]
+struct TryGait {
+    /// Task whose gait and episode length to use.
+    #[arg(long, default_value = "walk")]
+    task: Task,
+    /// Six phases in radians (L1 L2 L3 R1 R2 R3), or a gait name: tripod, ripple, wave, pace, pronk.
+    #[arg(long, default_value = "tripod", allow_hyphen_values = true)]
+    phases: String,
+    /// Amplitude of turn in [-1, 1] (+ = shorter left strides = turn left).
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    turn: f32,
+    /// Episode length (s); default: the task's (walk 13 s, turn one bout).
+    #[arg(long)]
+    seconds: Option<f32>,
+    /// Physics steps per simulated second (default: the config's).
+    #[arg(long)]
+    hz: Option<u32>,
+    /// Solver iterations per step (default: the config's).
+    #[arg(long)]
+    solver_iterations: Option<u32>,
+    /// Experiment file (default: the paper's experiment for the task).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Print one JSON object.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(clap::Args)]
+struct Landscape {
+    /// Random phase sets to evaluate (besides the named and the 32 binary gaits).
+    #[arg(long, default_value_t = 500)]
+    samples: usize,
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Threads.
+    #[arg(long, default_value_t = 2)]
+    jobs: usize,
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Also write every sample as JSON to this file.
+    #[arg(long)]
+    json: Option<PathBuf>,
+}
+
+fn load(task: Task, path: &Option<PathBuf>) -> Result<Config, String> {
+    match path {
+        Some(p) => Config::load(p).map_err(|e| e.to_string()),
+        None => Ok(Config::paper(task)),
+    }
+}
+
+fn try_gait(a: TryGait) -> Result<(), String> {
+    let mut cfg = load(a.task, &a.config)?;
+    let phases = match a.task {
+        Task::Walk => parse_phases(&a.phases).map_err(|e| format!("--phases: {e}"))?,
+        Task::Turn => cfg.turn.phases,
+    };
+    if !a.turn.is_finite() || !(-1.0..=1.0).contains(&a.turn) {
+        return Err(format!("--turn: {} is outside [-1, 1]", a.turn));
+    }
+    let seconds = a.seconds.unwrap_or(match a.task {
+        Task::Walk => cfg.walk.episode_seconds,
+        Task::Turn => cfg.turn.bout_seconds,
+    });
+    if !seconds.is_finite() || seconds <= 0.0 || seconds > 3600.0 {
+        return Err(format!("--seconds: {seconds} must be a positive number of seconds (at most 3600)"));
+    }
+    if let Some(hz) = a.hz {
+        cfg.physics.steps_per_second = hz;
+    }
+    if let Some(it) = a.solver_iterations {
+        cfg.physics.solver_iterations = it;
+    }
+    cfg.validate().map_err(|e| format!("--hz/--solver-iterations: {e}"))?;
+    let gait = Gait::new(&cfg.gait, phases).with_turn(a.turn);
+    let spec = RobotSpec { friction: cfg.physics.friction, ..RobotSpec::default() };
+    let t0 = Instant::now();
+    let ep = run_episode(&spec, &cfg.physics, Pose2::default(), &gait, seconds, |_| false);
+    let wall = t0.elapsed().as_secs_f64();
+    let cone = [cfg.walk.cone_distance, 0.0];
+    let e = ep.end;
+    let dist = ((cone[0] - e.x).powi(2) + (cone[1] - e.y).powi(2)).sqrt();
+    let eff = efficiency(&ep.path(), cone, cfg.walk.cone_distance);
+    let out = serde_json::json!({
+        "task": a.task.name(),
+        "phases": phases,
+        "gait_class": classify(&phases, 0.5),
+        "turn": a.turn,
+        "seconds": seconds,
+        "hz": cfg.physics.steps_per_second,
+        "solver_iterations": cfg.physics.solver_iterations,
+        "final_x": e.x,
+        "final_y": e.y,
+        "heading_change_deg": e.heading.to_degrees(),
+        "distance_to_cone": dist,
+        "efficiency": eff,
+        "max_tilt_deg": ep.max_tilt_deg,
+        "min_body_height": ep.min_height,
+        "wall_seconds": wall,
+        "sim_s_per_wall_s": seconds as f64 / wall,
+        "trajectory": ep.trajectory.iter().map(|s| [s[1], s[2]]).collect::<Vec<_>>(),
+    });
+    if a.json {
+        println!("{out}");
+    } else {
+        for k in ["final_x", "final_y", "heading_change_deg", "distance_to_cone", "efficiency", "max_tilt_deg", "sim_s_per_wall_s"] {
+            println!("{k:>20}: {}", out[k]);
+        }
+    }
+    Ok(())
+}
+
+fn run_landscape(a: Landscape) -> Result<(), String> {
+    if a.samples == 0 {
+        return Err("--samples: must be at least 1".into());
+    }
+    let cfg = load(Task::Walk, &a.config)?;
+    let sets = landscape::phase_sets(a.samples, a.seed);
+    let t0 = Instant::now();
+    let all = landscape::evaluate(&cfg, &sets, a.jobs);
+    let wall = t0.elapsed().as_secs_f64();
+    let random: Vec<_> = all.iter().filter(|s| s.kind == "random").cloned().collect();
+    println!("walk landscape: {} random + {} structured gaits, {:.1} s wall ({} threads)", random.len(), all.len() - random.len(), wall, a.jobs);
+    for (name, f) in [
+        ("distance to cone (m)", (|s: &landscape::Sample| s.distance_to_cone) as fn(&landscape::Sample) -> f32),
+        ("efficiency", |s| s.efficiency),
+        ("forward (m)", |s| s.forward),
+        ("heading change (deg)", |s| s.heading_change_deg.abs()),
+        ("max tilt (deg)", |s| s.max_tilt_deg),
+    ] {
+        let sp = landscape::spread(&random.iter().map(f).collect::<Vec<_>>());
+        println!(
+            "  random {name:<22} min {:7.3}  q1 {:7.3}  median {:7.3}  q3 {:7.3}  max {:7.3}  mean {:7.3}",
+            sp.min, sp.q1, sp.median, sp.q3, sp.max, sp.mean
+        );
+    }
+    println!("  {:<8} {:>9} {:>7} {:>8} {:>8} {:>8} {:>7}  rank(dist) rank(eff) of {}", "gait", "dist", "eff", "fwd", "lat", "head°", "tilt°", all.len());
+    let mut best: Vec<&landscape::Sample> = all.iter().collect();
+    best.sort_by(|a, b| a.distance_to_cone.total_cmp(&b.distance_to_cone));
+    let named: Vec<&landscape::Sample> = all.iter().filter(|s| s.kind != "random" && s.kind != "binary").collect();
+    for s in named.iter().copied().chain(best.iter().take(5).copied()) {
+        let label = if s.kind == "random" || s.kind == "binary" { format!("{}*", s.kind) } else { s.kind.clone() };
+        println!(
+            "  {label:<8} {:9.4} {:7.3} {:8.3} {:8.3} {:8.1} {:7.1}  {:>10} {:>9}   {}",
+            s.distance_to_cone,
+            s.efficiency,
+            s.forward,
+            s.lateral,
+            s.heading_change_deg,
+            s.max_tilt_deg,
+            landscape::rank_by_distance(&all, s),
+            landscape::rank_by_efficiency(&all, s),
+            if named.iter().any(|n| std::ptr::eq(*n, s)) { String::new() } else { format!("phases {:.2?}", s.phases) }
+        );
+    }
+    println!("  (* = among the five best by distance)");
+    if let Some(p) = a.json {
+        let text = serde_json::to_string(&all).map_err(|e| e.to_string())?;
+        std::fs::write(&p, text).map_err(|e| format!("--json {}: {e}", p.display()))?;
+    }
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let r = match cli.command {
+        Command::TryGait(a) => try_gait(a),
+        Command::Landscape(a) => run_landscape(a),
+
+    };
+    match r {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("environment: error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}

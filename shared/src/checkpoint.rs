@@ -25,17 +25,12 @@ impl fmt::Display for CheckpointError {
 impl std::error::Error for CheckpointError {}
 
 fn fnv1a(bytes: &[u8]) -> u64 {
-    bytes.iter().fold(0xcbf29ce484222325u64, |h, &b| {
-        (h ^ b as u64).wrapping_mul(0x100000001b3)
-    })
+    bytes.iter().fold(0xcbf29ce484222325u64, |h, &b| (h ^ b as u64).wrapping_mul(0x100000001b3))
 }
 
 /// Writes `value` as a checkpoint of `kind` to `path`, atomically.
 pub fn save<T: Serialize>(path: &Path, kind: &str, value: &T) -> Result<(), CheckpointError> {
-    let fail = |problem: String| CheckpointError {
-        path: path.to_path_buf(),
-        problem,
-    };
+    let fail = |problem: String| CheckpointError { path: path.to_path_buf(), problem };
     let payload = bincode::serde::encode_to_vec(value, bincode::config::standard())
         .map_err(|e| fail(format!("cannot encode: {e}")))?;
     let mut bytes = Vec::with_capacity(payload.len() + 64);
@@ -46,21 +41,14 @@ pub fn save<T: Serialize>(path: &Path, kind: &str, value: &T) -> Result<(), Chec
     bytes.extend_from_slice(&fnv1a(&payload).to_le_bytes());
     bytes.extend_from_slice(&payload);
     let tmp = path.with_extension("tmp");
-    let mut f = std::fs::File::create(&tmp)
-        .map_err(|e| fail(format!("cannot create {}: {e}", tmp.display())))?;
-    f.write_all(&bytes)
-        .and_then(|_| f.sync_all())
-        .map_err(|e| fail(format!("cannot write {}: {e}", tmp.display())))?;
-    std::fs::rename(&tmp, path)
-        .map_err(|e| fail(format!("cannot rename {} into place: {e}", tmp.display())))
+    let mut f = std::fs::File::create(&tmp).map_err(|e| fail(format!("cannot create {}: {e}", tmp.display())))?;
+    f.write_all(&bytes).and_then(|_| f.sync_all()).map_err(|e| fail(format!("cannot write {}: {e}", tmp.display())))?;
+    std::fs::rename(&tmp, path).map_err(|e| fail(format!("cannot rename {} into place: {e}", tmp.display())))
 }
 
 /// Reads a checkpoint of `kind`; `Ok(None)` when there is none.
 pub fn load<T: DeserializeOwned>(path: &Path, kind: &str) -> Result<Option<T>, CheckpointError> {
-    let fail = |problem: String| CheckpointError {
-        path: path.to_path_buf(),
-        problem,
-    };
+    let fail = |problem: String| CheckpointError { path: path.to_path_buf(), problem };
     let bytes = match std::fs::read(path) {
         Ok(b) => b,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
@@ -69,10 +57,7 @@ pub fn load<T: DeserializeOwned>(path: &Path, kind: &str) -> Result<Option<T>, C
     let mut rest = bytes.as_slice();
     let mut take = |n: usize, what: &str| -> Result<&[u8], CheckpointError> {
         if rest.len() < n {
-            return Err(fail(format!(
-                "truncated in the {what} ({} bytes in all)",
-                bytes.len()
-            )));
+            return Err(fail(format!("truncated in the {what} ({} bytes in all)", bytes.len())));
         }
         let (head, tail) = rest.split_at(n);
         rest = tail;
@@ -81,28 +66,13 @@ pub fn load<T: DeserializeOwned>(path: &Path, kind: &str) -> Result<Option<T>, C
     if take(8, "magic")? != MAGIC {
         return Err(fail("is not an mdb checkpoint (wrong magic)".into()));
     }
-    let klen = u32::from_le_bytes(
-        take(4, "header")?
-            .try_into()
-            .map_err(|_| fail("bad header".into()))?,
-    ) as usize;
+    let klen = u32::from_le_bytes(take(4, "header")?.try_into().map_err(|_| fail("bad header".into()))?) as usize;
     let found = take(klen.min(256), "header")?.to_vec();
     if found != kind.as_bytes() {
-        return Err(fail(format!(
-            "holds a `{}` checkpoint, expected `{kind}`",
-            String::from_utf8_lossy(&found)
-        )));
+        return Err(fail(format!("holds a `{}` checkpoint, expected `{kind}`", String::from_utf8_lossy(&found))));
     }
-    let len = u64::from_le_bytes(
-        take(8, "header")?
-            .try_into()
-            .map_err(|_| fail("bad header".into()))?,
-    ) as usize;
-    let sum = u64::from_le_bytes(
-        take(8, "header")?
-            .try_into()
-            .map_err(|_| fail("bad header".into()))?,
-    );
+    let len = u64::from_le_bytes(take(8, "header")?.try_into().map_err(|_| fail("bad header".into()))?) as usize;
+    let sum = u64::from_le_bytes(take(8, "header")?.try_into().map_err(|_| fail("bad header".into()))?);
     let payload = take(len, "payload")?;
     if fnv1a(payload) != sum {
         return Err(fail("checksum mismatch: the file is corrupt".into()));
@@ -123,32 +93,17 @@ mod tests {
         let p = dir.join("a.ckpt");
         assert!(load::<Vec<f32>>(&p, "pop").unwrap().is_none());
         save(&p, "pop", &vec![1.0f32, 2.0, 3.0]).unwrap();
-        assert_eq!(
-            load::<Vec<f32>>(&p, "pop").unwrap(),
-            Some(vec![1.0, 2.0, 3.0])
-        );
-        assert!(load::<Vec<f32>>(&p, "stm")
-            .unwrap_err()
-            .to_string()
-            .contains("expected `stm`"));
+        assert_eq!(load::<Vec<f32>>(&p, "pop").unwrap(), Some(vec![1.0, 2.0, 3.0]));
+        assert!(load::<Vec<f32>>(&p, "stm").unwrap_err().to_string().contains("expected `stm`"));
         let bytes = std::fs::read(&p).unwrap();
         std::fs::write(&p, &bytes[..bytes.len() - 3]).unwrap();
-        assert!(load::<Vec<f32>>(&p, "pop")
-            .unwrap_err()
-            .to_string()
-            .contains("truncated"));
+        assert!(load::<Vec<f32>>(&p, "pop").unwrap_err().to_string().contains("truncated"));
         let mut flipped = bytes.clone();
         *flipped.last_mut().unwrap() ^= 0xff;
         std::fs::write(&p, &flipped).unwrap();
-        assert!(load::<Vec<f32>>(&p, "pop")
-            .unwrap_err()
-            .to_string()
-            .contains("checksum"));
+        assert!(load::<Vec<f32>>(&p, "pop").unwrap_err().to_string().contains("checksum"));
         std::fs::write(&p, b"hello world, not a checkpoint").unwrap();
-        assert!(load::<Vec<f32>>(&p, "pop")
-            .unwrap_err()
-            .to_string()
-            .contains("magic"));
+        assert!(load::<Vec<f32>>(&p, "pop").unwrap_err().to_string().contains("magic"));
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -25,11 +25,7 @@ impl fmt::Display for ConfigError {
         if self.value.is_empty() {
             write!(f, "{}: {}", self.field, self.allowed)
         } else {
-            write!(
-                f,
-                "field `{}` = {} is out of range: allowed {}",
-                self.field, self.value, self.allowed
-            )
+            write!(f, "field `{}` = {} is out of range: allowed {}", self.field, self.value, self.allowed)
         }
     }
 }
@@ -243,10 +239,7 @@ impl Config {
             },
             stm_capacity: 40,
             world_model: model(wm_pop, vec![4, 4]),
-            internal_model: InternalModelConfig {
-                kind: im_kind,
-                network: model(300, vec![3, 3]),
-            },
+            internal_model: InternalModelConfig { kind: im_kind, network: model(300, vec![3, 3]) },
             strategy: StrategyConfig {
                 population: 120,
                 crossover: 0.6,
@@ -267,10 +260,7 @@ impl Config {
                 swing: SwingShape::Triangle,
                 ramp_seconds: 0.5,
             },
-            walk: WalkConfig {
-                episode_seconds: 13.0,
-                cone_distance: 1.0,
-            },
+            walk: WalkConfig { episode_seconds: 13.0, cone_distance: 1.0 },
             turn: TurnConfig {
                 bout_seconds: 4.0,
                 min_distance: 0.5,
@@ -279,19 +269,9 @@ impl Config {
                 lose_radius: 1.0,
                 phases: [0.0, PI, 0.0, PI, 0.0, PI],
             },
-            sensor: SensorConfig {
-                distance_noise: 0.0,
-                angle_noise: 0.0,
-            },
-            physics: PhysicsConfig {
-                steps_per_second: 60,
-                solver_iterations: 1,
-                friction: 1.0,
-            },
-            timeouts: TimeoutConfig {
-                peer_seconds: 10.0,
-                startup_seconds: 30.0,
-            },
+            sensor: SensorConfig { distance_noise: 0.0, angle_noise: 0.0 },
+            physics: PhysicsConfig { steps_per_second: 60, solver_iterations: 1, friction: 1.0 },
+            timeouts: TimeoutConfig { peer_seconds: 10.0, startup_seconds: 30.0 },
         }
     }
 
@@ -304,25 +284,16 @@ impl Config {
             value: String::new(),
             allowed,
         };
-        let user: toml::Table = text
-            .parse()
-            .map_err(|e: toml::de::Error| err("syntax".into(), e.to_string()))?;
+        let user: toml::Table = text.parse().map_err(|e: toml::de::Error| err("syntax".into(), e.to_string()))?;
         let task = match user.get("task") {
             None => Task::Walk,
             Some(toml::Value::String(s)) => s.parse().map_err(|e: String| err("task".into(), e))?,
-            Some(v) => {
-                return Err(err(
-                    "task".into(),
-                    format!("must be a string `walk` or `turn`, found {v}"),
-                ))
-            }
+            Some(v) => return Err(err("task".into(), format!("must be a string `walk` or `turn`, found {v}"))),
         };
-        let mut base = toml::Table::try_from(Config::paper(task))
-            .map_err(|e| err("defaults".into(), e.to_string()))?;
+        let mut base = toml::Table::try_from(Config::paper(task)).map_err(|e| err("defaults".into(), e.to_string()))?;
         merge(&mut base, user);
-        let cfg: Config = toml::Value::Table(base)
-            .try_into()
-            .map_err(|e: toml::de::Error| err("type".into(), e.to_string()))?;
+        let cfg: Config =
+            toml::Value::Table(base).try_into().map_err(|e: toml::de::Error| err("type".into(), e.to_string()))?;
         cfg.validate().map_err(|mut e| {
             e.file = file.map(Path::to_path_buf);
             e
@@ -356,12 +327,7 @@ impl Config {
         c.real("strategy.crossover", s.crossover, 0.0, 1.0);
         c.real("strategy.mutation", s.mutation, 0.0, 1.0);
         c.real("strategy.mutation_sigma", s.mutation_sigma, 0.0, 10.0);
-        c.int(
-            "strategy.tournament",
-            s.tournament as u64,
-            1,
-            s.population as u64,
-        );
+        c.int("strategy.tournament", s.tournament as u64, 1, s.population as u64);
         c.int("strategy.elite", s.elite as u64, 0, s.population as u64 - 1);
         c.int("strategy.generations", s.generations as u64, 0, 100_000);
         let g = &self.gait;
@@ -369,12 +335,7 @@ impl Config {
         c.real("gait.amplitude", g.amplitude, 0.0, 1.2);
         c.real("gait.lift", g.lift, 0.0, 1.2);
         c.real("gait.ramp_seconds", g.ramp_seconds, 0.0, 10.0);
-        c.real(
-            "walk.episode_seconds",
-            self.walk.episode_seconds,
-            0.1,
-            600.0,
-        );
+        c.real("walk.episode_seconds", self.walk.episode_seconds, 0.1, 600.0);
         c.real("walk.cone_distance", self.walk.cone_distance, 0.05, 100.0);
         let t = &self.turn;
         c.real("turn.bout_seconds", t.bout_seconds, 0.1, 600.0);
@@ -385,38 +346,13 @@ impl Config {
         for (i, p) in t.phases.iter().enumerate() {
             c.real(&format!("turn.phases[{i}]"), *p, -100.0, 100.0);
         }
-        c.real(
-            "sensor.distance_noise",
-            self.sensor.distance_noise,
-            0.0,
-            10.0,
-        );
+        c.real("sensor.distance_noise", self.sensor.distance_noise, 0.0, 10.0);
         c.real("sensor.angle_noise", self.sensor.angle_noise, 0.0, PI);
-        c.int(
-            "physics.steps_per_second",
-            self.physics.steps_per_second as u64,
-            30,
-            10_000,
-        );
-        c.int(
-            "physics.solver_iterations",
-            self.physics.solver_iterations as u64,
-            1,
-            100,
-        );
+        c.int("physics.steps_per_second", self.physics.steps_per_second as u64, 30, 10_000);
+        c.int("physics.solver_iterations", self.physics.solver_iterations as u64, 1, 100);
         c.real("physics.friction", self.physics.friction, 0.0, 10.0);
-        c.real(
-            "timeouts.peer_seconds",
-            self.timeouts.peer_seconds,
-            0.01,
-            3600.0,
-        );
-        c.real(
-            "timeouts.startup_seconds",
-            self.timeouts.startup_seconds,
-            0.1,
-            3600.0,
-        );
+        c.real("timeouts.peer_seconds", self.timeouts.peer_seconds, 0.01, 3600.0);
+        c.real("timeouts.startup_seconds", self.timeouts.startup_seconds, 0.1, 3600.0);
         match c.first {
             Some(e) => Err(e),
             None => Ok(()),
@@ -459,12 +395,7 @@ struct Checker {
 impl Checker {
     fn fail(&mut self, field: &str, value: String, allowed: String) {
         if self.first.is_none() {
-            self.first = Some(ConfigError {
-                file: None,
-                field: field.into(),
-                value,
-                allowed,
-            });
+            self.first = Some(ConfigError { file: None, field: field.into(), value, allowed });
         }
     }
     fn int(&mut self, field: &str, v: u64, lo: u64, hi: u64) {
@@ -488,50 +419,15 @@ impl Checker {
         for (i, h) in m.hidden.iter().enumerate() {
             self.int(&format!("{name}.hidden[{i}]"), *h as u64, 1, 64);
         }
-        self.int(
-            &format!("{name}.population"),
-            m.population as u64,
-            2,
-            1_000_000,
-        );
+        self.int(&format!("{name}.population"), m.population as u64, 2, 1_000_000);
         self.real(&format!("{name}.crossover"), m.crossover, 0.0, 1.0);
         self.real(&format!("{name}.mutation"), m.mutation, 0.0, 1.0);
-        self.real(
-            &format!("{name}.mutation_sigma"),
-            m.mutation_sigma,
-            0.0,
-            10.0,
-        );
-        self.int(
-            &format!("{name}.tournament"),
-            m.tournament as u64,
-            1,
-            m.population as u64,
-        );
-        self.int(
-            &format!("{name}.elite"),
-            m.elite as u64,
-            0,
-            m.population.saturating_sub(1) as u64,
-        );
-        self.int(
-            &format!("{name}.generations"),
-            m.generations as u64,
-            0,
-            100_000,
-        );
-        self.real(
-            &format!("{name}.weight_limit"),
-            m.weight_limit,
-            0.01,
-            1000.0,
-        );
-        self.real(
-            &format!("{name}.init_range"),
-            m.init_range,
-            0.0,
-            m.weight_limit,
-        );
+        self.real(&format!("{name}.mutation_sigma"), m.mutation_sigma, 0.0, 10.0);
+        self.int(&format!("{name}.tournament"), m.tournament as u64, 1, m.population as u64);
+        self.int(&format!("{name}.elite"), m.elite as u64, 0, m.population.saturating_sub(1) as u64);
+        self.int(&format!("{name}.generations"), m.generations as u64, 0, 100_000);
+        self.real(&format!("{name}.weight_limit"), m.weight_limit, 0.01, 1000.0);
+        self.real(&format!("{name}.init_range"), m.init_range, 0.0, m.weight_limit);
     }
 }
 
@@ -542,70 +438,33 @@ mod tests {
     #[test]
     fn the_default_is_the_paper() {
         let c = Config::paper(Task::Walk);
-        assert_eq!(
-            (
-                c.world_model.population,
-                c.world_model.crossover,
-                c.world_model.mutation
-            ),
-            (700, 0.6, 0.02)
-        );
-        assert_eq!(
-            (
-                c.strategy.population,
-                c.strategy.crossover,
-                c.strategy.mutation
-            ),
-            (120, 0.6, 0.06)
-        );
+        assert_eq!((c.world_model.population, c.world_model.crossover, c.world_model.mutation), (700, 0.6, 0.02));
+        assert_eq!((c.strategy.population, c.strategy.crossover, c.strategy.mutation), (120, 0.6, 0.06));
         assert_eq!(c.world_layers(), vec![7, 4, 4, 1]);
         assert_eq!(c.stm_capacity, 40);
         assert_eq!(c.walk.episode_seconds, 13.0);
         assert_eq!(c.internal_model.kind, InternalKind::Identity);
         let t = Config::paper(Task::Turn);
-        assert_eq!(
-            (
-                t.world_model.population,
-                t.internal_model.network.population
-            ),
-            (600, 300)
-        );
-        assert_eq!(
-            (t.world_layers(), t.internal_layers()),
-            (vec![3, 4, 4, 2], vec![2, 3, 3, 1])
-        );
+        assert_eq!((t.world_model.population, t.internal_model.network.population), (600, 300));
+        assert_eq!((t.world_layers(), t.internal_layers()), (vec![3, 4, 4, 2], vec![2, 3, 3, 1]));
         assert!(c.validate().is_ok() && t.validate().is_ok());
     }
 
     #[test]
     fn a_file_overrides_only_what_it_says_and_round_trips() {
-        let c = Config::from_toml_str(
-            "task = \"turn\"\nseed = 9\n[world_model]\npopulation = 50\n",
-            None,
-        )
-        .unwrap();
-        assert_eq!(
-            (c.task, c.seed, c.world_model.population),
-            (Task::Turn, 9, 50)
-        );
-        assert_eq!(
-            c.internal_model.network.population, 300,
-            "task defaults apply to what the file omits"
-        );
+        let c = Config::from_toml_str("task = \"turn\"\nseed = 9\n[world_model]\npopulation = 50\n", None).unwrap();
+        assert_eq!((c.task, c.seed, c.world_model.population), (Task::Turn, 9, 50));
+        assert_eq!(c.internal_model.network.population, 300, "task defaults apply to what the file omits");
         let again = Config::from_toml_str(&c.to_toml(), None).unwrap();
         assert_eq!(c, again);
     }
 
     #[test]
     fn bad_values_name_the_field_value_and_range() {
-        let e = Config::from_toml_str("[world_model]\npopulation = 0\n", Some(Path::new("x.toml")))
-            .unwrap_err();
+        let e = Config::from_toml_str("[world_model]\npopulation = 0\n", Some(Path::new("x.toml"))).unwrap_err();
         assert_eq!(e.field, "world_model.population");
         let msg = e.to_string();
-        assert!(
-            msg.contains("x.toml") && msg.contains("= 0") && msg.contains("2..=1000000"),
-            "{msg}"
-        );
+        assert!(msg.contains("x.toml") && msg.contains("= 0") && msg.contains("2..=1000000"), "{msg}");
         let e = Config::from_toml_str("[strategy]\nmutation = 1.5\n", None).unwrap_err();
         assert_eq!(e.field, "strategy.mutation");
     }

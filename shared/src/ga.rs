@@ -53,18 +53,10 @@ pub struct GeneRange {
 
 impl GeneRange {
     pub fn clamped(min: f32, max: f32) -> Self {
-        Self {
-            min,
-            max,
-            wrap: false,
-        }
+        Self { min, max, wrap: false }
     }
     pub fn circular(min: f32, max: f32) -> Self {
-        Self {
-            min,
-            max,
-            wrap: true,
-        }
+        Self { min, max, wrap: true }
     }
     fn width(&self) -> f32 {
         self.max - self.min
@@ -99,17 +91,9 @@ pub struct Population {
 impl Population {
     /// A random population: gene `g` uniform in `init[g]` (or `init[0]` for all if one range is
     /// given), later kept within `bounds` the same way.
-    pub fn random(
-        params: GaParams,
-        n_genes: usize,
-        init: &[GeneRange],
-        bounds: &[GeneRange],
-        seed: u64,
-    ) -> Self {
+    pub fn random(params: GaParams, n_genes: usize, init: &[GeneRange], bounds: &[GeneRange], seed: u64) -> Self {
         assert!(n_genes > 0 && params.population >= 2 && !init.is_empty() && !bounds.is_empty());
-        let ranges: Vec<GeneRange> = (0..n_genes)
-            .map(|g| bounds[g.min(bounds.len() - 1)])
-            .collect();
+        let ranges: Vec<GeneRange> = (0..n_genes).map(|g| bounds[g.min(bounds.len() - 1)]).collect();
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let n = params.population;
         let mut genes = Vec::with_capacity(n * n_genes);
@@ -202,9 +186,7 @@ impl Population {
         let mut winner = self.rng.random_range(0..n);
         for _ in 1..self.params.tournament.max(1) {
             let c = self.rng.random_range(0..n);
-            if self.fitness[c] > self.fitness[winner]
-                || (self.fitness[c] == self.fitness[winner] && c < winner)
-            {
+            if self.fitness[c] > self.fitness[winner] || (self.fitness[c] == self.fitness[winner] && c < winner) {
                 winner = c;
             }
         }
@@ -260,8 +242,7 @@ impl Population {
                 for k in 0..g {
                     if self.rng.random::<f32>() < self.params.mutation {
                         let r = self.ranges[k];
-                        let v = next[s * g + k]
-                            + self.gaussian() * self.params.mutation_sigma * r.width();
+                        let v = next[s * g + k] + self.gaussian() * self.params.mutation_sigma * r.width();
                         next[s * g + k] = r.confine(v);
                     }
                 }
@@ -276,11 +257,7 @@ impl Population {
 
     fn recombine(&mut self, next: &mut [f32], slot: usize, pa: usize, pb: usize, second: bool) {
         let g = self.n_genes;
-        let kind = if g == 1 {
-            Crossover::Blend
-        } else {
-            self.params.crossover_kind
-        };
+        let kind = if g == 1 { Crossover::Blend } else { self.params.crossover_kind };
         match kind {
             Crossover::OnePoint => {
                 let cut = self.rng.random_range(1..g);
@@ -344,12 +321,7 @@ mod tests {
     #[test]
     fn evolves_toward_a_target_and_keeps_the_elite() {
         let target = [0.3f32, -0.7, 0.1, 0.9];
-        let fit = |g: &[f32]| {
-            -g.iter()
-                .zip(&target)
-                .map(|(a, b)| (a - b).powi(2))
-                .sum::<f32>()
-        };
+        let fit = |g: &[f32]| -g.iter().zip(&target).map(|(a, b)| (a - b).powi(2)).sum::<f32>();
         let r = [GeneRange::clamped(-1.0, 1.0)];
         let mut p = Population::random(params(60), 4, &r, &r, 7);
         p.evaluate(fit);
@@ -378,15 +350,8 @@ mod tests {
             bincode::serde::decode_from_slice(&saved, bincode::config::standard()).unwrap();
         a.evolve(3, fit);
         c.evolve(3, fit);
-        assert_eq!(
-            a.all_genes(),
-            c.all_genes(),
-            "a restored population continues identically"
-        );
-        assert!(a
-            .all_genes()
-            .iter()
-            .all(|&v| (0.0..std::f32::consts::TAU).contains(&v)));
+        assert_eq!(a.all_genes(), c.all_genes(), "a restored population continues identically");
+        assert!(a.all_genes().iter().all(|&v| (0.0..std::f32::consts::TAU).contains(&v)));
     }
 
     #[test]

@@ -33,11 +33,7 @@ pub struct MessageError {
 
 impl fmt::Display for MessageError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(
-            f,
-            "invalid {} message: field `{}` {}",
-            self.message, self.field, self.problem
-        )
+        write!(f, "invalid {} message: field `{}` {}", self.message, self.field, self.problem)
     }
 }
 
@@ -48,33 +44,18 @@ pub trait Validate {
     fn validate(&self) -> Result<(), MessageError>;
 }
 
-fn check_len(
-    message: &'static str,
-    field: &'static str,
-    len: u32,
-    cap: usize,
-) -> Result<usize, MessageError> {
+fn check_len(message: &'static str, field: &'static str, len: u32, cap: usize) -> Result<usize, MessageError> {
     if len as usize > cap {
-        return Err(MessageError {
-            message,
-            field,
-            problem: format!("is {len}, more than the capacity {cap}"),
-        });
+        return Err(MessageError { message, field, problem: format!("is {len}, more than the capacity {cap}") });
     }
     Ok(len as usize)
 }
 
-fn check_finite(
-    message: &'static str,
-    field: &'static str,
-    values: &[f32],
-) -> Result<(), MessageError> {
+fn check_finite(message: &'static str, field: &'static str, values: &[f32]) -> Result<(), MessageError> {
     match values.iter().position(|v| !v.is_finite()) {
-        Some(i) => Err(MessageError {
-            message,
-            field,
-            problem: format!("has a non-finite value {} at index {i}", values[i]),
-        }),
+        Some(i) => {
+            Err(MessageError { message, field, problem: format!("has a non-finite value {} at index {i}", values[i]) })
+        }
         None => Ok(()),
     }
 }
@@ -101,11 +82,7 @@ pub struct Perception {
 impl Perception {
     pub fn new(iteration: u64, sensed: &[f32]) -> Self {
         let (s, n) = fill(sensed);
-        Self {
-            iteration,
-            n_sensed: n,
-            sensed: s,
-        }
+        Self { iteration, n_sensed: n, sensed: s }
     }
     pub fn sensed(&self) -> &[f32] {
         &self.sensed[..(self.n_sensed as usize).min(MAX_SENSED)]
@@ -141,14 +118,7 @@ pub struct ActionPerceptionPair {
 }
 
 impl ActionPerceptionPair {
-    pub fn new(
-        iteration: u64,
-        before: &[f32],
-        genes: &[f32],
-        after: &[f32],
-        internal_state: f32,
-        stale: bool,
-    ) -> Self {
+    pub fn new(iteration: u64, before: &[f32], genes: &[f32], after: &[f32], internal_state: f32, stale: bool) -> Self {
         let (sensed_before, n_sensed) = fill(before);
         let (g, n_genes) = fill(genes);
         let (sensed_after, _) = fill(after);
@@ -184,11 +154,7 @@ impl Validate for ActionPerceptionPair {
         check_finite(M, "sensed_after", &self.sensed_after[..n])?;
         check_finite(M, "internal_state", &[self.internal_state])?;
         if self.stale > 1 {
-            return Err(MessageError {
-                message: M,
-                field: "stale",
-                problem: format!("is {}, not 0 or 1", self.stale),
-            });
+            return Err(MessageError { message: M, field: "stale", problem: format!("is {}, not 0 or 1", self.stale) });
         }
         Ok(())
     }
@@ -279,10 +245,7 @@ impl CurrentModel {
         }
     }
     pub fn layers(&self) -> Vec<usize> {
-        self.layers[..(self.n_layers as usize).min(MAX_LAYERS)]
-            .iter()
-            .map(|&l| l as usize)
-            .collect()
+        self.layers[..(self.n_layers as usize).min(MAX_LAYERS)].iter().map(|&l| l as usize).collect()
     }
     pub fn weights(&self) -> &[f32] {
         &self.weights[..(self.n_weights as usize).min(MAX_WEIGHTS)]
@@ -323,10 +286,7 @@ impl Validate for CurrentModel {
         }
         match form {
             ModelForm::Network => {
-                let expected: usize = layers
-                    .windows(2)
-                    .map(|w| (w[0] as usize + 1) * w[1] as usize)
-                    .sum();
+                let expected: usize = layers.windows(2).map(|w| (w[0] as usize + 1) * w[1] as usize).sum();
                 if expected != nw {
                     return Err(MessageError {
                         message: M,
@@ -393,11 +353,7 @@ impl Validate for CurrentStrategy {
         const M: &str = "CurrentStrategy";
         let g = check_len(M, "n_genes", self.n_genes, MAX_GENES)?;
         check_finite(M, "genes", &self.genes[..g])?;
-        check_finite(
-            M,
-            "predicted_internal_state",
-            &[self.predicted_internal_state],
-        )
+        check_finite(M, "predicted_internal_state", &[self.predicted_internal_state])
     }
 }
 
@@ -445,13 +401,7 @@ impl Validate for EpisodeReport {
         check_finite(
             M,
             "efficiency",
-            &[
-                self.efficiency,
-                self.distance_to_cone,
-                self.cone_x,
-                self.cone_y,
-                self.max_tilt_deg,
-            ],
+            &[self.efficiency, self.distance_to_cone, self.cone_x, self.cone_y, self.max_tilt_deg],
         )?;
         if self.cone_event > 2 {
             return Err(MessageError {
@@ -581,14 +531,7 @@ mod tests {
 
     #[test]
     fn pair_round_trips_its_slices_and_validates() {
-        let p = ActionPerceptionPair::new(
-            3,
-            &[1.0],
-            &[0.0, 3.1, 0.0, 3.1, 0.0, 3.1],
-            &[0.2],
-            0.2,
-            false,
-        );
+        let p = ActionPerceptionPair::new(3, &[1.0], &[0.0, 3.1, 0.0, 3.1, 0.0, 3.1], &[0.2], 0.2, false);
         assert_eq!(p.before(), &[1.0]);
         assert_eq!(p.genes().len(), 6);
         assert_eq!(p.after(), &[0.2]);
@@ -617,34 +560,14 @@ mod tests {
         let mut unknown = m;
         unknown.kind = 7;
         assert_eq!(unknown.validate().unwrap_err().field, "kind");
-        assert!(CurrentModel::identity(ModelKind::Internal, 0, 1)
-            .validate()
-            .is_ok());
+        assert!(CurrentModel::identity(ModelKind::Internal, 0, 1).validate().is_ok());
     }
 
     #[test]
     fn control_and_status_reject_unknown_codes() {
-        assert!(Control {
-            command: 1,
-            last_iteration: 3
-        }
-        .validate()
-        .is_ok());
-        assert!(Control {
-            command: 9,
-            last_iteration: 3
-        }
-        .validate()
-        .is_err());
-        let s = Status {
-            role: 0,
-            state: 1,
-            pid: 1,
-            waiting_on: 0,
-            iteration: 0,
-            generation: 0,
-            invalid_messages: 0,
-        };
+        assert!(Control { command: 1, last_iteration: 3 }.validate().is_ok());
+        assert!(Control { command: 9, last_iteration: 3 }.validate().is_err());
+        let s = Status { role: 0, state: 1, pid: 1, waiting_on: 0, iteration: 0, generation: 0, invalid_messages: 0 };
         assert!(s.validate().is_ok());
         assert!(Status { state: 0, ..s }.validate().is_err());
     }

@@ -31,18 +31,12 @@ impl std::error::Error for TopologyError {}
 impl Topology {
     pub fn new(layers: &[usize]) -> Result<Self, TopologyError> {
         if layers.len() < 2 {
-            return Err(TopologyError(format!(
-                "a network needs an input and an output layer, got {layers:?}"
-            )));
+            return Err(TopologyError(format!("a network needs an input and an output layer, got {layers:?}")));
         }
         if layers.contains(&0) {
-            return Err(TopologyError(format!(
-                "every layer needs at least one neuron, got {layers:?}"
-            )));
+            return Err(TopologyError(format!("every layer needs at least one neuron, got {layers:?}")));
         }
-        Ok(Self {
-            layers: layers.to_vec(),
-        })
+        Ok(Self { layers: layers.to_vec() })
     }
     pub fn layers(&self) -> &[usize] {
         &self.layers
@@ -86,13 +80,7 @@ pub struct Dataset {
 
 impl Dataset {
     pub fn new(n_inputs: usize, n_targets: usize) -> Self {
-        Self {
-            n: 0,
-            n_inputs,
-            n_targets,
-            inputs: Vec::new(),
-            targets: Vec::new(),
-        }
+        Self { n: 0, n_inputs, n_targets, inputs: Vec::new(), targets: Vec::new() }
     }
     /// Rebuilds from sample-major rows (reusing the buffers).
     pub fn fill<'a>(&mut self, rows: impl IntoIterator<Item = (&'a [f32], &'a [f32])>) {
@@ -139,13 +127,7 @@ impl BatchEvaluator {
 
     /// Runs the network on `n` samples given feature-major in `inputs`; returns the outputs,
     /// feature-major (`out[o * n + s]`).
-    pub fn forward(
-        &mut self,
-        topo: &Topology,
-        weights: &[f32],
-        inputs: &[f32],
-        n: usize,
-    ) -> &[f32] {
+    pub fn forward(&mut self, topo: &Topology, weights: &[f32], inputs: &[f32], n: usize) -> &[f32] {
         debug_assert_eq!(weights.len(), topo.n_weights());
         debug_assert!(inputs.len() >= topo.inputs() * n);
         let cap = topo.widest() * n;
@@ -158,11 +140,7 @@ impl BatchEvaluator {
         let (mut src, mut dst) = (&mut self.a, &mut self.b);
         for (l, pair) in topo.layers.windows(2).enumerate() {
             let (n_in, n_out) = (pair[0], pair[1]);
-            let x: &[f32] = if l == 0 {
-                &inputs[..n_in * n]
-            } else {
-                &src[..n_in * n]
-            };
+            let x: &[f32] = if l == 0 { &inputs[..n_in * n] } else { &src[..n_in * n] };
             for j in 0..n_out {
                 let (neuron, rest) = w.split_at(n_in + 1);
                 w = rest;
@@ -242,17 +220,9 @@ mod tests {
     #[test]
     fn batch_equals_one_sample_at_a_time_and_mse_is_mean() {
         let topo = Topology::new(&[3, 4, 2]).unwrap();
-        let w: Vec<f32> = (0..topo.n_weights())
-            .map(|i| ((i * 37 % 11) as f32 - 5.0) / 7.0)
-            .collect();
-        let rows: Vec<(Vec<f32>, Vec<f32>)> = (0..5)
-            .map(|s| {
-                (
-                    vec![s as f32 * 0.1, 1.0 - s as f32 * 0.3, 0.5],
-                    vec![0.2 * s as f32, -0.1],
-                )
-            })
-            .collect();
+        let w: Vec<f32> = (0..topo.n_weights()).map(|i| ((i * 37 % 11) as f32 - 5.0) / 7.0).collect();
+        let rows: Vec<(Vec<f32>, Vec<f32>)> =
+            (0..5).map(|s| (vec![s as f32 * 0.1, 1.0 - s as f32 * 0.3, 0.5], vec![0.2 * s as f32, -0.1])).collect();
         let mut data = Dataset::new(3, 2);
         data.fill(rows.iter().map(|(x, y)| (x.as_slice(), y.as_slice())));
         let mut ev = BatchEvaluator::new();

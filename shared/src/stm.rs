@@ -36,14 +36,8 @@ impl From<&ActionPerceptionPair> for StoredPair {
 
 impl ShortTermMemory {
     pub fn new(capacity: usize) -> Self {
-        assert!(
-            capacity > 0,
-            "a short-term memory needs room for at least one pair"
-        );
-        Self {
-            capacity,
-            pairs: VecDeque::with_capacity(capacity),
-        }
+        assert!(capacity > 0, "a short-term memory needs room for at least one pair");
+        Self { capacity, pairs: VecDeque::with_capacity(capacity) }
     }
     /// Adds the newest pair, forgetting the oldest when full.
     pub fn push(&mut self, pair: &ActionPerceptionPair) {
@@ -79,14 +73,7 @@ mod tests {
     fn keeps_exactly_the_last_capacity_pairs_in_order() {
         let mut stm = ShortTermMemory::new(40);
         for k in 1..=100u64 {
-            stm.push(&ActionPerceptionPair::new(
-                k,
-                &[1.0],
-                &[k as f32],
-                &[0.5],
-                0.5,
-                false,
-            ));
+            stm.push(&ActionPerceptionPair::new(k, &[1.0], &[k as f32], &[0.5], 0.5, false));
         }
         assert_eq!(stm.len(), 40);
         let its: Vec<u64> = stm.iter().map(|p| p.iteration).collect();

@@ -52,9 +52,7 @@ impl Task {
     }
     pub fn gene_names(self) -> &'static [&'static str] {
         match self {
-            Task::Walk => &[
-                "phase_L1", "phase_L2", "phase_L3", "phase_R1", "phase_R2", "phase_R3",
-            ],
+            Task::Walk => &["phase_L1", "phase_L2", "phase_L3", "phase_R1", "phase_R2", "phase_R3"],
             Task::Turn => &["turn"],
         }
     }
@@ -78,20 +76,12 @@ impl Task {
     /// Scales sensed values into network units (distance in m, angle in units of π).
     pub fn encode_sensed(self, sensed: &[f32], out: &mut [f32]) {
         for (i, (o, s)) in out.iter_mut().zip(sensed).enumerate() {
-            *o = if self == Task::Turn && i == 1 {
-                s / PI
-            } else {
-                *s
-            };
+            *o = if self == Task::Turn && i == 1 { s / PI } else { *s };
         }
     }
     pub fn decode_sensed(self, encoded: &[f32], out: &mut [f32]) {
         for (i, (o, e)) in out.iter_mut().zip(encoded).enumerate() {
-            *o = if self == Task::Turn && i == 1 {
-                e * PI
-            } else {
-                *e
-            };
+            *o = if self == Task::Turn && i == 1 { e * PI } else { *e };
         }
     }
     /// Scales genes into network units: phases to [-1, 1), the turn as it is.

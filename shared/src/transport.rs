@@ -33,12 +33,8 @@ pub enum Role {
 
 impl Role {
     /// The four children the orchestrator starts, in start order.
-    pub const CHILDREN: [Role; 4] = [
-        Role::Environment,
-        Role::WorldEvolver,
-        Role::InternalEvolver,
-        Role::StrategyEvolver,
-    ];
+    pub const CHILDREN: [Role; 4] =
+        [Role::Environment, Role::WorldEvolver, Role::InternalEvolver, Role::StrategyEvolver];
 
     /// Also the name of the role's binary.
     pub fn name(self) -> &'static str {
@@ -65,11 +61,7 @@ impl Role {
     }
     /// Names of the roles in a [`crate::messages::Status::waiting_on`] mask.
     pub fn names_in(mask: u32) -> Vec<&'static str> {
-        (0..5)
-            .filter(|i| mask & (1 << i) != 0)
-            .filter_map(Role::from_u32)
-            .map(Role::name)
-            .collect()
+        (0..5).filter(|i| mask & (1 << i) != 0).filter_map(Role::from_u32).map(Role::name).collect()
     }
 }
 
@@ -95,19 +87,8 @@ pub struct Topic<T> {
 }
 
 impl<T> Topic<T> {
-    const fn new(
-        name: &'static str,
-        subscribers: &'static [Role],
-        buffer: usize,
-        history: usize,
-    ) -> Self {
-        Self {
-            name,
-            subscribers,
-            buffer,
-            history,
-            _payload: PhantomData,
-        }
+    const fn new(name: &'static str, subscribers: &'static [Role], buffer: usize, history: usize) -> Self {
+        Self { name, subscribers, buffer, history, _payload: PhantomData }
     }
 }
 
@@ -117,33 +98,22 @@ pub mod topics {
     use crate::messages::*;
 
     /// environment → strategy evolver: what the robot senses before strategy k.
-    pub const PERCEPTION: Topic<Perception> =
-        Topic::new("perception", &[StrategyEvolver, Orchestrator], 64, 1);
+    pub const PERCEPTION: Topic<Perception> = Topic::new("perception", &[StrategyEvolver, Orchestrator], 64, 1);
     /// environment → model evolvers (their short-term memories): pair k.
-    pub const PAIRS: Topic<ActionPerceptionPair> = Topic::new(
-        "pairs",
-        &[WorldEvolver, InternalEvolver, Orchestrator],
-        64,
-        1,
-    );
+    pub const PAIRS: Topic<ActionPerceptionPair> =
+        Topic::new("pairs", &[WorldEvolver, InternalEvolver, Orchestrator], 64, 1);
     /// world evolver → strategy evolver: Current World Model.
-    pub const WORLD_MODEL: Topic<CurrentModel> =
-        Topic::new("world-model", &[StrategyEvolver, Orchestrator], 64, 1);
+    pub const WORLD_MODEL: Topic<CurrentModel> = Topic::new("world-model", &[StrategyEvolver, Orchestrator], 64, 1);
     /// internal evolver → strategy evolver: Current Internal Model.
     pub const INTERNAL_MODEL: Topic<CurrentModel> =
         Topic::new("internal-model", &[StrategyEvolver, Orchestrator], 64, 1);
     /// strategy evolver → environment (effectors): Current Strategy.
-    pub const STRATEGY: Topic<CurrentStrategy> =
-        Topic::new("strategy", &[Environment, Orchestrator], 64, 1);
+    pub const STRATEGY: Topic<CurrentStrategy> = Topic::new("strategy", &[Environment, Orchestrator], 64, 1);
     /// environment → orchestrator: efficiency and trajectory, for the records only.
     pub const EPISODE: Topic<EpisodeReport> = Topic::new("episode", &[Orchestrator], 64, 0);
     /// orchestrator → everyone.
-    pub const CONTROL: Topic<Control> = Topic::new(
-        "control",
-        &[Environment, WorldEvolver, InternalEvolver, StrategyEvolver],
-        16,
-        1,
-    );
+    pub const CONTROL: Topic<Control> =
+        Topic::new("control", &[Environment, WorldEvolver, InternalEvolver, StrategyEvolver], 16, 1);
     /// everyone → orchestrator.
     pub const STATUS: Topic<Status> = Topic::new("status", &[Orchestrator], 256, 0);
 }
@@ -192,23 +162,16 @@ fn inbox_name(role: Role) -> String {
 pub fn validate_prefix(prefix: &str) -> Result<(), TransportError> {
     if prefix.is_empty()
         || prefix.len() > 64
-        || !prefix
-            .bytes()
-            .all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-')
+        || !prefix.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-')
     {
-        return Err(TransportError(format!(
-            "run prefix `{prefix}` must be 1-64 characters of [A-Za-z0-9_-]"
-        )));
+        return Err(TransportError(format!("run prefix `{prefix}` must be 1-64 characters of [A-Za-z0-9_-]")));
     }
     Ok(())
 }
 
 /// A fresh prefix for a new run: unique per process and moment.
 pub fn new_prefix() -> String {
-    let nanos = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map(|d| d.as_nanos())
-        .unwrap_or(0);
+    let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_nanos()).unwrap_or(0);
     format!("mdb_{}_{:x}_", std::process::id(), nanos & 0xffff_ffff_ffff)
 }
 
@@ -216,8 +179,7 @@ pub fn new_prefix() -> String {
 pub fn run_config(prefix: &str) -> Result<Config, TransportError> {
     validate_prefix(prefix)?;
     let mut cfg = Config::default();
-    cfg.global.prefix =
-        FileName::new(prefix.as_bytes()).map_err(|e| terr(format!("run prefix `{prefix}`"), e))?;
+    cfg.global.prefix = FileName::new(prefix.as_bytes()).map_err(|e| terr(format!("run prefix `{prefix}`"), e))?;
     Ok(cfg)
 }
 
@@ -225,8 +187,7 @@ impl<S: Service> Endpoint<S> {
     /// Joins the run `prefix` as `role`.
     pub fn open(role: Role, prefix: &str) -> Result<Self, TransportError> {
         let cfg = run_config(prefix)?;
-        let name =
-            NodeName::new(&format!("mdb-{}", role.name())).map_err(|e| terr("node name", e))?;
+        let name = NodeName::new(&format!("mdb-{}", role.name())).map_err(|e| terr("node name", e))?;
         let node = NodeBuilder::new()
             .name(&name)
             .config(&cfg)
@@ -235,26 +196,15 @@ impl<S: Service> Endpoint<S> {
         let inbox = Self::event_service(&node, &inbox_name(role))?
             .listener_builder()
             .create()
-            .map_err(|e| {
-                terr(
-                    format!("cannot create the {} inbox listener", role.name()),
-                    e,
-                )
-            })?;
-        Ok(Self {
-            node,
-            role,
-            inbox,
-            prefix: prefix.to_string(),
-        })
+            .map_err(|e| terr(format!("cannot create the {} inbox listener", role.name()), e))?;
+        Ok(Self { node, role, inbox, prefix: prefix.to_string() })
     }
 
     fn event_service(
         node: &Node<S>,
         name: &str,
     ) -> Result<iceoryx2::service::port_factory::event::PortFactory<S>, TransportError> {
-        let sname =
-            ServiceName::new(name).map_err(|e| terr(format!("service name `{name}`"), e))?;
+        let sname = ServiceName::new(name).map_err(|e| terr(format!("service name `{name}`"), e))?;
         node.service_builder(&sname)
             .event()
             .max_notifiers(MAX_PORTS * 4)
@@ -267,13 +217,9 @@ impl<S: Service> Endpoint<S> {
     fn pubsub<T: fmt::Debug + ZeroCopySend + 'static>(
         &self,
         topic: &Topic<T>,
-    ) -> Result<
-        iceoryx2::service::port_factory::publish_subscribe::PortFactory<S, T, ()>,
-        TransportError,
-    > {
+    ) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<S, T, ()>, TransportError> {
         let name = format!("mdb/{}", topic.name);
-        let sname =
-            ServiceName::new(&name).map_err(|e| terr(format!("service name `{name}`"), e))?;
+        let sname = ServiceName::new(&name).map_err(|e| terr(format!("service name `{name}`"), e))?;
         self.node
             .service_builder(&sname)
             .publish_subscribe::<T>()
@@ -304,11 +250,7 @@ impl<S: Service> Endpoint<S> {
                 .map_err(|e| terr(format!("cannot notify the {} inbox", role.name()), e))?;
             notifiers.push(n);
         }
-        Ok(Outlet {
-            publisher,
-            notifiers,
-            topic: topic.name,
-        })
+        Ok(Outlet { publisher, notifiers, topic: topic.name })
     }
 
     /// A subscriber on `topic`; this role must be one of the topic's subscribers, or it
@@ -331,12 +273,7 @@ impl<S: Service> Endpoint<S> {
             .history_request(topic.history)
             .create()
             .map_err(|e| terr(format!("cannot subscribe to `{}`", topic.name), e))?;
-        Ok(Inlet {
-            subscriber,
-            topic: topic.name,
-            invalid: 0,
-            last_error: None,
-        })
+        Ok(Inlet { subscriber, topic: topic.name, invalid: 0, last_error: None })
     }
 
     /// Sleeps until the inbox is notified, `timeout` passes, or a termination signal comes.
@@ -351,19 +288,14 @@ impl<S: Service> Endpoint<S> {
         match r {
             Ok(_) if notified => Ok(Wake::Event),
             Ok(_) => Ok(Wake::Timeout),
-            Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => {
-                Ok(Wake::Terminate)
-            }
+            Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => Ok(Wake::Terminate),
             Err(e) => Err(terr(format!("{} inbox wait failed", self.role.name()), e)),
         }
     }
 
     /// True once SIGINT or SIGTERM has been received.
     pub fn termination_requested(&self) -> bool {
-        matches!(
-            self.node.wait(Duration::ZERO),
-            Err(NodeWaitFailure::TerminationRequest | NodeWaitFailure::Interrupt)
-        )
+        matches!(self.node.wait(Duration::ZERO), Err(NodeWaitFailure::TerminationRequest | NodeWaitFailure::Interrupt))
     }
 
     /// Removes what dead nodes of this run left behind (a killed peer, say).
@@ -389,17 +321,11 @@ pub struct Outlet<S: Service, T: fmt::Debug + ZeroCopySend + 'static> {
 impl<S: Service, T: fmt::Debug + ZeroCopySend + Copy + 'static> Outlet<S, T> {
     /// Sends a copy of `msg` into shared memory and wakes the subscribers.
     pub fn send(&self, msg: &T) -> Result<(), TransportError> {
-        let sample = self
-            .publisher
-            .loan_uninit()
-            .map_err(|e| terr(format!("cannot loan a sample on `{}`", self.topic), e))?;
-        sample
-            .write_payload(*msg)
-            .send()
-            .map_err(|e| terr(format!("cannot send on `{}`", self.topic), e))?;
+        let sample =
+            self.publisher.loan_uninit().map_err(|e| terr(format!("cannot loan a sample on `{}`", self.topic), e))?;
+        sample.write_payload(*msg).send().map_err(|e| terr(format!("cannot send on `{}`", self.topic), e))?;
         for n in &self.notifiers {
-            n.notify()
-                .map_err(|e| terr(format!("cannot notify subscribers of `{}`", self.topic), e))?;
+            n.notify().map_err(|e| terr(format!("cannot notify subscribers of `{}`", self.topic), e))?;
         }
         Ok(())
     }
@@ -417,11 +343,7 @@ impl<S: Service, T: fmt::Debug + ZeroCopySend + Copy + Validate + 'static> Inlet
     /// The next valid sample, if any has arrived.
     pub fn receive(&mut self) -> Result<Option<T>, TransportError> {
         loop {
-            match self
-                .subscriber
-                .receive()
-                .map_err(|e| terr(format!("cannot receive on `{}`", self.topic), e))?
-            {
+            match self.subscriber.receive().map_err(|e| terr(format!("cannot receive on `{}`", self.topic), e))? {
                 None => return Ok(None),
                 Some(sample) => {
                     let msg: T = *sample.payload();
@@ -461,23 +383,15 @@ pub fn remove_run_files(prefix: &str) -> usize {
         return 0;
     }
     let mut removed = 0;
-    for dir in [
-        "/dev/shm",
-        "/tmp/iceoryx2",
-        "/tmp/iceoryx2/services",
-        "/tmp/iceoryx2/nodes",
-    ] {
+    for dir in ["/dev/shm", "/tmp/iceoryx2", "/tmp/iceoryx2/services", "/tmp/iceoryx2/nodes"] {
         let Ok(entries) = std::fs::read_dir(dir) else {
             continue;
         };
         for e in entries.flatten() {
             if e.file_name().to_string_lossy().starts_with(prefix) {
                 let p = e.path();
-                let ok = if p.is_dir() {
-                    std::fs::remove_dir_all(&p).is_ok()
-                } else {
-                    std::fs::remove_file(&p).is_ok()
-                };
+                let ok =
+                    if p.is_dir() { std::fs::remove_dir_all(&p).is_ok() } else { std::fs::remove_file(&p).is_ok() };
                 removed += ok as usize;
             }
         }
@@ -488,21 +402,11 @@ pub fn remove_run_files(prefix: &str) -> usize {
 /// Files of the run `prefix` present now (for tests and `orchestrator down`).
 pub fn run_files(prefix: &str) -> Vec<std::path::PathBuf> {
     let mut out = Vec::new();
-    for dir in [
-        "/dev/shm",
-        "/tmp/iceoryx2",
-        "/tmp/iceoryx2/services",
-        "/tmp/iceoryx2/nodes",
-    ] {
+    for dir in ["/dev/shm", "/tmp/iceoryx2", "/tmp/iceoryx2/services", "/tmp/iceoryx2/nodes"] {
         let Ok(entries) = std::fs::read_dir(dir) else {
             continue;
         };
-        out.extend(
-            entries
-                .flatten()
-                .filter(|e| e.file_name().to_string_lossy().starts_with(prefix))
-                .map(|e| e.path()),
-        );
+        out.extend(entries.flatten().filter(|e| e.file_name().to_string_lossy().starts_with(prefix)).map(|e| e.path()));
     }
     out
 }
@@ -532,35 +436,12 @@ mod tests {
         let mut inlet = env.subscriber(&topics::CONTROL).unwrap();
         let outlet = orch.publisher(&topics::CONTROL).unwrap();
         assert_eq!(env.wait(Duration::from_millis(10)).unwrap(), Wake::Timeout);
-        outlet
-            .send(&Control {
-                command: 1,
-                last_iteration: 7,
-            })
-            .unwrap();
+        outlet.send(&Control { command: 1, last_iteration: 7 }).unwrap();
         assert_eq!(env.wait(Duration::from_secs(5)).unwrap(), Wake::Event);
-        assert_eq!(
-            inlet.receive().unwrap(),
-            Some(Control {
-                command: 1,
-                last_iteration: 7
-            })
-        );
-        outlet
-            .send(&Control {
-                command: 99,
-                last_iteration: 0,
-            })
-            .unwrap();
-        assert_eq!(
-            inlet.receive().unwrap(),
-            None,
-            "an invalid sample is dropped"
-        );
+        assert_eq!(inlet.receive().unwrap(), Some(Control { command: 1, last_iteration: 7 }));
+        outlet.send(&Control { command: 99, last_iteration: 0 }).unwrap();
+        assert_eq!(inlet.receive().unwrap(), None, "an invalid sample is dropped");
         assert_eq!(inlet.invalid(), 1);
-        assert!(
-            env.subscriber(&topics::STATUS).is_err(),
-            "the topic table says who may subscribe"
-        );
+        assert!(env.subscriber(&topics::STATUS).is_err(), "the topic table says who may subscribe");
     }
 }

@@ -1,0 +1,112 @@
+//! The gait landscape: how the walk task scores many phase sets. The paper's result (the tripod
+//! emerges) is only meaningful if this model makes straight fast walking pay and the tripod is
+//! a real optimum of it; this measures that.
+
+use crate::efficiency::efficiency;
+use crate::gait::{Gait, NAMED_GAITS};
+use crate::robot::{Pose2, RobotSpec};
+use crate::sim::run_episode;
+use mdb_shared::config::Config;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::Serialize;
+use std::f32::consts::{PI, TAU};
+
+/// One evaluated gait.
+#[derive(Debug, Clone, Serialize)]
+pub struct Sample {
+    /// `random`, `binary` (every leg at 0 or π) or a gait name.
+    pub kind: String,
+    pub phases: [f32; 6],
+    pub distance_to_cone: f32,
+    pub efficiency: f32,
+    pub forward: f32,
+    pub lateral: f32,
+    pub heading_change_deg: f32,
+    pub max_tilt_deg: f32,
+}
+
+/// Scores one phase set on the walk task of `cfg`.
+pub fn score(cfg: &Config, phases: [f32; 6], kind: &str) -> Sample {
+    let spec = RobotSpec { friction: cfg.physics.friction, ..RobotSpec::default() };
+    let gait = Gait::new(&cfg.gait, phases);
+    let ep = run_episode(&spec, &cfg.physics, Pose2::default(), &gait, cfg.walk.episode_seconds, |_| false);
+    let cone = [cfg.walk.cone_distance, 0.0];
+    let e = ep.end;
+    Sample {
+        kind: kind.to_string(),
+        phases,
+        distance_to_cone: ((cone[0] - e.x).powi(2) + (cone[1] - e.y).powi(2)).sqrt(),
+        efficiency: efficiency(&ep.path(), cone, cfg.walk.cone_distance),
+        forward: e.x,
+        lateral: e.y,
+        heading_change_deg: e.heading.to_degrees(),
+        max_tilt_deg: ep.max_tilt_deg,
+    }
+}
+
+/// The phase sets of a landscape: the named gaits, the 32 gaits with every leg at 0 or π
+/// (L1 fixed at 0: a common shift is the same gait), and `n` uniform random sets.
+pub fn phase_sets(n: usize, seed: u64) -> Vec<(String, [f32; 6])> {
+    let mut sets: Vec<(String, [f32; 6])> = NAMED_GAITS.iter().map(|g| (g.name.to_string(), g.phases)).collect();
+    for bits in 0..32u32 {
+        let mut p = [0.0; 6];
+        for (leg, v) in p.iter_mut().enumerate().skip(1) {
+            *v = if bits & (1 << (leg - 1)) != 0 { PI } else { 0.0 };
+        }
+        sets.push(("binary".into(), p));
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    for _ in 0..n {
+        sets.push(("random".into(), std::array::from_fn(|_| rng.random_range(0.0..TAU))));
+    }
+    sets
+}
+
+/// Scores every set, on `jobs` threads; the result keeps the order of `sets`.
+pub fn evaluate(cfg: &Config, sets: &[(String, [f32; 6])], jobs: usize) -> Vec<Sample> {
+    let jobs = jobs.clamp(1, 64);
+    let chunk = sets.len().div_ceil(jobs).max(1);
+    std::thread::scope(|s| {
+        let handles: Vec<_> = sets
+            .chunks(chunk)
+            .map(|part| s.spawn(move || part.iter().map(|(k, p)| score(cfg, *p, k)).collect::<Vec<_>>()))
+            .collect();
+        handles.into_iter().flat_map(|h| h.join().unwrap_or_default()).collect()
+    })
+}
+
+/// Quartiles and mean of a set of values.
+#[derive(Debug, Clone, Serialize)]
+pub struct Spread {
+    pub min: f32,
+    pub q1: f32,
+    pub median: f32,
+    pub q3: f32,
+    pub max: f32,
+    pub mean: f32,
+}
+
+pub fn spread(values: &[f32]) -> Spread {
+    let mut v = values.to_vec();
+    v.sort_by(f32::total_cmp);
+    let q = |f: f32| if v.is_empty() { f32::NAN } else { v[((v.len() - 1) as f32 * f).round() as usize] };
+    Spread {
+        min: q(0.0),
+        q1: q(0.25),
+        median: q(0.5),
+        q3: q(0.75),
+        max: q(1.0),
+        mean: v.iter().sum::<f32>() / v.len().max(1) as f32,
+    }
+}
+
+/// Where `sample` ranks among `all` (1 = best) by distance to the cone (lower is better).
+pub fn rank_by_distance(all: &[Sample], sample: &Sample) -> usize {
+    1 + all.iter().filter(|s| s.distance_to_cone < sample.distance_to_cone).count()
+}
+
+/// Where `sample` ranks among `all` (1 = best) by efficiency (higher is better).
+pub fn rank_by_efficiency(all: &[Sample], sample: &Sample) -> usize {
+    1 + all.iter().filter(|s| s.efficiency > sample.efficiency).count()
+}

@@ -1,0 +1,258 @@
+//! A Hermes-II-like hexapod in rapier3d (Sec. 4.1, Fig. 2).
+//!
+//! Z is up, +X is forward, +Y is left. A 0.40 × 0.20 × 0.05 m body of 1.5 kg carries six legs,
+//! three a side, named L1 L2 L3 / R1 R2 R3 from front to rear. Each leg is a chain of two
+//! revolute joints driven by PD position motors:
+//!
+//! * **swing**, about the vertical axis at the hip: positive = foot forward;
+//! * **lift**, about the leg's horizontal (fore-aft) axis at the end of a 4 cm coxa:
+//!   positive = foot up;
+//!
+//! then a rigid leg that goes 6 cm out and 10 cm down to a 12 mm foot sphere, the only part of
+//! a leg that touches the ground. The body box collides with the ground too, so a gait that
+//! lets the body sag is charged for it by friction.
+//!
+//! The robot is one multibody with the body as its dynamic root: rapier's impulse joints let
+//! these light links sag and creep, multibody joints do not (measured, see NOTES.md). Motors
+//! are force-based, so the gains are physical (N·m/rad, N·m·s/rad).
+
+use rapier3d::prelude::*;
+
+/// Leg order everywhere in this project.
+pub const LEG_NAMES: [&str; 6] = ["L1", "L2", "L3", "R1", "R2", "R3"];
+
+/// Dimensions, masses and motor gains of the robot.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RobotSpec {
+    /// Half extents of the body box (m).
+    pub body_half: [f32; 3],
+    pub body_mass: f32,
+    /// Hip positions along the body, front to rear (m); hips are at ±body_half[1] sideways.
+    pub hip_x: [f32; 3],
+    pub coxa_length: f32,
+    pub coxa_mass: f32,
+    /// The rigid leg: out from the lift joint, then down to the foot centre.
+    pub leg_out: f32,
+    pub leg_down: f32,
+    pub leg_mass: f32,
+    pub foot_radius: f32,
+    pub friction: f32,
+    /// PD gains of every joint motor and its torque limit.
+    pub kp: f32,
+    pub kd: f32,
+    pub max_torque: f32,
+}
+
+impl Default for RobotSpec {
+    fn default() -> Self {
+        Self {
+            body_half: [0.20, 0.10, 0.025],
+            body_mass: 1.5,
+            hip_x: [0.15, 0.0, -0.15],
+            coxa_length: 0.04,
+            coxa_mass: 0.03,
+            leg_out: 0.06,
+            leg_down: 0.10,
+            leg_mass: 0.05,
+            foot_radius: 0.012,
+            friction: 1.0,
+            kp: 15.0,
+            kd: 0.3,
+            max_torque: 2.0,
+        }
+    }
+}
+
+impl RobotSpec {
+    /// Height of the body centre when standing on straight legs, with 2 mm of clearance.
+    pub fn standing_height(&self) -> f32 {
+        self.leg_down + self.foot_radius + 0.002
+    }
+    /// Horizontal distance from the swing axis to the foot: the lever of a stride.
+    pub fn stride_radius(&self) -> f32 {
+        self.coxa_length + self.leg_out
+    }
+    pub fn total_mass(&self) -> f32 {
+        self.body_mass + 6.0 * (self.coxa_mass + self.leg_mass)
+    }
+    /// Where leg `i` (0..6, order [`LEG_NAMES`]) is attached, in the body frame, and which
+    /// side it is on (+1 left, −1 right).
+    pub fn hip(&self, leg: usize) -> (Vector, f32) {
+        let side = if leg < 3 { 1.0 } else { -1.0 };
+        (Vector::new(self.hip_x[leg % 3], side * self.body_half[1], 0.0), side)
+    }
+}
+
+/// Where to put the robot: position on the ground and heading (rad, about +Z).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Pose2 {
+    pub x: f32,
+    pub y: f32,
+    pub heading: f32,
+}
+
+/// Handles of one leg's parts.
+#[derive(Debug, Clone, Copy)]
+pub struct Leg {
+    pub coxa: RigidBodyHandle,
+    pub leg: RigidBodyHandle,
+    pub swing: MultibodyJointHandle,
+    pub lift: MultibodyJointHandle,
+}
+
+/// The robot in a world: the body and its six legs.
+#[derive(Debug, Clone)]
+pub struct Hexapod {
+    pub body: RigidBodyHandle,
+    pub legs: [Leg; 6],
+    pub spec: RobotSpec,
+}
+
+const ROBOT: Group = Group::GROUP_1;
+const GROUND: Group = Group::GROUP_2;
+
+fn robot_groups() -> InteractionGroups {
+    InteractionGroups::new(ROBOT, GROUND, InteractionTestMode::And)
+}
+
+/// Mass carriers that must not collide with anything.
+fn ghost() -> InteractionGroups {
+    InteractionGroups::new(Group::NONE, Group::NONE, InteractionTestMode::And)
+}
+
+/// A world with gravity along −Z and a flat ground of the given friction.
+pub fn ground_world(dt: f32, solver_iterations: usize, friction: f32) -> PhysicsWorld {
+    let mut world = PhysicsWorld::new();
+    world.gravity = Vector::new(0.0, 0.0, -9.81);
+    world.integration_parameters.dt = dt;
+    world.integration_parameters.num_solver_iterations = solver_iterations;
+    let ground = ColliderBuilder::cuboid(50.0, 50.0, 0.5)
+        .translation(Vector::new(0.0, 0.0, -0.5))
+        .friction(friction)
+        .collision_groups(InteractionGroups::new(GROUND, ROBOT, InteractionTestMode::And));
+    world.insert_collider(ground, None);
+    world
+}
+
+fn motor(axis: Vector, anchor: Vector, spec: &RobotSpec) -> RevoluteJointBuilder {
+    RevoluteJointBuilder::new(axis)
+        .local_anchor1(anchor)
+        .local_anchor2(Vector::ZERO)
+        .motor_model(MotorModel::ForceBased)
+        .motor_position(0.0, spec.kp, spec.kd)
+        .motor_max_force(spec.max_torque)
+}
+
+impl Hexapod {
+    /// Builds the robot standing at `pose` in `world`.
+    pub fn build(world: &mut PhysicsWorld, spec: &RobotSpec, pose: Pose2) -> Self {
+        let rot = Rotation::from_rotation_z(pose.heading);
+        let origin = Vector::new(pose.x, pose.y, spec.standing_height());
+        let [hx, hy, hz] = spec.body_half;
+        let body = world.insert_body(
+            RigidBodyBuilder::dynamic().translation(origin).rotation(Vector::new(0.0, 0.0, pose.heading)).can_sleep(false),
+        );
+        world.insert_collider(
+            ColliderBuilder::cuboid(hx, hy, hz).mass(spec.body_mass).friction(spec.friction).collision_groups(robot_groups()),
+            Some(body),
+        );
+        let legs = std::array::from_fn(|i| {
+            let (hip, side) = spec.hip(i);
+            let hip_world = origin + rot * hip;
+            let coxa = world.insert_body(RigidBodyBuilder::dynamic().translation(hip_world).rotation(Vector::new(0.0, 0.0, pose.heading)).can_sleep(false));
+            world.insert_collider(
+                ColliderBuilder::ball(0.01)
+                    .translation(Vector::new(0.0, side * spec.coxa_length / 2.0, 0.0))
+                    .mass(spec.coxa_mass)
+                    .collision_groups(ghost()),
+                Some(coxa),
+            );
+            // Swing about −Z on the left, +Z on the right: positive swing moves the foot forward.
+            let swing = world
+                .multibody_joints
+                .insert(body, coxa, motor(Vector::new(0.0, 0.0, -side), hip, spec), true)
+                .expect("a new body and a new coxa always form a valid chain");
+            let knee = Vector::new(0.0, side * spec.coxa_length, 0.0);
+            let leg = world.insert_body(
+                RigidBodyBuilder::dynamic().translation(hip_world + rot * knee).rotation(Vector::new(0.0, 0.0, pose.heading)).can_sleep(false),
+            );
+            world.insert_collider(
+                ColliderBuilder::ball(0.01)
+                    .translation(Vector::new(0.0, side * spec.leg_out / 2.0, -spec.leg_down / 2.0))
+                    .mass(spec.leg_mass)
+                    .collision_groups(ghost()),
+                Some(leg),
+            );
+            world.insert_collider(
+                ColliderBuilder::ball(spec.foot_radius)
+                    .translation(Vector::new(0.0, side * spec.leg_out, -spec.leg_down))
+                    .mass(0.002)
+                    .friction(spec.friction)
+                    .collision_groups(robot_groups()),
+                Some(leg),
+            );
+            // Lift about +X on the left, −X on the right: positive lift raises the foot.
+            let lift = world
+                .multibody_joints
+                .insert(coxa, leg, motor(Vector::new(side, 0.0, 0.0), knee, spec), true)
+                .expect("a new coxa and a new leg always form a valid chain");
+            Leg { coxa, leg, swing, lift }
+        });
+        Self { body, legs, spec: spec.clone() }
+    }
+
+    /// Sets the motor targets of every leg: `(swing, lift)` in rad.
+    pub fn set_targets(&self, world: &mut PhysicsWorld, targets: &[(f32, f32); 6]) {
+        for (leg, &(swing, lift)) in self.legs.iter().zip(targets) {
+            for (joint, target) in [(leg.swing, swing), (leg.lift, lift)] {
+                if let Some((mb, link)) = world.multibody_joints.get_mut(joint) {
+                    if let Some(l) = mb.link_mut(link) {
+                        l.joint.data.set_motor_position(JointAxis::AngX, target, self.spec.kp, self.spec.kd);
+                    }
+                }
+            }
+        }
+    }
+
+    /// Body position and heading on the ground plane.
+    pub fn pose(&self, world: &PhysicsWorld) -> Pose2 {
+        let b = &world.bodies[self.body];
+        let t = b.translation();
+        let q = b.rotation();
+        let heading = (2.0 * (q.w * q.z + q.x * q.y)).atan2(1.0 - 2.0 * (q.y * q.y + q.z * q.z));
+        Pose2 { x: t.x, y: t.y, heading }
+    }
+
+    /// Angle between the body's up axis and the world's (deg).
+    pub fn tilt_deg(&self, world: &PhysicsWorld) -> f32 {
+        let up = *world.bodies[self.body].rotation() * Vector::Z;
+        up.z.clamp(-1.0, 1.0).acos().to_degrees()
+    }
+
+    /// Height of the body centre (m).
+    pub fn height(&self, world: &PhysicsWorld) -> f32 {
+        world.bodies[self.body].translation().z
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_robot_stands_still_without_sagging_or_creeping() {
+        let spec = RobotSpec::default();
+        assert!((spec.total_mass() - 1.98).abs() < 1e-4);
+        let mut world = ground_world(1.0 / 120.0, 1, 1.0);
+        let robot = Hexapod::build(&mut world, &spec, Pose2::default());
+        for _ in 0..240 {
+            robot.set_targets(&mut world, &[(0.0, 0.0); 6]);
+            world.step();
+        }
+        let p = robot.pose(&world);
+        let h = robot.height(&world);
+        assert!(p.x.abs() < 0.005 && p.y.abs() < 0.005, "crept to {p:?}");
+        assert!(h > spec.standing_height() - 0.02, "sagged to {h}");
+        assert!(robot.tilt_deg(&world) < 2.0);
+    }
+}

@@ -1,0 +1,280 @@
+//! The two tasks of the paper as an environment the mechanism acts on: it senses, it applies a
+//! strategy, it senses again and feels an internal state.
+//!
+//! **Walk** (Sec. 4.2). Every iteration the robot starts at the origin facing +X with a cone
+//! `cone_distance` (1 m) ahead, and walks for `episode_seconds` (13 s) with the six phases of
+//! the strategy. Sensed: the distance to the cone. Internal state: that distance, to be
+//! minimised. Frequency 0.5 Hz and swing amplitude 0.4 rad are chosen so that the best gait
+//! just reaches the cone at the end of the episode: a triangle-swing tripod covers ≈ 0.99 m in
+//! 13 s (the no-slip cap is 4·r·f·sin A·T = 4·0.10·0.5·sin 0.4·13 = 1.01 m), so the distance left
+//! at the end measures speed and straightness together; a faster gait would overshoot and be
+//! punished for it, a slower one could not separate good gaits from perfect ones.
+//!
+//! **Turn** (Sec. 4.3). The tripod is fixed; the strategy is the amplitude of turn in [-1, 1]
+//! (see [`crate::gait::Gait::with_turn`]). A cone stands at a random point of the semicircle in
+//! front of the robot, 0.5–1.0 m away. Every iteration is one bout of `bout_seconds` (4 s, two
+//! strides at 0.5 Hz, ≈ 0.3 m: a cone needs several bouts, so the robot must keep re-aiming).
+//! The bout ends early when the robot comes within `reach_radius` of the cone. Then, if the
+//! cone is within `reach_radius` (reached) or beyond `lose_radius` (lost), it is moved to a
+//! new random point in front of the robot. The robot's pose carries over between bouts: each
+//! bout rebuilds the robot standing at the previous bout's end pose (legs reset, so a bout
+//! starts with the same 0.5 s ramp; this keeps a bout a pure function of pose and strategy,
+//! which checkpoints and restarts rely on). Sensed: distance (m) and angle (rad, positive =
+//! cone to the left). Internal state I = 1 − d / lose_radius − |angle| / π: maximal (1) at zero
+//! distance and angle.
+//!
+//! **Sensor.** The paper's virtual sensor [12] gives distance (and angle) from the legs'
+//! infrared readings; we read them from the simulation, plus Gaussian noise of configurable
+//! deviation (default 0: the paper reports the virtual sensor as its clean input and gives no
+//! noise figure).
+
+use crate::efficiency::efficiency;
+use crate::gait::{wrap_pi, Gait};
+use crate::robot::{Pose2, RobotSpec};
+use crate::sim::{run_episode, Episode};
+use mdb_shared::config::Config;
+use mdb_shared::messages::ConeEvent;
+use mdb_shared::task::Task;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use std::f32::consts::PI;
+
+/// What an environment must remember to resume exactly where it was.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EnvironmentState {
+    /// Iterations completed.
+    pub iteration: u64,
+    pub pose: [f32; 3],
+    pub cone: [f32; 2],
+    pub rng: ChaCha8Rng,
+    /// Turn task: cones reached and lost so far.
+    pub reached: u64,
+    pub lost: u64,
+}
+
+/// The result of applying one strategy.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Outcome {
+    pub before: Vec<f32>,
+    pub after: Vec<f32>,
+    pub internal_state: f32,
+    pub efficiency: f32,
+    /// True distance to the cone at the end of the episode (no noise).
+    pub distance_to_cone: f32,
+    /// The cone during the episode.
+    pub cone: [f32; 2],
+    pub cone_event: ConeEvent,
+    pub episode: Episode,
+}
+
+/// The environment of Fig. 1: robot, cone, sensor and the internal state.
+pub struct Environment {
+    cfg: Config,
+    spec: RobotSpec,
+    state: EnvironmentState,
+    /// The perception the next strategy will start from.
+    before: Vec<f32>,
+}
+
+impl Environment {
+    /// A new environment for `cfg.task`, seeded from `cfg.seed`.
+    pub fn new(cfg: &Config) -> Self {
+        let spec = RobotSpec { friction: cfg.physics.friction, ..RobotSpec::default() };
+        let rng = ChaCha8Rng::seed_from_u64(cfg.seed ^ 0x454e_5649_524f_4e4d);
+        let state = EnvironmentState { iteration: 0, pose: [0.0; 3], cone: [cfg.walk.cone_distance, 0.0], rng, reached: 0, lost: 0 };
+        let mut env = Self { cfg: cfg.clone(), spec, state, before: Vec::new() };
+        if cfg.task == Task::Turn {
+            env.place_cone();
+        }
+        env.before = env.sense();
+        env
+    }
+
+    /// Resumes from a saved state.
+    pub fn restore(cfg: &Config, state: EnvironmentState) -> Self {
+        let mut env = Self::new(cfg);
+        env.state = state;
+        env.before = env.sense();
+        env
+    }
+
+    pub fn state(&self) -> &EnvironmentState {
+        &self.state
+    }
+    pub fn task(&self) -> Task {
+        self.cfg.task
+    }
+    /// What the robot senses now: the perception the next strategy starts from.
+    pub fn perception(&self) -> &[f32] {
+        &self.before
+    }
+
+    fn pose(&self) -> Pose2 {
+        Pose2 { x: self.state.pose[0], y: self.state.pose[1], heading: self.state.pose[2] }
+    }
+
+    fn gaussian(&mut self, sigma: f32) -> f32 {
+        if sigma <= 0.0 {
+            return 0.0;
+        }
+        let u1: f32 = 1.0 - self.state.rng.random::<f32>();
+        let u2: f32 = self.state.rng.random::<f32>();
+        sigma * (-2.0 * u1.ln()).sqrt() * (2.0 * PI * u2).cos()
+    }
+
+    /// True distance and bearing (rad, + = left) of the cone from pose `p`.
+    fn geometry(&self, p: Pose2) -> (f32, f32) {
+        let (dx, dy) = (self.state.cone[0] - p.x, self.state.cone[1] - p.y);
+        ((dx * dx + dy * dy).sqrt(), wrap_pi(dy.atan2(dx) - p.heading))
+    }
+
+    /// The virtual sensor: distance (and angle for turn), with noise.
+    fn sense(&mut self) -> Vec<f32> {
+        let (d, a) = self.geometry(self.pose());
+        let d = (d + self.gaussian(self.cfg.sensor.distance_noise)).max(0.0);
+        match self.cfg.task {
+            Task::Walk => vec![d],
+            Task::Turn => {
+                let a = wrap_pi(a + self.gaussian(self.cfg.sensor.angle_noise));
+                vec![d, a]
+            }
+        }
+    }
+
+    fn internal_state(&self, sensed: &[f32]) -> f32 {
+        match self.cfg.task {
+            Task::Walk => sensed[0],
+            Task::Turn => 1.0 - sensed[0] / self.cfg.turn.lose_radius - sensed[1].abs() / PI,
+        }
+    }
+
+    /// Puts the cone at a random point of the semicircle in front of the robot.
+    fn place_cone(&mut self) {
+        let t = &self.cfg.turn;
+        let d = self.state.rng.random_range(t.min_distance..=t.max_distance);
+        let a = self.state.rng.random_range(-PI / 2.0..=PI / 2.0);
+        let p = self.pose();
+        self.state.cone = [p.x + d * (p.heading + a).cos(), p.y + d * (p.heading + a).sin()];
+    }
+
+    /// Distance a bout of the fixed gait covers at most (the no-slip cap), m.
+    fn bout_reach(&self) -> f32 {
+        let g = &self.cfg.gait;
+        4.0 * self.spec.stride_radius() * g.frequency * g.amplitude.sin() * self.cfg.turn.bout_seconds
+    }
+
+    /// Applies a strategy for one episode (walk) or bout (turn). Genes: six phases (walk) or
+    /// the amplitude of turn (turn); the caller has validated their count and finiteness.
+    pub fn apply(&mut self, genes: &[f32]) -> Outcome {
+        let before = std::mem::take(&mut self.before);
+        let cone = self.state.cone;
+        let start = self.pose();
+        let (episode, norm) = match self.cfg.task {
+            Task::Walk => {
+                let mut phases = [0.0; 6];
+                phases.iter_mut().zip(genes).for_each(|(p, g)| *p = *g);
+                let gait = Gait::new(&self.cfg.gait, phases);
+                (run_episode(&self.spec, &self.cfg.physics, start, &gait, self.cfg.walk.episode_seconds, |_| false), self.cfg.walk.cone_distance)
+            }
+            Task::Turn => {
+                let gait = Gait::new(&self.cfg.gait, self.cfg.turn.phases).with_turn(genes.first().copied().unwrap_or(0.0).clamp(-1.0, 1.0));
+                let reach = self.cfg.turn.reach_radius;
+                let (d0, _) = self.geometry(start);
+                let ep = run_episode(&self.spec, &self.cfg.physics, start, &gait, self.cfg.turn.bout_seconds, |p| {
+                    let (dx, dy) = (cone[0] - p.x, cone[1] - p.y);
+                    (dx * dx + dy * dy).sqrt() < reach
+                });
+                (ep, (d0 - reach).min(self.bout_reach()).max(0.05))
+            }
+        };
+        let eff = efficiency(&episode.path(), cone, norm);
+        let end = episode.end;
+        self.state.pose = match self.cfg.task {
+            Task::Walk => [0.0, 0.0, 0.0],
+            Task::Turn => [end.x, end.y, end.heading],
+        };
+        let (true_d, _) = self.geometry(end);
+        // Sense at the end of the episode, from where the robot stopped.
+        let saved_pose = self.state.pose;
+        self.state.pose = [end.x, end.y, end.heading];
+        let after = self.sense();
+        self.state.pose = saved_pose;
+        let internal_state = self.internal_state(&after);
+        let mut cone_event = ConeEvent::None;
+        if self.cfg.task == Task::Turn {
+            if true_d < self.cfg.turn.reach_radius {
+                cone_event = ConeEvent::Reached;
+                self.state.reached += 1;
+            } else if true_d > self.cfg.turn.lose_radius {
+                cone_event = ConeEvent::Lost;
+                self.state.lost += 1;
+            }
+            if cone_event != ConeEvent::None {
+                self.place_cone();
+            }
+        }
+        self.state.iteration += 1;
+        self.before = self.sense();
+        Outcome { before, after, internal_state, efficiency: eff, distance_to_cone: true_d, cone, cone_event, episode }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn turn_cfg() -> Config {
+        let mut c = Config::paper(Task::Turn);
+        c.seed = 3;
+        c
+    }
+
+    #[test]
+    fn walk_resets_every_iteration_and_senses_the_cone_at_one_metre() {
+        let cfg = Config::paper(Task::Walk);
+        let mut env = Environment::new(&cfg);
+        assert_eq!(env.perception(), &[1.0]);
+        let o = env.apply(&crate::gait::NAMED_GAITS[0].phases);
+        assert_eq!(o.before, vec![1.0]);
+        assert!((o.internal_state - o.after[0]).abs() < 1e-6, "walk: I is the distance");
+        assert_eq!(env.perception(), &[1.0], "the robot is back at the start");
+    }
+
+    #[test]
+    fn turn_moves_the_cone_when_reached_and_when_lost() {
+        let cfg = turn_cfg();
+        // Lost: walk straight away from a cone placed behind the robot.
+        let mut env = Environment::new(&cfg);
+        env.state.cone = [-0.9, 0.0];
+        let lost = env.apply(&[0.0]);
+        assert_eq!(lost.cone_event, ConeEvent::Lost);
+        assert_ne!(env.state().cone, [-0.9, 0.0]);
+        assert_eq!(env.state().lost, 1);
+        // Reached: a cone just ahead.
+        let mut env = Environment::new(&cfg);
+        env.state.cone = [0.25, 0.0];
+        let reached = env.apply(&[0.0]);
+        assert_eq!(reached.cone_event, ConeEvent::Reached);
+        assert!(reached.episode.seconds < cfg.turn.bout_seconds, "the bout ends at the cone");
+        let p = env.state().pose;
+        let (d, a) = env.geometry(Pose2 { x: p[0], y: p[1], heading: p[2] });
+        assert!((cfg.turn.min_distance - 1e-4..=cfg.turn.max_distance + 1e-4).contains(&d), "new cone at {d} m");
+        assert!(a.abs() <= PI / 2.0 + 1e-4, "new cone in front, at {a} rad");
+        assert_eq!(env.perception()[0], d);
+    }
+
+    #[test]
+    fn the_pose_carries_over_between_bouts_and_state_restores() {
+        let cfg = turn_cfg();
+        let mut env = Environment::new(&cfg);
+        env.state.cone = [0.9, 0.3];
+        env.apply(&[0.3]);
+        let mid = env.state().clone();
+        assert!(mid.pose[0] > 0.1, "the robot moved and stays where it stopped: {:?}", mid.pose);
+        let a = env.apply(&[-0.2]);
+        let mut again = Environment::restore(&cfg, mid);
+        let b = again.apply(&[-0.2]);
+        assert_eq!(a, b, "a restored environment does exactly what the original did");
+    }
+}
