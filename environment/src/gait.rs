@@ -83,7 +83,10 @@ pub const NAMED_GAITS: [NamedGait; 5] = [
     // L1, R2, L3 together; R1, L2, R3 half a cycle later.
     NamedGait { name: "tripod", phases: [0.0, PI, 0.0, PI, 0.0, PI] },
     // Each side a back-to-front wave a third of a cycle apart; the sides half a cycle apart.
-    NamedGait { name: "ripple", phases: [0.0, 2.0 * PI / 3.0, 4.0 * PI / 3.0, PI, PI + 2.0 * PI / 3.0, PI + 4.0 * PI / 3.0] },
+    NamedGait {
+        name: "ripple",
+        phases: [0.0, 2.0 * PI / 3.0, 4.0 * PI / 3.0, PI, PI + 2.0 * PI / 3.0, PI + 4.0 * PI / 3.0],
+    },
     // One leg after another, a sixth of a cycle apart: L1 L2 L3 then R1 R2 R3.
     NamedGait { name: "wave", phases: [0.0, PI / 3.0, 2.0 * PI / 3.0, PI, 4.0 * PI / 3.0, 5.0 * PI / 3.0] },
     // Both sides alternate: all left legs together, all right legs half a cycle later.
@@ -109,7 +112,8 @@ pub fn wrap_pi(a: f32) -> f32 {
 /// Largest per-leg phase difference (rad) between `phases` and `gait`, after the common shift
 /// that best aligns them (the circular mean of the differences).
 pub fn phase_distance(phases: &[f32; 6], gait: &[f32; 6]) -> f32 {
-    let (s, c) = phases.iter().zip(gait).fold((0.0f32, 0.0f32), |(s, c), (p, g)| (s + (p - g).sin(), c + (p - g).cos()));
+    let (s, c) =
+        phases.iter().zip(gait).fold((0.0f32, 0.0f32), |(s, c), (p, g)| (s + (p - g).sin(), c + (p - g).cos()));
     let shift = s.atan2(c);
     phases.iter().zip(gait).map(|(p, g)| wrap_pi(p - g - shift).abs()).fold(0.0, f32::max)
 }

@@ -15,6 +15,7 @@
 pub mod efficiency;
 pub mod gait;
 pub mod landscape;
+pub mod node;
 pub mod robot;
 pub mod sim;
 pub mod tasks;

@@ -25,8 +25,8 @@ enum Command {
     TryGait(TryGait),
     /// Score many gaits on the walk task and say where the tripod ranks.
     Landscape(Landscape),
-    // JOIN_PLACEHOLDER
-    // RUN_PLACEHOLDER
+    /// Join a run's cycle over iceoryx2 (started by the orchestrator).
+    Run(mdb_shared::node::RunArgs),
 }
 
 #[derive(clap::Args)]
@@ -135,7 +135,15 @@ fn try_gait(a: TryGait) -> Result<(), String> {
     if a.json {
         println!("{out}");
     } else {
-        for k in ["final_x", "final_y", "heading_change_deg", "distance_to_cone", "efficiency", "max_tilt_deg", "sim_s_per_wall_s"] {
+        for k in [
+            "final_x",
+            "final_y",
+            "heading_change_deg",
+            "distance_to_cone",
+            "efficiency",
+            "max_tilt_deg",
+            "sim_s_per_wall_s",
+        ] {
             println!("{k:>20}: {}", out[k]);
         }
     }
@@ -152,7 +160,13 @@ fn run_landscape(a: Landscape) -> Result<(), String> {
     let all = landscape::evaluate(&cfg, &sets, a.jobs);
     let wall = t0.elapsed().as_secs_f64();
     let random: Vec<_> = all.iter().filter(|s| s.kind == "random").cloned().collect();
-    println!("walk landscape: {} random + {} structured gaits, {:.1} s wall ({} threads)", random.len(), all.len() - random.len(), wall, a.jobs);
+    println!(
+        "walk landscape: {} random + {} structured gaits, {:.1} s wall ({} threads)",
+        random.len(),
+        all.len() - random.len(),
+        wall,
+        a.jobs
+    );
     for (name, f) in [
         ("distance to cone (m)", (|s: &landscape::Sample| s.distance_to_cone) as fn(&landscape::Sample) -> f32),
         ("efficiency", |s| s.efficiency),
@@ -166,7 +180,17 @@ fn run_landscape(a: Landscape) -> Result<(), String> {
             sp.min, sp.q1, sp.median, sp.q3, sp.max, sp.mean
         );
     }
-    println!("  {:<8} {:>9} {:>7} {:>8} {:>8} {:>8} {:>7}  rank(dist) rank(eff) of {}", "gait", "dist", "eff", "fwd", "lat", "head°", "tilt°", all.len());
+    println!(
+        "  {:<8} {:>9} {:>7} {:>8} {:>8} {:>8} {:>7}  rank(dist) rank(eff) of {}",
+        "gait",
+        "dist",
+        "eff",
+        "fwd",
+        "lat",
+        "head°",
+        "tilt°",
+        all.len()
+    );
     let mut best: Vec<&landscape::Sample> = all.iter().collect();
     best.sort_by(|a, b| a.distance_to_cone.total_cmp(&b.distance_to_cone));
     let named: Vec<&landscape::Sample> = all.iter().filter(|s| s.kind != "random" && s.kind != "binary").collect();
@@ -194,11 +218,12 @@ fn run_landscape(a: Landscape) -> Result<(), String> {
 }
 
 fn main() -> ExitCode {
+    iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
     let cli = Cli::parse();
     let r = match cli.command {
         Command::TryGait(a) => try_gait(a),
         Command::Landscape(a) => run_landscape(a),
-
+        Command::Run(a) => mdb_environment::node::main(a),
     };
     match r {
         Ok(()) => ExitCode::SUCCESS,

@@ -150,16 +150,27 @@ impl Hexapod {
         let origin = Vector::new(pose.x, pose.y, spec.standing_height());
         let [hx, hy, hz] = spec.body_half;
         let body = world.insert_body(
-            RigidBodyBuilder::dynamic().translation(origin).rotation(Vector::new(0.0, 0.0, pose.heading)).can_sleep(false),
+            RigidBodyBuilder::dynamic()
+                .translation(origin)
+                .rotation(Vector::new(0.0, 0.0, pose.heading))
+                .can_sleep(false),
         );
         world.insert_collider(
-            ColliderBuilder::cuboid(hx, hy, hz).mass(spec.body_mass).friction(spec.friction).collision_groups(robot_groups()),
+            ColliderBuilder::cuboid(hx, hy, hz)
+                .mass(spec.body_mass)
+                .friction(spec.friction)
+                .collision_groups(robot_groups()),
             Some(body),
         );
         let legs = std::array::from_fn(|i| {
             let (hip, side) = spec.hip(i);
             let hip_world = origin + rot * hip;
-            let coxa = world.insert_body(RigidBodyBuilder::dynamic().translation(hip_world).rotation(Vector::new(0.0, 0.0, pose.heading)).can_sleep(false));
+            let coxa = world.insert_body(
+                RigidBodyBuilder::dynamic()
+                    .translation(hip_world)
+                    .rotation(Vector::new(0.0, 0.0, pose.heading))
+                    .can_sleep(false),
+            );
             world.insert_collider(
                 ColliderBuilder::ball(0.01)
                     .translation(Vector::new(0.0, side * spec.coxa_length / 2.0, 0.0))
@@ -174,7 +185,10 @@ impl Hexapod {
                 .expect("a new body and a new coxa always form a valid chain");
             let knee = Vector::new(0.0, side * spec.coxa_length, 0.0);
             let leg = world.insert_body(
-                RigidBodyBuilder::dynamic().translation(hip_world + rot * knee).rotation(Vector::new(0.0, 0.0, pose.heading)).can_sleep(false),
+                RigidBodyBuilder::dynamic()
+                    .translation(hip_world + rot * knee)
+                    .rotation(Vector::new(0.0, 0.0, pose.heading))
+                    .can_sleep(false),
             );
             world.insert_collider(
                 ColliderBuilder::ball(0.01)

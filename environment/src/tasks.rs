@@ -82,7 +82,14 @@ impl Environment {
     pub fn new(cfg: &Config) -> Self {
         let spec = RobotSpec { friction: cfg.physics.friction, ..RobotSpec::default() };
         let rng = ChaCha8Rng::seed_from_u64(cfg.seed ^ 0x454e_5649_524f_4e4d);
-        let state = EnvironmentState { iteration: 0, pose: [0.0; 3], cone: [cfg.walk.cone_distance, 0.0], rng, reached: 0, lost: 0 };
+        let state = EnvironmentState {
+            iteration: 0,
+            pose: [0.0; 3],
+            cone: [cfg.walk.cone_distance, 0.0],
+            rng,
+            reached: 0,
+            lost: 0,
+        };
         let mut env = Self { cfg: cfg.clone(), spec, state, before: Vec::new() };
         if cfg.task == Task::Turn {
             env.place_cone();
@@ -175,10 +182,14 @@ impl Environment {
                 let mut phases = [0.0; 6];
                 phases.iter_mut().zip(genes).for_each(|(p, g)| *p = *g);
                 let gait = Gait::new(&self.cfg.gait, phases);
-                (run_episode(&self.spec, &self.cfg.physics, start, &gait, self.cfg.walk.episode_seconds, |_| false), self.cfg.walk.cone_distance)
+                (
+                    run_episode(&self.spec, &self.cfg.physics, start, &gait, self.cfg.walk.episode_seconds, |_| false),
+                    self.cfg.walk.cone_distance,
+                )
             }
             Task::Turn => {
-                let gait = Gait::new(&self.cfg.gait, self.cfg.turn.phases).with_turn(genes.first().copied().unwrap_or(0.0).clamp(-1.0, 1.0));
+                let gait = Gait::new(&self.cfg.gait, self.cfg.turn.phases)
+                    .with_turn(genes.first().copied().unwrap_or(0.0).clamp(-1.0, 1.0));
                 let reach = self.cfg.turn.reach_radius;
                 let (d0, _) = self.geometry(start);
                 let ep = run_episode(&self.spec, &self.cfg.physics, start, &gait, self.cfg.turn.bout_seconds, |p| {

@@ -1,1 +1,247 @@
-pub fn x() {}
+//! The orchestrator: starts the four roles of Fig. 1 (as processes over `ipc::Service`, or as
+//! threads over `local::Service`), drives the cycle, watches the roles and records the run.
+//!
+//! * [`cycle`]: the driver, generic over the transport;
+//! * [`children`]: the roles as child processes or as threads;
+//! * [`record`]: the run directory and its files;
+//! * [`procs`]: CPU and memory from `/proc`;
+//! * [`up`], [`status`], [`down`]: the commands.
+
+pub mod children;
+pub mod cycle;
+pub mod procs;
+pub mod record;
+
+use iceoryx2::prelude::{ipc, local};
+use mdb_shared::config::Config;
+use mdb_shared::task::Task;
+use mdb_shared::transport::{new_prefix, remove_run_files};
+use serde_json::{json, Value};
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+/// What `orchestrator up` was asked for.
+#[derive(Debug, Clone, Default)]
+pub struct UpOptions {
+    pub task: Option<Task>,
+    pub iterations: Option<u64>,
+    pub seed: Option<u64>,
+    pub config: Option<PathBuf>,
+    pub run_dir: Option<PathBuf>,
+    pub in_process: bool,
+}
+
+/// The experiment of a run: the file (or the paper's default), then the command-line overrides.
+pub fn effective_config(o: &UpOptions) -> Result<Config, String> {
+    let mut cfg = match &o.config {
+        Some(p) => Config::load(p).map_err(|e| e.to_string())?,
+        None => Config::paper(o.task.unwrap_or(Task::Walk)),
+    };
+    if let Some(t) = o.task {
+        if o.config.is_some() && t != cfg.task {
+            return Err(format!("--task {} contradicts task = \"{}\" in the config file", t.name(), cfg.task.name()));
+        }
+    }
+    if let Some(n) = o.iterations {
+        cfg.iterations = n;
+    }
+    if let Some(s) = o.seed {
+        cfg.seed = s;
+    }
+    cfg.validate().map_err(|e| format!("{e} (after command-line overrides)"))?;
+    Ok(cfg)
+}
+
+fn timestamp() -> String {
+    let now = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0)
+        as libc::time_t;
+    // SAFETY: localtime_r writes only into `tm`, which lives on this stack frame.
+    let mut tm: libc::tm = unsafe { std::mem::zeroed() };
+    unsafe { libc::localtime_r(&now, &mut tm) };
+    format!(
+        "{:04}{:02}{:02}-{:02}{:02}{:02}",
+        tm.tm_year + 1900,
+        tm.tm_mon + 1,
+        tm.tm_mday,
+        tm.tm_hour,
+        tm.tm_min,
+        tm.tm_sec
+    )
+}
+
+fn default_run_dir(cfg: &Config) -> PathBuf {
+    let base = PathBuf::from("runs").join(format!("{}-{}-seed{}", timestamp(), cfg.task.name(), cfg.seed));
+    let mut dir = base.clone();
+    let mut n = 2;
+    while dir.exists() {
+        dir = PathBuf::from(format!("{}-{n}", base.display()));
+        n += 1;
+    }
+    dir
+}
+
+/// Where runs register their prefix, so the next `up` can clean up after a run whose
+/// orchestrator was killed.
+fn registry() -> PathBuf {
+    std::env::temp_dir().join("mdb-runs")
+}
+
+fn alive(pid: i32) -> bool {
+    // SAFETY: signal 0 checks existence only.
+    pid > 0 && unsafe { libc::kill(pid, 0) } == 0
+}
+
+/// Removes what runs whose orchestrator is gone left in shared memory; returns their prefixes.
+pub fn clean_dead_runs() -> Vec<String> {
+    let mut cleaned = Vec::new();
+    let Ok(entries) = std::fs::read_dir(registry()) else { return cleaned };
+    for e in entries.flatten() {
+        let prefix = e.file_name().to_string_lossy().to_string();
+        let pid: i32 = std::fs::read_to_string(e.path()).ok().and_then(|s| s.trim().parse().ok()).unwrap_or(0);
+        if !alive(pid) {
+            remove_run_files(&prefix);
+            let _ = std::fs::remove_file(e.path());
+            cleaned.push(prefix);
+        }
+    }
+    cleaned
+}
+
+/// `orchestrator up`: one whole life of the robot. Returns the summary.
+pub fn up(o: &UpOptions) -> Result<Value, String> {
+    let cfg = effective_config(o)?;
+    let run_dir = o.run_dir.clone().unwrap_or_else(|| default_run_dir(&cfg));
+    let cleaned = clean_dead_runs();
+    let prefix = new_prefix();
+    let transport = if o.in_process { "local" } else { "ipc" };
+    let info = json!({
+        "transport": transport,
+        "prefix": prefix,
+        "orchestrator_pid": std::process::id(),
+        "started": timestamp(),
+        "task": cfg.task.name(),
+        "seed": cfg.seed,
+        "iterations": cfg.iterations,
+    });
+    let mut rec = record::Recorder::create(&run_dir, &cfg, &info)?;
+    for p in cleaned {
+        rec.event("cleaned", json!({ "prefix": p, "why": "its orchestrator is gone" }));
+    }
+    if o.run_dir.is_none() {
+        let latest = PathBuf::from("runs").join("latest");
+        let _ = std::fs::remove_file(&latest);
+        if let Some(name) = run_dir.file_name() {
+            let _ = std::os::unix::fs::symlink(name, &latest);
+        }
+    }
+    let _ = std::fs::create_dir_all(registry());
+    let reg = registry().join(&prefix);
+    let _ = std::fs::write(&reg, std::process::id().to_string());
+    let result = if o.in_process {
+        cycle::Cycle::<local::Service>::open(&prefix).and_then(|c| {
+            let mut t = children::Threads::spawn(&cfg, &prefix, &mut rec)?;
+            c.drive(&cfg, &prefix, transport, &mut rec, &mut t)
+        })
+    } else {
+        let config_path = run_dir.join("config.toml");
+        cycle::Cycle::<ipc::Service>::open(&prefix).and_then(|c| {
+            let mut p = children::Processes::spawn(&prefix, &config_path, &run_dir, &mut rec)?;
+            c.drive(&cfg, &prefix, transport, &mut rec, &mut p)
+        })
+    };
+    // Every role has exited (or been killed) by now: what is left of the prefix is ours to remove.
+    let removed = remove_run_files(&prefix);
+    let _ = std::fs::remove_file(&reg);
+    rec.event("cleanup", json!({ "removed_files": removed }));
+    if let Err(e) = &result {
+        rec.event("error", json!({ "message": e }));
+    }
+    result
+}
+
+fn read_json(p: &Path) -> Result<Value, String> {
+    let text = std::fs::read_to_string(p).map_err(|e| format!("cannot read {}: {e}", p.display()))?;
+    serde_json::from_str(&text).map_err(|e| format!("{} is not valid JSON: {e}", p.display()))
+}
+
+/// The run directory a command refers to: the given one, or `runs/latest`.
+pub fn resolve_run_dir(dir: Option<&Path>) -> Result<PathBuf, String> {
+    let d = dir.map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from("runs").join("latest"));
+    if !d.join("run.json").is_file() {
+        return Err(format!("{} is not a run directory (no run.json); pass --run-dir", d.display()));
+    }
+    Ok(d)
+}
+
+/// `orchestrator status`: the table of a run's roles.
+pub fn status(dir: Option<&Path>) -> Result<String, String> {
+    let d = resolve_run_dir(dir)?;
+    let info = read_json(&d.join("run.json"))?;
+    let st = read_json(&d.join("status.json")).unwrap_or(json!({ "state": "starting" }));
+    let pid = info["orchestrator_pid"].as_i64().unwrap_or(0) as i32;
+    let running = st["state"] == "running" && alive(pid);
+    let mut out = format!(
+        "run {}  task {}  seed {}  transport {}  {}: {}/{} iterations, {} s\n",
+        d.display(),
+        info["task"].as_str().unwrap_or("?"),
+        info["seed"],
+        info["transport"].as_str().unwrap_or("?"),
+        if running {
+            "running"
+        } else if st["state"] == "finished" {
+            "finished"
+        } else {
+            "not running"
+        },
+        st["iterations"],
+        st["of"].as_u64().unwrap_or(info["iterations"].as_u64().unwrap_or(0)),
+        st["elapsed_seconds"],
+    );
+    out += &format!(
+        "{:<17} {:>8} {:>10} {:>8} {:>6} {:>8} {:>9} {:>10}  waiting on\n",
+        "role", "pid", "state", "restarts", "cpu%", "rss MB", "iteration", "generation"
+    );
+    out += &format!("{:<17} {:>8} {:>10}\n", "orchestrator", pid, if running { "running" } else { "exited" });
+    for r in st["roles"].as_array().into_iter().flatten() {
+        let num = |v: &Value, p: usize| v.as_f64().map_or("-".to_string(), |x| format!("{x:.p$}"));
+        out += &format!(
+            "{:<17} {:>8} {:>10} {:>8} {:>6} {:>8} {:>9} {:>10}  {}\n",
+            r["role"].as_str().unwrap_or("?"),
+            r["pid"],
+            if running { r["state"].as_str().unwrap_or("?") } else { "exited" },
+            r["restarts"],
+            num(&r["cpu_percent"], 1),
+            num(&r["rss_mb"], 1),
+            r["iteration"],
+            r["generation"],
+            r["waiting_on"]
+                .as_array()
+                .map(|a| a.iter().filter_map(|x| x.as_str()).collect::<Vec<_>>().join(","))
+                .unwrap_or_default(),
+        );
+    }
+    Ok(out)
+}
+
+/// `orchestrator down`: asks a running run to stop (SIGTERM), waits for it, and removes what
+/// it left in shared memory.
+pub fn down(dir: Option<&Path>) -> Result<String, String> {
+    let d = resolve_run_dir(dir)?;
+    let info = read_json(&d.join("run.json"))?;
+    let pid = info["orchestrator_pid"].as_i64().unwrap_or(0) as i32;
+    let prefix = info["prefix"].as_str().unwrap_or_default().to_string();
+    if alive(pid) {
+        // SAFETY: sending SIGTERM to the run's orchestrator, which handles it.
+        unsafe { libc::kill(pid, libc::SIGTERM) };
+        let t0 = std::time::Instant::now();
+        while alive(pid) && t0.elapsed() < Duration::from_secs(20) {
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        if alive(pid) {
+            return Err(format!("the orchestrator (pid {pid}) did not stop within 20 s"));
+        }
+    }
+    let removed = remove_run_files(&prefix);
+    let _ = std::fs::remove_file(registry().join(&prefix));
+    Ok(format!("run {} is down ({} leftover shared-memory files removed)", d.display(), removed))
+}

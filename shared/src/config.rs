@@ -353,6 +353,16 @@ impl Config {
         c.real("physics.friction", self.physics.friction, 0.0, 10.0);
         c.real("timeouts.peer_seconds", self.timeouts.peer_seconds, 0.01, 3600.0);
         c.real("timeouts.startup_seconds", self.timeouts.startup_seconds, 0.1, 3600.0);
+        if self.internal_model.kind == InternalKind::Identity && self.task.n_sensed() != 1 {
+            c.fail(
+                "internal_model.kind",
+                "\"identity\"".into(),
+                format!(
+                    "\"network\" for task {}: an identity internal model needs exactly one sensed value",
+                    self.task.name()
+                ),
+            );
+        }
         match c.first {
             Some(e) => Err(e),
             None => Ok(()),

@@ -160,6 +160,19 @@ impl Population {
         }
     }
 
+    /// Evaluates the whole population in one call: `fitness(genes, out)` gets every genome
+    /// (individual `i` at `genes[i * n_genes..]`) and fills `out[i]`. For fitness functions
+    /// that are cheaper in a batch (a network run once over all candidates).
+    pub fn evaluate_batch(&mut self, fitness: impl FnOnce(&[f32], &mut [f32])) {
+        fitness(&self.genes, &mut self.fitness);
+        for f in &mut self.fitness {
+            if !f.is_finite() {
+                *f = f32::NEG_INFINITY;
+            }
+        }
+        self.evaluated.fill(true);
+    }
+
     /// Index of the fittest individual (lowest index among equals). Call after [`evaluate`].
     ///
     /// [`evaluate`]: Population::evaluate

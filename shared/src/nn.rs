@@ -111,6 +111,9 @@ impl Dataset {
     pub fn inputs(&self) -> &[f32] {
         &self.inputs
     }
+    pub fn targets(&self) -> &[f32] {
+        &self.targets
+    }
 }
 
 /// Scratch space for batched forward passes.

@@ -376,39 +376,54 @@ impl<S: Service, T: fmt::Debug + ZeroCopySend + Copy + Validate + 'static> Inlet
     }
 }
 
-/// Removes files a finished run may have left in `/dev/shm` and iceoryx2's folder. Call only
-/// when every process of the run has exited.
-pub fn remove_run_files(prefix: &str) -> usize {
+/// Removes the resources of every dead node of run `prefix` the iceoryx2 way (a killed role
+/// leaves its node, ports and services behind). Returns how many dead nodes were cleaned.
+pub fn cleanup_dead_nodes<S: Service>(prefix: &str) -> usize {
+    let Ok(cfg) = run_config(prefix) else { return 0 };
+    let mut dead = Vec::new();
+    let _ = Node::<S>::list(&cfg, |state| {
+        if let NodeState::Dead(view) = state {
+            dead.push(view);
+        }
+        CallbackProgression::Continue
+    });
+    dead.into_iter().map(|v| v.try_remove_stale_resources().is_ok()).filter(|ok| *ok).count()
+}
+
+const IOX_DIRS: [&str; 2] = ["/dev/shm", "/tmp/iceoryx2/services"];
+const IOX_NODES: &str = "/tmp/iceoryx2/nodes";
+
+/// Files of the run `prefix` present now: shared memory, service files, and node directories
+/// (which iceoryx2 names by node id, with the prefix on the files inside).
+pub fn run_files(prefix: &str) -> Vec<std::path::PathBuf> {
+    let mut out = Vec::new();
     if validate_prefix(prefix).is_err() {
-        return 0;
+        return out;
     }
-    let mut removed = 0;
-    for dir in ["/dev/shm", "/tmp/iceoryx2", "/tmp/iceoryx2/services", "/tmp/iceoryx2/nodes"] {
-        let Ok(entries) = std::fs::read_dir(dir) else {
-            continue;
-        };
-        for e in entries.flatten() {
-            if e.file_name().to_string_lossy().starts_with(prefix) {
-                let p = e.path();
-                let ok =
-                    if p.is_dir() { std::fs::remove_dir_all(&p).is_ok() } else { std::fs::remove_file(&p).is_ok() };
-                removed += ok as usize;
+    let ours = |e: &std::fs::DirEntry| e.file_name().to_string_lossy().starts_with(prefix);
+    for dir in IOX_DIRS {
+        let Ok(entries) = std::fs::read_dir(dir) else { continue };
+        out.extend(entries.flatten().filter(ours).map(|e| e.path()));
+    }
+    if let Ok(nodes) = std::fs::read_dir(IOX_NODES) {
+        for n in nodes.flatten() {
+            let mine = std::fs::read_dir(n.path()).map(|d| d.flatten().any(|e| ours(&e))).unwrap_or(false);
+            if mine {
+                out.push(n.path());
             }
         }
     }
-    removed
+    out
 }
 
-/// Files of the run `prefix` present now (for tests and `orchestrator down`).
-pub fn run_files(prefix: &str) -> Vec<std::path::PathBuf> {
-    let mut out = Vec::new();
-    for dir in ["/dev/shm", "/tmp/iceoryx2", "/tmp/iceoryx2/services", "/tmp/iceoryx2/nodes"] {
-        let Ok(entries) = std::fs::read_dir(dir) else {
-            continue;
-        };
-        out.extend(entries.flatten().filter(|e| e.file_name().to_string_lossy().starts_with(prefix)).map(|e| e.path()));
-    }
-    out
+/// Removes every file of the run `prefix` (see [`run_files`]). Call only when every process
+/// of the run has exited: it does not ask whether a file is still in use.
+pub fn remove_run_files(prefix: &str) -> usize {
+    cleanup_dead_nodes::<ipc::Service>(prefix);
+    run_files(prefix)
+        .into_iter()
+        .filter(|p| if p.is_dir() { std::fs::remove_dir_all(p).is_ok() } else { std::fs::remove_file(p).is_ok() })
+        .count()
 }
 
 #[cfg(test)]

@@ -1,1 +1,298 @@
-pub fn x() {}
+//! The Strategy Evolver of Fig. 1: it evolves strategies (Sec. 4.2: 120 individuals, 6 genes,
+//! the initial phases; Sec. 4.3: the amplitude of turn) in a virtual environment made of the
+//! current models: "the current world model provides the sensory inputs in instant t+1 for the
+//! strategy we want to test. The current internal model uses these predicted values as input
+//! to predict the internal state". The best becomes the Current Strategy.
+//!
+//! The whole population is run through the models as one batch, so a generation costs two
+//! small matrix passes.
+
+use iceoryx2::prelude::Service;
+use mdb_shared::config::Config;
+use mdb_shared::ga::Population;
+use mdb_shared::messages::{CurrentModel, CurrentStrategy, ModelForm, ModelKind, Perception, RoleState};
+use mdb_shared::nn::{BatchEvaluator, Topology};
+use mdb_shared::node::Shell;
+use mdb_shared::task::{Objective, Task};
+use mdb_shared::transport::{topics, Role, Wake};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::time::{Duration, Instant};
+
+/// A current model as the strategy evolver uses it.
+#[derive(Debug, Clone, PartialEq)]
+enum Model {
+    Network { topo: Topology, weights: Vec<f32> },
+    Identity,
+}
+
+/// What the strategy evolver must remember to resume: its strategy memory.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StrategyEvolverState {
+    pub population: Population,
+    pub iteration: u64,
+}
+
+/// The paper's virtual environment: the current world model followed by the current
+/// internal model, evaluated for a whole population at once.
+pub struct VirtualEnvironment {
+    task: Task,
+    world: Option<(Model, u64)>,
+    internal: Option<(Model, u64)>,
+    eval_w: BatchEvaluator,
+    eval_i: BatchEvaluator,
+    inputs: Vec<f32>,
+}
+
+impl VirtualEnvironment {
+    pub fn new(task: Task) -> Self {
+        Self {
+            task,
+            world: None,
+            internal: None,
+            eval_w: BatchEvaluator::new(),
+            eval_i: BatchEvaluator::new(),
+            inputs: Vec::new(),
+        }
+    }
+
+    /// Takes a current model, after checking it fits the task.
+    pub fn set_model(&mut self, m: &CurrentModel) -> Result<(), String> {
+        let kind = m.model_kind().ok_or("unknown model kind")?;
+        let layers = m.layers();
+        let (want_in, want_out) = match kind {
+            ModelKind::World => (self.task.world_inputs(), self.task.n_sensed()),
+            ModelKind::Internal => (
+                self.task.n_sensed(),
+                if m.model_form() == Some(ModelForm::Identity) { self.task.n_sensed() } else { 1 },
+            ),
+        };
+        let (got_in, got_out) = (layers[0], layers[layers.len() - 1]);
+        if (got_in, got_out) != (want_in, want_out) {
+            return Err(format!("a {kind:?} model for task {} must map {want_in} values to {want_out}, this one maps {got_in} to {got_out}", self.task.name()));
+        }
+        let model = match m.model_form() {
+            Some(ModelForm::Identity) if kind == ModelKind::Internal => Model::Identity,
+            Some(ModelForm::Network) => Model::Network {
+                topo: Topology::new(&layers).map_err(|e| e.to_string())?,
+                weights: m.weights().to_vec(),
+            },
+            _ => return Err(format!("a {kind:?} model cannot be an identity")),
+        };
+        match kind {
+            ModelKind::World => self.world = Some((model, m.iteration)),
+            ModelKind::Internal => self.internal = Some((model, m.iteration)),
+        }
+        Ok(())
+    }
+
+    /// Iterations of the current world and internal models, if any.
+    pub fn model_iterations(&self) -> (Option<u64>, Option<u64>) {
+        (self.world.as_ref().map(|w| w.1), self.internal.as_ref().map(|i| i.1))
+    }
+
+    /// The internal state the current models predict for each of `n` genomes (`genes`
+    /// individual-major) applied from `perception`.
+    pub fn predict(&mut self, perception: &[f32], genes: &[f32], n: usize) -> Result<&[f32], String> {
+        let (Some((world, _)), Some((internal, _))) = (&self.world, &self.internal) else {
+            return Err("no current world or internal model yet".into());
+        };
+        let Model::Network { topo: wt, weights: ww } = world else {
+            return Err("the world model must be a network".into());
+        };
+        let (ni, g) = (self.task.world_inputs(), self.task.n_genes());
+        self.inputs.resize(ni * n, 0.0);
+        let mut row = [0.0; mdb_shared::messages::MAX_SENSED + mdb_shared::messages::MAX_GENES];
+        for s in 0..n {
+            self.task.world_input(perception, &genes[s * g..(s + 1) * g], &mut row[..ni]);
+            for (f, v) in row[..ni].iter().enumerate() {
+                self.inputs[f * n + s] = *v;
+            }
+        }
+        let predicted = self.eval_w.forward(wt, ww, &self.inputs, n);
+        Ok(match internal {
+            Model::Identity => &predicted[..n],
+            Model::Network { topo, weights } => self.eval_i.forward(topo, weights, predicted, n),
+        })
+    }
+}
+
+pub struct StrategyEvolver {
+    task: Task,
+    generations: usize,
+    state: StrategyEvolverState,
+    venv: VirtualEnvironment,
+}
+
+pub fn seed(cfg: &Config) -> u64 {
+    cfg.seed ^ 0x5354_5241_5445_4759
+}
+
+impl StrategyEvolver {
+    /// A random strategy memory ("random for the first iteration").
+    pub fn new(cfg: &Config) -> Self {
+        let range = [cfg.task.gene_range()];
+        let population = Population::random(cfg.strategy.ga(), cfg.task.n_genes(), &range, &range, seed(cfg));
+        Self {
+            task: cfg.task,
+            generations: cfg.strategy.generations,
+            state: StrategyEvolverState { population, iteration: 0 },
+            venv: VirtualEnvironment::new(cfg.task),
+        }
+    }
+
+    pub fn state(&self) -> &StrategyEvolverState {
+        &self.state
+    }
+    pub fn restore(&mut self, state: StrategyEvolverState) -> Result<(), String> {
+        if state.population.n_genes() != self.task.n_genes() {
+            return Err(format!(
+                "saved strategies have {} genes, task {} needs {}",
+                state.population.n_genes(),
+                self.task.name(),
+                self.task.n_genes()
+            ));
+        }
+        self.state = state;
+        Ok(())
+    }
+
+    pub fn set_model(&mut self, m: &CurrentModel) -> Result<(), String> {
+        self.venv.set_model(m)
+    }
+    pub fn model_iterations(&self) -> (Option<u64>, Option<u64>) {
+        self.venv.model_iterations()
+    }
+
+    /// Evolves the strategy memory against the current models and returns the best strategy
+    /// for `iteration`, starting from `perception`.
+    pub fn propose(&mut self, iteration: u64, perception: &[f32]) -> Result<CurrentStrategy, String> {
+        let sign = match self.task.objective() {
+            Objective::Minimise => -1.0,
+            Objective::Maximise => 1.0,
+        };
+        let (pop, venv) = (&mut self.state.population, &mut self.venv);
+        let n = pop.len();
+        let mut genes = Vec::with_capacity(n * self.task.n_genes());
+        let mut evaluate = |pop: &mut Population| -> Result<(), String> {
+            genes.clear();
+            genes.extend_from_slice(pop.all_genes());
+            let predicted = venv.predict(perception, &genes, n)?;
+            pop.evaluate_batch(|_, fit| fit.iter_mut().zip(predicted).for_each(|(f, i)| *f = sign * i));
+            Ok(())
+        };
+        pop.invalidate();
+        evaluate(pop)?;
+        for _ in 0..self.generations {
+            pop.breed();
+            evaluate(pop)?;
+        }
+        let best = pop.best();
+        let predicted = sign * pop.fitness(best);
+        let genes = pop.individual(best).to_vec();
+        self.state.iteration = iteration;
+        let (w, i) = self.model_iterations();
+        Ok(CurrentStrategy::new(iteration, &genes, predicted, w.unwrap_or(0), i.unwrap_or(0)))
+    }
+}
+
+/// The process loop: for each iteration k, wait for perception k and models k − 1, then
+/// publish strategy k. A model evolver that stays silent longer than the peer timeout is
+/// reported, and the strategy is evolved with the last models it sent.
+pub fn run<S: Service>(cfg: &Config, prefix: &str) -> Result<(), String> {
+    let e = |x: mdb_shared::transport::TransportError| x.to_string();
+    let mut shell = Shell::<S>::open(Role::StrategyEvolver, prefix).map_err(e)?;
+    let mut perceptions = shell.ep.subscriber(&topics::PERCEPTION).map_err(e)?;
+    let mut worlds = shell.ep.subscriber(&topics::WORLD_MODEL).map_err(e)?;
+    let mut internals = shell.ep.subscriber(&topics::INTERNAL_MODEL).map_err(e)?;
+    let out = shell.ep.publisher(&topics::STRATEGY).map_err(e)?;
+    let mut core = StrategyEvolver::new(cfg);
+    let timeout = Duration::from_secs_f32(cfg.timeouts.peer_seconds);
+    let mut pending: BTreeMap<u64, Perception> = BTreeMap::new();
+    let mut rejected = 0u64;
+    let mut waiting_since = Instant::now();
+    shell.report(RoleState::Ready, 0, 0, 0, 0).map_err(e)?;
+    loop {
+        if shell.wait(timeout).map_err(e)? == Wake::Terminate {
+            break;
+        }
+        for m in worlds.drain().map_err(e)?.iter().chain(internals.drain().map_err(e)?.iter()) {
+            if let Err(err) = core.set_model(m) {
+                rejected += 1;
+                eprintln!("strategy-evolver: dropped a model: {err}");
+            }
+        }
+        for p in perceptions.drain().map_err(e)? {
+            if p.iteration > core.state.iteration {
+                pending.insert(p.iteration, p);
+            }
+        }
+        let invalid =
+            perceptions.invalid() + worlds.invalid() + internals.invalid() + rejected + shell.invalid_control();
+        // Strategy k needs perception k and models k - 1.
+        let mut state = RoleState::Waiting;
+        let mut waiting_on = Role::Environment.bit();
+        if let Some((&k, p)) = pending.iter().next() {
+            let (w, i) = core.model_iterations();
+            let fresh = w.is_some_and(|w| w + 1 >= k) && i.is_some_and(|i| i + 1 >= k);
+            let have_any = w.is_some() && i.is_some();
+            waiting_on = if w.is_none_or(|w| w + 1 < k) { Role::WorldEvolver.bit() } else { 0 }
+                | if i.is_none_or(|i| i + 1 < k) { Role::InternalEvolver.bit() } else { 0 };
+            if fresh || (have_any && waiting_since.elapsed() > timeout) {
+                let p = *p;
+                shell.report(RoleState::Working, k, core.state.population.generation(), 0, invalid).map_err(e)?;
+                let s = core.propose(k, p.sensed())?;
+                out.send(&s).map_err(e)?;
+                pending.remove(&k);
+                waiting_since = Instant::now();
+                waiting_on = Role::Environment.bit();
+            } else if waiting_since.elapsed() > timeout {
+                state = RoleState::PeerLate;
+            }
+        } else {
+            waiting_since = Instant::now();
+        }
+        shell
+            .report(state, core.state.iteration, core.state.population.generation(), waiting_on, invalid)
+            .map_err(e)?;
+    }
+    shell.report(RoleState::Done, core.state.iteration, core.state.population.generation(), 0, 0).map_err(e)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use mdb_shared::messages::Validate;
+
+    /// A hand-made world model that predicts distance = 1 − 0.5·(encoded phase of L1): the
+    /// best strategy sets L1's phase to the top of its range.
+    #[test]
+    fn strategies_climb_the_models_prediction() {
+        let cfg = Config::paper(Task::Walk);
+        let mut s = StrategyEvolver::new(&cfg);
+        assert!(s.propose(1, &[1.0]).is_err(), "no models yet");
+        // 7-1 network: bias 1, weight 0 on distance, −0.5 on phase L1, 0 elsewhere.
+        let w = [1.0, 0.0, -0.5, 0.0, 0.0, 0.0, 0.0, 0.0];
+        s.set_model(&CurrentModel::network(ModelKind::World, 0, &[7, 1], &w, 0.0, 0)).unwrap();
+        s.set_model(&CurrentModel::identity(ModelKind::Internal, 0, 1)).unwrap();
+        let st = s.propose(1, &[1.0]).unwrap();
+        assert!(st.validate().is_ok());
+        assert!(st.genes()[0] > 5.5, "phase L1 should approach 2π, got {}", st.genes()[0]);
+        assert!(st.predicted_internal_state < 0.55, "{}", st.predicted_internal_state);
+        let bad = CurrentModel::network(ModelKind::World, 0, &[3, 2], &[0.0; 8], 0.0, 0);
+        assert!(s.set_model(&bad).is_err(), "a turn-task model is refused by a walk evolver");
+    }
+
+    #[test]
+    fn same_seed_same_strategies() {
+        let cfg = Config::paper(Task::Turn);
+        let run = || {
+            let mut s = StrategyEvolver::new(&cfg);
+            let w: Vec<f32> = (0..46).map(|i| ((i * 31 % 17) as f32 - 8.0) / 8.0).collect();
+            s.set_model(&CurrentModel::network(ModelKind::World, 0, &[3, 4, 4, 2], &w, 0.0, 0)).unwrap();
+            s.set_model(&CurrentModel::network(ModelKind::Internal, 0, &[2, 3, 3, 1], &w[..25], 0.0, 0)).unwrap();
+            (1..=3).map(|k| s.propose(k, &[0.7, 0.3]).unwrap()).collect::<Vec<_>>()
+        };
+        assert_eq!(run(), run());
+    }
+}

@@ -1,0 +1,117 @@
+//! The environment as a role of the cycle: for each iteration k it publishes what the robot
+//! senses, waits for strategy k, applies it in the physics, and publishes action-perception
+//! pair k (for the model evolvers) and episode report k (for the orchestrator's records).
+//!
+//! If no fresh strategy comes within the peer timeout (the strategy evolver is down), the robot
+//! keeps acting with the last strategy it has, and the pair says so (`stale`), as a robot in
+//! the world would.
+
+use crate::tasks::{Environment, Outcome};
+use iceoryx2::prelude::Service;
+use mdb_shared::config::Config;
+use mdb_shared::messages::{
+    ActionPerceptionPair, CurrentStrategy, EpisodeReport, Perception, RoleState, MAX_TRAJECTORY,
+};
+use mdb_shared::node::{RunArgs, Shell};
+use mdb_shared::transport::{topics, Role, Wake};
+use std::time::{Duration, Instant};
+
+/// The episode report of an outcome (trajectory decimated to fit the message).
+pub fn report(iteration: u64, o: &Outcome, physics_seconds: f32) -> EpisodeReport {
+    let traj = &o.episode.trajectory;
+    let step = traj.len().div_ceil(MAX_TRAJECTORY).max(1);
+    let mut r = EpisodeReport {
+        iteration,
+        efficiency: o.efficiency,
+        distance_to_cone: o.distance_to_cone,
+        cone_x: o.cone[0],
+        cone_y: o.cone[1],
+        cone_event: o.cone_event as u32,
+        max_tilt_deg: o.episode.max_tilt_deg,
+        physics_seconds,
+        n_trajectory: 0,
+        trajectory: [[0.0; 4]; MAX_TRAJECTORY],
+    };
+    for (slot, s) in r.trajectory.iter_mut().zip(traj.iter().step_by(step)) {
+        *slot = *s;
+        r.n_trajectory += 1;
+    }
+    r
+}
+
+/// Joins the run `prefix` as the environment and acts until shut down.
+pub fn run<S: Service>(cfg: &Config, prefix: &str) -> Result<(), String> {
+    let e = |x: mdb_shared::transport::TransportError| x.to_string();
+    let mut shell = Shell::<S>::open(Role::Environment, prefix).map_err(e)?;
+    let mut strategies = shell.ep.subscriber(&topics::STRATEGY).map_err(e)?;
+    let perception_out = shell.ep.publisher(&topics::PERCEPTION).map_err(e)?;
+    let pairs_out = shell.ep.publisher(&topics::PAIRS).map_err(e)?;
+    let episodes_out = shell.ep.publisher(&topics::EPISODE).map_err(e)?;
+    let timeout = Duration::from_secs_f32(cfg.timeouts.peer_seconds);
+    let mut env = Environment::new(cfg);
+    let mut current: Option<CurrentStrategy> = None;
+    let mut rejected = 0u64;
+    let mut started = false;
+    let mut since = Instant::now();
+    shell.report(RoleState::Ready, 0, 0, 0, 0).map_err(e)?;
+    loop {
+        if shell.wait(timeout).map_err(e)? == Wake::Terminate {
+            break;
+        }
+        let Some(last) = shell.last_iteration() else { continue };
+        let next = env.state().iteration + 1;
+        if !started {
+            started = true;
+            perception_out.send(&Perception::new(next, env.perception())).map_err(e)?;
+            since = Instant::now();
+        }
+        let mut fresh = None;
+        for s in strategies.drain().map_err(e)? {
+            if s.genes().len() != cfg.task.n_genes() {
+                rejected += 1;
+                continue;
+            }
+            if s.iteration == next {
+                fresh = Some(s);
+            }
+            if current.is_none_or(|c| s.iteration >= c.iteration) {
+                current = Some(s);
+            }
+        }
+        let invalid = strategies.invalid() + rejected + shell.invalid_control();
+        if next > last {
+            shell.report(RoleState::Done, next - 1, 0, 0, invalid).map_err(e)?;
+            continue;
+        }
+        let stale_ok = since.elapsed() > timeout && current.is_some();
+        let (strategy, stale) = match (fresh, current) {
+            (Some(s), _) => (s, false),
+            (None, Some(s)) if stale_ok => (s, true),
+            _ => {
+                let state = if since.elapsed() > timeout { RoleState::PeerLate } else { RoleState::Waiting };
+                shell.report(state, next - 1, 0, Role::StrategyEvolver.bit(), invalid).map_err(e)?;
+                continue;
+            }
+        };
+        shell.report(RoleState::Working, next, 0, 0, invalid).map_err(e)?;
+        let t0 = Instant::now();
+        let o = env.apply(strategy.genes());
+        let physics = t0.elapsed().as_secs_f32();
+        let pair = ActionPerceptionPair::new(next, &o.before, strategy.genes(), &o.after, o.internal_state, stale);
+        pairs_out.send(&pair).map_err(e)?;
+        episodes_out.send(&report(next, &o, physics)).map_err(e)?;
+        if next < last {
+            perception_out.send(&Perception::new(next + 1, env.perception())).map_err(e)?;
+        }
+        since = Instant::now();
+        shell.report(RoleState::Waiting, next, 0, Role::StrategyEvolver.bit(), invalid).map_err(e)?;
+    }
+    shell.report(RoleState::Done, env.state().iteration, 0, 0, 0).map_err(e)
+}
+
+/// `environment run`.
+pub fn main(args: RunArgs) -> Result<(), String> {
+    mdb_shared::node::die_with_parent();
+    let cfg = args.load_config()?;
+    run::<iceoryx2::prelude::ipc::Service>(&cfg, &args.prefix)
+}

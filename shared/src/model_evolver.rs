@@ -1,0 +1,310 @@
+//! What the World Model Evolver and the Internal Model Evolver have in common (Sec. 3): a
+//! population of networks (the model memory), a short-term memory of action-perception pairs
+//! that is their fitness function, and, after every new pair, a few generations of evolution
+//! whose best individual becomes the current model. The two differ only in how a pair becomes
+//! a training row, which their crates supply as a [`RowFn`].
+
+use crate::config::ModelConfig;
+use crate::ga::{GeneRange, Population};
+use crate::messages::{ActionPerceptionPair, CurrentModel, ModelKind, RoleState};
+use crate::nn::{BatchEvaluator, Dataset, Topology};
+use crate::node::Shell;
+use crate::stm::{ShortTermMemory, StoredPair};
+use crate::task::Task;
+use crate::transport::{topics, Role, Topic, Wake};
+use iceoryx2::prelude::Service;
+use serde::{Deserialize, Serialize};
+use std::time::{Duration, Instant};
+
+/// Writes the network input row and the target row for one stored pair.
+pub type RowFn = fn(Task, &StoredPair, &mut [f32], &mut [f32]);
+
+/// How the evolver's model computes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Form {
+    Network,
+    /// Output = input (walk's internal model): nothing to evolve.
+    Identity,
+}
+
+/// Everything a model evolver must remember to resume: the model memory, its RNG (inside the
+/// population), the short-term memory and where it is.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ModelEvolverState {
+    pub population: Option<Population>,
+    pub stm: ShortTermMemory,
+    pub iteration: u64,
+    pub best: usize,
+    pub mse: f32,
+}
+
+pub struct ModelEvolver {
+    kind: ModelKind,
+    task: Task,
+    form: Form,
+    topo: Topology,
+    generations: usize,
+    row: RowFn,
+    state: ModelEvolverState,
+    data: Dataset,
+    eval: BatchEvaluator,
+}
+
+impl ModelEvolver {
+    /// An evolver of networks with `layers`, starting from a random population.
+    pub fn network(
+        kind: ModelKind,
+        task: Task,
+        layers: &[usize],
+        cfg: &ModelConfig,
+        stm_capacity: usize,
+        seed: u64,
+        row: RowFn,
+    ) -> Result<Self, String> {
+        let topo = Topology::new(layers).map_err(|e| e.to_string())?;
+        let init = [GeneRange::clamped(-cfg.init_range, cfg.init_range.max(1e-6))];
+        let bounds = [GeneRange::clamped(-cfg.weight_limit, cfg.weight_limit)];
+        let population = Population::random(cfg.ga(), topo.n_weights(), &init, &bounds, seed);
+        let state = ModelEvolverState {
+            population: Some(population),
+            stm: ShortTermMemory::new(stm_capacity),
+            iteration: 0,
+            best: 0,
+            mse: 0.0,
+        };
+        let data = Dataset::new(topo.inputs(), topo.outputs());
+        Ok(Self {
+            kind,
+            task,
+            form: Form::Network,
+            topo,
+            generations: cfg.generations,
+            row,
+            state,
+            data,
+            eval: BatchEvaluator::new(),
+        })
+    }
+
+    /// An identity model of `width` values: keeps the STM (to report its error) and evolves nothing.
+    pub fn identity(
+        kind: ModelKind,
+        task: Task,
+        width: usize,
+        stm_capacity: usize,
+        row: RowFn,
+    ) -> Result<Self, String> {
+        let topo = Topology::new(&[width, width]).map_err(|e| e.to_string())?;
+        let state = ModelEvolverState {
+            population: None,
+            stm: ShortTermMemory::new(stm_capacity),
+            iteration: 0,
+            best: 0,
+            mse: 0.0,
+        };
+        let data = Dataset::new(width, width);
+        Ok(Self {
+            kind,
+            task,
+            form: Form::Identity,
+            topo,
+            generations: 0,
+            row,
+            state,
+            data,
+            eval: BatchEvaluator::new(),
+        })
+    }
+
+    /// Replaces the state with a saved one, checking that it fits this evolver.
+    pub fn restore(&mut self, state: ModelEvolverState) -> Result<(), String> {
+        match (&state.population, self.form) {
+            (Some(p), Form::Network) if p.n_genes() == self.topo.n_weights() => {}
+            (None, Form::Identity) => {}
+            (Some(p), _) => {
+                return Err(format!(
+                    "saved population has {} genes per individual, this model needs {}",
+                    p.n_genes(),
+                    self.topo.n_weights()
+                ))
+            }
+            (None, _) => return Err("saved state has no population but this model is a network".into()),
+        }
+        self.state = state;
+        self.rebuild_dataset();
+        Ok(())
+    }
+
+    pub fn state(&self) -> &ModelEvolverState {
+        &self.state
+    }
+    pub fn iteration(&self) -> u64 {
+        self.state.iteration
+    }
+    pub fn generation(&self) -> u64 {
+        self.state.population.as_ref().map_or(0, |p| p.generation())
+    }
+
+    /// The current model (iteration 0: the random population's first individual).
+    pub fn current(&self) -> CurrentModel {
+        match (&self.state.population, self.form) {
+            (Some(p), Form::Network) => CurrentModel::network(
+                self.kind,
+                self.state.iteration,
+                self.topo.layers(),
+                p.individual(self.state.best),
+                self.state.mse,
+                p.generation(),
+            ),
+            _ => {
+                let mut m = CurrentModel::identity(self.kind, self.state.iteration, self.topo.inputs());
+                m.mse = self.state.mse;
+                m
+            }
+        }
+    }
+
+    fn rebuild_dataset(&mut self) {
+        let (ni, no) = (self.topo.inputs(), self.topo.outputs());
+        let mut rows = Vec::with_capacity(self.state.stm.len());
+        for p in self.state.stm.iter() {
+            let (mut x, mut y) = (vec![0.0; ni], vec![0.0; no]);
+            (self.row)(self.task, p, &mut x, &mut y);
+            rows.push((x, y));
+        }
+        self.data.fill(rows.iter().map(|(x, y)| (x.as_slice(), y.as_slice())));
+    }
+
+    /// Sec. 3: a new pair enters the short-term memory; the population evolves against it;
+    /// the best individual becomes the current model of this iteration.
+    pub fn learn(&mut self, pair: &ActionPerceptionPair) -> CurrentModel {
+        self.state.stm.push(pair);
+        self.state.iteration = pair.iteration;
+        self.rebuild_dataset();
+        let (topo, data, eval) = (&self.topo, &self.data, &mut self.eval);
+        match self.state.population.as_mut() {
+            Some(pop) => {
+                pop.invalidate();
+                let best = pop.evolve(self.generations, |w| -eval.mse(topo, w, data));
+                self.state.best = best;
+                self.state.mse = -pop.fitness(best);
+            }
+            None => {
+                // Identity: its error is the mean squared difference between input and target.
+                let (x, y) = (data.inputs(), data.targets());
+                self.state.mse = x.iter().zip(y).map(|(a, b)| (a - b) * (a - b)).sum::<f32>() / y.len().max(1) as f32;
+            }
+        }
+        self.current()
+    }
+}
+
+/// The process loop of a model evolver, for any transport: publish the initial model when the
+/// orchestrator says `Run`, then one current model per action-perception pair.
+pub fn serve<S: Service>(
+    mut shell: Shell<S>,
+    mut evolver: ModelEvolver,
+    topic: &Topic<CurrentModel>,
+    peer_timeout: Duration,
+) -> Result<(), String> {
+    let e = |x: crate::transport::TransportError| x.to_string();
+    let mut pairs = shell.ep.subscriber(&topics::PAIRS).map_err(e)?;
+    let out = shell.ep.publisher(topic).map_err(e)?;
+    shell.report(RoleState::Ready, evolver.iteration(), evolver.generation(), 0, 0).map_err(e)?;
+    let mut started = false;
+    let mut since = Instant::now();
+    loop {
+        if shell.wait(peer_timeout).map_err(e)? == Wake::Terminate {
+            break;
+        }
+        if !started {
+            if shell.last_iteration().is_none() {
+                continue;
+            }
+            started = true;
+            since = Instant::now();
+            out.send(&evolver.current()).map_err(e)?;
+        }
+        for p in pairs.drain().map_err(e)? {
+            if p.iteration <= evolver.iteration() {
+                continue; // a pair already learnt (a repeated sample after a restart)
+            }
+            shell.report(RoleState::Working, p.iteration, evolver.generation(), 0, pairs.invalid()).map_err(e)?;
+            let m = evolver.learn(&p);
+            out.send(&m).map_err(e)?;
+            since = Instant::now();
+        }
+        let late = since.elapsed() > peer_timeout && shell.last_iteration().is_some_and(|l| evolver.iteration() < l);
+        let state = if late { RoleState::PeerLate } else { RoleState::Waiting };
+        shell
+            .report(
+                state,
+                evolver.iteration(),
+                evolver.generation(),
+                Role::Environment.bit(),
+                pairs.invalid() + shell.invalid_control(),
+            )
+            .map_err(e)?;
+    }
+    shell.report(RoleState::Done, evolver.iteration(), evolver.generation(), 0, pairs.invalid()).map_err(e)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::Config;
+
+    /// A hidden 7-4-4-1 network generates 40 pairs; the GA must find a model whose error is at
+    /// least 10x below the first generation's.
+    #[test]
+    fn evolves_a_world_model_of_a_synthetic_world() {
+        fn row(task: Task, p: &StoredPair, x: &mut [f32], y: &mut [f32]) {
+            task.world_input(&p.before, &p.genes, x);
+            task.encode_sensed(&p.after, y);
+        }
+        let mut cfg = Config::paper(Task::Walk).world_model;
+        cfg.generations = 0;
+        let layers = [7, 4, 4, 1];
+        let topo = Topology::new(&layers).unwrap();
+        let hidden: Vec<f32> = (0..57).map(|i| ((i * 7919 % 13) as f32 - 6.0) / 6.0).collect();
+        let mut ev = BatchEvaluator::new();
+        let mut rng = 12345u64;
+        let mut rnd = || {
+            rng = rng.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (rng >> 40) as f32 / (1u64 << 24) as f32
+        };
+        let mut w = ModelEvolver::network(ModelKind::World, Task::Walk, &layers, &cfg, 40, 9, row).unwrap();
+        let mut first = None;
+        for k in 1..=40u64 {
+            let genes: Vec<f32> = (0..6).map(|_| rnd() * std::f32::consts::TAU).collect();
+            let mut x = [0.0; 7];
+            Task::Walk.world_input(&[1.0], &genes, &mut x);
+            let after = ev.forward(&topo, &hidden, &x, 1)[0];
+            let pair = ActionPerceptionPair::new(k, &[1.0], &genes, &[after], after, false);
+            let m = w.learn(&pair);
+            if k == 40 {
+                first = Some(m.mse);
+            }
+        }
+        let first = first.unwrap();
+        let mut last = first;
+        let pop = w.state.population.as_mut().unwrap();
+        for _ in 0..300 {
+            let b = pop.evolve(1, |g| -ev.mse(&topo, g, &w.data));
+            last = -pop.fitness(b);
+            if last * 10.0 < first {
+                break;
+            }
+        }
+        assert!(last * 10.0 < first, "MSE {first} -> {last}");
+    }
+
+    #[test]
+    fn restore_rejects_a_state_of_another_shape() {
+        fn row(_: Task, _: &StoredPair, _: &mut [f32], _: &mut [f32]) {}
+        let cfg = Config::paper(Task::Walk).world_model;
+        let a = ModelEvolver::network(ModelKind::World, Task::Walk, &[7, 4, 4, 1], &cfg, 40, 1, row).unwrap();
+        let mut b = ModelEvolver::network(ModelKind::World, Task::Walk, &[7, 2, 1], &cfg, 40, 1, row).unwrap();
+        assert!(b.restore(a.state().clone()).unwrap_err().contains("57 genes"));
+    }
+}
