@@ -41,7 +41,7 @@ struct TryGait {
     #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
     turn: f32,
     /// Episode length (s); default: the task's (walk 13 s, turn one bout).
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     seconds: Option<f32>,
     /// Physics steps per simulated second (default: the config's).
     #[arg(long)]

@@ -149,8 +149,11 @@ impl Drop for Processes {
 /// The four roles as threads of this process, over `local::Service`: the same code as the
 /// binaries run, for tests and for `orchestrator up --in-process`.
 pub struct Threads {
-    threads: Vec<(Role, Option<JoinHandle<Result<(), String>>>)>,
+    threads: Vec<(Role, Option<RoleThread>)>,
 }
+
+/// A role running as a thread; it ends with the role's result.
+type RoleThread = JoinHandle<Result<(), String>>;
 
 impl Threads {
     pub fn spawn(cfg: &Config, prefix: &str, rec: &mut Recorder) -> Result<Self, String> {

@@ -1,0 +1,45 @@
+//! `environment try-gait` as a person uses it.
+
+use std::process::Command;
+
+fn env(args: &[&str]) -> (bool, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_environment")).args(args).output().expect("the environment binary runs");
+    (out.status.success(), String::from_utf8_lossy(&out.stdout).into(), String::from_utf8_lossy(&out.stderr).into())
+}
+
+#[test]
+fn try_gait_prints_one_json_object_with_the_promised_fields() {
+    let (ok, out, err) = env(&["try-gait", "--task", "walk", "--phases", "tripod", "--json"]);
+    assert!(ok, "{err}");
+    let v: serde_json::Value = serde_json::from_str(out.trim()).expect("one JSON object");
+    for k in ["final_x", "final_y", "heading_change_deg", "distance_to_cone", "efficiency"] {
+        assert!(v[k].is_number(), "{k} missing in {out}");
+    }
+    assert!(v["trajectory"].as_array().is_some_and(|t| t.len() > 100 && t[0].as_array().is_some_and(|p| p.len() == 2)));
+    let (ok, out, _) = env(&["try-gait", "--phases", "0,3.14,0,3.14,0,3.14", "--json"]);
+    assert!(ok);
+    let w: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    assert!((w["final_x"].as_f64().unwrap() - v["final_x"].as_f64().unwrap()).abs() < 0.05);
+    let (ok, out, _) = env(&["try-gait", "--task", "turn", "--turn", "0.3", "--json"]);
+    assert!(ok);
+    assert!(
+        serde_json::from_str::<serde_json::Value>(out.trim()).unwrap()["heading_change_deg"].as_f64().unwrap() > 1.0
+    );
+}
+
+#[test]
+fn bad_arguments_fail_and_name_the_argument() {
+    for (args, needle) in [
+        (vec!["try-gait", "--phases", "0,1,2"], "--phases"),
+        (vec!["try-gait", "--phases", "0,1,2,3,4,nan"], "R3"),
+        (vec!["try-gait", "--seconds", "-3"], "--seconds"),
+        (vec!["try-gait", "--task", "turn", "--turn", "2"], "--turn"),
+        (vec!["try-gait", "--task", "swim"], "swim"),
+        (vec!["try-gait", "--config", "/nonexistent.toml"], "/nonexistent.toml"),
+        (vec!["landscape", "--samples", "0"], "--samples"),
+    ] {
+        let (ok, _, err) = env(&args);
+        assert!(!ok, "{args:?} should fail");
+        assert!(err.contains(needle), "{args:?}: message `{err}` does not name {needle}");
+    }
+}

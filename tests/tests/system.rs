@@ -1,0 +1,189 @@
+//! System tests: the real binaries, as a user runs them, over iceoryx2 shared memory.
+
+use mdb_shared::transport::run_files;
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::time::{Duration, Instant};
+
+/// A role binary of this build (cargo builds them all before the tests run).
+fn bin(name: &str) -> PathBuf {
+    let exe = std::env::current_exe().expect("test executable path");
+    let dir = exe.parent().and_then(Path::parent).expect("target/<profile>/deps/..");
+    let p = dir.join(name);
+    assert!(
+        p.is_file(),
+        "{} is missing: run the tests with `cargo test --workspace`, which builds every binary",
+        p.display()
+    );
+    p
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("mdb-system-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+fn up(run_dir: &Path, extra: &[&str]) -> Output {
+    Command::new(bin("orchestrator"))
+        .arg("up")
+        .arg("--run-dir")
+        .arg(run_dir)
+        .args(extra)
+        .output()
+        .expect("orchestrator runs")
+}
+
+fn json(p: &Path) -> Value {
+    serde_json::from_str(&std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))).unwrap()
+}
+
+fn csv(p: &Path) -> (Vec<String>, Vec<Vec<String>>) {
+    let text = std::fs::read_to_string(p).unwrap();
+    let mut lines = text.lines();
+    let header = lines.next().unwrap().split(',').map(String::from).collect();
+    (header, lines.map(|l| l.split(',').map(String::from).collect()).collect())
+}
+
+fn column<'a>(h: &[String], rows: &'a [Vec<String>], name: &str) -> Vec<&'a str> {
+    let i = h.iter().position(|c| c == name).unwrap_or_else(|| panic!("no column {name}"));
+    rows.iter().map(|r| r[i].as_str()).collect()
+}
+
+fn assert_ok(out: &Output) {
+    assert!(
+        out.status.success(),
+        "orchestrator failed:\nstdout: {}\nstderr: {}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+#[test]
+fn a_twenty_iteration_life_over_ipc_in_five_processes() {
+    let dir = scratch("life");
+    let out = up(&dir, &["--iterations", "20", "--seed", "5"]);
+    assert_ok(&out);
+    assert!(String::from_utf8_lossy(&out.stdout).contains(&dir.display().to_string()), "says where the results are");
+
+    let info = json(&dir.join("run.json"));
+    let mut pids = vec![info["orchestrator_pid"].as_u64().unwrap()];
+    for line in std::fs::read_to_string(dir.join("events.jsonl")).unwrap().lines() {
+        let e: Value = serde_json::from_str(line).unwrap();
+        if e["event"] == "start" {
+            pids.push(e["pid"].as_u64().unwrap());
+        }
+    }
+    pids.sort();
+    pids.dedup();
+    assert_eq!(pids.len(), 5, "five distinct processes: {pids:?}");
+
+    let (h, rows) = csv(&dir.join("iterations.csv"));
+    assert_eq!(rows.len(), 20);
+    assert_eq!(column(&h, &rows, "iteration"), (1..=20).map(|i| i.to_string()).collect::<Vec<_>>());
+    let mut phases = column(&h, &rows, "phase_L1");
+    phases.dedup();
+    assert!(phases.len() > 2, "strategies change over time: {phases:?}");
+    let mut mse = column(&h, &rows, "world_model_mse");
+    mse.dedup();
+    assert!(mse.len() > 2, "world models change over time");
+    let gens: Vec<u64> = column(&h, &rows, "world_model_generation").iter().map(|g| g.parse().unwrap()).collect();
+    assert!(gens.windows(2).all(|w| w[1] > w[0]), "the world-model population keeps evolving: {gens:?}");
+    assert_eq!(json(&dir.join("summary.json"))["iterations"], 20);
+    let (_, traj) = csv(&dir.join("trajectory.csv"));
+    assert!(traj.len() > 20 * 100);
+
+    let prefix = info["prefix"].as_str().unwrap();
+    assert!(run_files(prefix).is_empty(), "left behind: {:?}", run_files(prefix));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn the_in_process_life_is_bit_identical_to_the_multi_process_one() {
+    let (a, b) = (scratch("ident-ipc"), scratch("ident-local"));
+    assert_ok(&up(&a, &["--iterations", "12", "--seed", "9"]));
+    assert_ok(&up(&b, &["--iterations", "12", "--seed", "9", "--in-process"]));
+    for f in ["iterations.csv", "trajectory.csv"] {
+        let (x, y) = (std::fs::read(a.join(f)).unwrap(), std::fs::read(b.join(f)).unwrap());
+        assert!(x == y, "{f} differs between ipc and in-process runs of the same seed");
+    }
+    assert_eq!(json(&b.join("summary.json"))["transport"], "local");
+    let _ = std::fs::remove_dir_all(&a);
+    let _ = std::fs::remove_dir_all(&b);
+}
+
+#[test]
+fn two_runs_side_by_side_do_not_interfere() {
+    let (a, b) = (scratch("side-a"), scratch("side-b"));
+    let spawn = |d: &Path| {
+        Command::new(bin("orchestrator"))
+            .args(["up", "--iterations", "15", "--seed", "4", "--run-dir"])
+            .arg(d)
+            .output()
+            .expect("orchestrator runs")
+    };
+    let (ra, rb) = std::thread::scope(|s| {
+        let ha = s.spawn(|| spawn(&a));
+        let hb = s.spawn(|| spawn(&b));
+        (ha.join().unwrap(), hb.join().unwrap())
+    });
+    assert_ok(&ra);
+    assert_ok(&rb);
+    assert_ne!(json(&a.join("run.json"))["prefix"], json(&b.join("run.json"))["prefix"]);
+    assert_eq!(
+        std::fs::read(a.join("iterations.csv")).unwrap(),
+        std::fs::read(b.join("iterations.csv")).unwrap(),
+        "the same seed gives the same life even with another run beside it"
+    );
+    let _ = std::fs::remove_dir_all(&a);
+    let _ = std::fs::remove_dir_all(&b);
+}
+
+fn cpu_ticks(pid: u64) -> u64 {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap();
+    let f: Vec<&str> = stat[stat.rfind(')').unwrap() + 2..].split_whitespace().collect();
+    f[11].parse::<u64>().unwrap() + f[12].parse::<u64>().unwrap()
+}
+
+/// While the environment spends seconds in one long episode, the three evolvers wait for it:
+/// their CPU time over that second, read from /proc, must be (next to) nothing.
+#[test]
+fn roles_waiting_on_a_slow_peer_use_no_cpu() {
+    let dir = scratch("idle");
+    std::fs::create_dir_all(&dir).unwrap();
+    let cfg = dir.join("slow.toml");
+    std::fs::write(&cfg, "[walk]\nepisode_seconds = 600.0\n").unwrap();
+    let run = dir.join("run");
+    let mut child = Command::new(bin("orchestrator"))
+        .args(["up", "--iterations", "1", "--config"])
+        .arg(&cfg)
+        .arg("--run-dir")
+        .arg(&run)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    // Wait until the cycle runs and the environment is in its long episode.
+    let t0 = Instant::now();
+    let evolvers: Vec<u64> = loop {
+        assert!(t0.elapsed() < Duration::from_secs(30), "the run did not start");
+        std::thread::sleep(Duration::from_millis(50));
+        let Ok(text) = std::fs::read_to_string(run.join("status.json")) else { continue };
+        let Ok(st) = serde_json::from_str::<Value>(&text) else { continue };
+        let roles = st["roles"].as_array().cloned().unwrap_or_default();
+        let env_working = roles.iter().any(|r| r["role"] == "environment" && r["state"] == "working");
+        if env_working {
+            break roles.iter().filter(|r| r["role"] != "environment").map(|r| r["pid"].as_u64().unwrap()).collect();
+        }
+    };
+    assert_eq!(evolvers.len(), 3);
+    let before: Vec<u64> = evolvers.iter().map(|&p| cpu_ticks(p)).collect();
+    std::thread::sleep(Duration::from_millis(1000));
+    let after: Vec<u64> = evolvers.iter().map(|&p| cpu_ticks(p)).collect();
+    let used: Vec<u64> = before.iter().zip(&after).map(|(b, a)| a - b).collect();
+    eprintln!("CPU ticks (1/100 s) used by the waiting evolvers over 1 s: {used:?}");
+    assert!(used.iter().all(|&t| t <= 2), "waiting evolvers used CPU: {used:?} ticks in 1 s");
+    assert!(child.wait().unwrap().success());
+    let _ = std::fs::remove_dir_all(&dir);
+}
