@@ -85,6 +85,10 @@ pub struct Population {
     #[serde(skip)]
     scratch: Vec<f32>,
     #[serde(skip)]
+    scratch_fitness: Vec<f32>,
+    #[serde(skip)]
+    scratch_evaluated: Vec<bool>,
+    #[serde(skip)]
     order: Vec<usize>,
 }
 
@@ -113,6 +117,8 @@ impl Population {
             generation: 0,
             rng,
             scratch: Vec::new(),
+            scratch_fitness: Vec::new(),
+            scratch_evaluated: Vec::new(),
             order: Vec::new(),
         }
     }
@@ -222,13 +228,22 @@ impl Population {
         let mut next = std::mem::take(&mut self.scratch);
         next.clear();
         next.resize(n * g, 0.0);
-        let mut next_fitness = vec![f32::NEG_INFINITY; n];
-        let mut next_evaluated = vec![false; n];
+        let mut next_fitness = std::mem::take(&mut self.scratch_fitness);
+        next_fitness.clear();
+        next_fitness.resize(n, f32::NEG_INFINITY);
+        let mut next_evaluated = std::mem::take(&mut self.scratch_evaluated);
+        next_evaluated.clear();
+        next_evaluated.resize(n, false);
 
+        // The elite: a partial selection of the best, then sorted (O(n), not a full sort).
         let mut order = std::mem::take(&mut self.order);
         order.clear();
         order.extend(0..n);
-        order.sort_by(|&a, &b| self.fitness[b].total_cmp(&self.fitness[a]).then(a.cmp(&b)));
+        let better = |a: &usize, b: &usize| self.fitness[*b].total_cmp(&self.fitness[*a]).then(a.cmp(b));
+        if elite > 0 && elite < n {
+            order.select_nth_unstable_by(elite - 1, better);
+        }
+        order[..elite].sort_by(better);
         for (slot, &i) in order.iter().take(elite).enumerate() {
             next[slot * g..(slot + 1) * g].copy_from_slice(&self.genes[i * g..(i + 1) * g]);
             next_fitness[slot] = self.fitness[i];
@@ -241,31 +256,46 @@ impl Population {
             let (pa, pb) = (self.tournament(), self.tournament());
             let recombine = self.rng.random::<f32>() < self.params.crossover;
             let second = slot + 1 < n;
-            for k in 0..g {
-                let (a, b) = (self.genes[pa * g + k], self.genes[pb * g + k]);
-                next[slot * g + k] = a;
-                if second {
-                    next[(slot + 1) * g + k] = b;
-                }
+            next[slot * g..(slot + 1) * g].copy_from_slice(&self.genes[pa * g..(pa + 1) * g]);
+            if second {
+                next[(slot + 1) * g..(slot + 2) * g].copy_from_slice(&self.genes[pb * g..(pb + 1) * g]);
             }
             if recombine {
                 self.recombine(&mut next, slot, pa, pb, second);
             }
-            for s in slot..(slot + if second { 2 } else { 1 }) {
-                for k in 0..g {
-                    if self.rng.random::<f32>() < self.params.mutation {
-                        let r = self.ranges[k];
-                        let v = next[s * g + k] + self.gaussian() * self.params.mutation_sigma * r.width();
-                        next[s * g + k] = r.confine(v);
-                    }
-                }
-            }
             slot += 2;
         }
+        self.mutate(&mut next[elite * g..]);
         self.scratch = std::mem::replace(&mut self.genes, next);
-        self.fitness = next_fitness;
-        self.evaluated = next_evaluated;
+        self.scratch_fitness = std::mem::replace(&mut self.fitness, next_fitness);
+        self.scratch_evaluated = std::mem::replace(&mut self.evaluated, next_evaluated);
         self.generation += 1;
+    }
+
+    /// Mutates each gene of `children` with probability `mutation`. Instead of one draw per
+    /// gene, draws the gap to the next mutated gene from the geometric distribution: the same
+    /// law, one random number per mutation rather than per gene.
+    fn mutate(&mut self, children: &mut [f32]) {
+        let p = self.params.mutation;
+        if p <= 0.0 {
+            return;
+        }
+        let g = self.n_genes;
+        let log_q = (1.0 - p.min(0.999_999)).ln();
+        let mut i = 0usize;
+        loop {
+            if p < 1.0 {
+                let u: f32 = 1.0 - self.rng.random::<f32>(); // (0, 1]
+                i += (u.ln() / log_q).floor() as usize;
+            }
+            if i >= children.len() {
+                break;
+            }
+            let r = self.ranges[i % g];
+            let v = children[i] + self.gaussian() * self.params.mutation_sigma * r.width();
+            children[i] = r.confine(v);
+            i += 1;
+        }
     }
 
     fn recombine(&mut self, next: &mut [f32], slot: usize, pa: usize, pb: usize, second: bool) {
@@ -365,6 +395,21 @@ mod tests {
         c.evolve(3, fit);
         assert_eq!(a.all_genes(), c.all_genes(), "a restored population continues identically");
         assert!(a.all_genes().iter().all(|&v| (0.0..std::f32::consts::TAU).contains(&v)));
+    }
+
+    #[test]
+    fn the_mutation_rate_is_the_configured_one() {
+        let mut prm = params(1000);
+        prm.crossover = 0.0;
+        prm.elite = 0;
+        prm.mutation = 0.02;
+        let r = [GeneRange::clamped(-1.0, 1.0)];
+        let mut p = Population::random(prm, 50, &r, &r, 3);
+        p.evaluate(|_| 0.0);
+        let mut children = vec![0.0f32; 1000 * 50];
+        p.mutate(&mut children);
+        let rate = children.iter().filter(|&&v| v != 0.0).count() as f32 / children.len() as f32;
+        assert!((rate - 0.02).abs() < 0.003, "mutation rate {rate}");
     }
 
     #[test]

@@ -190,9 +190,11 @@ impl ModelEvolver {
                 self.state.mse = -pop.fitness(best);
             }
             None => {
-                // Identity: its error is the mean squared difference between input and target.
+                // Identity: its error is the mean squared difference between input and target
+                // (the padding samples are zero on both sides and add nothing).
                 let (x, y) = (data.inputs(), data.targets());
-                self.state.mse = x.iter().zip(y).map(|(a, b)| (a - b) * (a - b)).sum::<f32>() / y.len().max(1) as f32;
+                let count = (data.len() * self.topo.outputs()).max(1) as f32;
+                self.state.mse = x.iter().zip(y).map(|(a, b)| (a - b) * (a - b)).sum::<f32>() / count;
             }
         }
         self.current()
@@ -279,7 +281,9 @@ mod tests {
             let genes: Vec<f32> = (0..6).map(|_| rnd() * std::f32::consts::TAU).collect();
             let mut x = [0.0; 7];
             Task::Walk.world_input(&[1.0], &genes, &mut x);
-            let after = ev.forward(&topo, &hidden, &x, 1)[0];
+            let mut padded = [0.0; 7 * crate::nn::LANES];
+            x.iter().enumerate().for_each(|(f, v)| padded[f * crate::nn::LANES] = *v);
+            let after = ev.forward(&topo, &hidden, &padded, 1)[0];
             let pair = ActionPerceptionPair::new(k, &[1.0], &genes, &[after], after, false);
             let m = w.learn(&pair);
             if k == 40 {

@@ -68,7 +68,16 @@ pub fn tanh(x: f32) -> f32 {
     (p / q).clamp(-1.0, 1.0)
 }
 
-/// Samples in feature-major order: `inputs[f * n + s]` is feature `f` of sample `s`.
+/// Samples per block of the batched kernels: a block's accumulators stay in registers.
+pub const LANES: usize = 8;
+
+/// `n` rounded up to whole [`LANES`] blocks: the stride of feature-major batches.
+pub fn stride(n: usize) -> usize {
+    n.div_ceil(LANES) * LANES
+}
+
+/// Samples in feature-major order: `inputs[f * stride(n) + s]` is feature `f` of sample `s`;
+/// the padding samples are zero and never counted.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Dataset {
     n: usize,
@@ -86,16 +95,17 @@ impl Dataset {
     pub fn fill<'a>(&mut self, rows: impl IntoIterator<Item = (&'a [f32], &'a [f32])>) {
         let rows: Vec<_> = rows.into_iter().collect();
         self.n = rows.len();
+        let st = stride(self.n);
         self.inputs.clear();
-        self.inputs.resize(self.n * self.n_inputs, 0.0);
+        self.inputs.resize(st * self.n_inputs, 0.0);
         self.targets.clear();
-        self.targets.resize(self.n * self.n_targets, 0.0);
+        self.targets.resize(st * self.n_targets, 0.0);
         for (s, (x, y)) in rows.iter().enumerate() {
             for (f, v) in x.iter().take(self.n_inputs).enumerate() {
-                self.inputs[f * self.n + s] = *v;
+                self.inputs[f * st + s] = *v;
             }
             for (f, v) in y.iter().take(self.n_targets).enumerate() {
-                self.targets[f * self.n + s] = *v;
+                self.targets[f * st + s] = *v;
             }
         }
     }
@@ -128,12 +138,14 @@ impl BatchEvaluator {
         Self::default()
     }
 
-    /// Runs the network on `n` samples given feature-major in `inputs`; returns the outputs,
-    /// feature-major (`out[o * n + s]`).
+    /// Runs the network on `n` samples given feature-major in `inputs` with stride
+    /// [`stride`]`(n)`; returns the outputs, feature-major with the same stride
+    /// (`out[o * stride(n) + s]`).
     pub fn forward(&mut self, topo: &Topology, weights: &[f32], inputs: &[f32], n: usize) -> &[f32] {
-        debug_assert_eq!(weights.len(), topo.n_weights());
-        debug_assert!(inputs.len() >= topo.inputs() * n);
-        let cap = topo.widest() * n;
+        let st = stride(n);
+        assert_eq!(weights.len(), topo.n_weights(), "weights do not fit the topology");
+        assert!(inputs.len() >= topo.inputs() * st, "inputs must hold stride(n) samples per feature");
+        let cap = topo.widest() * st;
         if self.a.len() < cap {
             self.a.resize(cap, 0.0);
             self.b.resize(cap, 0.0);
@@ -143,26 +155,31 @@ impl BatchEvaluator {
         let (mut src, mut dst) = (&mut self.a, &mut self.b);
         for (l, pair) in topo.layers.windows(2).enumerate() {
             let (n_in, n_out) = (pair[0], pair[1]);
-            let x: &[f32] = if l == 0 { &inputs[..n_in * n] } else { &src[..n_in * n] };
+            let x: &[f32] = if l == 0 { &inputs[..n_in * st] } else { &src[..n_in * st] };
             for j in 0..n_out {
                 let (neuron, rest) = w.split_at(n_in + 1);
                 w = rest;
-                let acc = &mut dst[j * n..(j + 1) * n];
-                acc.fill(neuron[0]);
-                for (i, &wi) in neuron[1..].iter().enumerate() {
-                    for (a, &xi) in acc.iter_mut().zip(&x[i * n..(i + 1) * n]) {
-                        *a += wi * xi;
+                let (bias, wj) = (neuron[0], &neuron[1..]);
+                for (blk, out) in dst[j * st..(j + 1) * st].chunks_exact_mut(LANES).enumerate() {
+                    // One block of samples: the accumulators live in registers across inputs.
+                    let mut acc = [bias; LANES];
+                    for (i, &wi) in wj.iter().enumerate() {
+                        let xi = &x[i * st + blk * LANES..][..LANES];
+                        for k in 0..LANES {
+                            acc[k] += wi * xi[k];
+                        }
                     }
-                }
-                if l != last {
-                    for a in acc.iter_mut() {
-                        *a = tanh(*a);
+                    if l != last {
+                        for a in &mut acc {
+                            *a = tanh(*a);
+                        }
                     }
+                    out.copy_from_slice(&acc);
                 }
             }
             std::mem::swap(&mut src, &mut dst);
         }
-        &src[..topo.outputs() * n]
+        &src[..topo.outputs() * st]
     }
 
     /// Mean squared error of the network over the dataset, averaged over samples and outputs.
@@ -171,13 +188,16 @@ impl BatchEvaluator {
         if data.n == 0 {
             return 0.0;
         }
-        let out = self.forward(topo, weights, &data.inputs, data.n);
+        let (n, st) = (data.n, stride(data.n));
+        let out = self.forward(topo, weights, &data.inputs, n);
         let mut sum = 0.0f32;
-        for (o, t) in out.iter().zip(&data.targets) {
-            let d = o - t;
-            sum += d * d;
+        for o in 0..data.n_targets {
+            for (p, t) in out[o * st..o * st + n].iter().zip(&data.targets[o * st..o * st + n]) {
+                let d = p - t;
+                sum += d * d;
+            }
         }
-        sum / (data.n * data.n_targets) as f32
+        sum / (n * data.n_targets) as f32
     }
 }
 
@@ -216,7 +236,10 @@ mod tests {
         // y by hand: h0 = tanh(0.81) = 0.66959..., h1 = tanh(-0.12) = -0.11943..., y ≈ 1.2933
         assert!((y - 1.2933).abs() < 1e-3);
         let mut ev = BatchEvaluator::new();
-        let out = ev.forward(&topo, &w, &[x0, x1], 1);
+        let mut input = [0.0; 2 * LANES];
+        input[0] = x0;
+        input[LANES] = x1;
+        let out = ev.forward(&topo, &w, &input, 1);
         assert!((out[0] - y).abs() < 1e-5, "{} vs {y}", out[0]);
     }
 
@@ -232,10 +255,14 @@ mod tests {
         let batch = ev.forward(&topo, &w, data.inputs(), 5).to_vec();
         let mut sq = 0.0;
         for (s, (x, y)) in rows.iter().enumerate() {
-            let one = ev.forward(&topo, &w, x, 1).to_vec();
+            let mut one_in = vec![0.0; 3 * LANES];
+            for (f, v) in x.iter().enumerate() {
+                one_in[f * LANES] = *v;
+            }
+            let one = ev.forward(&topo, &w, &one_in, 1).to_vec();
             for o in 0..2 {
-                assert!((one[o] - batch[o * 5 + s]).abs() < 1e-6);
-                sq += (one[o] - y[o]).powi(2);
+                assert!((one[o * LANES] - batch[o * LANES + s]).abs() < 1e-6);
+                sq += (one[o * LANES] - y[o]).powi(2);
             }
         }
         assert!((ev.mse(&topo, &w, &data) - sq / 10.0).abs() < 1e-6);

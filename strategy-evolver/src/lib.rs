@@ -100,19 +100,20 @@ impl VirtualEnvironment {
         let Model::Network { topo: wt, weights: ww } = world else {
             return Err("the world model must be a network".into());
         };
-        let (ni, g) = (self.task.world_inputs(), self.task.n_genes());
-        self.inputs.resize(ni * n, 0.0);
+        let (ni, g, st) = (self.task.world_inputs(), self.task.n_genes(), mdb_shared::nn::stride(n));
+        self.inputs.clear();
+        self.inputs.resize(ni * st, 0.0);
         let mut row = [0.0; mdb_shared::messages::MAX_SENSED + mdb_shared::messages::MAX_GENES];
         for s in 0..n {
             self.task.world_input(perception, &genes[s * g..(s + 1) * g], &mut row[..ni]);
             for (f, v) in row[..ni].iter().enumerate() {
-                self.inputs[f * n + s] = *v;
+                self.inputs[f * st + s] = *v;
             }
         }
         let predicted = self.eval_w.forward(wt, ww, &self.inputs, n);
         Ok(match internal {
             Model::Identity => &predicted[..n],
-            Model::Network { topo, weights } => self.eval_i.forward(topo, weights, predicted, n),
+            Model::Network { topo, weights } => &self.eval_i.forward(topo, weights, predicted, n)[..n],
         })
     }
 }

@@ -1,0 +1,45 @@
+//! The `orchestrator` command line refuses bad input with a message naming it. (Having an
+//! integration test also makes `cargo test` build this binary fresh, which the workspace's
+//! system tests in `tests/` run.)
+
+use std::process::Command;
+
+fn orch(args: &[&str]) -> (bool, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_orchestrator")).args(args).output().expect("orchestrator runs");
+    (out.status.success(), String::from_utf8_lossy(&out.stdout).into_owned(), String::from_utf8_lossy(&out.stderr).into_owned())
+}
+
+#[test]
+fn every_command_has_help() {
+    for c in [vec!["--help"], vec!["up", "--help"], vec!["status", "--help"], vec!["down", "--help"]] {
+        let (ok, out, _) = orch(&c);
+        assert!(ok && out.contains("Usage"), "{c:?}");
+    }
+}
+
+#[test]
+fn bad_input_is_named_and_nothing_starts() {
+    let dir = std::env::temp_dir().join(format!("mdb-orch-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let bad = dir.join("bad.toml");
+    std::fs::write(&bad, "[world_model]\nmutation = 3.0\n").unwrap();
+    let typo = dir.join("typo.toml");
+    std::fs::write(&typo, "[world_model]\npopulaton = 10\n").unwrap();
+    let run = dir.join("run");
+    let run_s = run.to_str().unwrap();
+    for (args, needle) in [
+        (vec!["up", "--iterations", "0", "--run-dir", run_s], "iterations"),
+        (vec!["up", "--config", bad.to_str().unwrap(), "--run-dir", run_s], "world_model.mutation"),
+        (vec!["up", "--config", typo.to_str().unwrap(), "--run-dir", run_s], "populaton"),
+        (vec!["up", "--config", "/nonexistent.toml", "--run-dir", run_s], "/nonexistent.toml"),
+        (vec!["up", "--task", "fly"], "fly"),
+        (vec!["status", "--run-dir", "/nonexistent-run"], "/nonexistent-run"),
+        (vec!["down", "--run-dir", "/nonexistent-run"], "/nonexistent-run"),
+    ] {
+        let (ok, _, err) = orch(&args);
+        assert!(!ok, "{args:?} should fail");
+        assert!(err.contains(needle), "{args:?}: `{err}` does not name {needle}");
+    }
+    assert!(!run.join("iterations.csv").exists(), "a bad config starts nothing");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
