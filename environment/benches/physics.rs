@@ -19,7 +19,11 @@ fn episode(c: &mut Criterion) {
         physics.steps_per_second = hz;
         physics.solver_iterations = it;
         g.bench_function(format!("{hz}Hz_{it}iter"), |b| {
-            b.iter(|| run_episode(&RobotSpec::default(), &physics, Pose2::default(), &gait, cfg.walk.episode_seconds, |_| false))
+            b.iter(|| {
+                run_episode(&RobotSpec::default(), &physics, Pose2::default(), &gait, cfg.walk.episode_seconds, |_| {
+                    false
+                })
+            })
         });
     }
     g.finish();

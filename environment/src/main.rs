@@ -25,6 +25,8 @@ enum Command {
     TryGait(TryGait),
     /// Score many gaits on the walk task and say where the tripod ranks.
     Landscape(Landscape),
+    /// Physics speed and accuracy: the walk episode at the configured and a fine step, and the MuJoCo peer.
+    Bench(Bench),
     /// Join a run's cycle over iceoryx2 (started by the orchestrator).
     Run(mdb_shared::node::RunArgs),
 }
@@ -72,6 +74,104 @@ struct Landscape {
     /// Also write every sample as JSON to this file.
     #[arg(long)]
     json: Option<PathBuf>,
+}
+
+#[derive(clap::Args)]
+struct Bench {
+    /// Timed repeats of each measurement; medians are reported.
+    #[arg(long, default_value_t = 9)]
+    repeats: usize,
+    /// A Python with `mujoco` installed, to measure the peer in the same run.
+    #[arg(long)]
+    peer_python: Option<PathBuf>,
+    /// The peer script.
+    #[arg(long, default_value = "../shared/peers/mujoco_hexapod.py")]
+    peer_script: PathBuf,
+    /// Physics step of the peer (MuJoCo needs about 1/480 s to agree with rapier).
+    #[arg(long, default_value_t = 480)]
+    peer_hz: u32,
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+fn bench(a: Bench) -> Result<(), String> {
+    if a.repeats == 0 {
+        return Err("--repeats: must be at least 1".into());
+    }
+    let cfg = Config::paper(Task::Walk);
+    let gait = Gait::new(&cfg.gait, mdb_environment::gait::NAMED_GAITS[0].phases);
+    let secs = cfg.walk.episode_seconds;
+    let mut rows = Vec::new();
+    for (hz, it) in [(cfg.physics.steps_per_second, cfg.physics.solver_iterations), (240, 4), (480, 4)] {
+        let mut physics = cfg.physics.clone();
+        physics.steps_per_second = hz;
+        physics.solver_iterations = it;
+        let mut walls = Vec::new();
+        let mut x = 0.0;
+        for _ in 0..a.repeats {
+            let t0 = Instant::now();
+            let ep = run_episode(&RobotSpec::default(), &physics, Pose2::default(), &gait, secs, |_| false);
+            walls.push(t0.elapsed().as_secs_f64());
+            x = ep.end.x;
+        }
+        rows.push((format!("rapier3d {hz} Hz, {it} solver it."), median(walls), x));
+    }
+    if let Some(py) = &a.peer_python {
+        let out = std::process::Command::new(py)
+            .arg(&a.peer_script)
+            .args([
+                "--phases",
+                "0,3.14159265,0,3.14159265,0,3.14159265",
+                "--freq",
+                "0.5",
+                "--amp-left",
+                "0.4",
+                "--amp-right",
+                "0.4",
+            ])
+            .args(["--lift", "0.5", "--swing", "triangle", "--seconds", "13", "--json"])
+            .arg("--hz")
+            .arg(a.peer_hz.to_string())
+            .arg("--repeats")
+            .arg(a.repeats.to_string())
+            .output()
+            .map_err(|e| format!("--peer-python {}: {e}", py.display()))?;
+        if !out.status.success() {
+            return Err(format!("the peer failed: {}", String::from_utf8_lossy(&out.stderr)));
+        }
+        let v: serde_json::Value =
+            serde_json::from_slice(&out.stdout).map_err(|e| format!("the peer's output is not JSON: {e}"))?;
+        let wall = v["wall_s_median"].as_f64().ok_or("the peer reported no wall_s_median")?;
+        rows.push((
+            format!("{} {} Hz", v["engine"].as_str().unwrap_or("mujoco"), a.peer_hz),
+            wall,
+            v["final_x"].as_f64().unwrap_or(f64::NAN) as f32,
+        ));
+    }
+    let reference = rows[2].2;
+    println!("walk episode, tripod, 13 simulated s, median of {} repeats", a.repeats);
+    println!("{:<36} {:>10} {:>14} {:>10} {:>12}", "engine", "wall ms", "sim s / wall s", "final x m", "vs 480 Hz");
+    for (name, wall, x) in &rows {
+        println!(
+            "{name:<36} {:>10.2} {:>14.0} {:>10.4} {:>+11.2}%",
+            wall * 1e3,
+            secs as f64 / wall,
+            x,
+            100.0 * (x - reference) / reference
+        );
+    }
+    if rows.len() == 4 {
+        println!(
+            "rapier3d ({} Hz) is {:.1}x faster than the MuJoCo peer at {} Hz",
+            cfg.physics.steps_per_second,
+            rows[3].1 / rows[0].1,
+            a.peer_hz
+        );
+    }
+    Ok(())
 }
 
 fn load(task: Task, path: &Option<PathBuf>) -> Result<Config, String> {
@@ -223,6 +323,7 @@ fn main() -> ExitCode {
     let r = match cli.command {
         Command::TryGait(a) => try_gait(a),
         Command::Landscape(a) => run_landscape(a),
+        Command::Bench(a) => bench(a),
         Command::Run(a) => mdb_environment::node::main(a),
     };
     match r {

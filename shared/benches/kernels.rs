@@ -11,8 +11,9 @@ use std::hint::black_box;
 
 /// A short-term memory of `n` walk pairs, as the world model sees it.
 fn stm(n: usize) -> Dataset {
-    let rows: Vec<(Vec<f32>, Vec<f32>)> =
-        (0..n).map(|s| ((0..7).map(|f| ((s * 7 + f) as f32 * 0.37).sin()).collect(), vec![(s as f32 * 0.11).cos().abs()])).collect();
+    let rows: Vec<(Vec<f32>, Vec<f32>)> = (0..n)
+        .map(|s| ((0..7).map(|f| ((s * 7 + f) as f32 * 0.37).sin()).collect(), vec![(s as f32 * 0.11).cos().abs()]))
+        .collect();
     let mut d = Dataset::new(7, 1);
     d.fill(rows.iter().map(|(x, y)| (x.as_slice(), y.as_slice())));
     d
