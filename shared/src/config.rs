@@ -256,7 +256,7 @@ impl Config {
             gait: GaitConfig {
                 frequency: 0.5,
                 amplitude: 0.4,
-                lift: 0.5,
+                lift: 0.8,
                 swing: SwingShape::Triangle,
                 ramp_seconds: 0.5,
             },
