@@ -60,6 +60,9 @@ pub struct ModelConfig {
     pub weight_limit: f32,
     /// Initial weights are uniform in ±init_range.
     pub init_range: f32,
+    /// The current model sent to the strategy evolver is the mean of this many best
+    /// individuals (1 = the paper: the single best).
+    pub ensemble: usize,
 }
 
 impl ModelConfig {
@@ -225,6 +228,7 @@ impl Config {
             generations: 10,
             weight_limit: 5.0,
             init_range: 1.0,
+            ensemble: 1,
         };
         let (wm_pop, im_kind) = match task {
             Task::Walk => (700, InternalKind::Identity),
@@ -438,6 +442,7 @@ impl Checker {
         self.int(&format!("{name}.generations"), m.generations as u64, 0, 100_000);
         self.real(&format!("{name}.weight_limit"), m.weight_limit, 0.01, 1000.0);
         self.real(&format!("{name}.init_range"), m.init_range, 0.0, m.weight_limit);
+        self.int(&format!("{name}.ensemble"), m.ensemble as u64, 1, m.population as u64);
     }
 }
 

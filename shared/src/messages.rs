@@ -190,9 +190,13 @@ pub struct CurrentModel {
     pub form: u32,
     pub n_layers: u32,
     pub layers: [u32; MAX_LAYERS],
+    /// Networks in this message, all of `layers`: 1 for the paper's single current model,
+    /// K for an ensemble of the K best, whose predictions a receiver averages.
+    pub members: u32,
     pub n_weights: u32,
+    /// `members` weight vectors, one after the other.
     pub weights: [f32; MAX_WEIGHTS],
-    /// Mean squared error of this model on the short-term memory it was evolved against
+    /// Mean squared error of the best member on the short-term memory it was evolved against
     /// (0 when the memory was empty).
     pub mse: f32,
     /// Generations evolved so far by the population this model comes from.
@@ -219,6 +223,7 @@ impl CurrentModel {
             form: ModelForm::Network as u32,
             n_layers: layers.len().min(MAX_LAYERS) as u32,
             layers: l,
+            members: 1,
             n_weights,
             weights: w,
             mse,
@@ -249,6 +254,21 @@ impl CurrentModel {
     }
     pub fn weights(&self) -> &[f32] {
         &self.weights[..(self.n_weights as usize).min(MAX_WEIGHTS)]
+    }
+
+    /// An ensemble of networks of the same `layers`; `weights` holds them one after the other.
+    pub fn ensemble(
+        kind: ModelKind,
+        iteration: u64,
+        layers: &[usize],
+        weights: &[f32],
+        members: usize,
+        mse: f32,
+        generation: u64,
+    ) -> Self {
+        let mut m = Self::network(kind, iteration, layers, weights, mse, generation);
+        m.members = members as u32;
+        m
     }
 }
 
@@ -286,12 +306,23 @@ impl Validate for CurrentModel {
         }
         match form {
             ModelForm::Network => {
-                let expected: usize = layers.windows(2).map(|w| (w[0] as usize + 1) * w[1] as usize).sum();
+                if self.members == 0 {
+                    return Err(MessageError {
+                        message: M,
+                        field: "members",
+                        problem: "is 0: a model has at least one network".into(),
+                    });
+                }
+                let one: usize = layers.windows(2).map(|w| (w[0] as usize + 1) * w[1] as usize).sum();
+                let expected = one * self.members as usize;
                 if expected != nw {
                     return Err(MessageError {
                         message: M,
                         field: "n_weights",
-                        problem: format!("is {nw}, but layers {layers:?} need {expected}"),
+                        problem: format!(
+                            "is {nw}, but {} network(s) of layers {layers:?} need {expected}",
+                            self.members
+                        ),
                     });
                 }
             }
@@ -557,6 +588,10 @@ mod tests {
         assert!(m.validate().is_ok());
         let bad = CurrentModel::network(ModelKind::World, 1, &[7, 4, 4, 1], &w[..50], 0.5, 10);
         assert_eq!(bad.validate().unwrap_err().field, "n_weights");
+        let pair = CurrentModel::ensemble(ModelKind::World, 1, &[7, 4, 4, 1], &[0.1; 114], 2, 0.5, 10);
+        assert!(pair.validate().is_ok());
+        let short = CurrentModel::ensemble(ModelKind::World, 1, &[7, 4, 4, 1], &[0.1; 114], 3, 0.5, 10);
+        assert_eq!(short.validate().unwrap_err().field, "n_weights");
         let mut unknown = m;
         unknown.kind = 7;
         assert_eq!(unknown.validate().unwrap_err().field, "kind");

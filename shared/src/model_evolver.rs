@@ -44,6 +44,7 @@ pub struct ModelEvolver {
     form: Form,
     topo: Topology,
     generations: usize,
+    ensemble: usize,
     row: RowFn,
     state: ModelEvolverState,
     data: Dataset,
@@ -73,12 +74,21 @@ impl ModelEvolver {
             mse: 0.0,
         };
         let data = Dataset::new(topo.inputs(), topo.outputs());
+        if cfg.ensemble * topo.n_weights() > crate::messages::MAX_WEIGHTS {
+            return Err(format!(
+                "an ensemble of {} networks of {} weights does not fit a message ({} weights at most)",
+                cfg.ensemble,
+                topo.n_weights(),
+                crate::messages::MAX_WEIGHTS
+            ));
+        }
         Ok(Self {
             kind,
             task,
             form: Form::Network,
             topo,
             generations: cfg.generations,
+            ensemble: cfg.ensemble,
             row,
             state,
             data,
@@ -109,6 +119,7 @@ impl ModelEvolver {
             form: Form::Identity,
             topo,
             generations: 0,
+            ensemble: 1,
             row,
             state,
             data,
@@ -148,6 +159,12 @@ impl ModelEvolver {
     /// The current model (iteration 0: the random population's first individual).
     pub fn current(&self) -> CurrentModel {
         match (&self.state.population, self.form) {
+            (Some(p), Form::Network) if self.ensemble > 1 => {
+                let members = p.best_k(self.ensemble);
+                let weights: Vec<f32> = members.iter().flat_map(|&i| p.individual(i).iter().copied()).collect();
+                let (it, layers) = (self.state.iteration, self.topo.layers());
+                CurrentModel::ensemble(self.kind, it, layers, &weights, members.len(), self.state.mse, p.generation())
+            }
             (Some(p), Form::Network) => CurrentModel::network(
                 self.kind,
                 self.state.iteration,

@@ -22,7 +22,12 @@ use std::time::{Duration, Instant};
 /// A current model as the strategy evolver uses it.
 #[derive(Debug, Clone, PartialEq)]
 enum Model {
-    Network { topo: Topology, weights: Vec<f32> },
+    /// One network, or an ensemble of `members` networks whose outputs are averaged.
+    Network {
+        topo: Topology,
+        weights: Vec<f32>,
+        members: usize,
+    },
     Identity,
 }
 
@@ -42,6 +47,34 @@ pub struct VirtualEnvironment {
     eval_w: BatchEvaluator,
     eval_i: BatchEvaluator,
     inputs: Vec<f32>,
+    mean_w: Vec<f32>,
+    mean_i: Vec<f32>,
+}
+
+/// The outputs of a network, or the mean outputs of an ensemble, for a feature-major batch.
+fn ensemble_forward<'a>(
+    eval: &mut BatchEvaluator,
+    mean: &'a mut Vec<f32>,
+    model: &Model,
+    inputs: &[f32],
+    n: usize,
+) -> Result<&'a [f32], String> {
+    let Model::Network { topo, weights, members } = model else { return Err("not a network".into()) };
+    let per = topo.n_weights();
+    mean.clear();
+    for m in 0..*members {
+        let out = eval.forward(topo, &weights[m * per..(m + 1) * per], inputs, n);
+        if m == 0 {
+            mean.extend_from_slice(out);
+        } else {
+            mean.iter_mut().zip(out).for_each(|(a, o)| *a += o);
+        }
+    }
+    if *members > 1 {
+        let k = *members as f32;
+        mean.iter_mut().for_each(|a| *a /= k);
+    }
+    Ok(mean)
 }
 
 impl VirtualEnvironment {
@@ -53,6 +86,8 @@ impl VirtualEnvironment {
             eval_w: BatchEvaluator::new(),
             eval_i: BatchEvaluator::new(),
             inputs: Vec::new(),
+            mean_w: Vec::new(),
+            mean_i: Vec::new(),
         }
     }
 
@@ -76,6 +111,7 @@ impl VirtualEnvironment {
             Some(ModelForm::Network) => Model::Network {
                 topo: Topology::new(&layers).map_err(|e| e.to_string())?,
                 weights: m.weights().to_vec(),
+                members: m.members.max(1) as usize,
             },
             _ => return Err(format!("a {kind:?} model cannot be an identity")),
         };
@@ -97,9 +133,9 @@ impl VirtualEnvironment {
         let (Some((world, _)), Some((internal, _))) = (&self.world, &self.internal) else {
             return Err("no current world or internal model yet".into());
         };
-        let Model::Network { topo: wt, weights: ww } = world else {
+        if !matches!(world, Model::Network { .. }) {
             return Err("the world model must be a network".into());
-        };
+        }
         let (ni, g, st) = (self.task.world_inputs(), self.task.n_genes(), mdb_shared::nn::stride(n));
         self.inputs.clear();
         self.inputs.resize(ni * st, 0.0);
@@ -110,10 +146,12 @@ impl VirtualEnvironment {
                 self.inputs[f * st + s] = *v;
             }
         }
-        let predicted = self.eval_w.forward(wt, ww, &self.inputs, n);
+        let predicted = ensemble_forward(&mut self.eval_w, &mut self.mean_w, world, &self.inputs, n)?;
         Ok(match internal {
             Model::Identity => &predicted[..n],
-            Model::Network { topo, weights } => &self.eval_i.forward(topo, weights, predicted, n)[..n],
+            Model::Network { .. } => {
+                &ensemble_forward(&mut self.eval_i, &mut self.mean_i, internal, predicted, n)?[..n]
+            }
         })
     }
 }
