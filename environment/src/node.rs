@@ -6,15 +6,31 @@
 //! keeps acting with the last strategy it has, and the pair says so (`stale`), as a robot in
 //! the world would.
 
-use crate::tasks::{Environment, Outcome};
+use crate::tasks::{Environment, EnvironmentState, Outcome};
 use iceoryx2::prelude::Service;
+use mdb_shared::checkpoint;
 use mdb_shared::config::Config;
 use mdb_shared::messages::{
     ActionPerceptionPair, CurrentStrategy, EpisodeReport, Perception, RoleState, MAX_TRAJECTORY,
 };
 use mdb_shared::node::{RunArgs, Shell};
+use mdb_shared::stm::StoredPair;
 use mdb_shared::transport::{topics, Role, Wake};
+use std::path::Path;
 use std::time::{Duration, Instant};
+
+/// Outlets of different payloads, resynced alike.
+trait Resync {
+    fn resync(&self) -> Result<(), mdb_shared::transport::TransportError>;
+}
+
+impl<S: Service, T: std::fmt::Debug + iceoryx2::prelude::ZeroCopySend + 'static> Resync
+    for mdb_shared::transport::Outlet<S, T>
+{
+    fn resync(&self) -> Result<(), mdb_shared::transport::TransportError> {
+        mdb_shared::transport::Outlet::resync(self)
+    }
+}
 
 /// The episode report of an outcome (trajectory decimated to fit the message).
 pub fn report(iteration: u64, o: &Outcome, physics_seconds: f32) -> EpisodeReport {
@@ -40,7 +56,7 @@ pub fn report(iteration: u64, o: &Outcome, physics_seconds: f32) -> EpisodeRepor
 }
 
 /// Joins the run `prefix` as the environment and acts until shut down.
-pub fn run<S: Service>(cfg: &Config, prefix: &str) -> Result<(), String> {
+pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Result<(), String> {
     let e = |x: mdb_shared::transport::TransportError| x.to_string();
     let mut shell = Shell::<S>::open(Role::Environment, prefix).map_err(e)?;
     let mut strategies = shell.ep.subscriber(&topics::STRATEGY).map_err(e)?;
@@ -49,6 +65,16 @@ pub fn run<S: Service>(cfg: &Config, prefix: &str) -> Result<(), String> {
     let episodes_out = shell.ep.publisher(&topics::EPISODE).map_err(e)?;
     let timeout = Duration::from_secs_f32(cfg.timeouts.peer_seconds);
     let mut env = Environment::new(cfg);
+    let ckpt = run_dir.map(|d| checkpoint::path(d, Role::Environment));
+    if let Some(path) = &ckpt {
+        if let Some(dir) = path.parent() {
+            std::fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
+        }
+        if let Some(state) = checkpoint::load::<EnvironmentState>(path, CHECKPOINT).map_err(|e| e.to_string())? {
+            env = Environment::restore(cfg, state);
+        }
+    }
+    let log = run_dir.map(checkpoint::pairs_log);
     let mut current: Option<CurrentStrategy> = None;
     let mut rejected = 0u64;
     let mut started = false;
@@ -64,6 +90,11 @@ pub fn run<S: Service>(cfg: &Config, prefix: &str) -> Result<(), String> {
             started = true;
             perception_out.send(&Perception::new(next, env.perception())).map_err(e)?;
             since = Instant::now();
+        }
+        if shell.take_resync() {
+            for o in [&pairs_out as &dyn Resync, &episodes_out, &perception_out] {
+                o.resync().map_err(e)?;
+            }
         }
         let mut fresh = None;
         for s in strategies.drain().map_err(e)? {
@@ -98,10 +129,18 @@ pub fn run<S: Service>(cfg: &Config, prefix: &str) -> Result<(), String> {
         let o = env.apply(strategy.genes());
         let physics = t0.elapsed().as_secs_f32();
         let pair = ActionPerceptionPair::new(next, &o.before, strategy.genes(), &o.after, o.internal_state, stale);
+        // On disk before anyone acts on it; the state is saved only once everything of this
+        // iteration is out, so a restart redoes (identically) an iteration it did not finish.
+        if let Some(log) = &log {
+            checkpoint::append_pair(log, &StoredPair::from(&pair)).map_err(|e| e.to_string())?;
+        }
         pairs_out.send(&pair).map_err(e)?;
         episodes_out.send(&report(next, &o, physics)).map_err(e)?;
         if next < last {
             perception_out.send(&Perception::new(next + 1, env.perception())).map_err(e)?;
+        }
+        if let Some(path) = &ckpt {
+            checkpoint::save(path, CHECKPOINT, env.state()).map_err(|e| e.to_string())?;
         }
         since = Instant::now();
         shell.report(RoleState::Waiting, next, 0, Role::StrategyEvolver.bit(), invalid).map_err(e)?;
@@ -113,5 +152,8 @@ pub fn run<S: Service>(cfg: &Config, prefix: &str) -> Result<(), String> {
 pub fn main(args: RunArgs) -> Result<(), String> {
     mdb_shared::node::die_with_parent();
     let cfg = args.load_config()?;
-    run::<iceoryx2::prelude::ipc::Service>(&cfg, &args.prefix)
+    run::<iceoryx2::prelude::ipc::Service>(&cfg, &args.prefix, args.run_dir.as_deref())
 }
+
+/// The checkpoint kind of the environment's state.
+const CHECKPOINT: &str = "environment";

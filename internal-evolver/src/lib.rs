@@ -16,6 +16,7 @@ use mdb_shared::node::Shell;
 use mdb_shared::stm::StoredPair;
 use mdb_shared::task::Task;
 use mdb_shared::transport::{topics, Role};
+use std::path::Path;
 use std::time::Duration;
 
 /// A training row of the internal model: s(t+1) → I(t+1), in network units.
@@ -47,9 +48,15 @@ pub fn internal_evolver(cfg: &Config) -> Result<ModelEvolver, String> {
 }
 
 /// Joins the run `prefix` and serves internal models until shut down.
-pub fn run<S: Service>(cfg: &Config, prefix: &str) -> Result<(), String> {
+pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Result<(), String> {
     let shell = Shell::<S>::open(Role::InternalEvolver, prefix).map_err(|e| e.to_string())?;
-    serve(shell, internal_evolver(cfg)?, &topics::INTERNAL_MODEL, Duration::from_secs_f32(cfg.timeouts.peer_seconds))
+    serve(
+        shell,
+        internal_evolver(cfg)?,
+        &topics::INTERNAL_MODEL,
+        Duration::from_secs_f32(cfg.timeouts.peer_seconds),
+        run_dir,
+    )
 }
 
 #[cfg(test)]

@@ -9,12 +9,15 @@ use mdb_shared::config::Config;
 use mdb_shared::messages::{
     ActionPerceptionPair, Command, Control, CurrentModel, CurrentStrategy, EpisodeReport, Perception, RoleState, Status,
 };
-use mdb_shared::node::TICK;
 use mdb_shared::transport::{topics, Endpoint, Inlet, Outlet, Role, TransportError, Wake};
 use serde_json::{json, Value};
 use std::collections::{BTreeMap, HashMap};
 use std::io::{IsTerminal, Write};
 use std::time::{Duration, Instant};
+
+/// How often the orchestrator wakes with nothing to do, to reap and restart children quickly.
+/// It sleeps in its inbox in between: ten wake-ups a second cost next to no CPU.
+const TICK: Duration = Duration::from_millis(100);
 
 /// One supervised role as the driver sees it.
 #[derive(Debug, Clone, PartialEq)]
@@ -195,6 +198,11 @@ impl<S: Service> Cycle<S> {
             }
             for s in statuses_in.drain().map_err(terr)? {
                 if let Some(r) = Role::from_u32(s.role) {
+                    if statuses.get(&r).is_some_and(|o| o.pid != s.pid) {
+                        // A restarted role: tell it to run, and every peer to resend its history.
+                        rec.event("rejoined", json!({ "role": r.name(), "pid": s.pid, "iteration": s.iteration }));
+                        control.send(&Control { command: Command::Run as u32, last_iteration: total }).map_err(terr)?;
+                    }
                     if s.state == RoleState::PeerLate as u32 && statuses.get(&r).is_none_or(|o| o.state != s.state) {
                         rec.event("peer-late", json!({ "role": r.name(), "waiting_on": Role::names_in(s.waiting_on), "iteration": s.iteration }));
                     }

@@ -29,6 +29,7 @@ pub struct UpOptions {
     pub config: Option<PathBuf>,
     pub run_dir: Option<PathBuf>,
     pub in_process: bool,
+    pub launch: children::Launch,
 }
 
 /// The experiment of a run: the file (or the paper's default), then the command-line overrides.
@@ -124,6 +125,16 @@ pub fn up(o: &UpOptions) -> Result<Value, String> {
         "iterations": cfg.iterations,
     });
     let mut rec = record::Recorder::create(&run_dir, &cfg, &info)?;
+    // So that `cd RUN_DIR && iox2 service list` (iceoryx2's own CLI) sees this run's services.
+    let iox = run_dir.join("config");
+    std::fs::create_dir_all(&iox)
+        .and_then(|_| {
+            std::fs::write(
+                iox.join("iceoryx2.toml"),
+                format!("# iceoryx2 configuration of this run, for the iox2 CLI\n[global]\nprefix = \"{prefix}\"\n"),
+            )
+        })
+        .map_err(|e| format!("cannot write {}: {e}", iox.display()))?;
     for p in cleaned {
         rec.event("cleaned", json!({ "prefix": p, "why": "its orchestrator is gone" }));
     }
@@ -139,13 +150,13 @@ pub fn up(o: &UpOptions) -> Result<Value, String> {
     let _ = std::fs::write(&reg, std::process::id().to_string());
     let result = if o.in_process {
         cycle::Cycle::<local::Service>::open(&prefix).and_then(|c| {
-            let mut t = children::Threads::spawn(&cfg, &prefix, &mut rec)?;
+            let mut t = children::Threads::spawn(&cfg, &prefix, &run_dir, &mut rec)?;
             c.drive(&cfg, &prefix, transport, &mut rec, &mut t)
         })
     } else {
         let config_path = run_dir.join("config.toml");
         cycle::Cycle::<ipc::Service>::open(&prefix).and_then(|c| {
-            let mut p = children::Processes::spawn(&prefix, &config_path, &run_dir, &mut rec)?;
+            let mut p = children::Processes::spawn(&cfg, &prefix, &config_path, &run_dir, o.launch.clone(), &mut rec)?;
             c.drive(&cfg, &prefix, transport, &mut rec, &mut p)
         })
     };
@@ -202,22 +213,26 @@ pub fn status(dir: Option<&Path>) -> Result<String, String> {
         "role", "pid", "state", "restarts", "cpu%", "rss MB", "iteration", "generation"
     );
     out += &format!("{:<17} {:>8} {:>10}\n", "orchestrator", pid, if running { "running" } else { "exited" });
+    let text = |v: &Value| match v {
+        Value::String(s) => s.clone(),
+        Value::Null => "-".into(),
+        v => v.to_string(),
+    };
     for r in st["roles"].as_array().into_iter().flatten() {
         let num = |v: &Value, p: usize| v.as_f64().map_or("-".to_string(), |x| format!("{x:.p$}"));
+        let waiting =
+            r["waiting_on"].as_array().map(|a| a.iter().filter_map(|x| x.as_str()).collect::<Vec<_>>().join(","));
         out += &format!(
             "{:<17} {:>8} {:>10} {:>8} {:>6} {:>8} {:>9} {:>10}  {}\n",
-            r["role"].as_str().unwrap_or("?"),
-            r["pid"],
-            if running { r["state"].as_str().unwrap_or("?") } else { "exited" },
-            r["restarts"],
+            text(&r["role"]),
+            text(&r["pid"]),
+            if running { text(&r["state"]) } else { "exited".into() },
+            text(&r["restarts"]),
             num(&r["cpu_percent"], 1),
             num(&r["rss_mb"], 1),
-            r["iteration"],
-            r["generation"],
-            r["waiting_on"]
-                .as_array()
-                .map(|a| a.iter().filter_map(|x| x.as_str()).collect::<Vec<_>>().join(","))
-                .unwrap_or_default(),
+            text(&r["iteration"]),
+            text(&r["generation"]),
+            waiting.unwrap_or_default(),
         );
     }
     Ok(out)

@@ -1,8 +1,10 @@
 //! `orchestrator`: the command line users live in.
 
 use clap::{Parser, Subcommand};
+use mdb_orchestrator::children::Launch;
 use mdb_orchestrator::{down, status, up, UpOptions};
 use mdb_shared::task::Task;
+use mdb_shared::transport::Role;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -39,6 +41,12 @@ enum Command {
         /// Run every role as a thread of this process over iceoryx2's local service.
         #[arg(long)]
         in_process: bool,
+        /// Pin every role's process to these CPUs, e.g. `0` or `0,1`.
+        #[arg(long, value_delimiter = ',')]
+        cpus: Option<Vec<usize>>,
+        /// Run another binary for a role, e.g. `world-evolver=/path/to/mine` (repeatable).
+        #[arg(long = "role-binary", value_name = "ROLE=PATH")]
+        role_binaries: Vec<String>,
     },
     /// Show the roles of a run: pid, state, restarts, CPU, memory, progress.
     Status {
@@ -54,16 +62,51 @@ enum Command {
     },
 }
 
+fn parse_binaries(specs: &[String]) -> Result<Vec<(Role, PathBuf)>, String> {
+    specs
+        .iter()
+        .map(|s| {
+            let (role, path) = s.split_once('=').ok_or_else(|| format!("--role-binary {s}: expected ROLE=PATH"))?;
+            let role: Role = role.parse().map_err(|e| format!("--role-binary {s}: {e}"))?;
+            if role == Role::Orchestrator {
+                return Err(format!("--role-binary {s}: the orchestrator is this program"));
+            }
+            Ok((role, PathBuf::from(path)))
+        })
+        .collect()
+}
+
+/// What `up` prints at the end: the headline and the CPU table of the run.
+fn summary_text(s: &serde_json::Value) -> String {
+    let mut out = format!(
+        "done: {} iterations in {} s, final efficiency {:.3} (median of the last 20), final strategy {}\n",
+        s["iterations"],
+        s["wall_seconds"],
+        s["final_efficiency"].as_f64().unwrap_or(f64::NAN),
+        s["final_strategy"]
+    );
+    if let Some(p) = s["processes"].as_object().filter(|p| !p.is_empty()) {
+        let wall = s["wall_seconds"].as_f64().unwrap_or(0.0).max(1e-9);
+        out += &format!("{:<17} {:>12} {:>16} {:>8}\n", "process", "CPU seconds", "share of 2 cores", "peak MB");
+        for (role, v) in p {
+            let cpu = v["cpu_seconds"].as_f64().unwrap_or(0.0);
+            let mb = v["rss_mb"].as_f64().map_or("-".into(), |m| format!("{m:.1}"));
+            out += &format!("{role:<17} {cpu:>12.2} {:>15.1}% {mb:>8}\n", 100.0 * cpu / (2.0 * wall));
+        }
+    }
+    out + &format!("results in {}", s["run_dir"].as_str().unwrap_or("?"))
+}
+
 fn main() -> ExitCode {
     iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
     let r = match Cli::parse().command {
-        Command::Up { task, iterations, seed, config, run_dir, in_process } => {
-            up(&UpOptions { task, iterations, seed, config, run_dir, in_process }).map(|s| {
-                format!(
-                    "done: {} iterations in {} s, final efficiency {} (median of the last 20), final strategy {}\nresults in {}",
-                    s["iterations"], s["wall_seconds"], s["final_efficiency"], s["final_strategy"], s["run_dir"].as_str().unwrap_or("?")
-                )
-            })
+        Command::Up { task, iterations, seed, config, run_dir, in_process, cpus, role_binaries } => {
+            parse_binaries(&role_binaries)
+                .and_then(|binaries| {
+                    let launch = Launch { cpus, binaries };
+                    up(&UpOptions { task, iterations, seed, config, run_dir, in_process, launch })
+                })
+                .map(|s| summary_text(&s))
         }
         Command::Status { run_dir } => status(run_dir.as_deref()),
         Command::Down { run_dir } => down(run_dir.as_deref()),

@@ -147,6 +147,11 @@ impl Recorder {
     pub fn event(&mut self, kind: &str, mut detail: Value) {
         if let Value::Object(m) = &mut detail {
             m.insert("t".into(), json!((self.elapsed() * 1000.0).round() / 1000.0));
+            let unix = std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map(|d| d.as_secs_f64())
+                .unwrap_or(0.0);
+            m.insert("unix".into(), json!(unix));
             m.insert("event".into(), json!(kind));
         }
         let _ = writeln!(self.events, "{detail}");

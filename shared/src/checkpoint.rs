@@ -106,4 +106,77 @@ mod tests {
         assert!(load::<Vec<f32>>(&p, "pop").unwrap_err().to_string().contains("magic"));
         std::fs::remove_dir_all(&dir).unwrap();
     }
+
+    #[test]
+    fn the_pair_log_survives_a_torn_last_record() {
+        let dir = std::env::temp_dir().join(format!("mdb-pairs-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let log = pairs_log(&dir);
+        let _ = std::fs::remove_file(&log);
+        for k in 1..=3u64 {
+            let p = crate::messages::ActionPerceptionPair::new(k, &[1.0], &[0.5; 6], &[0.2], 0.2, false);
+            append_pair(&log, &crate::stm::StoredPair::from(&p)).unwrap();
+        }
+        let mut bytes = std::fs::read(&log).unwrap();
+        bytes.extend_from_slice(&[200, 0, 0, 0, 1, 2]);
+        std::fs::write(&log, &bytes).unwrap();
+        let pairs = read_pairs(&log).unwrap();
+        assert_eq!(pairs.iter().map(|p| p.iteration).collect::<Vec<_>>(), vec![1, 2, 3]);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
+
+/// Where each role keeps its checkpoint in a run directory.
+pub fn path(run_dir: &Path, role: crate::transport::Role) -> PathBuf {
+    run_dir.join("checkpoints").join(format!("{}.ckpt", role.name()))
+}
+
+/// The run's log of action-perception pairs, appended by the environment before it publishes
+/// a pair ("every pair is on disk before anyone acts on it"), read by a restarted evolver to
+/// catch up with what it missed. One record per pair: length (u32 LE), then the pair as bincode.
+pub fn pairs_log(run_dir: &Path) -> PathBuf {
+    run_dir.join("pairs.log")
+}
+
+/// Appends one pair to the log and syncs it to disk.
+pub fn append_pair(log: &Path, pair: &crate::stm::StoredPair) -> Result<(), CheckpointError> {
+    let fail = |problem: String| CheckpointError { path: log.to_path_buf(), problem };
+    let bytes = bincode::serde::encode_to_vec(pair, bincode::config::standard())
+        .map_err(|e| fail(format!("cannot encode: {e}")))?;
+    let mut f = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(log)
+        .map_err(|e| fail(format!("cannot open: {e}")))?;
+    let mut rec = (bytes.len() as u32).to_le_bytes().to_vec();
+    rec.extend_from_slice(&bytes);
+    f.write_all(&rec).and_then(|_| f.sync_data()).map_err(|e| fail(format!("cannot append: {e}")))
+}
+
+/// Every pair in the log, in order; a torn last record (a kill mid-append) is ignored.
+pub fn read_pairs(log: &Path) -> Result<Vec<crate::stm::StoredPair>, CheckpointError> {
+    let bytes = match std::fs::read(log) {
+        Ok(b) => b,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
+        Err(e) => return Err(CheckpointError { path: log.to_path_buf(), problem: format!("cannot read: {e}") }),
+    };
+    let mut out = Vec::new();
+    let mut rest = bytes.as_slice();
+    while rest.len() >= 4 {
+        let n = u32::from_le_bytes([rest[0], rest[1], rest[2], rest[3]]) as usize;
+        if rest.len() < 4 + n {
+            break;
+        }
+        match bincode::serde::decode_from_slice(&rest[4..4 + n], bincode::config::standard()) {
+            Ok((p, _)) => out.push(p),
+            Err(e) => {
+                return Err(CheckpointError {
+                    path: log.to_path_buf(),
+                    problem: format!("corrupt record {}: {e}", out.len() + 1),
+                })
+            }
+        }
+        rest = &rest[4 + n..];
+    }
+    Ok(out)
 }

@@ -191,6 +191,42 @@ pub struct TimeoutConfig {
     pub startup_seconds: f32,
 }
 
+/// What the orchestrator does when a role's process ends (Erlang/OTP's restart types).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RestartPolicy {
+    /// Always restarted.
+    Permanent,
+    /// Restarted only when it ended abnormally (a signal or a non-zero exit).
+    Transient,
+    /// Never restarted.
+    Temporary,
+}
+
+/// Supervision of the roles by the orchestrator.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SupervisionConfig {
+    /// The policy of every role not named in `roles`.
+    pub restart: RestartPolicy,
+    /// Per-role policies, e.g. `roles = { world-evolver = "transient" }`.
+    pub roles: std::collections::BTreeMap<String, RestartPolicy>,
+    /// Intensity limit: more than `max_restarts` restarts of one role within `window_seconds`
+    /// stops the run, naming the role and its log.
+    pub max_restarts: u32,
+    pub window_seconds: f32,
+    /// The first restart within a window is immediate; each further one waits twice as long
+    /// as the last, from `backoff_initial_seconds` up to `backoff_max_seconds`.
+    pub backoff_initial_seconds: f32,
+    pub backoff_max_seconds: f32,
+}
+
+impl SupervisionConfig {
+    pub fn policy(&self, role: &str) -> RestartPolicy {
+        self.roles.get(role).copied().unwrap_or(self.restart)
+    }
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Config {
@@ -209,6 +245,7 @@ pub struct Config {
     pub sensor: SensorConfig,
     pub physics: PhysicsConfig,
     pub timeouts: TimeoutConfig,
+    pub supervision: SupervisionConfig,
 }
 
 const PI: f32 = std::f32::consts::PI;
@@ -276,6 +313,14 @@ impl Config {
             sensor: SensorConfig { distance_noise: 0.0, angle_noise: 0.0 },
             physics: PhysicsConfig { steps_per_second: 60, solver_iterations: 1, friction: 1.0 },
             timeouts: TimeoutConfig { peer_seconds: 10.0, startup_seconds: 30.0 },
+            supervision: SupervisionConfig {
+                restart: RestartPolicy::Permanent,
+                roles: Default::default(),
+                max_restarts: 5,
+                window_seconds: 10.0,
+                backoff_initial_seconds: 0.05,
+                backoff_max_seconds: 2.0,
+            },
         }
     }
 
@@ -357,6 +402,20 @@ impl Config {
         c.real("physics.friction", self.physics.friction, 0.0, 10.0);
         c.real("timeouts.peer_seconds", self.timeouts.peer_seconds, 0.01, 3600.0);
         c.real("timeouts.startup_seconds", self.timeouts.startup_seconds, 0.1, 3600.0);
+        let sv = &self.supervision;
+        for name in sv.roles.keys() {
+            if !["environment", "world-evolver", "internal-evolver", "strategy-evolver"].contains(&name.as_str()) {
+                c.fail(
+                    &format!("supervision.roles.{name}"),
+                    "(a policy)".into(),
+                    "a role: environment, world-evolver, internal-evolver or strategy-evolver".into(),
+                );
+            }
+        }
+        c.int("supervision.max_restarts", sv.max_restarts as u64, 0, 10_000);
+        c.real("supervision.window_seconds", sv.window_seconds, 0.1, 86_400.0);
+        c.real("supervision.backoff_initial_seconds", sv.backoff_initial_seconds, 0.0, 60.0);
+        c.real("supervision.backoff_max_seconds", sv.backoff_max_seconds, sv.backoff_initial_seconds, 3600.0);
         if self.internal_model.kind == InternalKind::Identity && self.task.n_sensed() != 1 {
             c.fail(
                 "internal_model.kind",

@@ -4,6 +4,7 @@
 //! whose best individual becomes the current model. The two differ only in how a pair becomes
 //! a training row, which their crates supply as a [`RowFn`].
 
+use crate::checkpoint;
 use crate::config::ModelConfig;
 use crate::ga::{GeneRange, Population};
 use crate::messages::{ActionPerceptionPair, CurrentModel, ModelKind, RoleState};
@@ -14,6 +15,7 @@ use crate::task::Task;
 use crate::transport::{topics, Role, Topic, Wake};
 use iceoryx2::prelude::Service;
 use serde::{Deserialize, Serialize};
+use std::path::Path;
 use std::time::{Duration, Instant};
 
 /// Writes the network input row and the target row for one stored pair.
@@ -218,15 +220,58 @@ impl ModelEvolver {
     }
 }
 
-/// The process loop of a model evolver, for any transport: publish the initial model when the
-/// orchestrator says `Run`, then one current model per action-perception pair.
+/// The checkpoint kind of a model evolver's state.
+const CHECKPOINT: &str = "model-evolver";
+
+impl ModelEvolver {
+    /// Resumes from the role's checkpoint in `run_dir`, if there is one, then learns every
+    /// pair of the run's pair log it has not seen (what happened while it was down). A
+    /// checkpoint that cannot be read is an error, and is left as it is.
+    pub fn resume(&mut self, run_dir: &Path, role: Role) -> Result<bool, String> {
+        let path = checkpoint::path(run_dir, role);
+        let restored = match checkpoint::load::<ModelEvolverState>(&path, CHECKPOINT).map_err(|e| e.to_string())? {
+            Some(state) => {
+                self.restore(state).map_err(|e| format!("checkpoint {}: {e}", path.display()))?;
+                true
+            }
+            None => false,
+        };
+        self.catch_up(run_dir, u64::MAX)?;
+        Ok(restored)
+    }
+
+    /// Learns the logged pairs after the current iteration, up to and including `until`.
+    pub fn catch_up(&mut self, run_dir: &Path, until: u64) -> Result<(), String> {
+        for p in checkpoint::read_pairs(&checkpoint::pairs_log(run_dir)).map_err(|e| e.to_string())? {
+            if p.iteration > self.iteration() && p.iteration <= until {
+                self.learn(&p.to_message());
+            }
+        }
+        Ok(())
+    }
+
+    pub fn save(&self, run_dir: &Path, role: Role) -> Result<(), String> {
+        checkpoint::save(&checkpoint::path(run_dir, role), CHECKPOINT, &self.state).map_err(|e| e.to_string())
+    }
+}
+
+/// The process loop of a model evolver, for any transport: publish the current model when the
+/// orchestrator says `Run` (the initial one, or the last one after a restart), then one
+/// current model per action-perception pair, checkpointing each.
 pub fn serve<S: Service>(
     mut shell: Shell<S>,
     mut evolver: ModelEvolver,
     topic: &Topic<CurrentModel>,
     peer_timeout: Duration,
+    run_dir: Option<&Path>,
 ) -> Result<(), String> {
     let e = |x: crate::transport::TransportError| x.to_string();
+    let role = shell.ep.role();
+    if let Some(dir) = run_dir {
+        std::fs::create_dir_all(dir.join("checkpoints"))
+            .map_err(|e| format!("cannot create {}/checkpoints: {e}", dir.display()))?;
+        evolver.resume(dir, role)?;
+    }
     let mut pairs = shell.ep.subscriber(&topics::PAIRS).map_err(e)?;
     let out = shell.ep.publisher(topic).map_err(e)?;
     shell.report(RoleState::Ready, evolver.iteration(), evolver.generation(), 0, 0).map_err(e)?;
@@ -244,26 +289,31 @@ pub fn serve<S: Service>(
             since = Instant::now();
             out.send(&evolver.current()).map_err(e)?;
         }
+        if shell.take_resync() {
+            out.resync().map_err(e)?;
+        }
         for p in pairs.drain().map_err(e)? {
             if p.iteration <= evolver.iteration() {
                 continue; // a pair already learnt (a repeated sample after a restart)
             }
             shell.report(RoleState::Working, p.iteration, evolver.generation(), 0, pairs.invalid()).map_err(e)?;
+            if p.iteration > evolver.iteration() + 1 {
+                // Pairs were missed (this role was down): learn them from the log first.
+                if let Some(dir) = run_dir {
+                    evolver.catch_up(dir, p.iteration - 1)?;
+                }
+            }
             let m = evolver.learn(&p);
             out.send(&m).map_err(e)?;
+            if let Some(dir) = run_dir {
+                evolver.save(dir, role)?;
+            }
             since = Instant::now();
         }
         let late = since.elapsed() > peer_timeout && shell.last_iteration().is_some_and(|l| evolver.iteration() < l);
         let state = if late { RoleState::PeerLate } else { RoleState::Waiting };
-        shell
-            .report(
-                state,
-                evolver.iteration(),
-                evolver.generation(),
-                Role::Environment.bit(),
-                pairs.invalid() + shell.invalid_control(),
-            )
-            .map_err(e)?;
+        let invalid = pairs.invalid() + shell.invalid_control();
+        shell.report(state, evolver.iteration(), evolver.generation(), Role::Environment.bit(), invalid).map_err(e)?;
     }
     shell.report(RoleState::Done, evolver.iteration(), evolver.generation(), 0, pairs.invalid()).map_err(e)
 }
@@ -318,6 +368,61 @@ mod tests {
             }
         }
         assert!(last * 10.0 < first, "MSE {first} -> {last}");
+    }
+
+    #[test]
+    fn a_resumed_evolver_continues_exactly_and_a_corrupt_checkpoint_is_refused_and_kept() {
+        let cfg = Config::paper(Task::Walk);
+        let dir = std::env::temp_dir().join(format!("mdb-resume-{}", std::process::id()));
+        std::fs::create_dir_all(dir.join("checkpoints")).unwrap();
+        let log = checkpoint::pairs_log(&dir);
+        let _ = std::fs::remove_file(&log);
+        let pairs: Vec<ActionPerceptionPair> = (1..=6u64)
+            .map(|k| {
+                ActionPerceptionPair::new(
+                    k,
+                    &[1.0],
+                    &[k as f32, 1.0, 2.0, 3.0, 4.0, 5.0],
+                    &[0.1 * k as f32],
+                    0.1 * k as f32,
+                    false,
+                )
+            })
+            .collect();
+        let make = || {
+            ModelEvolver::network(ModelKind::World, Task::Walk, &[7, 4, 4, 1], &cfg.world_model, 40, 3, world_row)
+                .unwrap()
+        };
+        let mut straight = make();
+        let expected: Vec<CurrentModel> = pairs.iter().map(|p| straight.learn(p)).collect();
+        // Learn 3, save, "die"; the environment logs 4 and 5 meanwhile; restart and go on.
+        let mut first = make();
+        for p in &pairs[..3] {
+            first.learn(p);
+            checkpoint::append_pair(&log, &StoredPair::from(p)).unwrap();
+        }
+        first.save(&dir, Role::WorldEvolver).unwrap();
+        for p in &pairs[3..5] {
+            checkpoint::append_pair(&log, &StoredPair::from(p)).unwrap();
+        }
+        let mut again = make();
+        assert!(again.resume(&dir, Role::WorldEvolver).unwrap());
+        assert_eq!(again.iteration(), 5);
+        assert_eq!(again.current(), expected[4], "resumed + caught up = never interrupted");
+        assert_eq!(again.learn(&pairs[5]), expected[5]);
+        // A truncated checkpoint: refused with the file's name, and not overwritten.
+        let ck = checkpoint::path(&dir, Role::WorldEvolver);
+        let bytes = std::fs::read(&ck).unwrap();
+        std::fs::write(&ck, &bytes[..bytes.len() / 2]).unwrap();
+        let err = make().resume(&dir, Role::WorldEvolver).unwrap_err();
+        assert!(err.contains("world-evolver.ckpt") && err.contains("truncated"), "{err}");
+        assert_eq!(std::fs::read(&ck).unwrap().len(), bytes.len() / 2);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    fn world_row(task: Task, p: &StoredPair, x: &mut [f32], y: &mut [f32]) {
+        task.world_input(&p.before, &p.genes, x);
+        task.encode_sensed(&p.after, y);
     }
 
     #[test]

@@ -44,6 +44,7 @@ pub struct Shell<S: Service> {
     sent_at: std::time::Instant,
     last_iteration: Option<u64>,
     shutdown: bool,
+    resync: bool,
 }
 
 impl<S: Service> Shell<S> {
@@ -71,6 +72,7 @@ impl<S: Service> Shell<S> {
             sent_at: std::time::Instant::now(),
             last_iteration: None,
             shutdown: false,
+            resync: false,
         })
     }
 
@@ -107,7 +109,11 @@ impl<S: Service> Shell<S> {
         let wake = self.ep.wait(timeout.min(TICK))?;
         for c in self.control.drain()? {
             match c.command() {
-                Some(Command::Run) => self.last_iteration = Some(c.last_iteration),
+                Some(Command::Run) => {
+                    // A repeated Run means a role restarted: its peers resend their history.
+                    self.resync |= self.last_iteration.is_some();
+                    self.last_iteration = Some(c.last_iteration);
+                }
                 Some(Command::Shutdown) => self.shutdown = true,
                 None => {}
             }
@@ -116,6 +122,12 @@ impl<S: Service> Shell<S> {
             return Ok(Wake::Terminate);
         }
         Ok(wake)
+    }
+
+    /// True once after the orchestrator repeated `Run` (a peer restarted): the role should
+    /// [`crate::transport::Outlet::resync`] its outlets.
+    pub fn take_resync(&mut self) -> bool {
+        std::mem::take(&mut self.resync)
     }
 
     /// The last iteration to run, once the orchestrator has said `Run`.
@@ -132,7 +144,7 @@ impl<S: Service> Shell<S> {
 pub fn role_main(
     name: &'static str,
     about: &'static str,
-    run: impl FnOnce(&Config, &str) -> Result<(), String>,
+    run: impl FnOnce(&Config, &str, Option<&std::path::Path>) -> Result<(), String>,
 ) -> std::process::ExitCode {
     use clap::{Args, FromArgMatches};
     let cmd =
@@ -150,7 +162,7 @@ pub fn role_main(
         .and_then(|args| {
             die_with_parent();
             let cfg = args.load_config()?;
-            run(&cfg, &args.prefix)
+            run(&cfg, &args.prefix, args.run_dir.as_deref())
         });
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -34,6 +34,13 @@ impl From<&ActionPerceptionPair> for StoredPair {
     }
 }
 
+impl StoredPair {
+    /// Back to the wire form (for learning a pair read from the log).
+    pub fn to_message(&self) -> ActionPerceptionPair {
+        ActionPerceptionPair::new(self.iteration, &self.before, &self.genes, &self.after, self.internal_state, false)
+    }
+}
+
 impl ShortTermMemory {
     pub fn new(capacity: usize) -> Self {
         assert!(capacity > 0, "a short-term memory needs room for at least one pair");

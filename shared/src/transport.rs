@@ -331,6 +331,22 @@ impl<S: Service, T: fmt::Debug + ZeroCopySend + Copy + 'static> Outlet<S, T> {
     }
 }
 
+impl<S: Service, T: fmt::Debug + ZeroCopySend + 'static> Outlet<S, T> {
+    /// Connects subscribers that joined since the last send (a restarted role) and hands them
+    /// the topic's history, then wakes them. iceoryx2 does this only on `send`, so a role that
+    /// restarts while its peers wait would otherwise never see what they sent before.
+    pub fn resync(&self) -> Result<(), TransportError> {
+        use iceoryx2::port::update_connections::UpdateConnections;
+        self.publisher
+            .update_connections()
+            .map_err(|e| terr(format!("cannot update connections of `{}`", self.topic), e))?;
+        for n in &self.notifiers {
+            n.notify().map_err(|e| terr(format!("cannot notify subscribers of `{}`", self.topic), e))?;
+        }
+        Ok(())
+    }
+}
+
 /// The receiving end of a topic. Samples that fail [`Validate`] are dropped and counted.
 pub struct Inlet<S: Service, T: fmt::Debug + ZeroCopySend + 'static> {
     subscriber: Subscriber<S, T, ()>,

@@ -8,6 +8,7 @@
 //! small matrix passes.
 
 use iceoryx2::prelude::Service;
+use mdb_shared::checkpoint;
 use mdb_shared::config::Config;
 use mdb_shared::ga::Population;
 use mdb_shared::messages::{CurrentModel, CurrentStrategy, ModelForm, ModelKind, Perception, RoleState};
@@ -17,6 +18,7 @@ use mdb_shared::task::{Objective, Task};
 use mdb_shared::transport::{topics, Role, Wake};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
+use std::path::Path;
 use std::time::{Duration, Instant};
 
 /// A current model as the strategy evolver uses it.
@@ -163,6 +165,9 @@ pub struct StrategyEvolver {
     venv: VirtualEnvironment,
 }
 
+/// The checkpoint kind of the strategy evolver's state.
+const CHECKPOINT: &str = "strategy-evolver";
+
 pub fn seed(cfg: &Config) -> u64 {
     cfg.seed ^ 0x5354_5241_5445_4759
 }
@@ -238,7 +243,7 @@ impl StrategyEvolver {
 /// The process loop: for each iteration k, wait for perception k and models k − 1, then
 /// publish strategy k. A model evolver that stays silent longer than the peer timeout is
 /// reported, and the strategy is evolved with the last models it sent.
-pub fn run<S: Service>(cfg: &Config, prefix: &str) -> Result<(), String> {
+pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Result<(), String> {
     let e = |x: mdb_shared::transport::TransportError| x.to_string();
     let mut shell = Shell::<S>::open(Role::StrategyEvolver, prefix).map_err(e)?;
     let mut perceptions = shell.ep.subscriber(&topics::PERCEPTION).map_err(e)?;
@@ -246,6 +251,15 @@ pub fn run<S: Service>(cfg: &Config, prefix: &str) -> Result<(), String> {
     let mut internals = shell.ep.subscriber(&topics::INTERNAL_MODEL).map_err(e)?;
     let out = shell.ep.publisher(&topics::STRATEGY).map_err(e)?;
     let mut core = StrategyEvolver::new(cfg);
+    let ckpt = run_dir.map(|d| checkpoint::path(d, Role::StrategyEvolver));
+    if let Some(path) = &ckpt {
+        if let Some(dir) = path.parent() {
+            std::fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
+        }
+        if let Some(state) = checkpoint::load::<StrategyEvolverState>(path, CHECKPOINT).map_err(|e| e.to_string())? {
+            core.restore(state).map_err(|e| format!("checkpoint {}: {e}", path.display()))?;
+        }
+    }
     let timeout = Duration::from_secs_f32(cfg.timeouts.peer_seconds);
     let mut pending: BTreeMap<u64, Perception> = BTreeMap::new();
     let mut rejected = 0u64;
@@ -254,6 +268,9 @@ pub fn run<S: Service>(cfg: &Config, prefix: &str) -> Result<(), String> {
     loop {
         if shell.wait(timeout).map_err(e)? == Wake::Terminate {
             break;
+        }
+        if shell.take_resync() {
+            out.resync().map_err(e)?;
         }
         for m in worlds.drain().map_err(e)?.iter().chain(internals.drain().map_err(e)?.iter()) {
             if let Err(err) = core.set_model(m) {
@@ -282,6 +299,9 @@ pub fn run<S: Service>(cfg: &Config, prefix: &str) -> Result<(), String> {
                 shell.report(RoleState::Working, k, core.state.population.generation(), 0, invalid).map_err(e)?;
                 let s = core.propose(k, p.sensed())?;
                 out.send(&s).map_err(e)?;
+                if let Some(path) = &ckpt {
+                    checkpoint::save(path, CHECKPOINT, &core.state).map_err(|e| e.to_string())?;
+                }
                 pending.remove(&k);
                 waiting_since = Instant::now();
                 waiting_on = Role::Environment.bit();

@@ -14,6 +14,7 @@ use mdb_shared::node::Shell;
 use mdb_shared::stm::StoredPair;
 use mdb_shared::task::Task;
 use mdb_shared::transport::{topics, Role};
+use std::path::Path;
 use std::time::Duration;
 
 /// A training row of the world model: (s(t), A(t)) → s(t+1), in network units.
@@ -42,9 +43,9 @@ pub fn world_evolver(cfg: &Config) -> Result<ModelEvolver, String> {
 }
 
 /// Joins the run `prefix` and serves world models until shut down.
-pub fn run<S: Service>(cfg: &Config, prefix: &str) -> Result<(), String> {
+pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Result<(), String> {
     let shell = Shell::<S>::open(Role::WorldEvolver, prefix).map_err(|e| e.to_string())?;
-    serve(shell, world_evolver(cfg)?, &topics::WORLD_MODEL, Duration::from_secs_f32(cfg.timeouts.peer_seconds))
+    serve(shell, world_evolver(cfg)?, &topics::WORLD_MODEL, Duration::from_secs_f32(cfg.timeouts.peer_seconds), run_dir)
 }
 
 #[cfg(test)]
