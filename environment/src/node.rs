@@ -65,13 +65,15 @@ pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Re
     let episodes_out = shell.ep.publisher(&topics::EPISODE).map_err(e)?;
     let timeout = Duration::from_secs_f32(cfg.timeouts.peer_seconds);
     let mut env = Environment::new(cfg);
+    let mut last: Option<LastIteration> = None;
     let ckpt = run_dir.map(|d| checkpoint::path(d, Role::Environment));
     if let Some(path) = &ckpt {
         if let Some(dir) = path.parent() {
             std::fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
         }
-        if let Some(state) = checkpoint::load::<EnvironmentState>(path, CHECKPOINT).map_err(|e| e.to_string())? {
-            env = Environment::restore(cfg, state);
+        if let Some(saved) = checkpoint::load::<Saved>(path, CHECKPOINT).map_err(|e| e.to_string())? {
+            env = Environment::restore(cfg, saved.state);
+            last = saved.last;
         }
     }
     let log = run_dir.map(checkpoint::pairs_log);
@@ -84,10 +86,15 @@ pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Re
         if shell.wait(timeout).map_err(e)? == Wake::Terminate {
             break;
         }
-        let Some(last) = shell.last_iteration() else { continue };
+        let Some(last_iteration) = shell.last_iteration() else { continue };
         let next = env.state().iteration + 1;
         if !started {
             started = true;
+            if let Some(l) = &last {
+                // Restarted: what the last iteration published may not have gone out.
+                pairs_out.send(&l.pair.to_message_stale(l.stale)).map_err(e)?;
+                episodes_out.send(&l.report()).map_err(e)?;
+            }
             perception_out.send(&Perception::new(next, env.perception())).map_err(e)?;
             since = Instant::now();
         }
@@ -110,7 +117,7 @@ pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Re
             }
         }
         let invalid = strategies.invalid() + rejected + shell.invalid_control();
-        if next > last {
+        if next > last_iteration {
             shell.report(RoleState::Done, next - 1, 0, 0, invalid).map_err(e)?;
             continue;
         }
@@ -126,21 +133,29 @@ pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Re
         };
         shell.report(RoleState::Working, next, 0, 0, invalid).map_err(e)?;
         let t0 = Instant::now();
-        let o = env.apply(strategy.genes());
+        let ep = &shell.ep;
+        let Some(o) =
+            env.apply_unless(strategy.genes(), &mut || ep.termination_requested() || mdb_shared::node::orphaned())
+        else {
+            break; // told to stop mid-episode: the checkpoint still says the last finished iteration
+        };
         let physics = t0.elapsed().as_secs_f32();
         let pair = ActionPerceptionPair::new(next, &o.before, strategy.genes(), &o.after, o.internal_state, stale);
-        // On disk before anyone acts on it; the state is saved only once everything of this
-        // iteration is out, so a restart redoes (identically) an iteration it did not finish.
+        let episode = report(next, &o, physics);
+        // On disk before anyone acts on it: the pair in the log, then the state with this
+        // iteration's outputs, which a restarted environment sends again (a kill between the
+        // save and the sends must not lose them).
         if let Some(log) = &log {
             checkpoint::append_pair(log, &StoredPair::from(&pair)).map_err(|e| e.to_string())?;
         }
-        pairs_out.send(&pair).map_err(e)?;
-        episodes_out.send(&report(next, &o, physics)).map_err(e)?;
-        if next < last {
-            perception_out.send(&Perception::new(next + 1, env.perception())).map_err(e)?;
-        }
         if let Some(path) = &ckpt {
-            checkpoint::save(path, CHECKPOINT, env.state()).map_err(|e| e.to_string())?;
+            let saved = Saved { state: env.state().clone(), last: Some(LastIteration::of(&pair, &episode)) };
+            checkpoint::save(path, CHECKPOINT, &saved).map_err(|e| e.to_string())?;
+        }
+        pairs_out.send(&pair).map_err(e)?;
+        episodes_out.send(&episode).map_err(e)?;
+        if next < last_iteration {
+            perception_out.send(&Perception::new(next + 1, env.perception())).map_err(e)?;
         }
         since = Instant::now();
         shell.report(RoleState::Waiting, next, 0, Role::StrategyEvolver.bit(), invalid).map_err(e)?;
@@ -157,3 +172,60 @@ pub fn main(args: RunArgs) -> Result<(), String> {
 
 /// The checkpoint kind of the environment's state.
 const CHECKPOINT: &str = "environment";
+
+/// The environment's checkpoint: where the robot and the cone are, and what the last
+/// iteration published.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+struct Saved {
+    state: EnvironmentState,
+    last: Option<LastIteration>,
+}
+
+/// An iteration's outputs, as kept in the checkpoint.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+struct LastIteration {
+    pair: StoredPair,
+    stale: bool,
+    efficiency: f32,
+    distance_to_cone: f32,
+    cone: [f32; 2],
+    cone_event: u32,
+    max_tilt_deg: f32,
+    physics_seconds: f32,
+    trajectory: Vec<[f32; 4]>,
+}
+
+impl LastIteration {
+    fn of(pair: &ActionPerceptionPair, r: &EpisodeReport) -> Self {
+        Self {
+            pair: StoredPair::from(pair),
+            stale: pair.stale == 1,
+            efficiency: r.efficiency,
+            distance_to_cone: r.distance_to_cone,
+            cone: [r.cone_x, r.cone_y],
+            cone_event: r.cone_event,
+            max_tilt_deg: r.max_tilt_deg,
+            physics_seconds: r.physics_seconds,
+            trajectory: r.trajectory().to_vec(),
+        }
+    }
+    fn report(&self) -> EpisodeReport {
+        let mut r = EpisodeReport {
+            iteration: self.pair.iteration,
+            efficiency: self.efficiency,
+            distance_to_cone: self.distance_to_cone,
+            cone_x: self.cone[0],
+            cone_y: self.cone[1],
+            cone_event: self.cone_event,
+            max_tilt_deg: self.max_tilt_deg,
+            physics_seconds: self.physics_seconds,
+            n_trajectory: 0,
+            trajectory: [[0.0; 4]; MAX_TRAJECTORY],
+        };
+        for (slot, s) in r.trajectory.iter_mut().zip(&self.trajectory) {
+            *slot = *s;
+            r.n_trajectory += 1;
+        }
+        r
+    }
+}

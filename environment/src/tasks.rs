@@ -174,16 +174,32 @@ impl Environment {
     /// Applies a strategy for one episode (walk) or bout (turn). Genes: six phases (walk) or
     /// the amplitude of turn (turn); the caller has validated their count and finiteness.
     pub fn apply(&mut self, genes: &[f32]) -> Outcome {
-        let before = std::mem::take(&mut self.before);
+        match self.apply_unless(genes, &mut || false) {
+            Some(o) => o,
+            None => unreachable!("an episode that is never aborted always ends"),
+        }
+    }
+
+    /// [`Environment::apply`], abandoned (returning `None`, the state unchanged) as soon as
+    /// `abort()` says so; it is asked every trajectory sample (0.1 simulated s), so a long
+    /// episode does not keep a process alive that was told to stop.
+    pub fn apply_unless(&mut self, genes: &[f32], abort: &mut dyn FnMut() -> bool) -> Option<Outcome> {
         let cone = self.state.cone;
         let start = self.pose();
+        let mut aborted = false;
+        let mut check = || {
+            aborted = aborted || abort();
+            aborted
+        };
         let (episode, norm) = match self.cfg.task {
             Task::Walk => {
                 let mut phases = [0.0; 6];
                 phases.iter_mut().zip(genes).for_each(|(p, g)| *p = *g);
                 let gait = Gait::new(&self.cfg.gait, phases);
                 (
-                    run_episode(&self.spec, &self.cfg.physics, start, &gait, self.cfg.walk.episode_seconds, |_| false),
+                    run_episode(&self.spec, &self.cfg.physics, start, &gait, self.cfg.walk.episode_seconds, |_| {
+                        check()
+                    }),
                     self.cfg.walk.cone_distance,
                 )
             }
@@ -194,11 +210,15 @@ impl Environment {
                 let (d0, _) = self.geometry(start);
                 let ep = run_episode(&self.spec, &self.cfg.physics, start, &gait, self.cfg.turn.bout_seconds, |p| {
                     let (dx, dy) = (cone[0] - p.x, cone[1] - p.y);
-                    (dx * dx + dy * dy).sqrt() < reach
+                    check() || (dx * dx + dy * dy).sqrt() < reach
                 });
                 (ep, (d0 - reach).min(self.bout_reach()).max(0.05))
             }
         };
+        if aborted {
+            return None;
+        }
+        let before = std::mem::take(&mut self.before);
         let eff = efficiency(&episode.path(), cone, norm);
         let end = episode.end;
         self.state.pose = match self.cfg.task {
@@ -227,7 +247,16 @@ impl Environment {
         }
         self.state.iteration += 1;
         self.before = self.sense();
-        Outcome { before, after, internal_state, efficiency: eff, distance_to_cone: true_d, cone, cone_event, episode }
+        Some(Outcome {
+            before,
+            after,
+            internal_state,
+            efficiency: eff,
+            distance_to_cone: true_d,
+            cone,
+            cone_event,
+            episode,
+        })
     }
 }
 

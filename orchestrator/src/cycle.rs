@@ -210,22 +210,23 @@ impl<S: Service> Cycle<S> {
                 }
             }
             let _ = perceptions.drain().map_err(terr)?;
-            for p in pairs.drain().map_err(terr)? {
+            // Messages of iterations already written are repeats sent by a restarted role.
+            for p in pairs.drain().map_err(terr)?.into_iter().filter(|p| p.iteration >= next_row) {
                 rows.entry(p.iteration).or_default().pair = Some(p);
             }
-            for e in episodes.drain().map_err(terr)? {
+            for e in episodes.drain().map_err(terr)?.into_iter().filter(|e| e.iteration >= next_row) {
                 rows.entry(e.iteration).or_default().episode = Some(Box::new(e));
             }
-            for s in strategies.drain().map_err(terr)? {
+            for s in strategies.drain().map_err(terr)?.into_iter().filter(|s| s.iteration >= next_row) {
                 rows.entry(s.iteration).or_default().strategy = Some(s);
             }
             for m in worlds.drain().map_err(terr)? {
-                if m.iteration > 0 {
+                if m.iteration > 0 && m.iteration >= next_row {
                     rows.entry(m.iteration).or_default().world = Some(m);
                 }
             }
             for m in internals.drain().map_err(terr)? {
-                if m.iteration > 0 {
+                if m.iteration > 0 && m.iteration >= next_row {
                     rows.entry(m.iteration).or_default().internal = Some(m);
                 }
             }

@@ -82,50 +82,6 @@ pub fn load<T: DeserializeOwned>(path: &Path, kind: &str) -> Result<Option<T>, C
     Ok(Some(value))
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn round_trip_and_every_kind_of_damage_is_named() {
-        let dir = std::env::temp_dir().join(format!("mdb-ckpt-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
-        let p = dir.join("a.ckpt");
-        assert!(load::<Vec<f32>>(&p, "pop").unwrap().is_none());
-        save(&p, "pop", &vec![1.0f32, 2.0, 3.0]).unwrap();
-        assert_eq!(load::<Vec<f32>>(&p, "pop").unwrap(), Some(vec![1.0, 2.0, 3.0]));
-        assert!(load::<Vec<f32>>(&p, "stm").unwrap_err().to_string().contains("expected `stm`"));
-        let bytes = std::fs::read(&p).unwrap();
-        std::fs::write(&p, &bytes[..bytes.len() - 3]).unwrap();
-        assert!(load::<Vec<f32>>(&p, "pop").unwrap_err().to_string().contains("truncated"));
-        let mut flipped = bytes.clone();
-        *flipped.last_mut().unwrap() ^= 0xff;
-        std::fs::write(&p, &flipped).unwrap();
-        assert!(load::<Vec<f32>>(&p, "pop").unwrap_err().to_string().contains("checksum"));
-        std::fs::write(&p, b"hello world, not a checkpoint").unwrap();
-        assert!(load::<Vec<f32>>(&p, "pop").unwrap_err().to_string().contains("magic"));
-        std::fs::remove_dir_all(&dir).unwrap();
-    }
-
-    #[test]
-    fn the_pair_log_survives_a_torn_last_record() {
-        let dir = std::env::temp_dir().join(format!("mdb-pairs-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
-        let log = pairs_log(&dir);
-        let _ = std::fs::remove_file(&log);
-        for k in 1..=3u64 {
-            let p = crate::messages::ActionPerceptionPair::new(k, &[1.0], &[0.5; 6], &[0.2], 0.2, false);
-            append_pair(&log, &crate::stm::StoredPair::from(&p)).unwrap();
-        }
-        let mut bytes = std::fs::read(&log).unwrap();
-        bytes.extend_from_slice(&[200, 0, 0, 0, 1, 2]);
-        std::fs::write(&log, &bytes).unwrap();
-        let pairs = read_pairs(&log).unwrap();
-        assert_eq!(pairs.iter().map(|p| p.iteration).collect::<Vec<_>>(), vec![1, 2, 3]);
-        std::fs::remove_dir_all(&dir).unwrap();
-    }
-}
-
 /// Where each role keeps its checkpoint in a run directory.
 pub fn path(run_dir: &Path, role: crate::transport::Role) -> PathBuf {
     run_dir.join("checkpoints").join(format!("{}.ckpt", role.name()))
@@ -179,4 +135,48 @@ pub fn read_pairs(log: &Path) -> Result<Vec<crate::stm::StoredPair>, CheckpointE
         rest = &rest[4 + n..];
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn round_trip_and_every_kind_of_damage_is_named() {
+        let dir = std::env::temp_dir().join(format!("mdb-ckpt-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("a.ckpt");
+        assert!(load::<Vec<f32>>(&p, "pop").unwrap().is_none());
+        save(&p, "pop", &vec![1.0f32, 2.0, 3.0]).unwrap();
+        assert_eq!(load::<Vec<f32>>(&p, "pop").unwrap(), Some(vec![1.0, 2.0, 3.0]));
+        assert!(load::<Vec<f32>>(&p, "stm").unwrap_err().to_string().contains("expected `stm`"));
+        let bytes = std::fs::read(&p).unwrap();
+        std::fs::write(&p, &bytes[..bytes.len() - 3]).unwrap();
+        assert!(load::<Vec<f32>>(&p, "pop").unwrap_err().to_string().contains("truncated"));
+        let mut flipped = bytes.clone();
+        *flipped.last_mut().unwrap() ^= 0xff;
+        std::fs::write(&p, &flipped).unwrap();
+        assert!(load::<Vec<f32>>(&p, "pop").unwrap_err().to_string().contains("checksum"));
+        std::fs::write(&p, b"hello world, not a checkpoint").unwrap();
+        assert!(load::<Vec<f32>>(&p, "pop").unwrap_err().to_string().contains("magic"));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn the_pair_log_survives_a_torn_last_record() {
+        let dir = std::env::temp_dir().join(format!("mdb-pairs-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let log = pairs_log(&dir);
+        let _ = std::fs::remove_file(&log);
+        for k in 1..=3u64 {
+            let p = crate::messages::ActionPerceptionPair::new(k, &[1.0], &[0.5; 6], &[0.2], 0.2, false);
+            append_pair(&log, &crate::stm::StoredPair::from(&p)).unwrap();
+        }
+        let mut bytes = std::fs::read(&log).unwrap();
+        bytes.extend_from_slice(&[200, 0, 0, 0, 1, 2]);
+        std::fs::write(&log, &bytes).unwrap();
+        let pairs = read_pairs(&log).unwrap();
+        assert_eq!(pairs.iter().map(|p| p.iteration).collect::<Vec<_>>(), vec![1, 2, 3]);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }

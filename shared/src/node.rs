@@ -187,7 +187,8 @@ pub fn die_with_parent() {
     let _ = PARENT.set(parent as u32);
 }
 
-fn orphaned() -> bool {
+/// True when the orchestrator that started this process is gone.
+pub fn orphaned() -> bool {
     // SAFETY: getppid has no preconditions.
     PARENT.get().is_some_and(|&p| unsafe { libc::getppid() } as u32 != p)
 }

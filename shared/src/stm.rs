@@ -37,7 +37,11 @@ impl From<&ActionPerceptionPair> for StoredPair {
 impl StoredPair {
     /// Back to the wire form (for learning a pair read from the log).
     pub fn to_message(&self) -> ActionPerceptionPair {
-        ActionPerceptionPair::new(self.iteration, &self.before, &self.genes, &self.after, self.internal_state, false)
+        self.to_message_stale(false)
+    }
+    /// Back to the wire form, with the flag saying whether the strategy was stale.
+    pub fn to_message_stale(&self, stale: bool) -> ActionPerceptionPair {
+        ActionPerceptionPair::new(self.iteration, &self.before, &self.genes, &self.after, self.internal_state, stale)
     }
 }
 

@@ -38,6 +38,40 @@ enum Model {
 pub struct StrategyEvolverState {
     pub population: Population,
     pub iteration: u64,
+    /// The strategy of `iteration`, sent again after a restart: it is saved before it is
+    /// sent, so a kill in between must not lose it.
+    pub last: Option<SavedStrategy>,
+}
+
+/// A [`CurrentStrategy`] as kept in a checkpoint.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SavedStrategy {
+    pub iteration: u64,
+    pub genes: Vec<f32>,
+    pub predicted: f32,
+    pub world_model_iteration: u64,
+    pub internal_model_iteration: u64,
+}
+
+impl SavedStrategy {
+    fn of(s: &CurrentStrategy) -> Self {
+        Self {
+            iteration: s.iteration,
+            genes: s.genes().to_vec(),
+            predicted: s.predicted_internal_state,
+            world_model_iteration: s.world_model_iteration,
+            internal_model_iteration: s.internal_model_iteration,
+        }
+    }
+    fn message(&self) -> CurrentStrategy {
+        CurrentStrategy::new(
+            self.iteration,
+            &self.genes,
+            self.predicted,
+            self.world_model_iteration,
+            self.internal_model_iteration,
+        )
+    }
 }
 
 /// The paper's virtual environment: the current world model followed by the current
@@ -180,7 +214,7 @@ impl StrategyEvolver {
         Self {
             task: cfg.task,
             generations: cfg.strategy.generations,
-            state: StrategyEvolverState { population, iteration: 0 },
+            state: StrategyEvolverState { population, iteration: 0, last: None },
             venv: VirtualEnvironment::new(cfg.task),
         }
     }
@@ -264,7 +298,11 @@ pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Re
     let mut pending: BTreeMap<u64, Perception> = BTreeMap::new();
     let mut rejected = 0u64;
     let mut waiting_since = Instant::now();
-    shell.report(RoleState::Ready, 0, 0, 0, 0).map_err(e)?;
+    shell.report(RoleState::Ready, core.state.iteration, core.state.population.generation(), 0, 0).map_err(e)?;
+    if let Some(last) = &core.state.last {
+        // Restarted: the environment may still be waiting for the strategy saved last.
+        out.send(&last.message()).map_err(e)?;
+    }
     loop {
         if shell.wait(timeout).map_err(e)? == Wake::Terminate {
             break;
@@ -298,10 +336,11 @@ pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Re
                 let p = *p;
                 shell.report(RoleState::Working, k, core.state.population.generation(), 0, invalid).map_err(e)?;
                 let s = core.propose(k, p.sensed())?;
-                out.send(&s).map_err(e)?;
+                core.state.last = Some(SavedStrategy::of(&s));
                 if let Some(path) = &ckpt {
                     checkpoint::save(path, CHECKPOINT, &core.state).map_err(|e| e.to_string())?;
                 }
+                out.send(&s).map_err(e)?;
                 pending.remove(&k);
                 waiting_since = Instant::now();
                 waiting_on = Role::Environment.bit();

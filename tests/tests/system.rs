@@ -156,7 +156,7 @@ fn roles_waiting_on_a_slow_peer_use_no_cpu() {
     std::fs::write(&cfg, "[walk]\nepisode_seconds = 600.0\n").unwrap();
     let run = dir.join("run");
     let mut child = Command::new(bin("orchestrator"))
-        .args(["up", "--iterations", "1", "--config"])
+        .args(["up", "--iterations", "3", "--config"])
         .arg(&cfg)
         .arg("--run-dir")
         .arg(&run)
@@ -186,4 +186,140 @@ fn roles_waiting_on_a_slow_peer_use_no_cpu() {
     assert!(used.iter().all(|&t| t <= 2), "waiting evolvers used CPU: {used:?} ticks in 1 s");
     assert!(child.wait().unwrap().success());
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+fn events(dir: &Path) -> Vec<Value> {
+    std::fs::read_to_string(dir.join("events.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect()
+}
+
+fn pid_of(run: &Path, role: &str) -> Option<u64> {
+    let st: Value = serde_json::from_str(&std::fs::read_to_string(run.join("status.json")).ok()?).ok()?;
+    st["roles"].as_array()?.iter().find(|r| r["role"] == role).and_then(|r| r["pid"].as_u64())
+}
+
+fn wait_for(what: &str, mut f: impl FnMut() -> bool) {
+    let t0 = Instant::now();
+    while !f() {
+        assert!(t0.elapsed() < Duration::from_secs(30), "timed out waiting for {what}");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+fn alive(pid: u64) -> bool {
+    std::fs::read_to_string(format!("/proc/{pid}/stat")).is_ok_and(|s| !s.contains(") Z "))
+}
+
+/// Kill every role once with SIGKILL during a life: the run completes every iteration, with
+/// no gap and no duplicate, every restart is logged, and the life is the same as an
+/// undisturbed one with the same seed (checkpoints + the pair log make restarts exact).
+#[test]
+fn chaos_kill_every_role_and_the_life_is_unchanged() {
+    let (calm, chaos) = (scratch("calm"), scratch("chaos"));
+    assert_ok(&up(&calm, &["--iterations", "60", "--seed", "11"]));
+    let mut child = Command::new(bin("orchestrator"))
+        .args(["up", "--iterations", "60", "--seed", "11", "--run-dir"])
+        .arg(&chaos)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut killed = Vec::new();
+    for (i, role) in ["world-evolver", "environment", "strategy-evolver", "internal-evolver"].iter().enumerate() {
+        // Kill at different points of the life: after 6, 18, 30 and 42 iterations.
+        let at = 6 + 12 * i;
+        wait_for("the life to progress", || {
+            std::fs::read_to_string(chaos.join("iterations.csv")).is_ok_and(|t| t.lines().count() > at)
+        });
+        let pid = pid_of(&chaos, role).expect("the role's pid");
+        // SAFETY: killing a child of the run under test.
+        unsafe { libc::kill(pid as i32, libc::SIGKILL) };
+        killed.push((role.to_string(), pid));
+    }
+    assert!(child.wait().unwrap().success(), "the disturbed run completes");
+    let (h, rows) = csv(&chaos.join("iterations.csv"));
+    assert_eq!(
+        column(&h, &rows, "iteration"),
+        (1..=60).map(|i| i.to_string()).collect::<Vec<_>>(),
+        "no gap, no duplicate"
+    );
+    let ev = events(&chaos);
+    for (role, pid) in &killed {
+        assert!(ev.iter().any(|e| e["event"] == "exit" && e["pid"] == *pid), "exit of {role} logged");
+        assert!(ev.iter().any(|e| e["event"] == "restart" && e["role"] == role.as_str()), "restart of {role} logged");
+        assert!(ev.iter().any(|e| e["event"] == "rejoined" && e["role"] == role.as_str()), "{role} rejoined");
+    }
+    assert_eq!(
+        std::fs::read(calm.join("iterations.csv")).unwrap(),
+        std::fs::read(chaos.join("iterations.csv")).unwrap(),
+        "four SIGKILLs change nothing in the robot's life"
+    );
+    assert!(run_files(json(&chaos.join("run.json"))["prefix"].as_str().unwrap()).is_empty());
+    let _ = std::fs::remove_dir_all(&calm);
+    let _ = std::fs::remove_dir_all(&chaos);
+}
+
+#[test]
+fn a_role_that_always_crashes_stops_the_run_at_the_intensity_limit() {
+    let dir = scratch("crash");
+    let crash = format!("world-evolver={}", bin("always-crash").display());
+    let t0 = Instant::now();
+    let out = up(&dir, &["--iterations", "20", "--role-binary", &crash]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("world-evolver kept dying") && err.contains("world-evolver.log"), "{err}");
+    assert!(t0.elapsed() < Duration::from_secs(20), "gives up, does not loop");
+    let restarts = events(&dir).iter().filter(|e| e["event"] == "restart").count();
+    assert_eq!(restarts, 5, "max_restarts = 5 within the window");
+    assert!(std::fs::read_to_string(dir.join("logs/world-evolver.log")).unwrap().contains("dying on start"));
+    assert!(run_files(json(&dir.join("run.json"))["prefix"].as_str().unwrap()).is_empty());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// kill -9 of the orchestrator: every role notices within 2 s and exits; `down` (or the next
+/// `up`) removes what was left in shared memory.
+#[test]
+fn when_the_orchestrator_dies_its_roles_exit_and_nothing_is_left() {
+    let dir = scratch("orphan");
+    std::fs::create_dir_all(&dir).unwrap();
+    let cfg = dir.join("slow.toml");
+    std::fs::write(&cfg, "[walk]\nepisode_seconds = 600.0\n").unwrap();
+    let run = dir.join("run");
+    let mut orch = Command::new(bin("orchestrator"))
+        .args(["up", "--iterations", "5", "--config"])
+        .arg(&cfg)
+        .arg("--run-dir")
+        .arg(&run)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut pids = Vec::new();
+    wait_for("every role to run", || {
+        pids = ["environment", "world-evolver", "internal-evolver", "strategy-evolver"]
+            .iter()
+            .filter_map(|r| pid_of(&run, r))
+            .collect();
+        pids.len() == 4
+    });
+    orch.kill().unwrap();
+    orch.wait().unwrap();
+    let t0 = Instant::now();
+    wait_for("the roles to exit", || pids.iter().all(|&p| !alive(p)));
+    eprintln!("roles exited {:.0} ms after the orchestrator was killed", t0.elapsed().as_secs_f64() * 1e3);
+    assert!(t0.elapsed() < Duration::from_secs(2));
+    let out = Command::new(bin("orchestrator")).args(["down", "--run-dir"]).arg(&run).output().unwrap();
+    assert_ok(&out);
+    assert!(run_files(json(&run.join("run.json"))["prefix"].as_str().unwrap()).is_empty());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn an_unusable_run_directory_is_named() {
+    let out = up(Path::new("/proc/mdb-cannot-be-here"), &["--iterations", "2"]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("/proc/mdb-cannot-be-here"));
 }
