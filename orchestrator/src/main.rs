@@ -48,6 +48,25 @@ enum Command {
         #[arg(long = "role-binary", value_name = "ROLE=PATH")]
         role_binaries: Vec<String>,
     },
+    /// A life with roles killed by SIGKILL at random moments, beside an undisturbed one.
+    Chaos {
+        /// SIGKILLs during the life.
+        #[arg(long, default_value_t = 12)]
+        kills: usize,
+        #[arg(long, default_value_t = 300)]
+        iterations: u64,
+        /// Seed of both lives.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Seed of the kill schedule.
+        #[arg(long, default_value_t = 1)]
+        chaos_seed: u64,
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Directory for both lives (default: runs/chaos-<pid>).
+        #[arg(long)]
+        run_dir: Option<PathBuf>,
+    },
     /// Show the roles of a run: pid, state, restarts, CPU, memory, progress.
     Status {
         /// Run directory (default: runs/latest).
@@ -107,6 +126,18 @@ fn main() -> ExitCode {
                     up(&UpOptions { task, iterations, seed, config, run_dir, in_process, launch })
                 })
                 .map(|s| summary_text(&s))
+        }
+        Command::Chaos { kills, iterations, seed, chaos_seed, config, run_dir } => {
+            let run_dir =
+                run_dir.unwrap_or_else(|| PathBuf::from("runs").join(format!("chaos-{}", std::process::id())));
+            mdb_orchestrator::chaos::chaos(&mdb_orchestrator::chaos::ChaosOptions {
+                kills,
+                iterations,
+                seed,
+                chaos_seed,
+                config,
+                run_dir,
+            })
         }
         Command::Status { run_dir } => status(run_dir.as_deref()),
         Command::Down { run_dir } => down(run_dir.as_deref()),
