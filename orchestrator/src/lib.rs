@@ -12,6 +12,8 @@ pub mod children;
 pub mod cycle;
 pub mod procs;
 pub mod record;
+pub mod report;
+pub mod sweep;
 
 use iceoryx2::prelude::{ipc, local};
 use mdb_shared::config::Config;
@@ -168,7 +170,12 @@ pub fn up(o: &UpOptions) -> Result<Value, String> {
     if let Err(e) = &result {
         rec.event("error", json!({ "message": e }));
     }
-    result
+    let mut summary = result?;
+    match report::report(&run_dir) {
+        Ok(_) => summary["report"] = json!(run_dir.join("report.md").display().to_string()),
+        Err(e) => summary["report_error"] = json!(e),
+    }
+    Ok(summary)
 }
 
 fn read_json(p: &Path) -> Result<Value, String> {

@@ -67,6 +67,32 @@ enum Command {
         #[arg(long)]
         run_dir: Option<PathBuf>,
     },
+    /// One life per seed and the aggregate: curves over seeds, settled iterations, gait classes, sweep.md.
+    Sweep {
+        /// Seeds: `1..10`, `3` or `1,4,9`.
+        #[arg(long, default_value = "1..10")]
+        seeds: String,
+        #[arg(long)]
+        task: Option<Task>,
+        #[arg(long)]
+        config: Option<PathBuf>,
+        #[arg(long)]
+        iterations: Option<u64>,
+        /// Lives at a time (this machine has 2 cores).
+        #[arg(long, default_value_t = 2)]
+        jobs: usize,
+        /// Run each life in-process (same results, a little less overhead).
+        #[arg(long)]
+        in_process: bool,
+        /// Aggregate directory (default: runs/sweep-<task>-<pid>).
+        #[arg(long)]
+        dir: Option<PathBuf>,
+    },
+    /// Draw the paper's figures of a run (RUN_DIR/figures/*.svg) and write RUN_DIR/report.md.
+    Report {
+        /// The run directory.
+        run_dir: PathBuf,
+    },
     /// Show the roles of a run: pid, state, restarts, CPU, memory, progress.
     Status {
         /// Run directory (default: runs/latest).
@@ -113,6 +139,9 @@ fn summary_text(s: &serde_json::Value) -> String {
             out += &format!("{role:<17} {cpu:>12.2} {:>15.1}% {mb:>8}\n", 100.0 * cpu / (2.0 * wall));
         }
     }
+    if let Some(r) = s["report"].as_str() {
+        out += &format!("report: {r}\n");
+    }
     out + &format!("results in {}", s["run_dir"].as_str().unwrap_or("?"))
 }
 
@@ -139,6 +168,30 @@ fn main() -> ExitCode {
                 run_dir,
             })
         }
+        Command::Sweep { seeds, task, config, iterations, jobs, in_process, dir } => {
+            mdb_orchestrator::sweep::parse_seeds(&seeds).and_then(|seeds| {
+                let name = task.map_or("walk", |t| t.name());
+                let dir =
+                    dir.unwrap_or_else(|| PathBuf::from("runs").join(format!("sweep-{name}-{}", std::process::id())));
+                let task = task.map(|t| t.name().to_string());
+                mdb_orchestrator::sweep::sweep(&mdb_orchestrator::sweep::SweepOptions {
+                    seeds,
+                    task,
+                    config,
+                    iterations,
+                    jobs,
+                    in_process,
+                    dir,
+                })
+            })
+        }
+        Command::Report { run_dir } => mdb_orchestrator::report::report(&run_dir).map(|h| {
+            format!(
+                "{}\nreport in {}",
+                serde_json::to_string_pretty(&h).unwrap_or_default(),
+                run_dir.join("report.md").display()
+            )
+        }),
         Command::Status { run_dir } => status(run_dir.as_deref()),
         Command::Down { run_dir } => down(run_dir.as_deref()),
     };

@@ -1,0 +1,14 @@
+//! The shipped experiment files are valid and are the paper's defaults.
+
+use mdb_shared::config::Config;
+use mdb_shared::task::Task;
+use std::path::Path;
+
+#[test]
+fn the_walk_file_is_the_default_and_the_turn_file_is_the_papers_turn() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../experiments");
+    let walk = Config::load(&root.join("walk.toml")).unwrap();
+    assert_eq!(walk, Config::paper(Task::Walk), "experiments/walk.toml is what `orchestrator up` runs");
+    let turn = Config::load(&root.join("turn.toml")).unwrap();
+    assert_eq!(turn, Config::paper(Task::Turn));
+}
