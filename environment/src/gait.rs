@@ -46,8 +46,12 @@ impl Gait {
         }
     }
 
-    /// The turn task's amplitudes (Sec. 4.3): `turn` in [-1, 1]; positive shortens the left
+    /// The turn task's amplitudes (Sec. 4.3): `turn` in [-2, 2]; positive shortens the left
     /// strides (A_left = A·(1 − turn)), which turns the robot left; negative, the right ones.
+    /// Beyond ±1 the shortened side swings in reverse, up to turning on the spot at ±2: without
+    /// that range a robot whose cone is 90° to one side circles it at the smallest radius a
+    /// stopped side allows (≈ 0.25 m, just outside the 0.2 m reach) and never gets there
+    /// (measured: 2 of 10 seeds did so for their last 300 bouts).
     pub fn with_turn(mut self, turn: f32) -> Self {
         let a = self.amplitude_left.max(self.amplitude_right);
         self.amplitude_left = a * (1.0 - turn.max(0.0));
@@ -183,8 +187,13 @@ mod tests {
         let g = Gait::new(&Config::paper(Task::Turn).gait, [0.0; 6]);
         let l = g.clone().with_turn(0.5);
         assert!((l.amplitude_left - 0.2).abs() < 1e-6 && (l.amplitude_right - 0.4).abs() < 1e-6);
-        let r = g.with_turn(-1.0);
+        let r = g.clone().with_turn(-1.0);
         assert!(r.amplitude_right.abs() < 1e-6 && (r.amplitude_left - 0.4).abs() < 1e-6);
+        let spot = g.with_turn(2.0);
+        assert!(
+            (spot.amplitude_left + 0.4).abs() < 1e-6 && (spot.amplitude_right - 0.4).abs() < 1e-6,
+            "±2 turns on the spot"
+        );
     }
 
     #[test]

@@ -1,6 +1,22 @@
 //! The gait landscape: how the walk task scores many phase sets. The paper's result (the tripod
 //! emerges) is only meaningful if this model makes straight fast walking pay and the tripod is
 //! a real optimum of it; this measures that.
+//!
+//! Measured with `environment landscape --samples 500` (13 s, 0.5 Hz, A = 0.4 rad, triangle
+//! swing, 60 Hz physics; 500 uniform random phase sets, the 32 sets with every leg at 0 or π,
+//! and the named gaits; 537 in all):
+//!
+//! | foot lift B | tripod: distance / efficiency / tilt | tripod rank (of 537) | best gait |
+//! |---|---|---|---|
+//! | 0.5 rad | 0.020 m / 0.969 / 0.8° | 2 (by distance), 3 (by efficiency) | L1 0, L2 π, L3 0, R1 0, R2 π, R3 0: 0.004 m, 0.992, 16° tilt |
+//! | **0.8 rad (default)** | 0.013 m / 0.985 / 0.8° | **1 and 1** | the tripod |
+//!
+//! Random sets at 0.8 rad: distance median 0.45 m (quartiles 0.32–0.63), efficiency median
+//! 0.48, heading change median 27°, tilt median 15°; only 4 of 500 reach efficiency 0.9.
+//! Among the 0/π gaits the ranking flips at about 0.75 rad: with a low lift the swinging feet
+//! prop up a body that the two middle legs alone cannot hold, so a statically unstable 4-2 gait
+//! rocks by 16–24° and still walks slightly farther than the tripod; with a real foot clearance
+//! it tips and loses. (Sine swing at 0.5 rad: the tripod ranks 5th of the 32 0/π gaits.)
 
 use crate::efficiency::efficiency;
 use crate::gait::{Gait, NAMED_GAITS};

@@ -39,7 +39,7 @@ struct TryGait {
     /// Six phases in radians (L1 L2 L3 R1 R2 R3), or a gait name: tripod, ripple, wave, pace, pronk.
     #[arg(long, default_value = "tripod", allow_hyphen_values = true)]
     phases: String,
-    /// Amplitude of turn in [-1, 1] (+ = shorter left strides = turn left).
+    /// Amplitude of turn in [-2, 2] (+ = shorter left strides = turn left; beyond ±1 that side reverses).
     #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
     turn: f32,
     /// Episode length (s); default: the task's (walk 13 s, turn one bout).
@@ -187,8 +187,8 @@ fn try_gait(a: TryGait) -> Result<(), String> {
         Task::Walk => parse_phases(&a.phases).map_err(|e| format!("--phases: {e}"))?,
         Task::Turn => cfg.turn.phases,
     };
-    if !a.turn.is_finite() || !(-1.0..=1.0).contains(&a.turn) {
-        return Err(format!("--turn: {} is outside [-1, 1]", a.turn));
+    if !a.turn.is_finite() || !(-2.0..=2.0).contains(&a.turn) {
+        return Err(format!("--turn: {} is outside [-2, 2]", a.turn));
     }
     let seconds = a.seconds.unwrap_or(match a.task {
         Task::Walk => cfg.walk.episode_seconds,

@@ -10,7 +10,7 @@
 //! at the end measures speed and straightness together; a faster gait would overshoot and be
 //! punished for it, a slower one could not separate good gaits from perfect ones.
 //!
-//! **Turn** (Sec. 4.3). The tripod is fixed; the strategy is the amplitude of turn in [-1, 1]
+//! **Turn** (Sec. 4.3). The tripod is fixed; the strategy is the amplitude of turn in [-2, 2]
 //! (see [`crate::gait::Gait::with_turn`]). A cone stands at a random point of the semicircle in
 //! front of the robot, 0.5–1.0 m away. Every iteration is one bout of `bout_seconds` (4 s, two
 //! strides at 0.5 Hz, ≈ 0.3 m: a cone needs several bouts, so the robot must keep re-aiming).
@@ -205,7 +205,7 @@ impl Environment {
             }
             Task::Turn => {
                 let gait = Gait::new(&self.cfg.gait, self.cfg.turn.phases)
-                    .with_turn(genes.first().copied().unwrap_or(0.0).clamp(-1.0, 1.0));
+                    .with_turn(genes.first().copied().unwrap_or(0.0).clamp(-2.0, 2.0));
                 let reach = self.cfg.turn.reach_radius;
                 let (d0, _) = self.geometry(start);
                 let ep = run_episode(&self.spec, &self.cfg.physics, start, &gait, self.cfg.turn.bout_seconds, |p| {

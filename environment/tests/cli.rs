@@ -33,7 +33,7 @@ fn bad_arguments_fail_and_name_the_argument() {
         (vec!["try-gait", "--phases", "0,1,2"], "--phases"),
         (vec!["try-gait", "--phases", "0,1,2,3,4,nan"], "R3"),
         (vec!["try-gait", "--seconds", "-3"], "--seconds"),
-        (vec!["try-gait", "--task", "turn", "--turn", "2"], "--turn"),
+        (vec!["try-gait", "--task", "turn", "--turn", "2.5"], "--turn"),
         (vec!["try-gait", "--task", "swim"], "swim"),
         (vec!["try-gait", "--config", "/nonexistent.toml"], "/nonexistent.toml"),
         (vec!["landscape", "--samples", "0"], "--samples"),

@@ -46,14 +46,11 @@ fn err(e: impl std::fmt::Display) -> String {
     format!("cannot draw: {e}")
 }
 
+/// A named series of (x, y) points and its colour.
+pub type Series<'a> = (&'a str, Vec<(f64, f64)>, RGBColor);
+
 /// A line chart of several series over the iterations.
-pub fn line_chart(
-    path: &Path,
-    title: &str,
-    y_label: &str,
-    series: &[(&str, Vec<(f64, f64)>, RGBColor)],
-    log_y: bool,
-) -> Result<(), String> {
+pub fn line_chart(path: &Path, title: &str, y_label: &str, series: &[Series], log_y: bool) -> Result<(), String> {
     let pts: Vec<(f64, f64)> =
         series.iter().flat_map(|s| s.1.iter().copied()).filter(|p| p.1.is_finite() && (!log_y || p.1 > 0.0)).collect();
     if pts.is_empty() {
@@ -310,7 +307,7 @@ pub fn report(dir: &Path) -> Result<Value, String> {
             by.entry(roles[i].clone()).or_default().push((t[i], cpu[i] / 2.0));
         }
         let colors = [BLUE, RED, GREEN, MAGENTA];
-        let series: Vec<(&str, Vec<(f64, f64)>, RGBColor)> =
+        let series: Vec<Series> =
             by.iter().enumerate().map(|(i, (r, v))| (r.as_str(), v.clone(), colors[i % 4])).collect();
         if !series.is_empty()
             && line_chart(

@@ -13,7 +13,8 @@ pub enum Task {
     /// phases (rad, order L1 L2 L3 R1 R2 R3). Internal state: the distance itself, minimised.
     Walk,
     /// Sec. 4.3: learn to turn. Sensed: distance (m) and angle (rad, + = cone to the left) to the
-    /// cone. Gene: the amplitude of turn in [-1, 1] (+ = shorter left strides = turn left).
+    /// cone. Gene: the amplitude of turn in [-2, 2] (+ = shorter left strides = turn left; beyond
+    /// ±1 that side swings in reverse, turning on the spot at ±2).
     /// Internal state: maximal at minimal distance and angle.
     Turn,
 }
@@ -59,7 +60,7 @@ impl Task {
     pub fn gene_range(self) -> GeneRange {
         match self {
             Task::Walk => GeneRange::circular(0.0, TAU),
-            Task::Turn => GeneRange::clamped(-1.0, 1.0),
+            Task::Turn => GeneRange::clamped(-2.0, 2.0),
         }
     }
     pub fn objective(self) -> Objective {
