@@ -183,7 +183,7 @@ impl<S: Service> Cycle<S> {
         control.send(&Control { command: Command::Run as u32, last_iteration: total }).map_err(terr)?;
         rec.event("run", json!({ "iterations": total, "transport": transport }));
         let mut rows: BTreeMap<u64, Row> = BTreeMap::new();
-        let mut next_row = 1u64;
+        let mut next_row = rec.rows + 1;
         let mut progress =
             Progress { tty: std::io::stderr().is_terminal(), last_line: Instant::now(), started: Instant::now() };
         let mut last_sample = Instant::now() - Duration::from_secs(2);

@@ -33,6 +33,8 @@ pub struct UpOptions {
     pub run_dir: Option<PathBuf>,
     pub in_process: bool,
     pub launch: children::Launch,
+    /// Continue the interrupted run in this directory from its checkpoints.
+    pub resume: Option<PathBuf>,
 }
 
 /// The experiment of a run: the file (or the paper's default), then the command-line overrides.
@@ -90,9 +92,18 @@ fn registry() -> PathBuf {
     std::env::temp_dir().join("mdb-runs")
 }
 
+/// Whether process `pid` runs: it exists and is not a zombie (a killed process nobody has
+/// reaped yet still answers signal 0).
 fn alive(pid: i32) -> bool {
-    // SAFETY: signal 0 checks existence only.
-    pid > 0 && unsafe { libc::kill(pid, 0) } == 0
+    if pid <= 0 {
+        return false;
+    }
+    match std::fs::read_to_string(format!("/proc/{pid}/stat")) {
+        Ok(stat) => {
+            stat.rfind(')').and_then(|i| stat.get(i + 2..i + 3)).is_some_and(|state| state != "Z" && state != "X")
+        }
+        Err(_) => false,
+    }
 }
 
 /// Removes what runs whose orchestrator is gone left in shared memory; returns their prefixes.
@@ -113,8 +124,28 @@ pub fn clean_dead_runs() -> Vec<String> {
 
 /// `orchestrator up`: one whole life of the robot. Returns the summary.
 pub fn up(o: &UpOptions) -> Result<Value, String> {
-    let cfg = effective_config(o)?;
-    let run_dir = o.run_dir.clone().unwrap_or_else(|| default_run_dir(&cfg));
+    let (cfg, run_dir) = match &o.resume {
+        Some(dir) => {
+            if o.config.is_some() || o.task.is_some() || o.seed.is_some() || o.run_dir.is_some() {
+                return Err("--resume continues a run as it was configured: only --iterations (to extend it) may be given with it".into());
+            }
+            let mut cfg = Config::load(&dir.join("config.toml")).map_err(|e| format!("cannot resume: {e}"))?;
+            if let Some(n) = o.iterations {
+                cfg.iterations = n;
+            }
+            cfg.validate().map_err(|e| e.to_string())?;
+            if o.iterations.is_some() {
+                std::fs::write(dir.join("config.toml"), cfg.to_toml())
+                    .map_err(|e| format!("cannot update {}/config.toml: {e}", dir.display()))?;
+            }
+            (cfg, dir.clone())
+        }
+        None => {
+            let cfg = effective_config(o)?;
+            let dir = o.run_dir.clone().unwrap_or_else(|| default_run_dir(&cfg));
+            (cfg, dir)
+        }
+    };
     let cleaned = clean_dead_runs();
     let prefix = new_prefix();
     let transport = if o.in_process { "local" } else { "ipc" };
@@ -127,7 +158,20 @@ pub fn up(o: &UpOptions) -> Result<Value, String> {
         "seed": cfg.seed,
         "iterations": cfg.iterations,
     });
-    let mut rec = record::Recorder::create(&run_dir, &cfg, &info)?;
+    let mut rec = match &o.resume {
+        Some(_) => record::Recorder::resume(&run_dir, &cfg, &info)?,
+        None => record::Recorder::create(&run_dir, &cfg, &info)?,
+    };
+    if o.resume.is_some() {
+        rec.event("resume", json!({ "from_iteration": rec.rows + 1 }));
+        if rec.rows >= cfg.iterations {
+            return Err(format!(
+                "{} already holds {} iterations; pass --iterations N to extend it",
+                run_dir.display(),
+                rec.rows
+            ));
+        }
+    }
     // So that `cd RUN_DIR && iox2 service list` (iceoryx2's own CLI) sees this run's services.
     let iox = run_dir.join("config");
     std::fs::create_dir_all(&iox)
@@ -141,7 +185,7 @@ pub fn up(o: &UpOptions) -> Result<Value, String> {
     for p in cleaned {
         rec.event("cleaned", json!({ "prefix": p, "why": "its orchestrator is gone" }));
     }
-    if o.run_dir.is_none() {
+    if o.run_dir.is_none() && o.resume.is_none() {
         let latest = PathBuf::from("runs").join("latest");
         let _ = std::fs::remove_file(&latest);
         if let Some(name) = run_dir.file_name() {

@@ -47,6 +47,9 @@ enum Command {
         /// Run another binary for a role, e.g. `world-evolver=/path/to/mine` (repeatable).
         #[arg(long = "role-binary", value_name = "ROLE=PATH")]
         role_binaries: Vec<String>,
+        /// Continue the interrupted run in RUN_DIR from its checkpoints (with --iterations: extend it).
+        #[arg(long, value_name = "RUN_DIR")]
+        resume: Option<PathBuf>,
     },
     /// A life with roles killed by SIGKILL at random moments, beside an undisturbed one.
     Chaos {
@@ -148,11 +151,11 @@ fn summary_text(s: &serde_json::Value) -> String {
 fn main() -> ExitCode {
     iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
     let r = match Cli::parse().command {
-        Command::Up { task, iterations, seed, config, run_dir, in_process, cpus, role_binaries } => {
+        Command::Up { task, iterations, seed, config, run_dir, in_process, cpus, role_binaries, resume } => {
             parse_binaries(&role_binaries)
                 .and_then(|binaries| {
                     let launch = Launch { cpus, binaries };
-                    up(&UpOptions { task, iterations, seed, config, run_dir, in_process, launch })
+                    up(&UpOptions { task, iterations, seed, config, run_dir, in_process, launch, resume })
                 })
                 .map(|s| summary_text(&s))
         }

@@ -139,6 +139,58 @@ impl Recorder {
         })
     }
 
+    /// Reopens the run directory `dir` of an interrupted run to go on recording it: the files
+    /// are appended to, and what the summary needs is read back from `iterations.csv`.
+    pub fn resume(dir: &Path, cfg: &Config, run_info: &Value) -> Result<Self, String> {
+        let csv = dir.join("iterations.csv");
+        let text = std::fs::read_to_string(&csv).map_err(|e| format!("cannot resume {}: {e}", csv.display()))?;
+        let mut lines = text.lines();
+        let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
+        let genes: Vec<usize> =
+            cfg.task.gene_names().iter().filter_map(|g| header.iter().position(|h| h == g)).collect();
+        if header.get(1) != Some(&"efficiency") || genes.len() != cfg.task.n_genes() {
+            return Err(format!("{} is not the record of a {} run", csv.display(), cfg.task.name()));
+        }
+        let mse_col = header.iter().position(|h| *h == "world_model_mse");
+        let (mut efficiencies, mut last_genes, mut last_world_mse, mut rows) = (Vec::new(), Vec::new(), f32::NAN, 0u64);
+        for (n, line) in lines.enumerate() {
+            let cols: Vec<&str> = line.split(',').collect();
+            let num = |i: usize| cols.get(i).and_then(|v| v.parse::<f32>().ok());
+            if cols.first().and_then(|v| v.parse::<u64>().ok()) != Some(n as u64 + 1) {
+                return Err(format!("{} line {}: iterations must run 1, 2, 3, ...", csv.display(), n + 2));
+            }
+            efficiencies.push(num(1).unwrap_or(f32::NAN));
+            last_genes = genes.iter().map(|&i| num(i).unwrap_or(f32::NAN)).collect();
+            last_world_mse = mse_col.and_then(num).unwrap_or(f32::NAN);
+            rows += 1;
+        }
+        std::fs::write(dir.join("run.json"), serde_json::to_string_pretty(run_info).unwrap_or_default())
+            .map_err(|e| format!("cannot write {}: {e}", dir.join("run.json").display()))?;
+        let append = |name: &str| -> Result<BufWriter<File>, String> {
+            let p = dir.join(name);
+            OpenOptions::new()
+                .create(true)
+                .append(true)
+                .open(&p)
+                .map(BufWriter::new)
+                .map_err(|e| format!("cannot open {}: {e}", p.display()))
+        };
+        Ok(Self {
+            dir: dir.to_path_buf(),
+            cfg: cfg.clone(),
+            iterations: append("iterations.csv")?,
+            trajectory: append("trajectory.csv")?,
+            timings: append("timings.csv")?,
+            processes: append("processes.csv")?,
+            events: append("events.jsonl")?,
+            started: Instant::now(),
+            efficiencies,
+            last_genes,
+            last_world_mse,
+            rows,
+        })
+    }
+
     pub fn elapsed(&self) -> f64 {
         self.started.elapsed().as_secs_f64()
     }

@@ -38,9 +38,10 @@ enum Model {
 pub struct StrategyEvolverState {
     pub population: Population,
     pub iteration: u64,
-    /// The strategy of `iteration`, sent again after a restart: it is saved before it is
-    /// sent, so a kill in between must not lose it.
-    pub last: Option<SavedStrategy>,
+    /// The last two strategies (the newest last), sent again after a restart: a strategy is
+    /// saved before it is sent, so a kill in between must not lose it, and a resumed run's
+    /// records may still lack the one before.
+    pub last: Vec<SavedStrategy>,
 }
 
 /// A [`CurrentStrategy`] as kept in a checkpoint.
@@ -214,7 +215,7 @@ impl StrategyEvolver {
         Self {
             task: cfg.task,
             generations: cfg.strategy.generations,
-            state: StrategyEvolverState { population, iteration: 0, last: None },
+            state: StrategyEvolverState { population, iteration: 0, last: Vec::new() },
             venv: VirtualEnvironment::new(cfg.task),
         }
     }
@@ -299,7 +300,7 @@ pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Re
     let mut rejected = 0u64;
     let mut waiting_since = Instant::now();
     shell.report(RoleState::Ready, core.state.iteration, core.state.population.generation(), 0, 0).map_err(e)?;
-    if let Some(last) = &core.state.last {
+    for last in &core.state.last {
         // Restarted: the environment may still be waiting for the strategy saved last.
         out.send(&last.message()).map_err(e)?;
     }
@@ -336,7 +337,10 @@ pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Re
                 let p = *p;
                 shell.report(RoleState::Working, k, core.state.population.generation(), 0, invalid).map_err(e)?;
                 let s = core.propose(k, p.sensed())?;
-                core.state.last = Some(SavedStrategy::of(&s));
+                core.state.last.push(SavedStrategy::of(&s));
+                if core.state.last.len() > 2 {
+                    core.state.last.remove(0);
+                }
                 if let Some(path) = &ckpt {
                     checkpoint::save(path, CHECKPOINT, &core.state).map_err(|e| e.to_string())?;
                 }

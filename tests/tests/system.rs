@@ -323,3 +323,35 @@ fn an_unusable_run_directory_is_named() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("/proc/mdb-cannot-be-here"));
 }
+
+/// kill -9 of the orchestrator mid-life, then `up --resume`: the life goes on from the
+/// checkpoints and is the same life as an uninterrupted one.
+#[test]
+fn a_run_resumed_after_the_orchestrator_was_killed_is_the_same_life() {
+    let (whole, cut) = (scratch("whole"), scratch("cut"));
+    assert_ok(&up(&whole, &["--iterations", "50", "--seed", "13"]));
+    let mut orch = Command::new(bin("orchestrator"))
+        .args(["up", "--iterations", "50", "--seed", "13", "--run-dir"])
+        .arg(&cut)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    wait_for("20 iterations", || {
+        std::fs::read_to_string(cut.join("iterations.csv")).is_ok_and(|t| t.lines().count() > 20)
+    });
+    orch.kill().unwrap();
+    orch.wait().unwrap();
+    std::thread::sleep(Duration::from_millis(300));
+    let out = Command::new(bin("orchestrator")).args(["up", "--resume"]).arg(&cut).output().unwrap();
+    assert_ok(&out);
+    assert_eq!(
+        std::fs::read(whole.join("iterations.csv")).unwrap(),
+        std::fs::read(cut.join("iterations.csv")).unwrap()
+    );
+    assert!(events(&cut).iter().any(|e| e["event"] == "resume"));
+    let bad = Command::new(bin("orchestrator")).args(["up", "--seed", "3", "--resume"]).arg(&cut).output().unwrap();
+    assert!(!bad.status.success() && String::from_utf8_lossy(&bad.stderr).contains("--resume"));
+    let _ = std::fs::remove_dir_all(&whole);
+    let _ = std::fs::remove_dir_all(&cut);
+}
