@@ -149,7 +149,7 @@ fn cpu_ticks(pid: u64) -> u64 {
 /// While the environment spends seconds in one long episode, the three evolvers wait for it:
 /// their CPU time over that second, read from /proc, must be (next to) nothing.
 #[test]
-fn roles_waiting_on_a_slow_peer_use_no_cpu() {
+fn roles_waiting_on_a_slow_peer_use_no_cpu_and_own_their_files_and_no_network_socket() {
     let dir = scratch("idle");
     std::fs::create_dir_all(&dir).unwrap();
     let cfg = dir.join("slow.toml");
@@ -184,6 +184,32 @@ fn roles_waiting_on_a_slow_peer_use_no_cpu() {
     let used: Vec<u64> = before.iter().zip(&after).map(|(b, a)| a - b).collect();
     eprintln!("CPU ticks (1/100 s) used by the waiting evolvers over 1 s: {used:?}");
     assert!(used.iter().all(|&t| t <= 2), "waiting evolvers used CPU: {used:?} ticks in 1 s");
+
+    // Security basics, checked on the live run: its shared-memory files are the owner's only,
+    // and no role holds a network (TCP/UDP) socket.
+    use std::os::unix::fs::PermissionsExt;
+    let prefix = json(&run.join("run.json"))["prefix"].as_str().unwrap().to_string();
+    let files = run_files(&prefix);
+    assert!(!files.is_empty());
+    for f in files.iter().filter(|f| f.starts_with("/dev/shm")) {
+        let mode = std::fs::metadata(f).unwrap().permissions().mode();
+        assert_eq!(mode & 0o077, 0, "{} is open to others: {mode:o}", f.display());
+    }
+    let mut net = String::new();
+    for t in ["tcp", "tcp6", "udp", "udp6"] {
+        net += &std::fs::read_to_string(format!("/proc/net/{t}")).unwrap_or_default();
+    }
+    let net_inodes: Vec<&str> = net.lines().skip(1).filter_map(|l| l.split_whitespace().nth(9)).collect();
+    let mut pids = evolvers.clone();
+    pids.push(json(&run.join("run.json"))["orchestrator_pid"].as_u64().unwrap());
+    for pid in pids {
+        for fd in std::fs::read_dir(format!("/proc/{pid}/fd")).unwrap().flatten() {
+            let target = std::fs::read_link(fd.path()).map(|t| t.display().to_string()).unwrap_or_default();
+            if let Some(inode) = target.strip_prefix("socket:[").and_then(|t| t.strip_suffix(']')) {
+                assert!(!net_inodes.contains(&inode), "process {pid} holds a network socket");
+            }
+        }
+    }
     assert!(child.wait().unwrap().success());
     let _ = std::fs::remove_dir_all(&dir);
 }
