@@ -203,6 +203,7 @@ pub fn up(o: &UpOptions) -> Result<Value, String> {
     } else {
         let config_path = run_dir.join("config.toml");
         cycle::Cycle::<ipc::Service>::open(&prefix).and_then(|c| {
+            mdb_shared::transport::restrict_run_files(&prefix);
             let mut p = children::Processes::spawn(&cfg, &prefix, &config_path, &run_dir, o.launch.clone(), &mut rec)?;
             c.drive(&cfg, &prefix, transport, &mut rec, &mut p)
         })

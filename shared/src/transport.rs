@@ -432,6 +432,20 @@ pub fn run_files(prefix: &str) -> Vec<std::path::PathBuf> {
     out
 }
 
+/// Makes every shared-memory file of the run `prefix` the owner's only. iceoryx2 creates its
+/// per-prefix management file world-writable; all processes of a run are the same user's.
+pub fn restrict_run_files(prefix: &str) -> usize {
+    use std::os::unix::fs::PermissionsExt;
+    run_files(prefix)
+        .into_iter()
+        .filter(|p| p.starts_with("/dev/shm"))
+        .filter(|p| {
+            std::fs::metadata(p).is_ok_and(|m| m.permissions().mode() & 0o077 != 0)
+                && std::fs::set_permissions(p, std::fs::Permissions::from_mode(0o600)).is_ok()
+        })
+        .count()
+}
+
 /// Removes every file of the run `prefix` (see [`run_files`]). Call only when every process
 /// of the run has exited: it does not ask whether a file is still in use.
 pub fn remove_run_files(prefix: &str) -> usize {
