@@ -269,7 +269,12 @@ impl<S: Service> Cycle<S> {
 
         let totals: serde_json::Map<String, Value> = prev
             .iter()
-            .map(|(r, s)| (r.name().to_string(), json!({ "cpu_seconds": s.cpu_seconds, "rss_mb": s.rss_mb })))
+            .map(|(r, s)| {
+                (
+                    r.name().to_string(),
+                    json!({ "cpu_seconds": s.cpu_seconds, "rss_mb": s.rss_mb, "peak_rss_mb": s.peak_rss_mb }),
+                )
+            })
             .collect();
         Ok((next_row - 1, interrupted, Value::Object(totals)))
     }

@@ -7,6 +7,7 @@
 //! * [`procs`]: CPU and memory from `/proc`;
 //! * [`up`], [`status`], [`down`]: the commands.
 
+pub mod bench;
 pub mod chaos;
 pub mod children;
 pub mod cycle;

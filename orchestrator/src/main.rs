@@ -91,6 +91,24 @@ enum Command {
         #[arg(long)]
         dir: Option<PathBuf>,
     },
+    /// Measure a whole life and its parts: ipc vs in-process wall, CPU per iteration, latency, memory.
+    Bench {
+        #[arg(long, default_value_t = 3)]
+        repeats: usize,
+        #[arg(long, default_value_t = 300)]
+        iterations: u64,
+        /// Round trips for the latency measurement.
+        #[arg(long, default_value_t = 10_000)]
+        messages: usize,
+        #[arg(long, default_value = "runs/bench")]
+        dir: PathBuf,
+    },
+    /// (internal) The echo process of `bench`.
+    #[command(hide = true)]
+    BenchEcho {
+        #[arg(long)]
+        prefix: String,
+    },
     /// Draw the paper's figures of a run (RUN_DIR/figures/*.svg) and write RUN_DIR/report.md.
     Report {
         /// The run directory.
@@ -187,6 +205,13 @@ fn main() -> ExitCode {
                     dir,
                 })
             })
+        }
+        Command::Bench { repeats, iterations, messages, dir } => {
+            mdb_orchestrator::bench::bench(&dir, repeats, iterations, messages)
+        }
+        Command::BenchEcho { prefix } => {
+            mdb_shared::node::die_with_parent();
+            mdb_orchestrator::bench::echo(&prefix).map(|_| String::new())
         }
         Command::Report { run_dir } => mdb_orchestrator::report::report(&run_dir).map(|h| {
             format!(

@@ -11,6 +11,8 @@ pub struct Sample {
     /// User + system CPU time (s).
     pub cpu_seconds: f64,
     pub rss_mb: f64,
+    /// Peak resident memory so far (VmHWM), MB.
+    pub peak_rss_mb: f64,
 }
 
 fn ticks_per_second() -> f64 {
@@ -45,7 +47,13 @@ pub fn sample(pid: u32, tid: Option<u32>) -> Option<Sample> {
     let start_ticks: u64 = fields.get(19)?.parse().ok()?;
     let statm = std::fs::read_to_string(format!("/proc/{pid}/statm")).ok()?;
     let rss_pages: f64 = statm.split_whitespace().nth(1)?.parse().ok()?;
+    let thread = tid.is_some_and(|t| t != pid);
+    let peak_kb: f64 = std::fs::read_to_string(format!("/proc/{pid}/status"))
+        .ok()
+        .and_then(|s| s.lines().find(|l| l.starts_with("VmHWM:"))?.split_whitespace().nth(1)?.parse().ok())
+        .unwrap_or(f64::NAN);
     Some(Sample {
+        peak_rss_mb: if thread { f64::NAN } else { peak_kb / 1024.0 },
         pid: tid.unwrap_or(pid),
         start_ticks,
         cpu_seconds: (utime + stime) as f64 / ticks_per_second(),
