@@ -143,7 +143,7 @@ pub fn bench(dir: &Path, repeats: usize, iterations: u64, messages: usize) -> Re
         "orchestrator bench: {} repeats of a {iterations}-iteration walk life, {messages} round trips\n\n",
         repeats.max(1)
     );
-    out += &format!("| what | median | detail |\n|---|---|---|\n");
+    out += "| what | median | detail |\n|---|---|---|\n";
     out += &format!("| full life, 5 processes over ipc | {wi:.2} s | runs {ipc_walls:.2?} |\n");
     out += &format!("| full life, in-process (local) | {wl:.2} s | runs {local_walls:.2?} |\n");
     out += &format!("| in-process / multi-process wall | {:.3} | |\n", wl / wi);
