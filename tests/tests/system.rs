@@ -381,3 +381,41 @@ fn a_run_resumed_after_the_orchestrator_was_killed_is_the_same_life() {
     let _ = std::fs::remove_dir_all(&whole);
     let _ = std::fs::remove_dir_all(&cut);
 }
+
+#[test]
+fn down_stops_a_running_run_cleanly_and_it_can_be_resumed() {
+    let dir = scratch("down");
+    std::fs::create_dir_all(&dir).unwrap();
+    let cfg = dir.join("slow.toml");
+    std::fs::write(&cfg, "[walk]\nepisode_seconds = 200.0\n").unwrap();
+    let run = dir.join("run");
+    let orch = Command::new(bin("orchestrator"))
+        .args(["up", "--iterations", "3", "--config"])
+        .arg(&cfg)
+        .arg("--run-dir")
+        .arg(&run)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut pids = Vec::new();
+    wait_for("every role to run", || {
+        pids = ["environment", "world-evolver", "internal-evolver", "strategy-evolver"]
+            .iter()
+            .filter_map(|r| pid_of(&run, r))
+            .collect();
+        pids.len() == 4
+    });
+    let out = Command::new(bin("orchestrator")).args(["down", "--run-dir"]).arg(&run).output().unwrap();
+    assert_ok(&out);
+    let up_out = orch.wait_with_output().unwrap();
+    assert!(!up_out.status.success() && String::from_utf8_lossy(&up_out.stderr).contains("interrupted"));
+    assert!(pids.iter().all(|&p| !alive(p)), "every role has exited");
+    assert!(run_files(json(&run.join("run.json"))["prefix"].as_str().unwrap()).is_empty());
+    assert!(events(&run).iter().any(|e| e["event"] == "interrupted"));
+    let resumed = Command::new(bin("orchestrator")).args(["up", "--resume"]).arg(&run).output().unwrap();
+    assert_ok(&resumed);
+    let (_, rows) = csv(&run.join("iterations.csv"));
+    assert_eq!(rows.len(), 3, "the resumed run completes its iterations");
+    let _ = std::fs::remove_dir_all(&dir);
+}
