@@ -270,9 +270,9 @@ pub fn report(dir: &Path) -> Result<Value, String> {
         let (cx, cy, ev) = (it.num("cone_x")?, it.num("cone_y")?, it.text("cone_event"));
         let cones: BTreeMap<u64, (f64, f64, String)> =
             (0..n).map(|i| (iters[i] as u64, (cx[i], cy[i], ev[i].clone()))).collect();
-        let early: Vec<u64> = (53..=57).filter(|k| (*k as usize) <= n).collect();
+        let early: Vec<u64> = (53..=64).filter(|k| (*k as usize) <= n).collect();
         let early = if early.is_empty() { (1..=5.min(n as u64)).collect() } else { early };
-        let late: Vec<u64> = ((n as u64).saturating_sub(3).max(1)..=n as u64).collect();
+        let late: Vec<u64> = ((n as u64).saturating_sub(11).max(1)..=n as u64).collect();
         paths(
             &figs.join("fig9_paths_early.svg"),
             &format!("Fig. 9 — paths, iterations {}-{}", early[0], early[early.len() - 1]),
