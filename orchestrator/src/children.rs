@@ -159,10 +159,6 @@ impl Processes {
         rec.event(kind, json!({ "role": role.name(), "pid": kid.pid, "restarts": kid.restarts, "log": log_path.display().to_string() }));
         Ok(())
     }
-
-    pub fn pids(&self) -> Vec<(Role, u32)> {
-        self.kids.iter().map(|k| (k.role, k.pid)).collect()
-    }
 }
 
 impl Supervisor for Processes {

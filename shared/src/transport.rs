@@ -151,7 +151,6 @@ pub struct Endpoint<S: Service> {
     node: Node<S>,
     role: Role,
     inbox: Listener<S>,
-    prefix: String,
 }
 
 fn inbox_name(role: Role) -> String {
@@ -197,7 +196,7 @@ impl<S: Service> Endpoint<S> {
             .listener_builder()
             .create()
             .map_err(|e| terr(format!("cannot create the {} inbox listener", role.name()), e))?;
-        Ok(Self { node, role, inbox, prefix: prefix.to_string() })
+        Ok(Self { node, role, inbox })
     }
 
     fn event_service(
@@ -273,7 +272,7 @@ impl<S: Service> Endpoint<S> {
             .history_request(topic.history)
             .create()
             .map_err(|e| terr(format!("cannot subscribe to `{}`", topic.name), e))?;
-        Ok(Inlet { subscriber, topic: topic.name, invalid: 0, last_error: None })
+        Ok(Inlet { subscriber, topic: topic.name, invalid: 0 })
     }
 
     /// Sleeps until the inbox is notified, `timeout` passes, or a termination signal comes.
@@ -298,16 +297,8 @@ impl<S: Service> Endpoint<S> {
         matches!(self.node.wait(Duration::ZERO), Err(NodeWaitFailure::TerminationRequest | NodeWaitFailure::Interrupt))
     }
 
-    /// Removes what dead nodes of this run left behind (a killed peer, say).
-    pub fn cleanup_dead_nodes(&self) {
-        let _ = self.node.try_cleanup_dead_nodes();
-    }
-
     pub fn role(&self) -> Role {
         self.role
-    }
-    pub fn prefix(&self) -> &str {
-        &self.prefix
     }
 }
 
@@ -352,7 +343,6 @@ pub struct Inlet<S: Service, T: fmt::Debug + ZeroCopySend + 'static> {
     subscriber: Subscriber<S, T, ()>,
     topic: &'static str,
     invalid: u64,
-    last_error: Option<String>,
 }
 
 impl<S: Service, T: fmt::Debug + ZeroCopySend + Copy + Validate + 'static> Inlet<S, T> {
@@ -367,7 +357,8 @@ impl<S: Service, T: fmt::Debug + ZeroCopySend + Copy + Validate + 'static> Inlet
                         Ok(()) => return Ok(Some(msg)),
                         Err(e) => {
                             self.invalid += 1;
-                            self.last_error = Some(e.to_string());
+                            // Said once per kind of fault would be nicer; said every time is honest.
+                            eprintln!("dropped an invalid sample on `{}`: {e}", self.topic);
                         }
                     }
                 }
@@ -385,10 +376,6 @@ impl<S: Service, T: fmt::Debug + ZeroCopySend + Copy + Validate + 'static> Inlet
     /// Samples dropped so far because they failed validation.
     pub fn invalid(&self) -> u64 {
         self.invalid
-    }
-    /// Why the last invalid sample was dropped.
-    pub fn last_error(&self) -> Option<&str> {
-        self.last_error.as_deref()
     }
 }
 
