@@ -35,6 +35,27 @@ fn up(run_dir: &Path, extra: &[&str]) -> Output {
         .expect("orchestrator runs")
 }
 
+/// `orchestrator up ARGS --run-dir DIR` in the background, quiet.
+fn spawn_up(run_dir: &Path, args: &[&str]) -> std::process::Child {
+    Command::new(bin("orchestrator"))
+        .arg("up")
+        .args(args)
+        .arg("--run-dir")
+        .arg(run_dir)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .expect("orchestrator starts")
+}
+
+/// A config file in `dir` whose walk episodes last `seconds` (a slow peer for the others).
+fn slow_config(dir: &Path, seconds: f32) -> PathBuf {
+    std::fs::create_dir_all(dir).unwrap();
+    let cfg = dir.join("slow.toml");
+    std::fs::write(&cfg, format!("[walk]\nepisode_seconds = {seconds:.1}\n")).unwrap();
+    cfg
+}
+
 fn json(p: &Path) -> Value {
     serde_json::from_str(&std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))).unwrap()
 }
@@ -151,19 +172,9 @@ fn cpu_ticks(pid: u64) -> u64 {
 #[test]
 fn roles_waiting_on_a_slow_peer_use_no_cpu_and_own_their_files_and_no_network_socket() {
     let dir = scratch("idle");
-    std::fs::create_dir_all(&dir).unwrap();
-    let cfg = dir.join("slow.toml");
-    std::fs::write(&cfg, "[walk]\nepisode_seconds = 600.0\n").unwrap();
+    let cfg = slow_config(&dir, 600.0);
     let run = dir.join("run");
-    let mut child = Command::new(bin("orchestrator"))
-        .args(["up", "--iterations", "3", "--config"])
-        .arg(&cfg)
-        .arg("--run-dir")
-        .arg(&run)
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::null())
-        .spawn()
-        .unwrap();
+    let mut child = spawn_up(&run, &["--iterations", "3", "--config", cfg.to_str().unwrap()]);
     // Wait until the cycle runs and the environment is in its long episode.
     let t0 = Instant::now();
     let evolvers: Vec<u64> = loop {
@@ -246,13 +257,7 @@ fn alive(pid: u64) -> bool {
 fn chaos_kill_every_role_and_the_life_is_unchanged() {
     let (calm, chaos) = (scratch("calm"), scratch("chaos"));
     assert_ok(&up(&calm, &["--iterations", "60", "--seed", "11"]));
-    let mut child = Command::new(bin("orchestrator"))
-        .args(["up", "--iterations", "60", "--seed", "11", "--run-dir"])
-        .arg(&chaos)
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::null())
-        .spawn()
-        .unwrap();
+    let mut child = spawn_up(&chaos, &["--iterations", "60", "--seed", "11"]);
     let mut killed = Vec::new();
     for (i, role) in ["world-evolver", "environment", "strategy-evolver", "internal-evolver"].iter().enumerate() {
         // Kill at different points of the life: after 6, 18, 30 and 42 iterations.
@@ -310,19 +315,9 @@ fn a_role_that_always_crashes_stops_the_run_at_the_intensity_limit() {
 #[test]
 fn when_the_orchestrator_dies_its_roles_exit_and_nothing_is_left() {
     let dir = scratch("orphan");
-    std::fs::create_dir_all(&dir).unwrap();
-    let cfg = dir.join("slow.toml");
-    std::fs::write(&cfg, "[walk]\nepisode_seconds = 600.0\n").unwrap();
+    let cfg = slow_config(&dir, 600.0);
     let run = dir.join("run");
-    let mut orch = Command::new(bin("orchestrator"))
-        .args(["up", "--iterations", "5", "--config"])
-        .arg(&cfg)
-        .arg("--run-dir")
-        .arg(&run)
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::null())
-        .spawn()
-        .unwrap();
+    let mut orch = spawn_up(&run, &["--iterations", "5", "--config", cfg.to_str().unwrap()]);
     let mut pids = Vec::new();
     wait_for("every role to run", || {
         pids = ["environment", "world-evolver", "internal-evolver", "strategy-evolver"]
@@ -356,13 +351,7 @@ fn an_unusable_run_directory_is_named() {
 fn a_run_resumed_after_the_orchestrator_was_killed_is_the_same_life() {
     let (whole, cut) = (scratch("whole"), scratch("cut"));
     assert_ok(&up(&whole, &["--iterations", "50", "--seed", "13"]));
-    let mut orch = Command::new(bin("orchestrator"))
-        .args(["up", "--iterations", "50", "--seed", "13", "--run-dir"])
-        .arg(&cut)
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::null())
-        .spawn()
-        .unwrap();
+    let mut orch = spawn_up(&cut, &["--iterations", "50", "--seed", "13"]);
     wait_for("20 iterations", || {
         std::fs::read_to_string(cut.join("iterations.csv")).is_ok_and(|t| t.lines().count() > 20)
     });
