@@ -358,6 +358,15 @@ pub fn report(dir: &Path) -> Result<Value, String> {
             let _ = writeln!(md, "| share of cones reached (not lost) late in the life | {:.0} % |", s * 100.0);
         }
     }
+    if let Some(p) = summary["processes"].as_object().filter(|p| !p.is_empty()) {
+        let wall = summary["wall_seconds"].as_f64().unwrap_or(0.0).max(1e-9);
+        let _ = writeln!(md, "\n| process | CPU seconds | share of the 2 cores | peak MB |\n|---|---|---|---|");
+        for (role, v) in p {
+            let cpu = v["cpu_seconds"].as_f64().unwrap_or(f64::NAN);
+            let peak = v["peak_rss_mb"].as_f64().map_or("-".to_string(), |m| format!("{m:.1}"));
+            let _ = writeln!(md, "| {role} | {cpu:.2} | {:.1} % | {peak} |", 100.0 * cpu / (2.0 * wall));
+        }
+    }
     let _ = writeln!(md);
     for f in &figures {
         let _ = writeln!(md, "![{f}](figures/{f}.svg)\n");

@@ -44,6 +44,7 @@ fn a_walk_report_has_figures_4_to_7_and_its_headline_numbers() {
     assert_eq!(h["final_phases"].as_array().map(Vec::len), Some(6));
     let md = std::fs::read_to_string(dir.join("report.md")).unwrap();
     assert!(md.contains("final gait class"));
+    assert!(md.contains("share of the 2 cores"), "the CPU table is in the report");
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
