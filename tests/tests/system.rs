@@ -246,6 +246,19 @@ fn wait_for(what: &str, mut f: impl FnMut() -> bool) {
     }
 }
 
+/// Waits until all four roles of the run have a pid in its status, and returns them.
+fn role_pids(run: &Path) -> Vec<u64> {
+    let mut pids = Vec::new();
+    wait_for("every role to run", || {
+        pids = ["environment", "world-evolver", "internal-evolver", "strategy-evolver"]
+            .iter()
+            .filter_map(|r| pid_of(run, r))
+            .collect();
+        pids.len() == 4
+    });
+    pids
+}
+
 fn alive(pid: u64) -> bool {
     std::fs::read_to_string(format!("/proc/{pid}/stat")).is_ok_and(|s| !s.contains(") Z "))
 }
@@ -318,14 +331,7 @@ fn when_the_orchestrator_dies_its_roles_exit_and_nothing_is_left() {
     let cfg = slow_config(&dir, 600.0);
     let run = dir.join("run");
     let mut orch = spawn_up(&run, &["--iterations", "5", "--config", cfg.to_str().unwrap()]);
-    let mut pids = Vec::new();
-    wait_for("every role to run", || {
-        pids = ["environment", "world-evolver", "internal-evolver", "strategy-evolver"]
-            .iter()
-            .filter_map(|r| pid_of(&run, r))
-            .collect();
-        pids.len() == 4
-    });
+    let pids = role_pids(&run);
     orch.kill().unwrap();
     orch.wait().unwrap();
     let t0 = Instant::now();
@@ -387,14 +393,7 @@ fn down_stops_a_running_run_cleanly_and_it_can_be_resumed() {
         .stderr(std::process::Stdio::piped())
         .spawn()
         .unwrap();
-    let mut pids = Vec::new();
-    wait_for("every role to run", || {
-        pids = ["environment", "world-evolver", "internal-evolver", "strategy-evolver"]
-            .iter()
-            .filter_map(|r| pid_of(&run, r))
-            .collect();
-        pids.len() == 4
-    });
+    let pids = role_pids(&run);
     let out = Command::new(bin("orchestrator")).args(["down", "--run-dir"]).arg(&run).output().unwrap();
     assert_ok(&out);
     let up_out = orch.wait_with_output().unwrap();
