@@ -94,7 +94,7 @@ impl Environment {
         if cfg.task == Task::Turn {
             env.place_cone();
         }
-        env.before = env.sense();
+        env.before = env.sense(env.pose());
         env
     }
 
@@ -102,7 +102,7 @@ impl Environment {
     pub fn restore(cfg: &Config, state: EnvironmentState) -> Self {
         let mut env = Self::new(cfg);
         env.state = state;
-        env.before = env.sense();
+        env.before = env.sense(env.pose());
         env
     }
 
@@ -136,9 +136,9 @@ impl Environment {
         ((dx * dx + dy * dy).sqrt(), wrap_pi(dy.atan2(dx) - p.heading))
     }
 
-    /// The virtual sensor: distance (and angle for turn), with noise.
-    fn sense(&mut self) -> Vec<f32> {
-        let (d, a) = self.geometry(self.pose());
+    /// The virtual sensor at pose `p`: distance (and angle for turn), with noise.
+    fn sense(&mut self, p: Pose2) -> Vec<f32> {
+        let (d, a) = self.geometry(p);
         let d = (d + self.gaussian(self.cfg.sensor.distance_noise)).max(0.0);
         match self.cfg.task {
             Task::Walk => vec![d],
@@ -227,10 +227,7 @@ impl Environment {
         };
         let (true_d, _) = self.geometry(end);
         // Sense at the end of the episode, from where the robot stopped.
-        let saved_pose = self.state.pose;
-        self.state.pose = [end.x, end.y, end.heading];
-        let after = self.sense();
-        self.state.pose = saved_pose;
+        let after = self.sense(end);
         let internal_state = self.internal_state(&after);
         let mut cone_event = ConeEvent::None;
         if self.cfg.task == Task::Turn {
@@ -246,7 +243,7 @@ impl Environment {
             }
         }
         self.state.iteration += 1;
-        self.before = self.sense();
+        self.before = self.sense(self.pose());
         Some(Outcome {
             before,
             after,

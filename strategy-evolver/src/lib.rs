@@ -252,13 +252,13 @@ impl StrategyEvolver {
         };
         let (pop, venv) = (&mut self.state.population, &mut self.venv);
         let n = pop.len();
-        let mut genes = Vec::with_capacity(n * self.task.n_genes());
         let mut evaluate = |pop: &mut Population| -> Result<(), String> {
-            genes.clear();
-            genes.extend_from_slice(pop.all_genes());
-            let predicted = venv.predict(perception, &genes, n)?;
-            pop.evaluate_batch(|_, fit| fit.iter_mut().zip(predicted).for_each(|(f, i)| *f = sign * i));
-            Ok(())
+            let mut result = Ok(());
+            pop.evaluate_batch(|genes, fit| match venv.predict(perception, genes, n) {
+                Ok(predicted) => fit.iter_mut().zip(predicted).for_each(|(f, i)| *f = sign * i),
+                Err(e) => result = Err(e),
+            });
+            result
         };
         pop.invalidate();
         evaluate(pop)?;
