@@ -20,8 +20,9 @@
 
 use crate::efficiency::efficiency;
 use crate::gait::{Gait, NAMED_GAITS};
-use crate::robot::{Pose2, RobotSpec};
+use crate::robot::Pose2;
 use crate::sim::run_episode;
+use crate::tasks::World;
 use mdb_shared::config::Config;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -42,18 +43,19 @@ pub struct Sample {
     pub max_tilt_deg: f32,
 }
 
-/// Scores one phase set on the walk task of `cfg`.
-pub fn score(cfg: &Config, phases: [f32; 6], kind: &str) -> Sample {
-    let spec = RobotSpec { friction: cfg.physics.friction, ..RobotSpec::default() };
+/// Scores one phase set on the walk task of `cfg`, in the world of iteration `at` (which
+/// the scheduled events may have changed: a damaged robot's landscape).
+pub fn score(cfg: &Config, at: u64, phases: [f32; 6], kind: &str) -> Sample {
+    let world = World::of(cfg, at);
     let gait = Gait::new(&cfg.gait, phases);
-    let ep = run_episode(&spec, &cfg.physics, Pose2::default(), &gait, cfg.walk.episode_seconds, |_| false);
-    let cone = [cfg.walk.cone_distance, 0.0];
+    let ep = run_episode(&world.spec, &cfg.physics, Pose2::default(), &gait, cfg.walk.episode_seconds, |_| false);
+    let cone = [world.cone_distance, 0.0];
     let e = ep.end;
     Sample {
         kind: kind.to_string(),
         phases,
         distance_to_cone: ((cone[0] - e.x).powi(2) + (cone[1] - e.y).powi(2)).sqrt(),
-        efficiency: efficiency(&ep.path(), cone, cfg.walk.cone_distance),
+        efficiency: efficiency(&ep.path(), cone, world.cone_distance),
         forward: e.x,
         lateral: e.y,
         heading_change_deg: e.heading.to_degrees(),
@@ -80,13 +82,13 @@ pub fn phase_sets(n: usize, seed: u64) -> Vec<(String, [f32; 6])> {
 }
 
 /// Scores every set, on `jobs` threads; the result keeps the order of `sets`.
-pub fn evaluate(cfg: &Config, sets: &[(String, [f32; 6])], jobs: usize) -> Vec<Sample> {
+pub fn evaluate(cfg: &Config, at: u64, sets: &[(String, [f32; 6])], jobs: usize) -> Vec<Sample> {
     let jobs = jobs.clamp(1, 64);
     let chunk = sets.len().div_ceil(jobs).max(1);
     std::thread::scope(|s| {
         let handles: Vec<_> = sets
             .chunks(chunk)
-            .map(|part| s.spawn(move || part.iter().map(|(k, p)| score(cfg, *p, k)).collect::<Vec<_>>()))
+            .map(|part| s.spawn(move || part.iter().map(|(k, p)| score(cfg, at, *p, k)).collect::<Vec<_>>()))
             .collect();
         handles.into_iter().flat_map(|h| h.join().unwrap_or_default()).collect()
     })

@@ -71,6 +71,10 @@ struct Landscape {
     jobs: usize,
     #[arg(long)]
     config: Option<PathBuf>,
+    /// Score the robot as it is in this iteration of the config's life: after the events
+    /// scheduled up to it (the landscape of a damaged robot).
+    #[arg(long, default_value_t = 1)]
+    at: u64,
     /// Also write every sample as JSON to this file.
     #[arg(long)]
     json: Option<PathBuf>,
@@ -255,9 +259,16 @@ fn run_landscape(a: Landscape) -> Result<(), String> {
         return Err("--samples: must be at least 1".into());
     }
     let cfg = load(Task::Walk, &a.config)?;
+    if a.at < 1 || a.at > cfg.iterations {
+        return Err(format!("--at: {} is not an iteration of the life (1..={})", a.at, cfg.iterations));
+    }
     let sets = landscape::phase_sets(a.samples, a.seed);
     let t0 = Instant::now();
-    let all = landscape::evaluate(&cfg, &sets, a.jobs);
+    let all = landscape::evaluate(&cfg, a.at, &sets, a.jobs);
+    let changes: Vec<String> = cfg.events.iter().filter(|e| e.at <= a.at).map(|e| e.label()).collect();
+    if !changes.is_empty() {
+        println!("robot of iteration {}: {}", a.at, changes.join(", "));
+    }
     let wall = t0.elapsed().as_secs_f64();
     let random: Vec<_> = all.iter().filter(|s| s.kind == "random").cloned().collect();
     println!(

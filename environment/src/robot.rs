@@ -16,6 +16,7 @@
 //! these light links sag and creep, multibody joints do not (measured, see NOTES.md). Motors
 //! are force-based, so the gains are physical (N·m/rad, N·m·s/rad).
 
+use mdb_shared::events::{Conditions, LegCondition};
 use rapier3d::prelude::*;
 
 /// Leg order everywhere in this project.
@@ -41,6 +42,8 @@ pub struct RobotSpec {
     pub kp: f32,
     pub kd: f32,
     pub max_torque: f32,
+    /// Damage per leg (order [`LEG_NAMES`]): intact by default.
+    pub legs: [LegCondition; 6],
 }
 
 impl Default for RobotSpec {
@@ -59,6 +62,7 @@ impl Default for RobotSpec {
             kp: 15.0,
             kd: 0.3,
             max_torque: 2.0,
+            legs: [LegCondition::default(); 6],
         }
     }
 }
@@ -77,6 +81,10 @@ impl RobotSpec {
     }
     /// Where leg `i` (0..6, order [`LEG_NAMES`]) is attached, in the body frame, and which
     /// side it is on (+1 left, −1 right).
+    /// This robot as changed by `c`: damaged legs, and the ground friction if it changed.
+    pub fn changed(&self, c: &Conditions) -> Self {
+        Self { legs: c.legs, friction: c.friction.unwrap_or(self.friction), ..self.clone() }
+    }
     pub fn hip(&self, leg: usize) -> (Vector, f32) {
         let side = if leg < 3 { 1.0 } else { -1.0 };
         (Vector::new(self.hip_x[leg % 3], side * self.body_half[1], 0.0), side)
@@ -134,13 +142,21 @@ pub fn ground_world(dt: f32, solver_iterations: usize, friction: f32) -> Physics
     world
 }
 
-fn motor(axis: Vector, anchor: Vector, spec: &RobotSpec) -> RevoluteJointBuilder {
-    RevoluteJointBuilder::new(axis)
+/// A joint of leg `leg`: a PD position motor; a locked leg's joint is also limited to its
+/// neutral angle, so it cannot move whatever the load.
+fn motor(axis: Vector, anchor: Vector, spec: &RobotSpec, leg: usize) -> RevoluteJointBuilder {
+    let c = spec.legs[leg];
+    let j = RevoluteJointBuilder::new(axis)
         .local_anchor1(anchor)
         .local_anchor2(Vector::ZERO)
         .motor_model(MotorModel::ForceBased)
         .motor_position(0.0, spec.kp, spec.kd)
-        .motor_max_force(spec.max_torque)
+        .motor_max_force(spec.max_torque * c.torque);
+    if c.locked {
+        j.limits([0.0, 0.0])
+    } else {
+        j
+    }
 }
 
 impl Hexapod {
@@ -181,7 +197,7 @@ impl Hexapod {
             // Swing about −Z on the left, +Z on the right: positive swing moves the foot forward.
             let swing = world
                 .multibody_joints
-                .insert(body, coxa, motor(Vector::new(0.0, 0.0, -side), hip, spec), true)
+                .insert(body, coxa, motor(Vector::new(0.0, 0.0, -side), hip, spec, i), true)
                 .expect("a new body and a new coxa always form a valid chain");
             let knee = Vector::new(0.0, side * spec.coxa_length, 0.0);
             let leg = world.insert_body(
@@ -202,22 +218,24 @@ impl Hexapod {
                     .translation(Vector::new(0.0, side * spec.leg_out, -spec.leg_down))
                     .mass(0.002)
                     .friction(spec.friction)
-                    .collision_groups(robot_groups()),
+                    // A removed leg touches nothing.
+                    .collision_groups(if spec.legs[i].removed { ghost() } else { robot_groups() }),
                 Some(leg),
             );
             // Lift about +X on the left, −X on the right: positive lift raises the foot.
             let lift = world
                 .multibody_joints
-                .insert(coxa, leg, motor(Vector::new(side, 0.0, 0.0), knee, spec), true)
+                .insert(coxa, leg, motor(Vector::new(side, 0.0, 0.0), knee, spec, i), true)
                 .expect("a new coxa and a new leg always form a valid chain");
             Leg { coxa, leg, swing, lift }
         });
         Self { body, legs, spec: spec.clone() }
     }
 
-    /// Sets the motor targets of every leg: `(swing, lift)` in rad.
+    /// Sets the motor targets of every leg: `(swing, lift)` in rad. A locked leg holds 0.
     pub fn set_targets(&self, world: &mut PhysicsWorld, targets: &[(f32, f32); 6]) {
-        for (leg, &(swing, lift)) in self.legs.iter().zip(targets) {
+        for ((leg, &(swing, lift)), c) in self.legs.iter().zip(targets).zip(&self.spec.legs) {
+            let (swing, lift) = if c.locked { (0.0, 0.0) } else { (swing, lift) };
             for (joint, target) in [(leg.swing, swing), (leg.lift, lift)] {
                 if let Some((mb, link)) = world.multibody_joints.get_mut(joint) {
                     if let Some(l) = mb.link_mut(link) {

@@ -36,7 +36,7 @@ pub fn run_episode(
     mut stop: impl FnMut(Pose2) -> bool,
 ) -> Episode {
     let dt = 1.0 / physics.steps_per_second as f32;
-    let mut world = ground_world(dt, physics.solver_iterations as usize, physics.friction);
+    let mut world = ground_world(dt, physics.solver_iterations as usize, spec.friction);
     let robot = Hexapod::build(&mut world, spec, start);
     let steps = (seconds / dt).round() as usize;
     let every = ((1.0 / TRAJECTORY_HZ) / dt).round().max(1.0) as usize;

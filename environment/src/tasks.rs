@@ -33,6 +33,7 @@ use crate::gait::{wrap_pi, Gait};
 use crate::robot::{Pose2, RobotSpec};
 use crate::sim::{run_episode, Episode};
 use mdb_shared::config::Config;
+use mdb_shared::events::Conditions;
 use mdb_shared::messages::ConeEvent;
 use mdb_shared::task::Task;
 use rand::{Rng, SeedableRng};
@@ -68,10 +69,27 @@ pub struct Outcome {
     pub episode: Episode,
 }
 
+/// The robot and the walk task's cone as they are in iteration `k` of a life: the configured
+/// ones changed by every scheduled event up to `k` (see [`mdb_shared::events`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct World {
+    pub spec: RobotSpec,
+    pub cone_distance: f32,
+}
+
+impl World {
+    pub fn of(cfg: &Config, k: u64) -> Self {
+        let c = Conditions::at(&cfg.events, k);
+        let intact = RobotSpec { friction: cfg.physics.friction, ..RobotSpec::default() };
+        Self { spec: intact.changed(&c), cone_distance: c.cone_distance.unwrap_or(cfg.walk.cone_distance) }
+    }
+}
+
 /// The environment of Fig. 1: robot, cone, sensor and the internal state.
 pub struct Environment {
     cfg: Config,
-    spec: RobotSpec,
+    /// The world the next iteration runs in.
+    world: World,
     state: EnvironmentState,
     /// The perception the next strategy will start from.
     before: Vec<f32>,
@@ -80,17 +98,17 @@ pub struct Environment {
 impl Environment {
     /// A new environment for `cfg.task`, seeded from `cfg.seed`.
     pub fn new(cfg: &Config) -> Self {
-        let spec = RobotSpec { friction: cfg.physics.friction, ..RobotSpec::default() };
+        let world = World::of(cfg, 1);
         let rng = ChaCha8Rng::seed_from_u64(cfg.seed ^ 0x454e_5649_524f_4e4d);
         let state = EnvironmentState {
             iteration: 0,
             pose: [0.0; 3],
-            cone: [cfg.walk.cone_distance, 0.0],
+            cone: [world.cone_distance, 0.0],
             rng,
             reached: 0,
             lost: 0,
         };
-        let mut env = Self { cfg: cfg.clone(), spec, state, before: Vec::new() };
+        let mut env = Self { cfg: cfg.clone(), world, state, before: Vec::new() };
         if cfg.task == Task::Turn {
             env.place_cone();
         }
@@ -102,8 +120,14 @@ impl Environment {
     pub fn restore(cfg: &Config, state: EnvironmentState) -> Self {
         let mut env = Self::new(cfg);
         env.state = state;
+        env.world = World::of(cfg, env.state.iteration + 1);
         env.before = env.sense(env.pose());
         env
+    }
+
+    /// The world the next iteration runs in.
+    pub fn world(&self) -> &World {
+        &self.world
     }
 
     pub fn state(&self) -> &EnvironmentState {
@@ -168,7 +192,7 @@ impl Environment {
     /// Distance a bout of the fixed gait covers at most (the no-slip cap), m.
     fn bout_reach(&self) -> f32 {
         let g = &self.cfg.gait;
-        4.0 * self.spec.stride_radius() * g.frequency * g.amplitude.sin() * self.cfg.turn.bout_seconds
+        4.0 * self.world.spec.stride_radius() * g.frequency * g.amplitude.sin() * self.cfg.turn.bout_seconds
     }
 
     /// Applies a strategy for one episode (walk) or bout (turn). Genes: six phases (walk) or
@@ -197,10 +221,15 @@ impl Environment {
                 phases.iter_mut().zip(genes).for_each(|(p, g)| *p = *g);
                 let gait = Gait::new(&self.cfg.gait, phases);
                 (
-                    run_episode(&self.spec, &self.cfg.physics, start, &gait, self.cfg.walk.episode_seconds, |_| {
-                        check()
-                    }),
-                    self.cfg.walk.cone_distance,
+                    run_episode(
+                        &self.world.spec,
+                        &self.cfg.physics,
+                        start,
+                        &gait,
+                        self.cfg.walk.episode_seconds,
+                        |_| check(),
+                    ),
+                    self.world.cone_distance,
                 )
             }
             Task::Turn => {
@@ -208,10 +237,11 @@ impl Environment {
                     .with_turn(genes.first().copied().unwrap_or(0.0).clamp(-2.0, 2.0));
                 let reach = self.cfg.turn.reach_radius;
                 let (d0, _) = self.geometry(start);
-                let ep = run_episode(&self.spec, &self.cfg.physics, start, &gait, self.cfg.turn.bout_seconds, |p| {
-                    let (dx, dy) = (cone[0] - p.x, cone[1] - p.y);
-                    check() || (dx * dx + dy * dy).sqrt() < reach
-                });
+                let ep =
+                    run_episode(&self.world.spec, &self.cfg.physics, start, &gait, self.cfg.turn.bout_seconds, |p| {
+                        let (dx, dy) = (cone[0] - p.x, cone[1] - p.y);
+                        check() || (dx * dx + dy * dy).sqrt() < reach
+                    });
                 (ep, (d0 - reach).min(self.bout_reach()).max(0.05))
             }
         };
@@ -243,6 +273,10 @@ impl Environment {
             }
         }
         self.state.iteration += 1;
+        self.world = World::of(&self.cfg, self.state.iteration + 1);
+        if self.cfg.task == Task::Walk {
+            self.state.cone = [self.world.cone_distance, 0.0];
+        }
         self.before = self.sense(self.pose());
         Some(Outcome {
             before,
@@ -276,6 +310,50 @@ mod tests {
         assert_eq!(o.before, vec![1.0]);
         assert!((o.internal_state - o.after[0]).abs() < 1e-6, "walk: I is the distance");
         assert_eq!(env.perception(), &[1.0], "the robot is back at the start");
+    }
+
+    #[test]
+    fn scheduled_damage_changes_the_robot_from_its_iteration_on_and_survives_a_restore() {
+        use mdb_shared::events::{Event, EventKind};
+        let tripod = crate::gait::NAMED_GAITS[0].phases;
+        let mut cfg = Config::paper(Task::Walk);
+        cfg.events = vec![
+            Event { at: 2, kind: EventKind::LockLeg, leg: Some("L2".into()), value: None },
+            Event { at: 3, kind: EventKind::ConeDistance, leg: None, value: Some(1.5) },
+        ];
+        let mut env = Environment::new(&cfg);
+        let intact = env.apply(&tripod);
+        let saved = env.state().clone();
+        let locked = env.apply(&tripod);
+        assert!(env.world().spec.legs[1].locked);
+        assert!(
+            locked.distance_to_cone > intact.distance_to_cone + 0.05,
+            "a locked leg drags: {} vs intact {}",
+            locked.distance_to_cone,
+            intact.distance_to_cone
+        );
+        assert_eq!(env.perception(), &[1.5], "iteration 3 senses the moved cone");
+        let moved = env.apply(&tripod);
+        assert_eq!(moved.cone, [1.5, 0.0]);
+        assert_eq!(Environment::restore(&cfg, saved).apply(&tripod), locked, "a restored environment is damaged too");
+    }
+
+    #[test]
+    fn a_removed_leg_and_a_weak_motor_change_the_walk() {
+        use mdb_shared::events::{Event, EventKind};
+        let tripod = crate::gait::NAMED_GAITS[0].phases;
+        let walk = |kind, value| {
+            let mut cfg = Config::paper(Task::Walk);
+            cfg.events = vec![Event { at: 1, kind, leg: Some("R2".into()), value }];
+            Environment::new(&cfg).apply(&tripod)
+        };
+        let intact = Environment::new(&Config::paper(Task::Walk)).apply(&tripod);
+        let removed = walk(EventKind::RemoveLeg, None);
+        let weak = walk(EventKind::WeakMotor, Some(0.05));
+        for (name, o) in [("removed", &removed), ("weak", &weak)] {
+            assert!(o.episode.end != intact.episode.end, "{name} leg: the same walk as intact");
+            assert!(o.efficiency < intact.efficiency, "{name}: {} vs intact {}", o.efficiency, intact.efficiency);
+        }
     }
 
     #[test]

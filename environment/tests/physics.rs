@@ -31,9 +31,9 @@ fn random_gaits_are_clearly_worse_than_the_tripod() {
     let cfg = Config::paper(Task::Walk);
     let sets: Vec<_> = phase_sets(20, 7).into_iter().filter(|(k, _)| k == "random").collect();
     assert_eq!(sets.len(), 20);
-    let samples = evaluate(&cfg, &sets, 2);
+    let samples = evaluate(&cfg, 1, &sets, 2);
     let mean = samples.iter().map(|s| s.efficiency).sum::<f32>() / 20.0;
-    let tripod = evaluate(&cfg, &[("tripod".into(), NAMED_GAITS[0].phases)], 1)[0].efficiency;
+    let tripod = evaluate(&cfg, 1, &[("tripod".into(), NAMED_GAITS[0].phases)], 1)[0].efficiency;
     assert!(mean < tripod - 0.2, "random mean {mean} vs tripod {tripod}");
 }
 

@@ -77,7 +77,7 @@ impl Processes {
         rec: &mut Recorder,
     ) -> Result<Self, String> {
         let mut kids = Vec::new();
-        for role in Role::CHILDREN {
+        for &role in Role::children(cfg.mode) {
             let bin = match launch.binaries.iter().find(|(r, _)| *r == role) {
                 Some((_, b)) => b.clone(),
                 None => binary(role)?,
@@ -282,7 +282,7 @@ type RoleThread = JoinHandle<Result<(), String>>;
 impl Threads {
     pub fn spawn(cfg: &Config, prefix: &str, run_dir: &Path, rec: &mut Recorder) -> Result<Self, String> {
         let mut threads = Vec::new();
-        for role in Role::CHILDREN {
+        for &role in Role::children(cfg.mode) {
             let (cfg, prefix, dir) = (cfg.clone(), prefix.to_string(), run_dir.to_path_buf());
             let h = std::thread::Builder::new()
                 .name(role.name().to_string())

@@ -154,7 +154,8 @@ impl<S: Service> Cycle<S> {
         // 1. Everyone ready.
         let startup = Instant::now();
         let startup_limit = Duration::from_secs_f32(cfg.timeouts.startup_seconds);
-        while statuses.len() < Role::CHILDREN.len() {
+        let children = Role::children(cfg.mode);
+        while statuses.len() < children.len() {
             if ep.wait(TICK).map_err(terr)? == Wake::Terminate {
                 return Err("interrupted while the roles were starting".into());
             }
@@ -169,7 +170,7 @@ impl<S: Service> Cycle<S> {
             sup.check(rec)?;
             if startup.elapsed() > startup_limit {
                 let missing: Vec<&str> =
-                    Role::CHILDREN.iter().filter(|r| !statuses.contains_key(r)).map(|r| r.name()).collect();
+                    children.iter().filter(|r| !statuses.contains_key(r)).map(|r| r.name()).collect();
                 return Err(format!(
                     "{} not ready after {:.0} s (see {}/logs/)",
                     missing.join(", "),
@@ -230,7 +231,7 @@ impl<S: Service> Cycle<S> {
                     rows.entry(m.iteration).or_default().internal = Some(m);
                 }
             }
-            while rows.get(&next_row).is_some_and(Row::complete) {
+            while rows.get(&next_row).is_some_and(|r| r.complete(cfg.mode.uses_models())) {
                 if let Some(r) = rows.remove(&next_row) {
                     rec.row(next_row, &r)?;
                     let eff = r.episode.as_ref().map_or(f32::NAN, |e| e.efficiency);

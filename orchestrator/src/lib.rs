@@ -7,6 +7,7 @@
 //! * [`procs`]: CPU and memory from `/proc`;
 //! * [`up`], [`status`], [`down`]: the commands.
 
+pub mod adapt;
 pub mod bench;
 pub mod chaos;
 pub mod children;
@@ -17,7 +18,7 @@ pub mod report;
 pub mod sweep;
 
 use iceoryx2::prelude::{ipc, local};
-use mdb_shared::config::Config;
+use mdb_shared::config::{Config, Mode};
 use mdb_shared::task::Task;
 use mdb_shared::transport::{new_prefix, remove_run_files};
 use serde_json::{json, Value};
@@ -28,6 +29,8 @@ use std::time::Duration;
 #[derive(Debug, Clone, Default)]
 pub struct UpOptions {
     pub task: Option<Task>,
+    /// How strategies are found (`mdb` = the paper; the baselines).
+    pub mode: Option<Mode>,
     pub iterations: Option<u64>,
     pub seed: Option<u64>,
     pub config: Option<PathBuf>,
@@ -51,6 +54,9 @@ pub fn effective_config(o: &UpOptions) -> Result<Config, String> {
     }
     if let Some(n) = o.iterations {
         cfg.iterations = n;
+    }
+    if let Some(m) = o.mode {
+        cfg.mode = m;
     }
     if let Some(s) = o.seed {
         cfg.seed = s;
@@ -127,7 +133,7 @@ pub fn clean_dead_runs() -> Vec<String> {
 pub fn up(o: &UpOptions) -> Result<Value, String> {
     let (cfg, run_dir) = match &o.resume {
         Some(dir) => {
-            if o.config.is_some() || o.task.is_some() || o.seed.is_some() || o.run_dir.is_some() {
+            if o.config.is_some() || o.task.is_some() || o.mode.is_some() || o.seed.is_some() || o.run_dir.is_some() {
                 return Err("--resume continues a run as it was configured: only --iterations (to extend it) may be given with it".into());
             }
             let mut cfg = Config::load(&dir.join("config.toml")).map_err(|e| format!("cannot resume: {e}"))?;

@@ -3,6 +3,7 @@
 use clap::{Parser, Subcommand};
 use mdb_orchestrator::children::Launch;
 use mdb_orchestrator::{down, status, up, UpOptions};
+use mdb_shared::config::Mode;
 use mdb_shared::task::Task;
 use mdb_shared::transport::Role;
 use std::path::PathBuf;
@@ -26,6 +27,9 @@ enum Command {
         /// walk (Sec. 4.2) or turn (Sec. 4.3).
         #[arg(long)]
         task: Option<Task>,
+        /// How strategies are found: mdb (the paper), or a baseline: model-free, random, hill-climb.
+        #[arg(long)]
+        mode: Option<Mode>,
         /// Iterations of the cycle (default: the experiment's; walk 300, turn 500).
         #[arg(long)]
         iterations: Option<u64>,
@@ -75,6 +79,9 @@ enum Command {
         /// Seeds: `1..10`, `3` or `1,4,9`.
         #[arg(long, default_value = "1..10")]
         seeds: String,
+        /// Compare modes, e.g. `mdb,model-free,random,hill-climb` (one directory each, and modes.md).
+        #[arg(long)]
+        modes: Option<String>,
         #[arg(long)]
         task: Option<Task>,
         #[arg(long)]
@@ -169,11 +176,11 @@ fn summary_text(s: &serde_json::Value) -> String {
 fn main() -> ExitCode {
     iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
     let r = match Cli::parse().command {
-        Command::Up { task, iterations, seed, config, run_dir, in_process, cpus, role_binaries, resume } => {
+        Command::Up { task, mode, iterations, seed, config, run_dir, in_process, cpus, role_binaries, resume } => {
             parse_binaries(&role_binaries)
                 .and_then(|binaries| {
                     let launch = Launch { cpus, binaries };
-                    up(&UpOptions { task, iterations, seed, config, run_dir, in_process, launch, resume })
+                    up(&UpOptions { task, mode, iterations, seed, config, run_dir, in_process, launch, resume })
                 })
                 .map(|s| summary_text(&s))
         }
@@ -189,22 +196,26 @@ fn main() -> ExitCode {
                 run_dir,
             })
         }
-        Command::Sweep { seeds, task, config, iterations, jobs, in_process, dir } => {
-            mdb_orchestrator::sweep::parse_seeds(&seeds).and_then(|seeds| {
-                let name = task.map_or("walk", |t| t.name());
-                let dir =
-                    dir.unwrap_or_else(|| PathBuf::from("runs").join(format!("sweep-{name}-{}", std::process::id())));
-                let task = task.map(|t| t.name().to_string());
-                mdb_orchestrator::sweep::sweep(&mdb_orchestrator::sweep::SweepOptions {
-                    seeds,
-                    task,
-                    config,
-                    iterations,
-                    jobs,
-                    in_process,
-                    dir,
-                })
-            })
+        Command::Sweep { seeds, modes, task, config, iterations, jobs, in_process, dir } => {
+            let modes = modes.as_deref().map_or(Ok(Vec::new()), mdb_orchestrator::sweep::parse_modes);
+            mdb_orchestrator::sweep::parse_seeds(&seeds).and_then(|seeds| modes.map(|m| (seeds, m))).and_then(
+                |(seeds, modes)| {
+                    let name = task.map_or("walk", |t| t.name());
+                    let dir = dir
+                        .unwrap_or_else(|| PathBuf::from("runs").join(format!("sweep-{name}-{}", std::process::id())));
+                    let task = task.map(|t| t.name().to_string());
+                    mdb_orchestrator::sweep::sweep(&mdb_orchestrator::sweep::SweepOptions {
+                        seeds,
+                        modes,
+                        task,
+                        config,
+                        iterations,
+                        jobs,
+                        in_process,
+                        dir,
+                    })
+                },
+            )
         }
         Command::Bench { repeats, iterations, messages, dir } => {
             mdb_orchestrator::bench::bench(&dir, repeats, iterations, messages)

@@ -32,12 +32,12 @@ pub struct Row {
 }
 
 impl Row {
-    pub fn complete(&self) -> bool {
+    /// Whether every message of the iteration is in (the baselines send no models).
+    pub fn complete(&self, models: bool) -> bool {
         self.pair.is_some()
             && self.episode.is_some()
             && self.strategy.is_some()
-            && self.world.is_some()
-            && self.internal.is_some()
+            && (!models || (self.world.is_some() && self.internal.is_some()))
     }
 }
 
@@ -212,16 +212,17 @@ impl Recorder {
 
     /// Writes a complete row of iteration `k`.
     pub fn row(&mut self, k: u64, r: &Row) -> Result<(), String> {
-        let (Some(p), Some(ep), Some(s), Some(wm), Some(im)) =
-            (&r.pair, &r.episode, &r.strategy, &r.world, &r.internal)
-        else {
+        let (Some(p), Some(ep), Some(s)) = (&r.pair, &r.episode, &r.strategy) else {
             return Err(format!("iteration {k} is incomplete"));
         };
+        // A baseline has no models: their columns are NaN and generation 0.
+        let (wm_mse, wm_gen) = r.world.as_ref().map_or((f32::NAN, 0), |m| (m.mse, m.generation));
+        let (im_mse, im_gen) = r.internal.as_ref().map_or((f32::NAN, 0), |m| (m.mse, m.generation));
         let mut cols = vec![
             k.to_string(),
             f(ep.efficiency),
-            f(wm.mse),
-            f(im.mse),
+            f(wm_mse),
+            f(im_mse),
             f(s.predicted_internal_state),
             f(p.internal_state),
         ];
@@ -235,8 +236,8 @@ impl Recorder {
             f(ep.cone_y),
             ["none", "reached", "lost"][ep.cone_event.min(2) as usize].to_string(),
             f(ep.max_tilt_deg),
-            wm.generation.to_string(),
-            im.generation.to_string(),
+            wm_gen.to_string(),
+            im_gen.to_string(),
         ]);
         let w = |e: std::io::Error| format!("cannot write to {}: {e}", self.dir.display());
         writeln!(self.iterations, "{}", cols.join(",")).map_err(w)?;
@@ -247,7 +248,7 @@ impl Recorder {
         self.iterations.flush().map_err(w)?;
         self.efficiencies.push(ep.efficiency);
         self.last_genes = p.genes().to_vec();
-        self.last_world_mse = wm.mse;
+        self.last_world_mse = wm_mse;
         self.rows += 1;
         Ok(())
     }

@@ -1,13 +1,17 @@
 //! `orchestrator report RUN_DIR`: the paper's figures for one run, as SVG files under
-//! `RUN_DIR/figures/`, and `RUN_DIR/report.md` with the headline numbers.
+//! `RUN_DIR/figures/`, and `RUN_DIR/report.md` with the headline numbers (also as
+//! `RUN_DIR/report.json`). Scheduled events are marked on the efficiency curve, with the dip
+//! and the recovery after each; a baseline's curve also shows its best so far.
 //!
 //! Walk: Fig. 4 (world-model MSE per iteration), Fig. 5 (efficiency), Figs. 6/7 (the initial
 //! phases at an early iteration and at the end, as a gait diagram labelled L1..R3). Turn:
 //! Fig. 8 (world-model MSE of predicted distance and angle), Figs. 9/10 (top-view paths of
 //! consecutive early and late iterations, with the cones). Both: CPU share per process.
 
+use crate::adapt::{adaptation, best_so_far, first_reaching};
 use crate::record::settled_at;
 use mdb_environment::gait::classify;
+use mdb_shared::config::{Config, Mode};
 use plotters::prelude::*;
 use serde_json::{json, Value};
 use std::collections::BTreeMap;
@@ -51,6 +55,18 @@ pub type Series<'a> = (&'a str, Vec<(f64, f64)>, RGBColor);
 
 /// A line chart of several series over the iterations.
 pub fn line_chart(path: &Path, title: &str, y_label: &str, series: &[Series], log_y: bool) -> Result<(), String> {
+    line_chart_marked(path, title, y_label, series, log_y, &[])
+}
+
+/// [`line_chart`] with labelled vertical marks (scheduled events) at the given iterations.
+pub fn line_chart_marked(
+    path: &Path,
+    title: &str,
+    y_label: &str,
+    series: &[Series],
+    log_y: bool,
+    marks: &[(f64, String)],
+) -> Result<(), String> {
     let pts: Vec<(f64, f64)> =
         series.iter().flat_map(|s| s.1.iter().copied()).filter(|p| p.1.is_finite() && (!log_y || p.1 > 0.0)).collect();
     if pts.is_empty() {
@@ -81,6 +97,12 @@ pub fn line_chart(path: &Path, title: &str, y_label: &str, series: &[Series], lo
         let pad = 0.05 * (hi - lo);
         let mut c = chart.build_cartesian_2d(0f64..x_max, (lo - pad)..(hi + pad)).map_err(err)?;
         c.configure_mesh().x_desc("iteration").y_desc(y_label).draw().map_err(err)?;
+        for (x, label) in marks {
+            let line = vec![(*x, lo - pad), (*x, hi + pad)];
+            c.draw_series(std::iter::once(PathElement::new(line, BLACK.stroke_width(2)))).map_err(err)?;
+            c.draw_series(std::iter::once(Text::new(format!(" {label}"), (*x, hi), ("sans-serif", 14))))
+                .map_err(err)?;
+        }
         for (name, s, color) in series {
             let data: Vec<(f64, f64)> = s.iter().copied().filter(|p| p.1.is_finite()).collect();
             c.draw_series(LineSeries::new(data, color))
@@ -209,26 +231,48 @@ pub fn report(dir: &Path) -> Result<Value, String> {
     let mut figures = Vec::new();
     let n = it.rows.len();
     let settled = settled_at(&eff.iter().map(|&e| e as f32).collect::<Vec<_>>(), 0.9, 20);
+    // The run's own experiment: its mode and scheduled events.
+    let cfg = Config::load(&dir.join("config.toml")).ok();
+    let mode = cfg.as_ref().map_or(Mode::Mdb, |c| c.mode);
+    let events = cfg.as_ref().map(|c| c.events.clone()).unwrap_or_default();
+    let marks: Vec<(f64, String)> = events.iter().map(|e| (e.at as f64, e.label())).collect();
+    let adaptations: Vec<_> = events.iter().filter_map(|e| adaptation(&eff, e.at, &e.label(), None)).collect();
+    let has_models = mse.iter().any(|m| m.is_finite());
     let mut headline = json!({
         "iterations": n,
+        "mode": mode.name(),
         "efficiency_settled_at": settled,
+        "first_reached_0_9": first_reaching(&eff, 0.9),
         "world_model_mse_at": { "50": at(&mse, 50), "100": at(&mse, 100), "180": at(&mse, 180), "300": at(&mse, 300) },
+        "adaptation": adaptations,
     });
-    if walk {
-        line_chart(
-            &figs.join("fig4_world_model_mse.svg"),
-            "Fig. 4 — world-model MSE on the short-term memory",
-            "MSE (m²)",
-            &[("world model", xy(&mse), BLUE)],
-            true,
-        )?;
-        line_chart(
+    let mut eff_series: Vec<Series> =
+        vec![("per iteration", xy(&eff), RGBColor(150, 150, 220)), ("median of 20", xy(&sliding), RED)];
+    if mode != Mode::Mdb {
+        eff_series.push(("best so far", xy(&best_so_far(&eff)), BLACK));
+    }
+    if walk || !events.is_empty() {
+        line_chart_marked(
             &figs.join("fig5_efficiency.svg"),
-            "Fig. 5 — efficiency of the applied gaits",
+            &format!("Fig. 5 — efficiency of the applied strategies ({})", mode.name()),
             "efficiency",
-            &[("per iteration", xy(&eff), RGBColor(150, 150, 220)), ("median of 20", xy(&sliding), RED)],
+            &eff_series,
             false,
+            &marks,
         )?;
+        figures.push("fig5_efficiency");
+    }
+    if walk {
+        if has_models {
+            line_chart(
+                &figs.join("fig4_world_model_mse.svg"),
+                "Fig. 4 — world-model MSE on the short-term memory",
+                "MSE (m²)",
+                &[("world model", xy(&mse), BLUE)],
+                true,
+            )?;
+            figures.push("fig4_world_model_mse");
+        }
         let phase = |row: usize| -> [f64; 6] {
             std::array::from_fn(|l| {
                 it.rows[row]
@@ -252,15 +296,18 @@ pub fn report(dir: &Path) -> Result<Value, String> {
         let class = classify(&final_phases.map(|p| p as f32), 0.5);
         headline["final_gait_class"] = json!(class);
         headline["final_phases"] = json!(final_phases);
-        figures.extend(["fig4_world_model_mse", "fig5_efficiency", "fig6_phases_early", "fig7_phases_final"]);
+        figures.extend(["fig6_phases_early", "fig7_phases_final"]);
     } else {
-        line_chart(
-            &figs.join("fig8_world_model_mse.svg"),
-            "Fig. 8 — world-model MSE (distance and angle)",
-            "MSE",
-            &[("world model", xy(&mse), BLUE)],
-            true,
-        )?;
+        if has_models {
+            line_chart(
+                &figs.join("fig8_world_model_mse.svg"),
+                "Fig. 8 — world-model MSE (distance and angle)",
+                "MSE",
+                &[("world model", xy(&mse), BLUE)],
+                true,
+            )?;
+            figures.push("fig8_world_model_mse");
+        }
         let tr = Table::read(&dir.join("trajectory.csv"))?;
         let (ti, tx, ty) = (tr.num("iteration")?, tr.num("x")?, tr.num("y")?);
         let mut traj: BTreeMap<u64, Vec<(f64, f64)>> = BTreeMap::new();
@@ -297,7 +344,7 @@ pub fn report(dir: &Path) -> Result<Value, String> {
         let (r, l) = (after.iter().filter(|e| *e == "reached").count(), after.iter().filter(|e| *e == "lost").count());
         headline["cones_per_100_iterations"] = json!(per100);
         headline["late_cones_reached_share"] = json!(if r + l > 0 { Some(r as f64 / (r + l) as f64) } else { None });
-        figures.extend(["fig8_world_model_mse", "fig9_paths_early", "fig10_paths_late"]);
+        figures.extend(["fig9_paths_early", "fig10_paths_late"]);
     }
     // CPU share per process over the run.
     if let Ok(p) = Table::read(&dir.join("processes.csv")) {
@@ -325,8 +372,9 @@ pub fn report(dir: &Path) -> Result<Value, String> {
     let _ = writeln!(md, "# Run report: {}\n", dir.display());
     let _ = writeln!(
         md,
-        "task **{}**, seed {}, {} iterations, {} s wall, transport {}\n",
+        "task **{}**, mode **{}**, seed {}, {} iterations, {} s wall, transport {}\n",
         summary["task"].as_str().unwrap_or(if walk { "walk" } else { "turn" }),
+        mode.name(),
         summary["seed"],
         n,
         summary["wall_seconds"],
@@ -338,6 +386,23 @@ pub fn report(dir: &Path) -> Result<Value, String> {
         "| first iteration after which the 20-iteration median efficiency stays ≥ 0.9 | {} |",
         settled.map_or("never".into(), |s| s.to_string())
     );
+    let _ = writeln!(
+        md,
+        "| first iteration whose episode reaches efficiency 0.9 | {} |",
+        first_reaching(&eff, 0.9).map_or("never".into(), |s| s.to_string())
+    );
+    for a in &adaptations {
+        let _ = writeln!(
+            md,
+            "| event at {}: {} | efficiency before {:.3}, dip {:.3}, back to {:.3} (80 %) after {} |",
+            a.at,
+            a.event,
+            a.before,
+            a.dip,
+            a.target,
+            a.recovered_after.map_or("never".into(), |r| format!("{r} iterations"))
+        );
+    }
     for k in ["50", "100", "180", "300"] {
         if let Some(v) = headline["world_model_mse_at"][k].as_f64() {
             let _ = writeln!(md, "| world-model MSE at iteration {k} | {v:.3e} |");
@@ -373,5 +438,7 @@ pub fn report(dir: &Path) -> Result<Value, String> {
     }
     std::fs::write(dir.join("report.md"), md)
         .map_err(|e| format!("cannot write {}: {e}", dir.join("report.md").display()))?;
+    std::fs::write(dir.join("report.json"), serde_json::to_string_pretty(&headline).unwrap_or_default())
+        .map_err(|e| format!("cannot write {}: {e}", dir.join("report.json").display()))?;
     Ok(headline)
 }

@@ -2,7 +2,10 @@
 //! as median with interquartile band, the iteration each seed settled at, the final gait
 //! class per seed, and `sweep.md` beside the paper's numbers.
 
+use crate::adapt::{adaptation, best_so_far, first_reaching};
+use crate::record::settled_at;
 use crate::report::{line_chart, Table};
+use mdb_shared::config::{Config, Mode};
 use plotters::style::RGBColor;
 use serde_json::{json, Value};
 use std::fmt::Write as _;
@@ -12,6 +15,9 @@ use std::process::{Command, Stdio};
 #[derive(Debug, Clone)]
 pub struct SweepOptions {
     pub seeds: Vec<u64>,
+    /// Modes to compare (`dir/MODE/seed-S` each, and `modes.md`); empty: the experiment's
+    /// own mode, in `dir/seed-S`.
+    pub modes: Vec<Mode>,
     pub task: Option<String>,
     pub config: Option<PathBuf>,
     pub iterations: Option<u64>,
@@ -41,21 +47,36 @@ fn quantile(v: &mut [f64], q: f64) -> f64 {
     v[((v.len() - 1) as f64 * q).round() as usize]
 }
 
+/// Parses `mdb,model-free,random`.
+pub fn parse_modes(s: &str) -> Result<Vec<Mode>, String> {
+    s.split(',').map(|m| m.trim().parse().map_err(|e| format!("--modes: {e}"))).collect()
+}
+
 pub fn sweep(o: &SweepOptions) -> Result<String, String> {
     if o.seeds.is_empty() {
         return Err("--seeds: no seeds".into());
     }
     std::fs::create_dir_all(&o.dir).map_err(|e| format!("cannot create {}: {e}", o.dir.display()))?;
     let me = std::env::current_exe().map_err(|e| format!("cannot locate the orchestrator: {e}"))?;
-    let dirs: Vec<PathBuf> = o.seeds.iter().map(|s| o.dir.join(format!("seed-{s}"))).collect();
+    let modes: Vec<Option<Mode>> =
+        if o.modes.is_empty() { vec![None] } else { o.modes.iter().copied().map(Some).collect() };
+    let mode_dir = |m: Option<Mode>| m.map_or(o.dir.clone(), |m| o.dir.join(m.name()));
+    let lives: Vec<(Option<Mode>, u64, PathBuf)> = modes
+        .iter()
+        .flat_map(|&m| o.seeds.iter().map(move |&s| (m, s)))
+        .map(|(m, s)| (m, s, mode_dir(m).join(format!("seed-{s}"))))
+        .collect();
     let jobs = o.jobs.clamp(1, 16);
     let mut failures = Vec::new();
-    for chunk in o.seeds.iter().zip(&dirs).collect::<Vec<_>>().chunks(jobs) {
+    for chunk in lives.chunks(jobs) {
         let children: Vec<_> = chunk
             .iter()
-            .map(|(seed, dir)| {
+            .map(|(mode, seed, dir)| {
                 let mut cmd = Command::new(&me);
                 cmd.args(["up", "--seed", &seed.to_string(), "--run-dir"]).arg(dir);
+                if let Some(m) = mode {
+                    cmd.args(["--mode", m.name()]);
+                }
                 if let Some(t) = &o.task {
                     cmd.args(["--task", t]);
                 }
@@ -68,20 +89,140 @@ pub fn sweep(o: &SweepOptions) -> Result<String, String> {
                 if o.in_process {
                     cmd.arg("--in-process");
                 }
-                (seed, cmd.stdout(Stdio::null()).stderr(Stdio::null()).spawn())
+                ((*mode, *seed), cmd.stdout(Stdio::null()).stderr(Stdio::null()).spawn())
             })
             .collect();
-        for (seed, child) in children {
+        for (id, child) in children {
             match child.map(|mut c| c.wait()) {
                 Ok(Ok(st)) if st.success() => {}
-                _ => failures.push(**seed),
+                _ => failures.push(id),
             }
         }
     }
-    aggregate(o, &dirs, &failures)
+    let mut out = String::new();
+    let mut per_mode = Vec::new();
+    for &m in &modes {
+        let dir = mode_dir(m);
+        let dirs: Vec<PathBuf> = o.seeds.iter().map(|s| dir.join(format!("seed-{s}"))).collect();
+        let failed: Vec<u64> = failures.iter().filter(|f| f.0 == m).map(|f| f.1).collect();
+        out += &aggregate(o, &dir, &dirs, &failed)?;
+        out.push('\n');
+        per_mode.push((m.unwrap_or_default(), dirs));
+    }
+    if !o.modes.is_empty() {
+        out += &compare_modes(o, &per_mode)?;
+    }
+    Ok(out)
 }
 
-fn aggregate(o: &SweepOptions, dirs: &[PathBuf], failures: &[u64]) -> Result<String, String> {
+/// The modes against real iterations: `modes.md` and `modes_efficiency.svg`.
+fn compare_modes(o: &SweepOptions, per_mode: &[(Mode, Vec<PathBuf>)]) -> Result<String, String> {
+    let palette = [RGBColor(200, 30, 30), RGBColor(30, 60, 200), RGBColor(120, 120, 120), RGBColor(30, 150, 60)];
+    let mut series = Vec::new();
+    let mut md = format!(
+        "# Modes against real iterations: seeds {:?}\n\nReal iterations (episodes in the environment) until an episode first reaches efficiency 0.9; `settled` is the first iteration after which the median of 20 stays ≥ 0.9.\n\n| mode | reached 0.9 (median) | seeds that reached it | per seed | settled (median) | best efficiency (median) |\n|---|---|---|---|---|---|\n",
+        o.seeds
+    );
+    let mut medians = Vec::new();
+    for (i, (mode, dirs)) in per_mode.iter().enumerate() {
+        let effs: Vec<Vec<f64>> = dirs
+            .iter()
+            .filter_map(|d| Table::read(&d.join("iterations.csv")).ok())
+            .filter_map(|t| t.num("efficiency").ok())
+            .collect();
+        let firsts: Vec<Option<u64>> = effs.iter().map(|e| first_reaching(e, 0.9)).collect();
+        let settled: Vec<Option<u64>> =
+            effs.iter().map(|e| settled_at(&e.iter().map(|&x| x as f32).collect::<Vec<_>>(), 0.9, 20)).collect();
+        let bests: Vec<Vec<f64>> = effs.iter().map(|e| best_so_far(e)).collect();
+        let n = bests.iter().map(Vec::len).max().unwrap_or(0);
+        let curve: Vec<(f64, f64)> = (0..n)
+            .map(|k| {
+                let mut v: Vec<f64> = bests.iter().filter_map(|b| b.get(k).copied()).collect();
+                ((k + 1) as f64, quantile(&mut v, 0.5))
+            })
+            .collect();
+        series.push((mode.name(), curve, palette[i % palette.len()]));
+        // Seeds that never got there count as beyond the life (the median is then a bound).
+        let beyond =
+            |v: &[Option<u64>]| -> Vec<f64> { v.iter().map(|x| x.map_or(f64::INFINITY, |x| x as f64)).collect() };
+        let med = |v: &[Option<u64>]| {
+            let m = quantile(&mut beyond(v), 0.5);
+            if m.is_finite() {
+                format!("{m:.0}")
+            } else {
+                format!("> {n}")
+            }
+        };
+        let mut best_final: Vec<f64> = bests.iter().filter_map(|b| b.last().copied()).collect();
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} of {} | {} | {} | {:.3} |",
+            mode.name(),
+            med(&firsts),
+            firsts.iter().flatten().count(),
+            firsts.len(),
+            firsts.iter().map(|f| f.map_or("-".into(), |x| x.to_string())).collect::<Vec<_>>().join(" "),
+            med(&settled),
+            quantile(&mut best_final, 0.5)
+        );
+        medians.push((mode.name(), quantile(&mut beyond(&firsts), 0.5)));
+    }
+    if let (Some(mdb), Some(mf)) = (medians.iter().find(|m| m.0 == "mdb"), medians.iter().find(|m| m.0 == "model-free"))
+    {
+        let _ = writeln!(
+            md,
+            "\nmodel-free / mdb real iterations to 0.9 (medians): {}",
+            if mdb.1.is_finite() && mf.1.is_finite() {
+                format!("{:.2}", mf.1 / mdb.1)
+            } else {
+                "undefined (a median is beyond the life)".into()
+            }
+        );
+    }
+    line_chart(
+        &o.dir.join("modes_efficiency.svg"),
+        "Best efficiency so far against real iterations: median over seeds",
+        "efficiency",
+        &series,
+        false,
+    )?;
+    let _ = writeln!(md, "\n![modes](modes_efficiency.svg)");
+    std::fs::write(o.dir.join("modes.md"), &md).map_err(|e| format!("cannot write modes.md: {e}"))?;
+    Ok(md)
+}
+
+/// The damaged robot's best efficiency at each scheduled event, from the landscape (200
+/// random and the 37 structured gaits), cached in `dir/landscape.json`.
+fn damaged_optima(dir: &std::path::Path, cfg: &Config) -> Vec<Option<f64>> {
+    let cache = dir.join("landscape.json");
+    if let Some(v) =
+        std::fs::read_to_string(&cache).ok().and_then(|t| serde_json::from_str::<Vec<Option<f64>>>(&t).ok())
+    {
+        if v.len() == cfg.events.len() {
+            return v;
+        }
+    }
+    let v: Vec<Option<f64>> = cfg
+        .events
+        .iter()
+        .map(|e| {
+            (cfg.task == mdb_shared::task::Task::Walk).then(|| {
+                let sets = mdb_environment::landscape::phase_sets(200, 1);
+                let all = mdb_environment::landscape::evaluate(cfg, e.at, &sets, 2);
+                all.iter().map(|s| s.efficiency as f64).fold(f64::NEG_INFINITY, f64::max)
+            })
+        })
+        .collect();
+    let _ = std::fs::write(&cache, serde_json::to_string(&v).unwrap_or_default());
+    v
+}
+
+fn aggregate(
+    o: &SweepOptions,
+    out_dir: &std::path::Path,
+    dirs: &[PathBuf],
+    failures: &[u64],
+) -> Result<String, String> {
     let mut per_seed = Vec::new();
     let mut curves: Vec<Vec<f64>> = Vec::new();
     let mut mses: Vec<Vec<f64>> = Vec::new();
@@ -130,14 +271,14 @@ fn aggregate(o: &SweepOptions, dirs: &[PathBuf], failures: &[u64]) -> Result<Str
     let sm = smooth(&curves);
     let (blue, grey) = (RGBColor(30, 60, 200), RGBColor(150, 150, 200));
     line_chart(
-        &o.dir.join("efficiency.svg"),
+        &out_dir.join("efficiency.svg"),
         "Efficiency over seeds (sliding median of 20): median and interquartile band",
         "efficiency",
         &[("q1", band(&sm, 0.25), grey), ("median", band(&sm, 0.5), blue), ("q3", band(&sm, 0.75), grey)],
         false,
     )?;
     line_chart(
-        &o.dir.join("world_model_mse.svg"),
+        &out_dir.join("world_model_mse.svg"),
         "World-model MSE over seeds: median and interquartile band",
         "MSE",
         &[("q1", band(&mses, 0.25), grey), ("median", band(&mses, 0.5), blue), ("q3", band(&mses, 0.75), grey)],
@@ -192,17 +333,64 @@ fn aggregate(o: &SweepOptions, dirs: &[PathBuf], failures: &[u64]) -> Result<Str
             100.0 * quantile(&mut sh, 0.5)
         );
     }
+    let cfg = dirs.iter().find_map(|d| Config::load(&d.join("config.toml")).ok());
+    let mut recoveries = Vec::new();
+    if let Some(cfg) = cfg.filter(|c| !c.events.is_empty()) {
+        let optima = damaged_optima(out_dir, &cfg);
+        let _ = writeln!(
+            md,
+            "\n## Adaptation to the scheduled events\n\nTarget: 80 % of the lower of the median efficiency of the 20 iterations before the event and the changed robot's best (landscape of 237 gaits); recovered when the median of the last 5 iterations is back at the target.\n\n| seed | event | before | dip | changed robot's best | target | recovered after (iterations) |\n|---|---|---|---|---|---|---|"
+        );
+        for (seed, c) in o.seeds.iter().zip(&curves) {
+            for (e, opt) in cfg.events.iter().zip(&optima) {
+                if let Some(a) = adaptation(c, e.at, &e.label(), *opt) {
+                    let _ = writeln!(
+                        md,
+                        "| {seed} | {} at {} | {:.3} | {:.3} | {} | {:.3} | {} |",
+                        a.event,
+                        a.at,
+                        a.before,
+                        a.dip,
+                        a.optimum.map_or("-".into(), |v| format!("{v:.3}")),
+                        a.target,
+                        a.recovered_after.map_or("never".into(), |r| r.to_string())
+                    );
+                    recoveries.push(json!({ "seed": seed, "adaptation": a }));
+                }
+            }
+        }
+        for e in &cfg.events {
+            let within: Vec<&Value> = recoveries
+                .iter()
+                .filter(|r| r["adaptation"]["at"] == e.at && r["adaptation"]["event"] == e.label())
+                .collect();
+            let ok =
+                within.iter().filter(|r| r["adaptation"]["recovered_after"].as_u64().is_some_and(|x| x <= 20)).count();
+            let mut after: Vec<f64> =
+                within.iter().map(|r| r["adaptation"]["recovered_after"].as_f64().unwrap_or(f64::INFINITY)).collect();
+            let med = quantile(&mut after, 0.5);
+            let _ = writeln!(
+                md,
+                "\n**{} at {}: recovered within 20 iterations in {ok} of {} seeds; median {}.**",
+                e.label(),
+                e.at,
+                within.len(),
+                if med.is_finite() { format!("{med:.0} iterations") } else { "never".into() }
+            );
+        }
+    }
     if !failures.is_empty() {
         let _ = writeln!(md, "\nSeeds whose life failed: {failures:?}");
     }
     let _ = writeln!(md, "\n![efficiency](efficiency.svg)\n\n![world-model MSE](world_model_mse.svg)");
-    std::fs::write(o.dir.join("sweep.md"), &md).map_err(|e| format!("cannot write sweep.md: {e}"))?;
+    std::fs::write(out_dir.join("sweep.md"), &md).map_err(|e| format!("cannot write sweep.md: {e}"))?;
     std::fs::write(
-        o.dir.join("sweep.json"),
-        serde_json::to_string_pretty(&json!({ "task": task, "seeds": per_seed })).unwrap_or_default(),
+        out_dir.join("sweep.json"),
+        serde_json::to_string_pretty(&json!({ "task": task, "seeds": per_seed, "adaptation": recoveries }))
+            .unwrap_or_default(),
     )
     .map_err(|e| format!("cannot write sweep.json: {e}"))?;
-    Ok(md + &format!("\nsweep in {}", o.dir.display()))
+    Ok(md + &format!("\nsweep in {}", out_dir.display()))
 }
 
 #[cfg(test)]

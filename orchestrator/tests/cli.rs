@@ -29,6 +29,10 @@ fn bad_input_is_named_and_nothing_starts() {
     std::fs::write(&bad, "[world_model]\nmutation = 3.0\n").unwrap();
     let typo = dir.join("typo.toml");
     std::fs::write(&typo, "[world_model]\npopulaton = 10\n").unwrap();
+    let noleg = dir.join("noleg.toml");
+    std::fs::write(&noleg, "[[events]]\nat = 150\nkind = \"lock-leg\"\n").unwrap();
+    let late = dir.join("late.toml");
+    std::fs::write(&late, "[[events]]\nat = 301\nkind = \"friction\"\nvalue = 0.5\n").unwrap();
     let run = dir.join("run");
     let run_s = run.to_str().unwrap();
     for (args, needle) in [
@@ -37,6 +41,10 @@ fn bad_input_is_named_and_nothing_starts() {
         (vec!["up", "--config", typo.to_str().unwrap(), "--run-dir", run_s], "populaton"),
         (vec!["up", "--config", "/nonexistent.toml", "--run-dir", run_s], "/nonexistent.toml"),
         (vec!["up", "--task", "fly"], "fly"),
+        (vec!["up", "--mode", "lazy"], "lazy"),
+        (vec!["up", "--config", noleg.to_str().unwrap(), "--run-dir", run_s], "events[0].leg"),
+        (vec!["up", "--config", late.to_str().unwrap(), "--run-dir", run_s], "events[0].at"),
+        (vec!["sweep", "--modes", "mdb,lazy"], "lazy"),
         (vec!["status", "--run-dir", "/nonexistent-run"], "/nonexistent-run"),
         (vec!["down", "--run-dir", "/nonexistent-run"], "/nonexistent-run"),
     ] {

@@ -3,6 +3,7 @@
 //! silent; a file only needs to say what differs. Every value is range-checked and an error
 //! names the file, the field, the value and what is allowed.
 
+use crate::events::Event;
 use crate::ga::{Crossover, GaParams};
 use crate::task::Task;
 use serde::{Deserialize, Serialize};
@@ -227,10 +228,55 @@ impl SupervisionConfig {
     }
 }
 
+/// How strategies are found (beyond the paper: `--mode`). Every mode counts real iterations
+/// the same way: one iteration is one episode in the environment.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Mode {
+    /// The mechanism: strategies evolved in the virtual environment of the current models.
+    #[default]
+    Mdb,
+    /// The same strategy GA without models: every fitness evaluation is a real episode.
+    ModelFree,
+    /// A uniformly random strategy every iteration.
+    Random,
+    /// A (1+1) hill climber: a Gaussian mutation of the best strategy so far, kept if better.
+    HillClimb,
+}
+
+impl Mode {
+    pub const ALL: [Mode; 4] = [Mode::Mdb, Mode::ModelFree, Mode::Random, Mode::HillClimb];
+    pub fn name(self) -> &'static str {
+        match self {
+            Mode::Mdb => "mdb",
+            Mode::ModelFree => "model-free",
+            Mode::Random => "random",
+            Mode::HillClimb => "hill-climb",
+        }
+    }
+    /// Whether the mode uses the world and internal models (and so their evolvers).
+    pub fn uses_models(self) -> bool {
+        self == Mode::Mdb
+    }
+}
+
+impl std::str::FromStr for Mode {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        Mode::ALL
+            .into_iter()
+            .find(|m| m.name() == s)
+            .ok_or_else(|| format!("unknown mode `{s}`: expected mdb, model-free, random or hill-climb"))
+    }
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Config {
     pub task: Task,
+    /// How strategies are found; `mdb` is the paper.
+    #[serde(default)]
+    pub mode: Mode,
     /// One seed determines the whole run (each role derives its own stream from it).
     pub seed: u64,
     pub iterations: u64,
@@ -246,6 +292,9 @@ pub struct Config {
     pub physics: PhysicsConfig,
     pub timeouts: TimeoutConfig,
     pub supervision: SupervisionConfig,
+    /// Changes of the world during the life (see [`crate::events`]); none in the paper.
+    #[serde(default)]
+    pub events: Vec<Event>,
 }
 
 const PI: f32 = std::f32::consts::PI;
@@ -273,6 +322,7 @@ impl Config {
         };
         Self {
             task,
+            mode: Mode::Mdb,
             seed: 1,
             iterations: match task {
                 Task::Walk => 300,
@@ -321,6 +371,7 @@ impl Config {
                 backoff_initial_seconds: 0.05,
                 backoff_max_seconds: 2.0,
             },
+            events: Vec::new(),
         }
     }
 
@@ -425,6 +476,11 @@ impl Config {
                     self.task.name()
                 ),
             );
+        }
+        for (i, ev) in self.events.iter().enumerate() {
+            if let Err((field, value, allowed)) = ev.check(i, self.iterations, self.task == Task::Walk) {
+                c.fail(&field, value, allowed);
+            }
         }
         match c.first {
             Some(e) => Err(e),
@@ -552,5 +608,24 @@ mod tests {
         let e = Config::from_toml_str("task = \"swim\"\n", None).unwrap_err();
         assert!(e.to_string().contains("swim"), "{e}");
         assert!(Config::from_toml_str("seed = [", None).is_err());
+        let e = Config::from_toml_str("mode = \"lazy\"\n", None).unwrap_err();
+        assert!(e.to_string().contains("lazy"), "{e}");
+    }
+
+    #[test]
+    fn events_and_modes_are_read_checked_and_round_trip() {
+        let text = "mode = \"model-free\"\n[[events]]\nat = 150\nkind = \"lock-leg\"\nleg = \"L2\"\n";
+        let c = Config::from_toml_str(text, None).unwrap();
+        assert_eq!((c.mode, c.events.len(), c.events[0].at), (Mode::ModelFree, 1, 150));
+        assert_eq!(Config::from_toml_str(&c.to_toml(), None).unwrap(), c);
+        let bad = "[[events]]\nat = 400\nkind = \"lock-leg\"\nleg = \"L2\"\n";
+        let e = Config::from_toml_str(bad, Some(Path::new("d.toml"))).unwrap_err();
+        assert_eq!(e.field, "events[0].at");
+        assert!(e.to_string().contains("d.toml") && e.to_string().contains("1..=300"), "{e}");
+        let e = Config::from_toml_str("[[events]]\nat = 4\nkind = \"melt\"\n", None).unwrap_err();
+        assert!(e.to_string().contains("melt"), "{e}");
+        let e = Config::from_toml_str("[[events]]\nat = 4\nkind = \"friction\"\nvalue = 0.5\nlegg = 1\n", None)
+            .unwrap_err();
+        assert!(e.to_string().contains("legg"), "{e}");
     }
 }

@@ -58,10 +58,11 @@ impl GeneRange {
     pub fn circular(min: f32, max: f32) -> Self {
         Self { min, max, wrap: true }
     }
-    fn width(&self) -> f32 {
+    pub fn width(&self) -> f32 {
         self.max - self.min
     }
-    fn confine(&self, v: f32) -> f32 {
+    /// `v` brought into the range: wrapped if circular, clamped otherwise.
+    pub fn confine(&self, v: f32) -> f32 {
         if self.wrap {
             self.min + (v - self.min).rem_euclid(self.width())
         } else {
@@ -177,6 +178,18 @@ impl Population {
             }
         }
         self.evaluated.fill(true);
+    }
+
+    /// The first individual whose fitness is not known, if any (for fitness that arrives one
+    /// individual at a time, as a real episode's does).
+    pub fn first_unevaluated(&self) -> Option<usize> {
+        self.evaluated.iter().position(|e| !e)
+    }
+
+    /// Records individual `i`'s fitness (non-finite counts as the worst).
+    pub fn set_fitness(&mut self, i: usize, f: f32) {
+        self.fitness[i] = if f.is_finite() { f } else { f32::NEG_INFINITY };
+        self.evaluated[i] = true;
     }
 
     /// Index of the fittest individual (lowest index among equals). Call after [`evaluate`].

@@ -15,6 +15,7 @@
 
 pub mod checkpoint;
 pub mod config;
+pub mod events;
 pub mod ga;
 pub mod messages;
 pub mod model_evolver;

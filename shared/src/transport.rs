@@ -36,6 +36,15 @@ impl Role {
     pub const CHILDREN: [Role; 4] =
         [Role::Environment, Role::WorldEvolver, Role::InternalEvolver, Role::StrategyEvolver];
 
+    /// The children a run of `mode` needs: the baselines run without the model evolvers.
+    pub fn children(mode: crate::config::Mode) -> &'static [Role] {
+        if mode.uses_models() {
+            &Self::CHILDREN
+        } else {
+            &[Role::Environment, Role::StrategyEvolver]
+        }
+    }
+
     /// Also the name of the role's binary.
     pub fn name(self) -> &'static str {
         match self {
@@ -99,9 +108,10 @@ pub mod topics {
 
     /// environment → strategy evolver: what the robot senses before strategy k.
     pub const PERCEPTION: Topic<Perception> = Topic::new("perception", &[StrategyEvolver, Orchestrator], 64, 1);
-    /// environment → model evolvers (their short-term memories): pair k.
+    /// environment → model evolvers (their short-term memories): pair k; and the strategy
+    /// evolver, which scores strategies by it in the model-free baselines.
     pub const PAIRS: Topic<ActionPerceptionPair> =
-        Topic::new("pairs", &[WorldEvolver, InternalEvolver, Orchestrator], 64, 1);
+        Topic::new("pairs", &[WorldEvolver, InternalEvolver, StrategyEvolver, Orchestrator], 64, 1);
     /// world evolver → strategy evolver: Current World Model.
     pub const WORLD_MODEL: Topic<CurrentModel> = Topic::new("world-model", &[StrategyEvolver, Orchestrator], 64, 1);
     /// internal evolver → strategy evolver: Current Internal Model.

@@ -9,17 +9,21 @@
 
 use iceoryx2::prelude::Service;
 use mdb_shared::checkpoint;
-use mdb_shared::config::Config;
+use mdb_shared::config::{Config, Mode};
 use mdb_shared::ga::Population;
 use mdb_shared::messages::{CurrentModel, CurrentStrategy, ModelForm, ModelKind, Perception, RoleState};
 use mdb_shared::nn::{BatchEvaluator, Topology};
 use mdb_shared::node::Shell;
+use mdb_shared::stm::StoredPair;
 use mdb_shared::task::{Objective, Task};
 use mdb_shared::transport::{topics, Role, Wake};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::Path;
 use std::time::{Duration, Instant};
+
+pub mod direct;
+use direct::DirectState;
 
 /// A current model as the strategy evolver uses it.
 #[derive(Debug, Clone, PartialEq)]
@@ -42,6 +46,9 @@ pub struct StrategyEvolverState {
     /// saved before it is sent, so a kill in between must not lose it, and a resumed run's
     /// records may still lack the one before.
     pub last: Vec<SavedStrategy>,
+    /// The baselines' state (modes other than `mdb`, see [`direct`]).
+    #[serde(default)]
+    pub direct: Option<DirectState>,
 }
 
 /// A [`CurrentStrategy`] as kept in a checkpoint.
@@ -195,6 +202,8 @@ impl VirtualEnvironment {
 
 pub struct StrategyEvolver {
     task: Task,
+    mode: Mode,
+    sigma: f32,
     generations: usize,
     state: StrategyEvolverState,
     venv: VirtualEnvironment,
@@ -212,10 +221,13 @@ impl StrategyEvolver {
     pub fn new(cfg: &Config) -> Self {
         let range = [cfg.task.gene_range()];
         let population = Population::random(cfg.strategy.ga(), cfg.task.n_genes(), &range, &range, seed(cfg));
+        let direct = (!cfg.mode.uses_models()).then(|| DirectState::new(cfg));
         Self {
             task: cfg.task,
+            mode: cfg.mode,
+            sigma: cfg.strategy.mutation_sigma,
             generations: cfg.strategy.generations,
-            state: StrategyEvolverState { population, iteration: 0, last: Vec::new() },
+            state: StrategyEvolverState { population, iteration: 0, last: Vec::new(), direct },
             venv: VirtualEnvironment::new(cfg.task),
         }
     }
@@ -232,8 +244,28 @@ impl StrategyEvolver {
                 self.task.n_genes()
             ));
         }
+        if state.direct.is_some() == self.mode.uses_models() {
+            return Err(format!("saved strategies are of another mode than {}", self.mode.name()));
+        }
         self.state = state;
         Ok(())
+    }
+
+    /// Whether strategies come from the models (the mechanism) or from real episodes.
+    pub fn uses_models(&self) -> bool {
+        self.mode.uses_models()
+    }
+
+    /// The last iteration whose pair a baseline has scored.
+    pub fn scored(&self) -> u64 {
+        self.state.direct.as_ref().map_or(0, |d| d.scored)
+    }
+
+    /// A baseline scores its last trial with pair `p` (the mechanism ignores pairs).
+    pub fn observe(&mut self, p: &StoredPair, stale: bool) {
+        if let Some(d) = &mut self.state.direct {
+            direct::observe(self.task, &mut self.state.population, d, p, stale);
+        }
     }
 
     pub fn set_model(&mut self, m: &CurrentModel) -> Result<(), String> {
@@ -246,6 +278,11 @@ impl StrategyEvolver {
     /// Evolves the strategy memory against the current models and returns the best strategy
     /// for `iteration`, starting from `perception`.
     pub fn propose(&mut self, iteration: u64, perception: &[f32]) -> Result<CurrentStrategy, String> {
+        if let Some(d) = &mut self.state.direct {
+            let genes = direct::propose(self.mode, self.task, self.sigma, &mut self.state.population, d, iteration);
+            self.state.iteration = iteration;
+            return Ok(CurrentStrategy::new(iteration, &genes, direct::best_internal_state(self.task, d), 0, 0));
+        }
         let sign = match self.task.objective() {
             Objective::Minimise => -1.0,
             Objective::Maximise => 1.0,
@@ -275,15 +312,30 @@ impl StrategyEvolver {
     }
 }
 
-/// The process loop: for each iteration k, wait for perception k and models k − 1, then
-/// publish strategy k. A model evolver that stays silent longer than the peer timeout is
-/// reported, and the strategy is evolved with the last models it sent.
+impl StrategyEvolver {
+    /// Keeps `s` among the last two strategies and saves the state, before `s` is sent.
+    fn remember_and_save(&mut self, s: &CurrentStrategy, ckpt: Option<&Path>) -> Result<(), String> {
+        self.state.last.push(SavedStrategy::of(s));
+        if self.state.last.len() > 2 {
+            self.state.last.remove(0);
+        }
+        match ckpt {
+            Some(path) => checkpoint::save(path, CHECKPOINT, &self.state).map_err(|e| e.to_string()),
+            None => Ok(()),
+        }
+    }
+}
+
+/// The process loop: for each iteration k, wait for perception k and models k − 1 (a
+/// baseline: pair k − 1), then publish strategy k. A model evolver that stays silent longer
+/// than the peer timeout is reported, and the strategy is evolved with the last models it sent.
 pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Result<(), String> {
     let e = |x: mdb_shared::transport::TransportError| x.to_string();
     let mut shell = Shell::<S>::open(Role::StrategyEvolver, prefix).map_err(e)?;
     let mut perceptions = shell.ep.subscriber(&topics::PERCEPTION).map_err(e)?;
     let mut worlds = shell.ep.subscriber(&topics::WORLD_MODEL).map_err(e)?;
     let mut internals = shell.ep.subscriber(&topics::INTERNAL_MODEL).map_err(e)?;
+    let mut pairs = shell.ep.subscriber(&topics::PAIRS).map_err(e)?;
     let out = shell.ep.publisher(&topics::STRATEGY).map_err(e)?;
     let mut core = StrategyEvolver::new(cfg);
     let ckpt = run_dir.map(|d| checkpoint::path(d, Role::StrategyEvolver));
@@ -293,6 +345,12 @@ pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Re
         }
         if let Some(state) = checkpoint::load::<StrategyEvolverState>(path, CHECKPOINT).map_err(|e| e.to_string())? {
             core.restore(state).map_err(|e| format!("checkpoint {}: {e}", path.display()))?;
+        }
+        if let Some(dir) = run_dir.filter(|_| !core.uses_models()) {
+            // A baseline killed between a trial and its score finds the score in the log.
+            for p in checkpoint::read_pairs(&checkpoint::pairs_log(dir)).map_err(|e| e.to_string())? {
+                core.observe(&p, false);
+            }
         }
     }
     let timeout = Duration::from_secs_f32(cfg.timeouts.peer_seconds);
@@ -317,17 +375,35 @@ pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Re
                 eprintln!("strategy-evolver: dropped a model: {err}");
             }
         }
+        for p in pairs.drain().map_err(e)? {
+            core.observe(&StoredPair::from(&p), p.stale == 1);
+        }
         for p in perceptions.drain().map_err(e)? {
             if p.iteration > core.state.iteration {
                 pending.insert(p.iteration, p);
             }
         }
-        let invalid =
-            perceptions.invalid() + worlds.invalid() + internals.invalid() + rejected + shell.invalid_control();
+        let invalid = perceptions.invalid()
+            + worlds.invalid()
+            + internals.invalid()
+            + pairs.invalid()
+            + rejected
+            + shell.invalid_control();
         // Strategy k needs perception k and models k - 1.
         let mut state = RoleState::Waiting;
         let mut waiting_on = Role::Environment.bit();
-        if let Some((&k, p)) = pending.iter().next() {
+        if let Some((&k, p)) = pending.iter().next().filter(|_| !core.uses_models()) {
+            // A baseline's strategy k needs the score of strategy k - 1: pair k - 1.
+            if core.scored() + 1 >= k || waiting_since.elapsed() > timeout {
+                let p = *p;
+                shell.report(RoleState::Working, k, core.state.population.generation(), 0, invalid).map_err(e)?;
+                let s = core.propose(k, p.sensed())?;
+                core.remember_and_save(&s, ckpt.as_deref())?;
+                out.send(&s).map_err(e)?;
+                pending.remove(&k);
+                waiting_since = Instant::now();
+            }
+        } else if let Some((&k, p)) = pending.iter().next() {
             let (w, i) = core.model_iterations();
             let fresh = w.is_some_and(|w| w + 1 >= k) && i.is_some_and(|i| i + 1 >= k);
             let have_any = w.is_some() && i.is_some();
@@ -337,13 +413,7 @@ pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Re
                 let p = *p;
                 shell.report(RoleState::Working, k, core.state.population.generation(), 0, invalid).map_err(e)?;
                 let s = core.propose(k, p.sensed())?;
-                core.state.last.push(SavedStrategy::of(&s));
-                if core.state.last.len() > 2 {
-                    core.state.last.remove(0);
-                }
-                if let Some(path) = &ckpt {
-                    checkpoint::save(path, CHECKPOINT, &core.state).map_err(|e| e.to_string())?;
-                }
+                core.remember_and_save(&s, ckpt.as_deref())?;
                 out.send(&s).map_err(e)?;
                 pending.remove(&k);
                 waiting_since = Instant::now();

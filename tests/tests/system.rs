@@ -407,3 +407,87 @@ fn down_stops_a_running_run_cleanly_and_it_can_be_resumed() {
     assert_eq!(rows.len(), 3, "the resumed run completes its iterations");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Each baseline over ipc runs as two processes (environment and strategy evolver, no model
+/// evolvers), and says in every iteration the best internal state it has met before.
+#[test]
+fn each_baseline_mode_runs_without_models_and_keeps_its_best_real_result() {
+    for mode in ["model-free", "random", "hill-climb"] {
+        let run = scratch(&format!("mode-{mode}"));
+        assert_ok(&up(&run, &["--iterations", "12", "--seed", "4", "--mode", mode]));
+        let started: Vec<String> = events(&run)
+            .iter()
+            .filter(|e| e["event"] == "start")
+            .filter_map(|e| e["role"].as_str().map(String::from))
+            .collect();
+        assert_eq!(started, ["environment", "strategy-evolver"], "{mode} starts only what it needs");
+        let (h, rows) = csv(&run.join("iterations.csv"));
+        assert_eq!(rows.len(), 12, "{mode}");
+        assert!(column(&h, &rows, "world_model_mse").iter().all(|m| *m == "NaN"), "{mode} has no world model");
+        let real: Vec<f32> = column(&h, &rows, "internal_state").iter().map(|v| v.parse().unwrap()).collect();
+        let said: Vec<f32> = column(&h, &rows, "predicted_internal_state").iter().map(|v| v.parse().unwrap()).collect();
+        for k in 1..12 {
+            let best = real[..k].iter().copied().fold(f32::INFINITY, f32::min);
+            assert_eq!(said[k], best, "{mode}, iteration {}: the best distance met before", k + 1);
+        }
+        let genes = column(&h, &rows, "phase_L1");
+        assert!(genes.iter().collect::<std::collections::HashSet<_>>().len() > 6, "{mode} tries new strategies");
+        let md = std::fs::read_to_string(run.join("report.md")).unwrap();
+        assert!(md.contains(&format!("mode **{mode}**")) && md.contains("reaches efficiency 0.9"), "{mode} report");
+        let _ = std::fs::remove_dir_all(&run);
+    }
+}
+
+/// The model-free GA is the same life in-process and over ipc, and after a SIGKILL of its
+/// strategy evolver (it resumes its population and scores its last trial from the pair log).
+#[test]
+fn the_model_free_baseline_is_reproducible_across_transports_and_kills() {
+    let (a, b, c) = (scratch("mf-ipc"), scratch("mf-local"), scratch("mf-kill"));
+    let args = ["--iterations", "40", "--seed", "5", "--mode", "model-free"];
+    assert_ok(&up(&a, &args));
+    assert_ok(&up(&b, &[&args[..], &["--in-process"]].concat()));
+    let mut child = spawn_up(&c, &args);
+    for at in [10, 25] {
+        wait_for("the life to progress", || {
+            std::fs::read_to_string(c.join("iterations.csv")).is_ok_and(|t| t.lines().count() > at)
+        });
+        let pid = pid_of(&c, "strategy-evolver").expect("the strategy evolver's pid");
+        // SAFETY: killing a child of the run under test.
+        unsafe { libc::kill(pid as i32, libc::SIGKILL) };
+    }
+    assert!(child.wait().unwrap().success(), "the disturbed run completes");
+    let life = |d: &Path| std::fs::read(d.join("iterations.csv")).unwrap();
+    assert!(life(&a) == life(&b), "model-free: in-process and ipc lives differ");
+    assert!(life(&a) == life(&c), "model-free: two SIGKILLs changed the life");
+    for d in [a, b, c] {
+        let _ = std::fs::remove_dir_all(&d);
+    }
+}
+
+/// A leg locked at an iteration: the report marks it on the efficiency curve and measures the
+/// dip and the recovery.
+#[test]
+fn a_scheduled_damage_is_applied_marked_and_measured() {
+    let run = scratch("damage");
+    std::fs::create_dir_all(&run).unwrap();
+    let cfg = run.join("damage.toml");
+    std::fs::write(&cfg, "iterations = 16\n[[events]]\nat = 9\nkind = \"lock-leg\"\nleg = \"R2\"\n").unwrap();
+    let life = run.join("life");
+    assert_ok(&up(&life, &["--config", cfg.to_str().unwrap(), "--in-process"]));
+    let fig = std::fs::read_to_string(life.join("figures/fig5_efficiency.svg")).unwrap();
+    assert!(fig.contains("lock-leg R2"), "the event is marked on Fig. 5");
+    let h = mdb_orchestrator_report(&life);
+    let a = &h["adaptation"][0];
+    assert_eq!((a["at"].as_u64(), a["event"].as_str()), (Some(9), Some("lock-leg R2")));
+    assert!(a["before"].as_f64().is_some() && a["dip"].as_f64().is_some());
+    let md = std::fs::read_to_string(life.join("report.md")).unwrap();
+    assert!(md.contains("event at 9: lock-leg R2"), "{md}");
+    let _ = std::fs::remove_dir_all(&run);
+}
+
+fn mdb_orchestrator_report(dir: &Path) -> Value {
+    let out = Command::new(bin("orchestrator")).arg("report").arg(dir).output().expect("orchestrator report runs");
+    assert_ok(&out);
+    let s = std::fs::read_to_string(dir.join("report.json")).unwrap_or_default();
+    serde_json::from_str(&s).unwrap_or(Value::Null)
+}
