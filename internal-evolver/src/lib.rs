@@ -33,14 +33,14 @@ pub fn seed(cfg: &Config) -> u64 {
 pub fn internal_evolver(cfg: &Config) -> Result<ModelEvolver, String> {
     match cfg.internal_model.kind {
         InternalKind::Identity => {
-            ModelEvolver::identity(ModelKind::Internal, cfg.task, cfg.task.n_sensed(), cfg.stm_capacity, row)
+            ModelEvolver::identity(ModelKind::Internal, cfg.task, cfg.task.n_sensed(), cfg.new_stm(), row)
         }
         InternalKind::Network => ModelEvolver::network(
             ModelKind::Internal,
             cfg.task,
             &cfg.internal_layers(),
             &cfg.internal_model.network,
-            cfg.stm_capacity,
+            cfg.new_stm(),
             seed(cfg),
             row,
         ),

@@ -12,3 +12,12 @@ fn the_walk_file_is_the_default_and_the_turn_file_is_the_papers_turn() {
     let turn = Config::load(&root.join("turn.toml")).unwrap();
     assert_eq!(turn, Config::paper(Task::Turn));
 }
+
+#[test]
+fn the_damage_file_is_the_walk_with_a_leg_locked_at_150() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../experiments");
+    let d = Config::load(&root.join("damage.toml")).unwrap();
+    assert_eq!(d.events.len(), 1);
+    assert_eq!((d.events[0].at, d.events[0].label()), (150, "lock-leg L2".to_string()));
+    assert_eq!(Config { events: Vec::new(), ..d }, Config::paper(Task::Walk), "otherwise the paper's walk");
+}

@@ -228,6 +228,18 @@ impl SupervisionConfig {
     }
 }
 
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum StmForget {
+    #[default]
+    Oldest,
+    Contradicted,
+}
+
+fn default_tolerance() -> f32 {
+    0.05
+}
+
 /// How strategies are found (beyond the paper: `--mode`). Every mode counts real iterations
 /// the same way: one iteration is one episode in the environment.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -282,6 +294,18 @@ pub struct Config {
     pub iterations: u64,
     /// Short-term memory capacity (Sec. 4.2: 40 pairs).
     pub stm_capacity: usize,
+    /// What the full short-term memory forgets: `oldest` (the paper's FIFO), or also, at
+    /// once, every older pair the new one contradicts (`contradicted`, beyond the paper: see
+    /// [`crate::stm::Contradiction`]).
+    #[serde(default)]
+    pub stm_forget: StmForget,
+    /// `contradicted`: two pairs apply the same action when every gene and sensed value is
+    /// within this (network units: phases 1 = π rad, distance 1 = 1 m) ...
+    #[serde(default = "default_tolerance")]
+    pub stm_same_action: f32,
+    /// ... and contradict each other when an outcome differs by more than this.
+    #[serde(default = "default_tolerance")]
+    pub stm_contradiction: f32,
     pub world_model: ModelConfig,
     pub internal_model: InternalModelConfig,
     pub strategy: StrategyConfig,
@@ -329,6 +353,9 @@ impl Config {
                 Task::Turn => 500,
             },
             stm_capacity: 40,
+            stm_forget: StmForget::Oldest,
+            stm_same_action: default_tolerance(),
+            stm_contradiction: default_tolerance(),
             world_model: model(wm_pop, vec![4, 4]),
             internal_model: InternalModelConfig { kind: im_kind, network: model(300, vec![3, 3]) },
             strategy: StrategyConfig {
@@ -420,6 +447,8 @@ impl Config {
         let mut c = Checker::default();
         c.int("iterations", self.iterations, 1, 1_000_000);
         c.int("stm_capacity", self.stm_capacity as u64, 1, 100_000);
+        c.real("stm_same_action", self.stm_same_action, 0.0, 2.0);
+        c.real("stm_contradiction", self.stm_contradiction, 0.0, 100.0);
         c.model("world_model", &self.world_model);
         c.model("internal_model.network", &self.internal_model.network);
         let s = &self.strategy;
@@ -486,6 +515,16 @@ impl Config {
             Some(e) => Err(e),
             None => Ok(()),
         }
+    }
+
+    /// An empty short-term memory as configured.
+    pub fn new_stm(&self) -> crate::stm::ShortTermMemory {
+        let rule = (self.stm_forget == StmForget::Contradicted).then_some(crate::stm::Contradiction {
+            task: self.task,
+            same: self.stm_same_action,
+            differ: self.stm_contradiction,
+        });
+        crate::stm::ShortTermMemory::forgetting(self.stm_capacity, rule)
     }
 
     /// The world model's layer sizes: sensed values and genes in, sensed values out.

@@ -60,7 +60,7 @@ impl ModelEvolver {
         task: Task,
         layers: &[usize],
         cfg: &ModelConfig,
-        stm_capacity: usize,
+        stm: ShortTermMemory,
         seed: u64,
         row: RowFn,
     ) -> Result<Self, String> {
@@ -70,7 +70,7 @@ impl ModelEvolver {
         let population = Population::random(cfg.ga(), topo.n_weights(), &init, &bounds, seed);
         let state = ModelEvolverState {
             population: Some(population),
-            stm: ShortTermMemory::new(stm_capacity),
+            stm,
             iteration: 0,
             best: 0,
             mse: 0.0,
@@ -103,13 +103,13 @@ impl ModelEvolver {
         kind: ModelKind,
         task: Task,
         width: usize,
-        stm_capacity: usize,
+        stm: ShortTermMemory,
         row: RowFn,
     ) -> Result<Self, String> {
         let topo = Topology::new(&[width, width]).map_err(|e| e.to_string())?;
         let state = ModelEvolverState {
             population: None,
-            stm: ShortTermMemory::new(stm_capacity),
+            stm,
             iteration: 0,
             best: 0,
             mse: 0.0,
@@ -342,7 +342,7 @@ mod tests {
             rng = rng.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
             (rng >> 40) as f32 / (1u64 << 24) as f32
         };
-        let mut w = ModelEvolver::network(ModelKind::World, Task::Walk, &layers, &cfg, 40, 9, row).unwrap();
+        let mut w = ModelEvolver::network(ModelKind::World, Task::Walk, &layers, &cfg, ShortTermMemory::new(40), 9, row).unwrap();
         let mut first = None;
         for k in 1..=40u64 {
             let genes: Vec<f32> = (0..6).map(|_| rnd() * std::f32::consts::TAU).collect();
@@ -390,7 +390,7 @@ mod tests {
             })
             .collect();
         let make = || {
-            ModelEvolver::network(ModelKind::World, Task::Walk, &[7, 4, 4, 1], &cfg.world_model, 40, 3, world_row)
+            ModelEvolver::network(ModelKind::World, Task::Walk, &[7, 4, 4, 1], &cfg.world_model, ShortTermMemory::new(40), 3, world_row)
                 .unwrap()
         };
         let mut straight = make();
@@ -429,8 +429,8 @@ mod tests {
     fn restore_rejects_a_state_of_another_shape() {
         fn row(_: Task, _: &StoredPair, _: &mut [f32], _: &mut [f32]) {}
         let cfg = Config::paper(Task::Walk).world_model;
-        let a = ModelEvolver::network(ModelKind::World, Task::Walk, &[7, 4, 4, 1], &cfg, 40, 1, row).unwrap();
-        let mut b = ModelEvolver::network(ModelKind::World, Task::Walk, &[7, 2, 1], &cfg, 40, 1, row).unwrap();
+        let a = ModelEvolver::network(ModelKind::World, Task::Walk, &[7, 4, 4, 1], &cfg, ShortTermMemory::new(40), 1, row).unwrap();
+        let mut b = ModelEvolver::network(ModelKind::World, Task::Walk, &[7, 2, 1], &cfg, ShortTermMemory::new(40), 1, row).unwrap();
         assert!(b.restore(a.state().clone()).unwrap_err().contains("57 genes"));
     }
 }

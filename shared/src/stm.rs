@@ -3,6 +3,7 @@
 //! It is the fitness function of the world and internal models.
 
 use crate::messages::ActionPerceptionPair;
+use crate::task::Task;
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 
@@ -10,6 +11,46 @@ use std::collections::VecDeque;
 pub struct ShortTermMemory {
     capacity: usize,
     pairs: VecDeque<StoredPair>,
+    /// Beyond the paper: also forget the older pairs the newest one contradicts.
+    #[serde(default)]
+    forget: Option<Contradiction>,
+}
+
+/// When a new pair contradicts an older one (beyond the paper; `stm_forget = "contradicted"`):
+/// both applied the same action from the same perception — every gene and every sensed value
+/// within `same`, in network units, phases compared around the circle — and their outcomes
+/// differ by more than `differ` in some sensed value. The episodes are deterministic, so
+/// this means the world has changed for that action, and the older pair now teaches the
+/// models something false: it is dropped, instead of being left for up to a whole FIFO's
+/// length of iterations.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Contradiction {
+    pub task: Task,
+    pub same: f32,
+    pub differ: f32,
+}
+
+impl Contradiction {
+    pub fn contradicts(&self, old: &StoredPair, new: &StoredPair) -> bool {
+        let enc = |f: fn(Task, &[f32], &mut [f32]), v: &[f32]| {
+            let mut o = vec![0.0; v.len()];
+            f(self.task, v, &mut o);
+            o
+        };
+        let far = |a: &[f32], b: &[f32], circular: bool, limit: f32| {
+            a.len() != b.len()
+                || a.iter().zip(b).any(|(x, y)| {
+                    let d = (x - y).abs();
+                    // Encoded phases span [-1, 1): a circle of width 2.
+                    (if circular { d.min(2.0 - d) } else { d }) > limit
+                })
+        };
+        let circular = self.task.gene_range().wrap;
+        let (ob, nb) = (enc(Task::encode_sensed, &old.before), enc(Task::encode_sensed, &new.before));
+        let (og, ng) = (enc(Task::encode_genes, &old.genes), enc(Task::encode_genes, &new.genes));
+        let (oa, na) = (enc(Task::encode_sensed, &old.after), enc(Task::encode_sensed, &new.after));
+        !far(&ob, &nb, false, self.same) && !far(&og, &ng, circular, self.same) && far(&oa, &na, false, self.differ)
+    }
 }
 
 /// A pair as kept in memory and on disk (the wire type is `repr(C)` and not serde).
@@ -48,14 +89,27 @@ impl StoredPair {
 impl ShortTermMemory {
     pub fn new(capacity: usize) -> Self {
         assert!(capacity > 0, "a short-term memory needs room for at least one pair");
-        Self { capacity, pairs: VecDeque::with_capacity(capacity) }
+        Self { capacity, pairs: VecDeque::with_capacity(capacity), forget: None }
     }
-    /// Adds the newest pair, forgetting the oldest when full.
-    pub fn push(&mut self, pair: &ActionPerceptionPair) {
+    /// A memory that also forgets the pairs a newer one contradicts.
+    pub fn forgetting(capacity: usize, rule: Option<Contradiction>) -> Self {
+        Self { forget: rule, ..Self::new(capacity) }
+    }
+    /// Adds the newest pair, forgetting the oldest when full (and, with a contradiction
+    /// rule, every older pair the new one contradicts). Returns how many pairs were
+    /// forgotten by contradiction.
+    pub fn push(&mut self, pair: &ActionPerceptionPair) -> usize {
+        let new = StoredPair::from(pair);
+        let before = self.pairs.len();
+        if let Some(rule) = self.forget {
+            self.pairs.retain(|old| !rule.contradicts(old, &new));
+        }
+        let contradicted = before - self.pairs.len();
         if self.pairs.len() == self.capacity {
             self.pairs.pop_front();
         }
-        self.pairs.push_back(StoredPair::from(pair));
+        self.pairs.push_back(new);
+        contradicted
     }
     pub fn len(&self) -> usize {
         self.pairs.len()
@@ -91,5 +145,26 @@ mod tests {
         assert_eq!(its, (61..=100).collect::<Vec<_>>());
         assert_eq!(stm.iter().next().unwrap().genes, vec![61.0]);
         assert_eq!(stm.last_iteration(), Some(100));
+    }
+
+    #[test]
+    fn a_contradicting_pair_replaces_the_same_action_and_nothing_else() {
+        let rule = Contradiction { task: Task::Walk, same: 0.05, differ: 0.05 };
+        let mut stm = ShortTermMemory::forgetting(40, Some(rule));
+        let tripod = [0.0, 3.1416, 0.0, 3.1416, 0.0, 3.1416];
+        // The same gait written with a phase at 2π − 0.01: the same action around the circle.
+        let wrapped = [6.27, 3.1416, 0.0, 3.1416, 0.0, 3.1416];
+        let other = [0.0, 0.0, 3.1416, 3.1416, 0.0, 3.1416];
+        assert_eq!(stm.push(&ActionPerceptionPair::new(1, &[1.0], &tripod, &[0.02], 0.02, false)), 0);
+        assert_eq!(stm.push(&ActionPerceptionPair::new(2, &[1.0], &wrapped, &[0.03], 0.03, false)), 0, "agrees");
+        assert_eq!(stm.push(&ActionPerceptionPair::new(3, &[1.0], &other, &[0.5], 0.5, false)), 0, "other gait");
+        // The robot is damaged: the tripod now ends 0.4 m short.
+        assert_eq!(stm.push(&ActionPerceptionPair::new(4, &[1.0], &tripod, &[0.4], 0.4, false)), 2);
+        let its: Vec<u64> = stm.iter().map(|p| p.iteration).collect();
+        assert_eq!(its, vec![3, 4]);
+        let mut fifo = ShortTermMemory::new(40);
+        fifo.push(&ActionPerceptionPair::new(1, &[1.0], &tripod, &[0.02], 0.02, false));
+        assert_eq!(fifo.push(&ActionPerceptionPair::new(2, &[1.0], &tripod, &[0.4], 0.4, false)), 0, "the paper");
+        assert_eq!(fifo.len(), 2);
     }
 }

@@ -36,7 +36,7 @@ pub fn world_evolver(cfg: &Config) -> Result<ModelEvolver, String> {
         cfg.task,
         &cfg.world_layers(),
         &cfg.world_model,
-        cfg.stm_capacity,
+        cfg.new_stm(),
         seed(cfg),
         row,
     )
