@@ -14,14 +14,14 @@ use mdb_shared::messages::ModelKind;
 use mdb_shared::model_evolver::{serve, ModelEvolver};
 use mdb_shared::node::Shell;
 use mdb_shared::stm::StoredPair;
-use mdb_shared::task::Task;
+use mdb_shared::task::Codec;
 use mdb_shared::transport::{topics, Role};
 use std::path::Path;
 use std::time::Duration;
 
 /// A training row of the internal model: s(t+1) → I(t+1), in network units.
-pub fn row(task: Task, p: &StoredPair, x: &mut [f32], y: &mut [f32]) {
-    task.encode_sensed(&p.after, x);
+pub fn row(c: &Codec, p: &StoredPair, x: &mut [f32], y: &mut [f32]) {
+    c.task.encode_sensed(&p.after, x);
     y[0] = p.internal_state;
 }
 
@@ -33,11 +33,11 @@ pub fn seed(cfg: &Config) -> u64 {
 pub fn internal_evolver(cfg: &Config) -> Result<ModelEvolver, String> {
     match cfg.internal_model.kind {
         InternalKind::Identity => {
-            ModelEvolver::identity(ModelKind::Internal, cfg.task, cfg.task.n_sensed(), cfg.new_stm(), row)
+            ModelEvolver::identity(ModelKind::Internal, cfg.codec(), cfg.task.n_sensed(), cfg.new_stm(), row)
         }
         InternalKind::Network => ModelEvolver::network(
             ModelKind::Internal,
-            cfg.task,
+            cfg.codec(),
             &cfg.internal_layers(),
             &cfg.internal_model.network,
             cfg.new_stm(),
@@ -62,6 +62,7 @@ pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Re
 #[cfg(test)]
 mod tests {
     use super::*;
+    use mdb_shared::task::Task;
     use mdb_shared::messages::{ActionPerceptionPair, ModelForm, Validate};
 
     #[test]

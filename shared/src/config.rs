@@ -5,7 +5,7 @@
 
 use crate::events::Event;
 use crate::ga::{Crossover, GaParams};
-use crate::task::Task;
+use crate::task::{Codec, GeneInputs, Task};
 use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::path::{Path, PathBuf};
@@ -299,6 +299,10 @@ pub struct Config {
     /// [`crate::stm::Contradiction`]).
     #[serde(default)]
     pub stm_forget: StmForget,
+    /// How phases enter the world model: `linear` (one input each, the paper's 7 inputs) or
+    /// `circular` ((cos, sin) each, beyond the paper).
+    #[serde(default)]
+    pub gene_inputs: GeneInputs,
     /// `contradicted`: two pairs apply the same action when every gene and sensed value is
     /// within this (network units: phases 1 = π rad, distance 1 = 1 m) ...
     #[serde(default = "default_tolerance")]
@@ -354,6 +358,7 @@ impl Config {
             },
             stm_capacity: 40,
             stm_forget: StmForget::Oldest,
+            gene_inputs: GeneInputs::Linear,
             stm_same_action: default_tolerance(),
             stm_contradiction: default_tolerance(),
             world_model: model(wm_pop, vec![4, 4]),
@@ -517,6 +522,11 @@ impl Config {
         }
     }
 
+    /// The world model's input layout.
+    pub fn codec(&self) -> Codec {
+        Codec { task: self.task, genes: self.gene_inputs }
+    }
+
     /// An empty short-term memory as configured.
     pub fn new_stm(&self) -> crate::stm::ShortTermMemory {
         let rule = (self.stm_forget == StmForget::Contradicted).then_some(crate::stm::Contradiction {
@@ -529,7 +539,7 @@ impl Config {
 
     /// The world model's layer sizes: sensed values and genes in, sensed values out.
     pub fn world_layers(&self) -> Vec<usize> {
-        let mut l = vec![self.task.world_inputs()];
+        let mut l = vec![self.codec().world_inputs()];
         l.extend(&self.world_model.hidden);
         l.push(self.task.n_sensed());
         l

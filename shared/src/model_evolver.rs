@@ -11,7 +11,7 @@ use crate::messages::{ActionPerceptionPair, CurrentModel, ModelKind, RoleState};
 use crate::nn::{BatchEvaluator, Dataset, Topology};
 use crate::node::Shell;
 use crate::stm::{ShortTermMemory, StoredPair};
-use crate::task::Task;
+use crate::task::Codec;
 use crate::transport::{topics, Role, Topic, Wake};
 use iceoryx2::prelude::Service;
 use serde::{Deserialize, Serialize};
@@ -19,7 +19,7 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 /// Writes the network input row and the target row for one stored pair.
-pub type RowFn = fn(Task, &StoredPair, &mut [f32], &mut [f32]);
+pub type RowFn = fn(&Codec, &StoredPair, &mut [f32], &mut [f32]);
 
 /// How the evolver's model computes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -42,7 +42,7 @@ pub struct ModelEvolverState {
 
 pub struct ModelEvolver {
     kind: ModelKind,
-    task: Task,
+    codec: Codec,
     form: Form,
     topo: Topology,
     generations: usize,
@@ -57,7 +57,7 @@ impl ModelEvolver {
     /// An evolver of networks with `layers`, starting from a random population.
     pub fn network(
         kind: ModelKind,
-        task: Task,
+        codec: Codec,
         layers: &[usize],
         cfg: &ModelConfig,
         stm: ShortTermMemory,
@@ -86,7 +86,7 @@ impl ModelEvolver {
         }
         Ok(Self {
             kind,
-            task,
+            codec,
             form: Form::Network,
             topo,
             generations: cfg.generations,
@@ -101,7 +101,7 @@ impl ModelEvolver {
     /// An identity model of `width` values: keeps the STM (to report its error) and evolves nothing.
     pub fn identity(
         kind: ModelKind,
-        task: Task,
+        codec: Codec,
         width: usize,
         stm: ShortTermMemory,
         row: RowFn,
@@ -117,7 +117,7 @@ impl ModelEvolver {
         let data = Dataset::new(width, width);
         Ok(Self {
             kind,
-            task,
+            codec,
             form: Form::Identity,
             topo,
             generations: 0,
@@ -188,7 +188,7 @@ impl ModelEvolver {
         let mut rows = Vec::with_capacity(self.state.stm.len());
         for p in self.state.stm.iter() {
             let (mut x, mut y) = (vec![0.0; ni], vec![0.0; no]);
-            (self.row)(self.task, p, &mut x, &mut y);
+            (self.row)(&self.codec, p, &mut x, &mut y);
             rows.push((x, y));
         }
         self.data.fill(rows.iter().map(|(x, y)| (x.as_slice(), y.as_slice())));
@@ -322,14 +322,15 @@ pub fn serve<S: Service>(
 mod tests {
     use super::*;
     use crate::config::Config;
+    use crate::task::Task;
 
     /// A hidden 7-4-4-1 network generates 40 pairs; the GA must find a model whose error is at
     /// least 10x below the first generation's.
     #[test]
     fn evolves_a_world_model_of_a_synthetic_world() {
-        fn row(task: Task, p: &StoredPair, x: &mut [f32], y: &mut [f32]) {
-            task.world_input(&p.before, &p.genes, x);
-            task.encode_sensed(&p.after, y);
+        fn row(c: &Codec, p: &StoredPair, x: &mut [f32], y: &mut [f32]) {
+            c.world_input(&p.before, &p.genes, x);
+            c.task.encode_sensed(&p.after, y);
         }
         let mut cfg = Config::paper(Task::Walk).world_model;
         cfg.generations = 0;
@@ -342,12 +343,12 @@ mod tests {
             rng = rng.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
             (rng >> 40) as f32 / (1u64 << 24) as f32
         };
-        let mut w = ModelEvolver::network(ModelKind::World, Task::Walk, &layers, &cfg, ShortTermMemory::new(40), 9, row).unwrap();
+        let mut w = ModelEvolver::network(ModelKind::World, Codec::paper(Task::Walk), &layers, &cfg, ShortTermMemory::new(40), 9, row).unwrap();
         let mut first = None;
         for k in 1..=40u64 {
             let genes: Vec<f32> = (0..6).map(|_| rnd() * std::f32::consts::TAU).collect();
             let mut x = [0.0; 7];
-            Task::Walk.world_input(&[1.0], &genes, &mut x);
+            Codec::paper(Task::Walk).world_input(&[1.0], &genes, &mut x);
             let mut padded = [0.0; 7 * crate::nn::LANES];
             x.iter().enumerate().for_each(|(f, v)| padded[f * crate::nn::LANES] = *v);
             let after = ev.forward(&topo, &hidden, &padded, 1)[0];
@@ -390,7 +391,7 @@ mod tests {
             })
             .collect();
         let make = || {
-            ModelEvolver::network(ModelKind::World, Task::Walk, &[7, 4, 4, 1], &cfg.world_model, ShortTermMemory::new(40), 3, world_row)
+            ModelEvolver::network(ModelKind::World, Codec::paper(Task::Walk), &[7, 4, 4, 1], &cfg.world_model, ShortTermMemory::new(40), 3, world_row)
                 .unwrap()
         };
         let mut straight = make();
@@ -420,17 +421,17 @@ mod tests {
         std::fs::remove_dir_all(&dir).unwrap();
     }
 
-    fn world_row(task: Task, p: &StoredPair, x: &mut [f32], y: &mut [f32]) {
-        task.world_input(&p.before, &p.genes, x);
-        task.encode_sensed(&p.after, y);
+    fn world_row(c: &Codec, p: &StoredPair, x: &mut [f32], y: &mut [f32]) {
+        c.world_input(&p.before, &p.genes, x);
+        c.task.encode_sensed(&p.after, y);
     }
 
     #[test]
     fn restore_rejects_a_state_of_another_shape() {
-        fn row(_: Task, _: &StoredPair, _: &mut [f32], _: &mut [f32]) {}
+        fn row(_: &Codec, _: &StoredPair, _: &mut [f32], _: &mut [f32]) {}
         let cfg = Config::paper(Task::Walk).world_model;
-        let a = ModelEvolver::network(ModelKind::World, Task::Walk, &[7, 4, 4, 1], &cfg, ShortTermMemory::new(40), 1, row).unwrap();
-        let mut b = ModelEvolver::network(ModelKind::World, Task::Walk, &[7, 2, 1], &cfg, ShortTermMemory::new(40), 1, row).unwrap();
+        let a = ModelEvolver::network(ModelKind::World, Codec::paper(Task::Walk), &[7, 4, 4, 1], &cfg, ShortTermMemory::new(40), 1, row).unwrap();
+        let mut b = ModelEvolver::network(ModelKind::World, Codec::paper(Task::Walk), &[7, 2, 1], &cfg, ShortTermMemory::new(40), 1, row).unwrap();
         assert!(b.restore(a.state().clone()).unwrap_err().contains("57 genes"));
     }
 }

@@ -69,10 +69,6 @@ impl Task {
             Task::Turn => Objective::Maximise,
         }
     }
-    /// Width of the world model's input layer: sensed values then genes (Sec. 4.2: 7 inputs).
-    pub fn world_inputs(self) -> usize {
-        self.n_sensed() + self.n_genes()
-    }
 
     /// Scales sensed values into network units (distance in m, angle in units of π).
     pub fn encode_sensed(self, sensed: &[f32], out: &mut [f32]) {
@@ -85,7 +81,8 @@ impl Task {
             *o = if self == Task::Turn && i == 1 { e * PI } else { *e };
         }
     }
-    /// Scales genes into network units: phases to [-1, 1), the turn as it is.
+    /// Scales genes into network units: phases to [-1, 1), the turn as it is (the paper's
+    /// one input per gene; see [`Codec`] for the circular alternative).
     pub fn encode_genes(self, genes: &[f32], out: &mut [f32]) {
         for (o, g) in out.iter_mut().zip(genes) {
             *o = match self {
@@ -94,11 +91,52 @@ impl Task {
             };
         }
     }
+}
+
+/// How phases enter the world model.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum GeneInputs {
+    /// One input per gene, a phase scaled to [-1, 1) (Sec. 4.2's 7 inputs). A phase just
+    /// below 2π and one just above 0 are the same leg timing but opposite inputs.
+    #[default]
+    Linear,
+    /// Beyond the paper: two inputs per circular gene, (cos φ, sin φ): no seam at 0 = 2π,
+    /// at the cost of 6 more inputs (13 for walk). Genes that are not circular stay linear.
+    Circular,
+}
+
+/// The world model's input layout for a task.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Codec {
+    pub task: Task,
+    pub genes: GeneInputs,
+}
+
+impl Codec {
+    /// The paper's layout.
+    pub fn paper(task: Task) -> Self {
+        Self { task, genes: GeneInputs::Linear }
+    }
+    fn circular(&self) -> bool {
+        self.genes == GeneInputs::Circular && self.task.gene_range().wrap
+    }
+    /// Width of the world model's input layer: sensed values then genes (Sec. 4.2: 7 inputs).
+    pub fn world_inputs(&self) -> usize {
+        self.task.n_sensed() + self.task.n_genes() * if self.circular() { 2 } else { 1 }
+    }
     /// The world model's input row for a perception and a strategy.
-    pub fn world_input(self, sensed: &[f32], genes: &[f32], out: &mut [f32]) {
-        let n = self.n_sensed();
-        self.encode_sensed(sensed, &mut out[..n]);
-        self.encode_genes(genes, &mut out[n..n + self.n_genes()]);
+    pub fn world_input(&self, sensed: &[f32], genes: &[f32], out: &mut [f32]) {
+        let n = self.task.n_sensed();
+        self.task.encode_sensed(sensed, &mut out[..n]);
+        if self.circular() {
+            for (i, g) in genes.iter().enumerate() {
+                out[n + 2 * i] = g.cos();
+                out[n + 2 * i + 1] = g.sin();
+            }
+        } else {
+            self.task.encode_genes(genes, &mut out[n..n + self.task.n_genes()]);
+        }
     }
 }
 
@@ -119,15 +157,22 @@ mod tests {
 
     #[test]
     fn encodings_round_trip_and_match_the_papers_layer_widths() {
-        assert_eq!(Task::Walk.world_inputs(), 7);
-        assert_eq!(Task::Turn.world_inputs(), 3);
+        assert_eq!(Codec::paper(Task::Walk).world_inputs(), 7);
+        assert_eq!(Codec::paper(Task::Turn).world_inputs(), 3);
+        let circ = |task| Codec { task, genes: GeneInputs::Circular };
+        assert_eq!((circ(Task::Walk).world_inputs(), circ(Task::Turn).world_inputs()), (13, 3));
+        let mut a = [0.0; 13];
+        let mut b = [0.0; 13];
+        circ(Task::Walk).world_input(&[1.0], &[0.001, PI, 0.0, PI, 0.0, PI], &mut a);
+        circ(Task::Walk).world_input(&[1.0], &[TAU - 0.001, PI, 0.0, PI, 0.0, PI], &mut b);
+        assert!(a.iter().zip(&b).all(|(x, y)| (x - y).abs() < 0.01), "no seam at 0 = 2π: {a:?} {b:?}");
         let mut e = [0.0; 2];
         let mut d = [0.0; 2];
         Task::Turn.encode_sensed(&[0.7, -1.0], &mut e);
         Task::Turn.decode_sensed(&e, &mut d);
         assert!((d[1] + 1.0).abs() < 1e-6 && d[0] == 0.7);
         let mut row = [0.0; 7];
-        Task::Walk.world_input(&[1.0], &[0.0, PI, 0.0, PI, 0.0, PI], &mut row);
+        Codec::paper(Task::Walk).world_input(&[1.0], &[0.0, PI, 0.0, PI, 0.0, PI], &mut row);
         assert_eq!(row, [1.0, -1.0, 0.0, -1.0, 0.0, -1.0, 0.0]);
         assert!("crawl".parse::<Task>().is_err());
     }

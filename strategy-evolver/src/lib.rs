@@ -15,7 +15,7 @@ use mdb_shared::messages::{CurrentModel, CurrentStrategy, ModelForm, ModelKind, 
 use mdb_shared::nn::{BatchEvaluator, Topology};
 use mdb_shared::node::Shell;
 use mdb_shared::stm::StoredPair;
-use mdb_shared::task::{Objective, Task};
+use mdb_shared::task::{Codec, Objective, Task};
 use mdb_shared::transport::{topics, Role, Wake};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -86,6 +86,7 @@ impl SavedStrategy {
 /// internal model, evaluated for a whole population at once.
 pub struct VirtualEnvironment {
     task: Task,
+    codec: Codec,
     world: Option<(Model, u64)>,
     internal: Option<(Model, u64)>,
     eval_w: BatchEvaluator,
@@ -122,9 +123,10 @@ fn ensemble_forward<'a>(
 }
 
 impl VirtualEnvironment {
-    pub fn new(task: Task) -> Self {
+    pub fn new(codec: Codec) -> Self {
         Self {
-            task,
+            task: codec.task,
+            codec,
             world: None,
             internal: None,
             eval_w: BatchEvaluator::new(),
@@ -140,7 +142,7 @@ impl VirtualEnvironment {
         let kind = m.model_kind().ok_or("unknown model kind")?;
         let layers = m.layers();
         let (want_in, want_out) = match kind {
-            ModelKind::World => (self.task.world_inputs(), self.task.n_sensed()),
+            ModelKind::World => (self.codec.world_inputs(), self.task.n_sensed()),
             ModelKind::Internal => (
                 self.task.n_sensed(),
                 if m.model_form() == Some(ModelForm::Identity) { self.task.n_sensed() } else { 1 },
@@ -180,12 +182,12 @@ impl VirtualEnvironment {
         if !matches!(world, Model::Network { .. }) {
             return Err("the world model must be a network".into());
         }
-        let (ni, g, st) = (self.task.world_inputs(), self.task.n_genes(), mdb_shared::nn::stride(n));
+        let (ni, g, st) = (self.codec.world_inputs(), self.task.n_genes(), mdb_shared::nn::stride(n));
         self.inputs.clear();
         self.inputs.resize(ni * st, 0.0);
-        let mut row = [0.0; mdb_shared::messages::MAX_SENSED + mdb_shared::messages::MAX_GENES];
+        let mut row = [0.0; mdb_shared::messages::MAX_SENSED + 2 * mdb_shared::messages::MAX_GENES];
         for s in 0..n {
-            self.task.world_input(perception, &genes[s * g..(s + 1) * g], &mut row[..ni]);
+            self.codec.world_input(perception, &genes[s * g..(s + 1) * g], &mut row[..ni]);
             for (f, v) in row[..ni].iter().enumerate() {
                 self.inputs[f * st + s] = *v;
             }
@@ -228,7 +230,7 @@ impl StrategyEvolver {
             sigma: cfg.strategy.mutation_sigma,
             generations: cfg.strategy.generations,
             state: StrategyEvolverState { population, iteration: 0, last: Vec::new(), direct },
-            venv: VirtualEnvironment::new(cfg.task),
+            venv: VirtualEnvironment::new(cfg.codec()),
         }
     }
 

@@ -12,15 +12,15 @@ use mdb_shared::messages::ModelKind;
 use mdb_shared::model_evolver::{serve, ModelEvolver};
 use mdb_shared::node::Shell;
 use mdb_shared::stm::StoredPair;
-use mdb_shared::task::Task;
+use mdb_shared::task::Codec;
 use mdb_shared::transport::{topics, Role};
 use std::path::Path;
 use std::time::Duration;
 
 /// A training row of the world model: (s(t), A(t)) → s(t+1), in network units.
-pub fn row(task: Task, p: &StoredPair, x: &mut [f32], y: &mut [f32]) {
-    task.world_input(&p.before, &p.genes, x);
-    task.encode_sensed(&p.after, y);
+pub fn row(c: &Codec, p: &StoredPair, x: &mut [f32], y: &mut [f32]) {
+    c.world_input(&p.before, &p.genes, x);
+    c.task.encode_sensed(&p.after, y);
 }
 
 /// The RNG stream of this role, derived from the run's seed.
@@ -33,7 +33,7 @@ pub fn seed(cfg: &Config) -> u64 {
 pub fn world_evolver(cfg: &Config) -> Result<ModelEvolver, String> {
     ModelEvolver::network(
         ModelKind::World,
-        cfg.task,
+        cfg.codec(),
         &cfg.world_layers(),
         &cfg.world_model,
         cfg.new_stm(),
@@ -51,6 +51,7 @@ pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Re
 #[cfg(test)]
 mod tests {
     use super::*;
+    use mdb_shared::task::Task;
     use mdb_shared::messages::{ActionPerceptionPair, Validate};
 
     #[test]
