@@ -100,6 +100,11 @@ pub struct StrategyConfig {
     pub crossover_kind: Crossover,
     /// Generations evolved for each new strategy.
     pub generations: usize,
+    /// Beyond the paper (0 = off): exploration when the models were wrong. The strategy sent
+    /// is the best one moved by a Gaussian of `explore_sigma` × the gene range × the last
+    /// iteration's surprise (|real − predicted internal state|, at most 1).
+    #[serde(default)]
+    pub explore_sigma: f32,
 }
 
 impl StrategyConfig {
@@ -375,6 +380,7 @@ impl Config {
                     Task::Turn => Crossover::Blend,
                 },
                 generations: 20,
+                explore_sigma: 0.0,
             },
             gait: GaitConfig {
                 frequency: 0.5,
@@ -464,6 +470,7 @@ impl Config {
         c.int("strategy.tournament", s.tournament as u64, 1, s.population as u64);
         c.int("strategy.elite", s.elite as u64, 0, s.population as u64 - 1);
         c.int("strategy.generations", s.generations as u64, 0, 100_000);
+        c.real("strategy.explore_sigma", s.explore_sigma, 0.0, 1.0);
         let g = &self.gait;
         c.real("gait.frequency", g.frequency, 0.05, 5.0);
         c.real("gait.amplitude", g.amplitude, 0.0, 1.2);

@@ -49,6 +49,17 @@ pub struct StrategyEvolverState {
     /// The baselines' state (modes other than `mdb`, see [`direct`]).
     #[serde(default)]
     pub direct: Option<DirectState>,
+    /// Exploration on surprise (`strategy.explore_sigma > 0`): its random stream and the
+    /// last real outcome seen (iteration, internal state).
+    #[serde(default)]
+    pub explore: Option<Explore>,
+}
+
+/// What exploration on surprise remembers.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Explore {
+    pub rng: rand_chacha::ChaCha8Rng,
+    pub outcome: Option<(u64, f32)>,
 }
 
 /// A [`CurrentStrategy`] as kept in a checkpoint.
@@ -206,6 +217,7 @@ pub struct StrategyEvolver {
     task: Task,
     mode: Mode,
     sigma: f32,
+    explore_sigma: f32,
     generations: usize,
     state: StrategyEvolverState,
     venv: VirtualEnvironment,
@@ -224,12 +236,17 @@ impl StrategyEvolver {
         let range = [cfg.task.gene_range()];
         let population = Population::random(cfg.strategy.ga(), cfg.task.n_genes(), &range, &range, seed(cfg));
         let direct = (!cfg.mode.uses_models()).then(|| DirectState::new(cfg));
+        let explore = (cfg.mode.uses_models() && cfg.strategy.explore_sigma > 0.0).then(|| Explore {
+            rng: rand::SeedableRng::seed_from_u64(cfg.seed ^ 0x4558_504c_4f52_45),
+            outcome: None,
+        });
         Self {
             task: cfg.task,
             mode: cfg.mode,
             sigma: cfg.strategy.mutation_sigma,
+            explore_sigma: cfg.strategy.explore_sigma,
             generations: cfg.strategy.generations,
-            state: StrategyEvolverState { population, iteration: 0, last: Vec::new(), direct },
+            state: StrategyEvolverState { population, iteration: 0, last: Vec::new(), direct, explore },
             venv: VirtualEnvironment::new(cfg.codec()),
         }
     }
@@ -263,10 +280,25 @@ impl StrategyEvolver {
         self.state.direct.as_ref().map_or(0, |d| d.scored)
     }
 
-    /// A baseline scores its last trial with pair `p` (the mechanism ignores pairs).
+    /// A baseline scores its last trial with pair `p`; the mechanism, when it explores on
+    /// surprise, remembers the outcome.
     pub fn observe(&mut self, p: &StoredPair, stale: bool) {
         if let Some(d) = &mut self.state.direct {
             direct::observe(self.task, &mut self.state.population, d, p, stale);
+        }
+        if let Some(x) = &mut self.state.explore {
+            if x.outcome.is_none_or(|o| p.iteration > o.0) {
+                x.outcome = Some((p.iteration, p.internal_state));
+            }
+        }
+    }
+
+    /// How wrong the models were about the strategy of iteration `k - 1` (0 if unknown).
+    fn surprise(&self, k: u64) -> f32 {
+        let Some((it, real)) = self.state.explore.as_ref().and_then(|x| x.outcome) else { return 0.0 };
+        match self.state.last.iter().find(|s| s.iteration == it) {
+            Some(s) if it + 1 == k => (real - s.predicted).abs().min(1.0),
+            _ => 0.0,
         }
     }
 
@@ -306,8 +338,19 @@ impl StrategyEvolver {
             evaluate(pop)?;
         }
         let best = pop.best();
-        let predicted = sign * pop.fitness(best);
-        let genes = pop.individual(best).to_vec();
+        let mut predicted = sign * pop.fitness(best);
+        let mut genes = pop.individual(best).to_vec();
+        let surprise = self.surprise(iteration);
+        if let Some(x) = self.state.explore.as_mut().filter(|_| surprise > 0.0) {
+            let range = self.task.gene_range();
+            let sd = self.explore_sigma * range.width() * surprise;
+            for g in &mut genes {
+                let u1: f32 = 1.0 - rand::Rng::random::<f32>(&mut x.rng);
+                let u2: f32 = rand::Rng::random::<f32>(&mut x.rng);
+                *g = range.confine(*g + sd * (-2.0 * u1.ln()).sqrt() * (std::f32::consts::TAU * u2).cos());
+            }
+            predicted = self.venv.predict(perception, &genes, 1)?[0];
+        }
         self.state.iteration = iteration;
         let (w, i) = self.model_iterations();
         Ok(CurrentStrategy::new(iteration, &genes, predicted, w.unwrap_or(0), i.unwrap_or(0)))
@@ -348,8 +391,9 @@ pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Re
         if let Some(state) = checkpoint::load::<StrategyEvolverState>(path, CHECKPOINT).map_err(|e| e.to_string())? {
             core.restore(state).map_err(|e| format!("checkpoint {}: {e}", path.display()))?;
         }
-        if let Some(dir) = run_dir.filter(|_| !core.uses_models()) {
-            // A baseline killed between a trial and its score finds the score in the log.
+        if let Some(dir) = run_dir {
+            // A baseline killed between a trial and its score finds the score in the log (and
+            // so does the mechanism the outcome it explores on).
             for p in checkpoint::read_pairs(&checkpoint::pairs_log(dir)).map_err(|e| e.to_string())? {
                 core.observe(&p, false);
             }
@@ -455,6 +499,40 @@ mod tests {
         assert!(st.predicted_internal_state < 0.55, "{}", st.predicted_internal_state);
         let bad = CurrentModel::network(ModelKind::World, 0, &[3, 2], &[0.0; 8], 0.0, 0);
         assert!(s.set_model(&bad).is_err(), "a turn-task model is refused by a walk evolver");
+    }
+
+    #[test]
+    fn exploration_moves_the_strategy_only_after_a_surprise() {
+        let mut cfg = Config::paper(Task::Walk);
+        cfg.strategy.explore_sigma = 0.3;
+        let w = [1.0, 0.0, -0.5, 0.0, 0.0, 0.0, 0.0, 0.0];
+        let make = |cfg: &Config| {
+            let mut s = StrategyEvolver::new(cfg);
+            s.set_model(&CurrentModel::network(ModelKind::World, 0, &[7, 1], &w, 0.0, 0)).unwrap();
+            s.set_model(&CurrentModel::identity(ModelKind::Internal, 0, 1)).unwrap();
+            s
+        };
+        let (mut calm, mut plain) = (make(&cfg), make(&Config::paper(Task::Walk)));
+        let first = calm.propose(1, &[1.0]).unwrap();
+        assert_eq!(first, plain.propose(1, &[1.0]).unwrap(), "nothing seen yet: no exploration");
+        calm.state.last.push(SavedStrategy::of(&first));
+        let outcome = |real: f32| StoredPair {
+            iteration: 1,
+            before: vec![1.0],
+            genes: first.genes().to_vec(),
+            after: vec![real],
+            internal_state: real,
+        };
+        let mut surprised = make(&cfg);
+        surprised.propose(1, &[1.0]).unwrap();
+        surprised.state.last.push(SavedStrategy::of(&first));
+        calm.observe(&outcome(first.predicted_internal_state), false);
+        surprised.observe(&outcome(first.predicted_internal_state + 0.4), false);
+        let (a, b) = (calm.propose(2, &[1.0]).unwrap(), surprised.propose(2, &[1.0]).unwrap());
+        assert_eq!(a, plain.propose(2, &[1.0]).unwrap(), "a right prediction: the model's best");
+        let moved: f32 = a.genes().iter().zip(b.genes()).map(|(x, y)| (x - y).abs()).sum();
+        assert!(moved > 0.1, "a 0.4 m surprise moves the strategy: {moved}");
+        assert!(b.validate().is_ok());
     }
 
     #[test]
