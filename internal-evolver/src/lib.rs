@@ -62,8 +62,8 @@ pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Re
 #[cfg(test)]
 mod tests {
     use super::*;
-    use mdb_shared::task::Task;
     use mdb_shared::messages::{ActionPerceptionPair, ModelForm, Validate};
+    use mdb_shared::task::Task;
 
     #[test]
     fn walk_uses_an_identity_model_with_zero_error() {

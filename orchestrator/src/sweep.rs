@@ -4,7 +4,7 @@
 
 use crate::adapt::{adaptation, best_so_far, first_reaching};
 use crate::record::settled_at;
-use crate::report::{line_chart, Table};
+use crate::report::{line_chart, line_chart_marked, Table};
 use mdb_shared::config::{Config, Mode};
 use plotters::style::RGBColor;
 use serde_json::{json, Value};
@@ -68,7 +68,15 @@ pub fn sweep(o: &SweepOptions) -> Result<String, String> {
         .collect();
     let jobs = o.jobs.clamp(1, 16);
     let mut failures = Vec::new();
-    for chunk in lives.chunks(jobs) {
+    // A life already finished in the directory (an interrupted sweep run again) is kept.
+    let finished = |dir: &PathBuf| {
+        let summary =
+            std::fs::read_to_string(dir.join("summary.json")).ok().and_then(|t| serde_json::from_str::<Value>(&t).ok());
+        let planned = Config::load(&dir.join("config.toml")).ok().map(|c| c.iterations);
+        summary.is_some_and(|s| s["interrupted"] == false && s["iterations"].as_u64() == planned)
+    };
+    let todo: Vec<_> = lives.iter().filter(|l| !finished(&l.2)).collect();
+    for chunk in todo.chunks(jobs) {
         let children: Vec<_> = chunk
             .iter()
             .map(|(mode, seed, dir)| {
@@ -119,8 +127,9 @@ pub fn sweep(o: &SweepOptions) -> Result<String, String> {
 fn compare_modes(o: &SweepOptions, per_mode: &[(Mode, Vec<PathBuf>)]) -> Result<String, String> {
     let palette = [RGBColor(200, 30, 30), RGBColor(30, 60, 200), RGBColor(120, 120, 120), RGBColor(30, 150, 60)];
     let mut series = Vec::new();
+    let mut applied = Vec::new();
     let mut md = format!(
-        "# Modes against real iterations: seeds {:?}\n\nReal iterations (episodes in the environment) until an episode first reaches efficiency 0.9; `settled` is the first iteration after which the median of 20 stays ≥ 0.9.\n\n| mode | reached 0.9 (median) | seeds that reached it | per seed | settled (median) | best efficiency (median) |\n|---|---|---|---|---|---|\n",
+        "# Modes against real iterations: seeds {:?}\n\nReal iterations (episodes in the environment) until an episode first reaches efficiency 0.9; `settled` is the first iteration after which the median of 20 stays ≥ 0.9.\n\n| mode | reached 0.9 (median) | seeds that reached it | per seed | settled (median) | best efficiency (median) | efficiency of the episodes (median) |\n|---|---|---|---|---|---|---|\n",
         o.seeds
     );
     let mut medians = Vec::new();
@@ -142,6 +151,19 @@ fn compare_modes(o: &SweepOptions, per_mode: &[(Mode, Vec<PathBuf>)]) -> Result<
             })
             .collect();
         series.push((mode.name(), curve, palette[i % palette.len()]));
+        // What the robot did: the sliding median of 20 of its episodes, median over seeds.
+        let sliding: Vec<Vec<f64>> = effs
+            .iter()
+            .map(|e| (0..e.len()).map(|k| quantile(&mut e[k.saturating_sub(19)..=k].to_vec(), 0.5)).collect())
+            .collect();
+        let applied_curve: Vec<(f64, f64)> = (0..n)
+            .map(|k| {
+                let mut v: Vec<f64> = sliding.iter().filter_map(|b| b.get(k).copied()).collect();
+                ((k + 1) as f64, quantile(&mut v, 0.5))
+            })
+            .collect();
+        applied.push((mode.name(), applied_curve, palette[i % palette.len()]));
+        let mut life_medians: Vec<f64> = effs.iter().map(|e| quantile(&mut e.clone(), 0.5)).collect();
         // Seeds that never got there count as beyond the life (the median is then a bound).
         let beyond =
             |v: &[Option<u64>]| -> Vec<f64> { v.iter().map(|x| x.map_or(f64::INFINITY, |x| x as f64)).collect() };
@@ -156,14 +178,15 @@ fn compare_modes(o: &SweepOptions, per_mode: &[(Mode, Vec<PathBuf>)]) -> Result<
         let mut best_final: Vec<f64> = bests.iter().filter_map(|b| b.last().copied()).collect();
         let _ = writeln!(
             md,
-            "| {} | {} | {} of {} | {} | {} | {:.3} |",
+            "| {} | {} | {} of {} | {} | {} | {:.3} | {:.3} |",
             mode.name(),
             med(&firsts),
             firsts.iter().flatten().count(),
             firsts.len(),
             firsts.iter().map(|f| f.map_or("-".into(), |x| x.to_string())).collect::<Vec<_>>().join(" "),
             med(&settled),
-            quantile(&mut best_final, 0.5)
+            quantile(&mut best_final, 0.5),
+            quantile(&mut life_medians, 0.5)
         );
         medians.push((mode.name(), quantile(&mut beyond(&firsts), 0.5)));
     }
@@ -186,7 +209,14 @@ fn compare_modes(o: &SweepOptions, per_mode: &[(Mode, Vec<PathBuf>)]) -> Result<
         &series,
         false,
     )?;
-    let _ = writeln!(md, "\n![modes](modes_efficiency.svg)");
+    line_chart(
+        &o.dir.join("modes_applied.svg"),
+        "Efficiency of the applied strategies (sliding median of 20): median over seeds",
+        "efficiency",
+        &applied,
+        false,
+    )?;
+    let _ = writeln!(md, "\n![modes](modes_efficiency.svg)\n\n![applied](modes_applied.svg)");
     std::fs::write(o.dir.join("modes.md"), &md).map_err(|e| format!("cannot write modes.md: {e}"))?;
     Ok(md)
 }
@@ -270,20 +300,28 @@ fn aggregate(
     };
     let sm = smooth(&curves);
     let (blue, grey) = (RGBColor(30, 60, 200), RGBColor(150, 150, 200));
-    line_chart(
+    let cfg = dirs.iter().find_map(|d| Config::load(&d.join("config.toml")).ok());
+    let marks: Vec<(f64, String)> =
+        cfg.iter().flat_map(|c| c.events.iter().map(|e| (e.at as f64, e.label()))).collect();
+    line_chart_marked(
         &out_dir.join("efficiency.svg"),
         "Efficiency over seeds (sliding median of 20): median and interquartile band",
         "efficiency",
         &[("q1", band(&sm, 0.25), grey), ("median", band(&sm, 0.5), blue), ("q3", band(&sm, 0.75), grey)],
         false,
+        &marks,
     )?;
-    line_chart(
-        &out_dir.join("world_model_mse.svg"),
-        "World-model MSE over seeds: median and interquartile band",
-        "MSE",
-        &[("q1", band(&mses, 0.25), grey), ("median", band(&mses, 0.5), blue), ("q3", band(&mses, 0.75), grey)],
-        true,
-    )?;
+    // The baselines have no world model.
+    let has_models = mses.iter().flatten().any(|m| m.is_finite());
+    if has_models {
+        line_chart(
+            &out_dir.join("world_model_mse.svg"),
+            "World-model MSE over seeds: median and interquartile band",
+            "MSE",
+            &[("q1", band(&mses, 0.25), grey), ("median", band(&mses, 0.5), blue), ("q3", band(&mses, 0.75), grey)],
+            true,
+        )?;
+    }
     let settled: Vec<f64> = per_seed.iter().filter_map(|s| s["settled_at"].as_f64()).collect();
     let tripods = per_seed.iter().filter(|s| s["final_gait_class"] == "tripod").count();
     let mut md = format!("# Sweep: task {task}, seeds {:?}\n\n", o.seeds);
@@ -317,14 +355,16 @@ fn aggregate(
             settled.len(),
             per_seed.len()
         );
-        let _ = writeln!(
-            md,
-            "| world-model error small | median MSE at 180: {:.1e} | \"very small about iteration 180\" |",
-            {
+        let _ =
+            writeln!(md, "| world-model error small | median MSE at 180: {} | \"very small about iteration 180\" |", {
                 let mut m: Vec<f64> = per_seed.iter().filter_map(|s| s["mse_180"].as_f64()).collect();
-                quantile(&mut m, 0.5)
-            }
-        );
+                let q = quantile(&mut m, 0.5);
+                if q.is_finite() {
+                    format!("{q:.1e}")
+                } else {
+                    "- (no world model)".into()
+                }
+            });
     } else {
         let mut sh: Vec<f64> = per_seed.iter().filter_map(|s| s["late_cones_reached_share"].as_f64()).collect();
         let _ = writeln!(
@@ -333,7 +373,6 @@ fn aggregate(
             100.0 * quantile(&mut sh, 0.5)
         );
     }
-    let cfg = dirs.iter().find_map(|d| Config::load(&d.join("config.toml")).ok());
     let mut recoveries = Vec::new();
     if let Some(cfg) = cfg.filter(|c| !c.events.is_empty()) {
         let optima = damaged_optima(out_dir, &cfg);
@@ -382,7 +421,10 @@ fn aggregate(
     if !failures.is_empty() {
         let _ = writeln!(md, "\nSeeds whose life failed: {failures:?}");
     }
-    let _ = writeln!(md, "\n![efficiency](efficiency.svg)\n\n![world-model MSE](world_model_mse.svg)");
+    let _ = writeln!(md, "\n![efficiency](efficiency.svg)");
+    if has_models {
+        let _ = writeln!(md, "\n![world-model MSE](world_model_mse.svg)");
+    }
     std::fs::write(out_dir.join("sweep.md"), &md).map_err(|e| format!("cannot write sweep.md: {e}"))?;
     std::fs::write(
         out_dir.join("sweep.json"),

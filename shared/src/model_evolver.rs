@@ -68,13 +68,7 @@ impl ModelEvolver {
         let init = [GeneRange::clamped(-cfg.init_range, cfg.init_range.max(1e-6))];
         let bounds = [GeneRange::clamped(-cfg.weight_limit, cfg.weight_limit)];
         let population = Population::random(cfg.ga(), topo.n_weights(), &init, &bounds, seed);
-        let state = ModelEvolverState {
-            population: Some(population),
-            stm,
-            iteration: 0,
-            best: 0,
-            mse: 0.0,
-        };
+        let state = ModelEvolverState { population: Some(population), stm, iteration: 0, best: 0, mse: 0.0 };
         let data = Dataset::new(topo.inputs(), topo.outputs());
         if cfg.ensemble * topo.n_weights() > crate::messages::MAX_WEIGHTS {
             return Err(format!(
@@ -107,13 +101,7 @@ impl ModelEvolver {
         row: RowFn,
     ) -> Result<Self, String> {
         let topo = Topology::new(&[width, width]).map_err(|e| e.to_string())?;
-        let state = ModelEvolverState {
-            population: None,
-            stm,
-            iteration: 0,
-            best: 0,
-            mse: 0.0,
-        };
+        let state = ModelEvolverState { population: None, stm, iteration: 0, best: 0, mse: 0.0 };
         let data = Dataset::new(width, width);
         Ok(Self {
             kind,
@@ -343,7 +331,16 @@ mod tests {
             rng = rng.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
             (rng >> 40) as f32 / (1u64 << 24) as f32
         };
-        let mut w = ModelEvolver::network(ModelKind::World, Codec::paper(Task::Walk), &layers, &cfg, ShortTermMemory::new(40), 9, row).unwrap();
+        let mut w = ModelEvolver::network(
+            ModelKind::World,
+            Codec::paper(Task::Walk),
+            &layers,
+            &cfg,
+            ShortTermMemory::new(40),
+            9,
+            row,
+        )
+        .unwrap();
         let mut first = None;
         for k in 1..=40u64 {
             let genes: Vec<f32> = (0..6).map(|_| rnd() * std::f32::consts::TAU).collect();
@@ -391,8 +388,16 @@ mod tests {
             })
             .collect();
         let make = || {
-            ModelEvolver::network(ModelKind::World, Codec::paper(Task::Walk), &[7, 4, 4, 1], &cfg.world_model, ShortTermMemory::new(40), 3, world_row)
-                .unwrap()
+            ModelEvolver::network(
+                ModelKind::World,
+                Codec::paper(Task::Walk),
+                &[7, 4, 4, 1],
+                &cfg.world_model,
+                ShortTermMemory::new(40),
+                3,
+                world_row,
+            )
+            .unwrap()
         };
         let mut straight = make();
         let expected: Vec<CurrentModel> = pairs.iter().map(|p| straight.learn(p)).collect();
@@ -430,8 +435,26 @@ mod tests {
     fn restore_rejects_a_state_of_another_shape() {
         fn row(_: &Codec, _: &StoredPair, _: &mut [f32], _: &mut [f32]) {}
         let cfg = Config::paper(Task::Walk).world_model;
-        let a = ModelEvolver::network(ModelKind::World, Codec::paper(Task::Walk), &[7, 4, 4, 1], &cfg, ShortTermMemory::new(40), 1, row).unwrap();
-        let mut b = ModelEvolver::network(ModelKind::World, Codec::paper(Task::Walk), &[7, 2, 1], &cfg, ShortTermMemory::new(40), 1, row).unwrap();
+        let a = ModelEvolver::network(
+            ModelKind::World,
+            Codec::paper(Task::Walk),
+            &[7, 4, 4, 1],
+            &cfg,
+            ShortTermMemory::new(40),
+            1,
+            row,
+        )
+        .unwrap();
+        let mut b = ModelEvolver::network(
+            ModelKind::World,
+            Codec::paper(Task::Walk),
+            &[7, 2, 1],
+            &cfg,
+            ShortTermMemory::new(40),
+            1,
+            row,
+        )
+        .unwrap();
         assert!(b.restore(a.state().clone()).unwrap_err().contains("57 genes"));
     }
 }

@@ -149,12 +149,13 @@ mod tests {
 
     #[test]
     fn a_contradicting_pair_replaces_the_same_action_and_nothing_else() {
+        use std::f32::consts::PI;
         let rule = Contradiction { task: Task::Walk, same: 0.05, differ: 0.05 };
         let mut stm = ShortTermMemory::forgetting(40, Some(rule));
-        let tripod = [0.0, 3.1416, 0.0, 3.1416, 0.0, 3.1416];
+        let tripod = [0.0, PI, 0.0, PI, 0.0, PI];
         // The same gait written with a phase at 2π − 0.01: the same action around the circle.
-        let wrapped = [6.27, 3.1416, 0.0, 3.1416, 0.0, 3.1416];
-        let other = [0.0, 0.0, 3.1416, 3.1416, 0.0, 3.1416];
+        let wrapped = [6.27, PI, 0.0, PI, 0.0, PI];
+        let other = [0.0, 0.0, PI, PI, 0.0, PI];
         assert_eq!(stm.push(&ActionPerceptionPair::new(1, &[1.0], &tripod, &[0.02], 0.02, false)), 0);
         assert_eq!(stm.push(&ActionPerceptionPair::new(2, &[1.0], &wrapped, &[0.03], 0.03, false)), 0, "agrees");
         assert_eq!(stm.push(&ActionPerceptionPair::new(3, &[1.0], &other, &[0.5], 0.5, false)), 0, "other gait");

@@ -237,7 +237,7 @@ impl StrategyEvolver {
         let population = Population::random(cfg.strategy.ga(), cfg.task.n_genes(), &range, &range, seed(cfg));
         let direct = (!cfg.mode.uses_models()).then(|| DirectState::new(cfg));
         let explore = (cfg.mode.uses_models() && cfg.strategy.explore_sigma > 0.0).then(|| Explore {
-            rng: rand::SeedableRng::seed_from_u64(cfg.seed ^ 0x4558_504c_4f52_45),
+            rng: rand::SeedableRng::seed_from_u64(cfg.seed ^ 0x0045_5850_4c4f_5245),
             outcome: None,
         });
         Self {

@@ -51,8 +51,8 @@ pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Re
 #[cfg(test)]
 mod tests {
     use super::*;
-    use mdb_shared::task::Task;
     use mdb_shared::messages::{ActionPerceptionPair, Validate};
+    use mdb_shared::task::Task;
 
     #[test]
     fn learns_from_pairs_and_publishes_valid_models_of_the_papers_shape() {
