@@ -149,9 +149,7 @@ impl Environment {
         if sigma <= 0.0 {
             return 0.0;
         }
-        let u1: f32 = 1.0 - self.state.rng.random::<f32>();
-        let u2: f32 = self.state.rng.random::<f32>();
-        sigma * (-2.0 * u1.ln()).sqrt() * (2.0 * PI * u2).cos()
+        sigma * mdb_shared::ga::standard_normal(&mut self.state.rng)
     }
 
     /// True distance and bearing (rad, + = left) of the cone from pose `p`.

@@ -144,25 +144,9 @@ fn compare_modes(o: &SweepOptions, per_mode: &[(Mode, Vec<PathBuf>)]) -> Result<
             effs.iter().map(|e| settled_at(&e.iter().map(|&x| x as f32).collect::<Vec<_>>(), 0.9, 20)).collect();
         let bests: Vec<Vec<f64>> = effs.iter().map(|e| best_so_far(e)).collect();
         let n = bests.iter().map(Vec::len).max().unwrap_or(0);
-        let curve: Vec<(f64, f64)> = (0..n)
-            .map(|k| {
-                let mut v: Vec<f64> = bests.iter().filter_map(|b| b.get(k).copied()).collect();
-                ((k + 1) as f64, quantile(&mut v, 0.5))
-            })
-            .collect();
-        series.push((mode.name(), curve, palette[i % palette.len()]));
+        series.push((mode.name(), across_seeds(&bests, 0.5), palette[i % palette.len()]));
         // What the robot did: the sliding median of 20 of its episodes, median over seeds.
-        let sliding: Vec<Vec<f64>> = effs
-            .iter()
-            .map(|e| (0..e.len()).map(|k| quantile(&mut e[k.saturating_sub(19)..=k].to_vec(), 0.5)).collect())
-            .collect();
-        let applied_curve: Vec<(f64, f64)> = (0..n)
-            .map(|k| {
-                let mut v: Vec<f64> = sliding.iter().filter_map(|b| b.get(k).copied()).collect();
-                ((k + 1) as f64, quantile(&mut v, 0.5))
-            })
-            .collect();
-        applied.push((mode.name(), applied_curve, palette[i % palette.len()]));
+        applied.push((mode.name(), across_seeds(&sliding_medians(&effs), 0.5), palette[i % palette.len()]));
         let mut life_medians: Vec<f64> = effs.iter().map(|e| quantile(&mut e.clone(), 0.5)).collect();
         // Seeds that never got there count as beyond the life (the median is then a bound).
         let beyond =
@@ -221,6 +205,25 @@ fn compare_modes(o: &SweepOptions, per_mode: &[(Mode, Vec<PathBuf>)]) -> Result<
     Ok(md)
 }
 
+/// Quantile `q` over seeds, iteration by iteration (a seed shorter than the others drops out).
+fn across_seeds(curves: &[Vec<f64>], q: f64) -> Vec<(f64, f64)> {
+    let n = curves.iter().map(Vec::len).max().unwrap_or(0);
+    (0..n)
+        .map(|k| {
+            let mut v: Vec<f64> = curves.iter().filter_map(|c| c.get(k).copied()).filter(|x| x.is_finite()).collect();
+            ((k + 1) as f64, quantile(&mut v, q))
+        })
+        .collect()
+}
+
+/// Each curve as the median of its last 20 values.
+fn sliding_medians(curves: &[Vec<f64>]) -> Vec<Vec<f64>> {
+    curves
+        .iter()
+        .map(|c| (0..c.len()).map(|k| quantile(&mut c[k.saturating_sub(19)..=k].to_vec(), 0.5)).collect())
+        .collect()
+}
+
 /// The damaged robot's best efficiency at each scheduled event, from the landscape (200
 /// random and the 37 structured gaits), cached in `dir/landscape.json`.
 fn damaged_optima(dir: &std::path::Path, cfg: &Config) -> Vec<Option<f64>> {
@@ -277,28 +280,8 @@ fn aggregate(
             "wall_seconds": s["wall_seconds"],
         }));
     }
-    let n = curves.iter().map(Vec::len).max().unwrap_or(0);
-    let band = |cs: &[Vec<f64>], q: f64| -> Vec<(f64, f64)> {
-        (0..n)
-            .map(|i| {
-                let mut v: Vec<f64> = cs.iter().filter_map(|c| c.get(i).copied()).filter(|x| x.is_finite()).collect();
-                ((i + 1) as f64, quantile(&mut v, q))
-            })
-            .collect()
-    };
-    let smooth = |cs: &[Vec<f64>]| -> Vec<Vec<f64>> {
-        cs.iter()
-            .map(|c| {
-                (0..c.len())
-                    .map(|i| {
-                        let mut w = c[i.saturating_sub(19)..=i].to_vec();
-                        quantile(&mut w, 0.5)
-                    })
-                    .collect()
-            })
-            .collect()
-    };
-    let sm = smooth(&curves);
+    let band = across_seeds;
+    let sm = sliding_medians(&curves);
     let (blue, grey) = (RGBColor(30, 60, 200), RGBColor(150, 150, 200));
     let cfg = dirs.iter().find_map(|d| Config::load(&d.join("config.toml")).ok());
     let marks: Vec<(f64, String)> =

@@ -71,6 +71,14 @@ impl GeneRange {
     }
 }
 
+/// A standard normal sample (Box-Muller; u1 in (0, 1] so the log is finite). Every role draws
+/// its Gaussians here, so a stream of draws is the same on every build of this code.
+pub fn standard_normal(rng: &mut impl Rng) -> f32 {
+    let u1: f32 = 1.0 - rng.random::<f32>();
+    let u2: f32 = rng.random::<f32>();
+    (-2.0 * u1.ln()).sqrt() * (std::f32::consts::TAU * u2).cos()
+}
+
 /// A population of real-valued genomes with their fitness, persisting between calls.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Population {
@@ -226,10 +234,7 @@ impl Population {
     }
 
     fn gaussian(&mut self) -> f32 {
-        // Box-Muller; u1 in (0, 1] so the log is finite.
-        let u1: f32 = 1.0 - self.rng.random::<f32>();
-        let u2: f32 = self.rng.random::<f32>();
-        (-2.0 * u1.ln()).sqrt() * (std::f32::consts::TAU * u2).cos()
+        standard_normal(&mut self.rng)
     }
 
     /// Breeds the next generation from the current, evaluated one: elites survive with their

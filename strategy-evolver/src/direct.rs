@@ -11,7 +11,7 @@
 //!   a Gaussian of `strategy.mutation_sigma` × the gene range, kept if it does better.
 
 use mdb_shared::config::{Config, Mode};
-use mdb_shared::ga::{GeneRange, Population};
+use mdb_shared::ga::{standard_normal, GeneRange, Population};
 use mdb_shared::stm::StoredPair;
 use mdb_shared::task::{Objective, Task};
 use rand::{Rng, SeedableRng};
@@ -52,12 +52,6 @@ fn sign(task: Task) -> f32 {
     }
 }
 
-fn gaussian(rng: &mut ChaCha8Rng) -> f32 {
-    let u1: f32 = 1.0 - rng.random::<f32>();
-    let u2: f32 = rng.random::<f32>();
-    (-2.0 * u1.ln()).sqrt() * (std::f32::consts::TAU * u2).cos()
-}
-
 /// The strategy to try in real iteration `k`.
 pub fn propose(mode: Mode, task: Task, sigma: f32, pop: &mut Population, st: &mut DirectState, k: u64) -> Vec<f32> {
     let range: GeneRange = task.gene_range();
@@ -75,8 +69,10 @@ pub fn propose(mode: Mode, task: Task, sigma: f32, pop: &mut Population, st: &mu
         }
         Mode::HillClimb if st.best.is_some() => {
             let parent = st.best.as_ref().map(|b| b.0.clone()).unwrap_or_default();
-            let genes =
-                parent.iter().map(|g| range.confine(g + sigma * range.width() * gaussian(&mut st.rng))).collect();
+            let genes = parent
+                .iter()
+                .map(|g| range.confine(g + sigma * range.width() * standard_normal(&mut st.rng)))
+                .collect();
             (genes, None)
         }
         _ => ((0..n).map(|_| st.rng.random_range(range.min..range.max)).collect(), None),

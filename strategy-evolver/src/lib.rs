@@ -345,9 +345,7 @@ impl StrategyEvolver {
             let range = self.task.gene_range();
             let sd = self.explore_sigma * range.width() * surprise;
             for g in &mut genes {
-                let u1: f32 = 1.0 - rand::Rng::random::<f32>(&mut x.rng);
-                let u2: f32 = rand::Rng::random::<f32>(&mut x.rng);
-                *g = range.confine(*g + sd * (-2.0 * u1.ln()).sqrt() * (std::f32::consts::TAU * u2).cos());
+                *g = range.confine(*g + sd * mdb_shared::ga::standard_normal(&mut x.rng));
             }
             predicted = self.venv.predict(perception, &genes, 1)?[0];
         }
@@ -435,27 +433,22 @@ pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Re
             + pairs.invalid()
             + rejected
             + shell.invalid_control();
-        // Strategy k needs perception k and models k - 1.
+        // Strategy k needs perception k and models k - 1 (a baseline: pair k - 1).
         let mut state = RoleState::Waiting;
         let mut waiting_on = Role::Environment.bit();
-        if let Some((&k, p)) = pending.iter().next().filter(|_| !core.uses_models()) {
-            // A baseline's strategy k needs the score of strategy k - 1: pair k - 1.
-            if core.scored() + 1 >= k || waiting_since.elapsed() > timeout {
-                let p = *p;
-                shell.report(RoleState::Working, k, core.state.population.generation(), 0, invalid).map_err(e)?;
-                let s = core.propose(k, p.sensed())?;
-                core.remember_and_save(&s, ckpt.as_deref())?;
-                out.send(&s).map_err(e)?;
-                pending.remove(&k);
-                waiting_since = Instant::now();
-            }
-        } else if let Some((&k, p)) = pending.iter().next() {
-            let (w, i) = core.model_iterations();
-            let fresh = w.is_some_and(|w| w + 1 >= k) && i.is_some_and(|i| i + 1 >= k);
-            let have_any = w.is_some() && i.is_some();
-            waiting_on = if w.is_none_or(|w| w + 1 < k) { Role::WorldEvolver.bit() } else { 0 }
-                | if i.is_none_or(|i| i + 1 < k) { Role::InternalEvolver.bit() } else { 0 };
-            if fresh || (have_any && waiting_since.elapsed() > timeout) {
+        if let Some((&k, p)) = pending.iter().next() {
+            let late = waiting_since.elapsed() > timeout;
+            let go = if core.uses_models() {
+                let (w, i) = core.model_iterations();
+                let fresh = w.is_some_and(|w| w + 1 >= k) && i.is_some_and(|i| i + 1 >= k);
+                waiting_on = if w.is_none_or(|w| w + 1 < k) { Role::WorldEvolver.bit() } else { 0 }
+                    | if i.is_none_or(|i| i + 1 < k) { Role::InternalEvolver.bit() } else { 0 };
+                fresh || (w.is_some() && i.is_some() && late)
+            } else {
+                // A baseline's strategy k needs the score of strategy k - 1: pair k - 1.
+                core.scored() + 1 >= k || late
+            };
+            if go {
                 let p = *p;
                 shell.report(RoleState::Working, k, core.state.population.generation(), 0, invalid).map_err(e)?;
                 let s = core.propose(k, p.sensed())?;
@@ -464,7 +457,7 @@ pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Re
                 pending.remove(&k);
                 waiting_since = Instant::now();
                 waiting_on = Role::Environment.bit();
-            } else if waiting_since.elapsed() > timeout {
+            } else if late {
                 state = RoleState::PeerLate;
             }
         } else {
