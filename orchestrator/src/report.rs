@@ -1,4 +1,4 @@
-//! `orchestrator report RUN_DIR`: the paper's figures for one run, as SVG files under
+//! `orchestrator report RUN_DIR`: the paper's figures for one run, as SVG and PNG files under
 //! `RUN_DIR/figures/`, and `RUN_DIR/report.md` with the headline numbers (also as
 //! `RUN_DIR/report.json`). Scheduled events are marked on the efficiency curve, with the dip
 //! and the recovery after each; a baseline's curve also shows its best so far.
@@ -48,6 +48,42 @@ impl Table {
 
 fn err(e: impl std::fmt::Display) -> String {
     format!("cannot draw: {e}")
+}
+
+/// The system's fonts, loaded once (text is left out of the PNG where there are none).
+fn fonts() -> std::sync::Arc<resvg::usvg::fontdb::Database> {
+    static FONTS: std::sync::OnceLock<std::sync::Arc<resvg::usvg::fontdb::Database>> = std::sync::OnceLock::new();
+    FONTS
+        .get_or_init(|| {
+            let mut db = resvg::usvg::fontdb::Database::new();
+            db.load_system_fonts();
+            // The figures ask for `sans-serif`; fontdb maps it to Arial unless told otherwise.
+            let families: Vec<String> =
+                db.faces().flat_map(|f| f.families.iter().map(|(name, _)| name.clone())).collect();
+            let preferred = ["DejaVu Sans", "Liberation Sans", "Noto Sans", "FreeSans", "Arial"];
+            if let Some(f) = preferred.iter().find(|p| families.iter().any(|f| f == *p)).map(|p| p.to_string()) {
+                db.set_sans_serif_family(f);
+            } else if let Some(f) = families.first() {
+                db.set_sans_serif_family(f.clone());
+            }
+            std::sync::Arc::new(db)
+        })
+        .clone()
+}
+
+/// Renders the SVG file `svg` to a PNG beside it (same name, `.png`).
+pub fn png_beside(svg: &Path) -> Result<(), String> {
+    let png = svg.with_extension("png");
+    let fail = |e: String| format!("cannot render {} to {}: {e}", svg.display(), png.display());
+    let data = std::fs::read(svg).map_err(|e| fail(e.to_string()))?;
+    let opt = resvg::usvg::Options { fontdb: fonts(), ..Default::default() };
+    let tree = resvg::usvg::Tree::from_data(&data, &opt).map_err(|e| fail(e.to_string()))?;
+    let size = tree.size().to_int_size();
+    let mut pixmap =
+        resvg::tiny_skia::Pixmap::new(size.width(), size.height()).ok_or_else(|| fail("empty picture".into()))?;
+    pixmap.fill(resvg::tiny_skia::Color::WHITE);
+    resvg::render(&tree, resvg::tiny_skia::Transform::default(), &mut pixmap.as_mut());
+    pixmap.save_png(&png).map_err(|e| fail(e.to_string()))
 }
 
 /// A named series of (x, y) points and its colour.
@@ -145,7 +181,7 @@ fn phase_diagram(path: &Path, title: &str, phases: &[f64; 6]) -> Result<(), Stri
                     .map_err(err)?;
             }
         }
-        let label = format!("{}  {:>3.0}°", legs[i], p.to_degrees().rem_euclid(360.0));
+        let label = format!("{}  {:>3}°", legs[i], (p.to_degrees().round() as i64).rem_euclid(360));
         c.draw_series(std::iter::once(Text::new(label, (-75.0, row + 0.65), ("sans-serif", 14)))).map_err(err)?;
     }
     root.present().map_err(err)
@@ -434,7 +470,8 @@ pub fn report(dir: &Path) -> Result<Value, String> {
     }
     let _ = writeln!(md);
     for f in &figures {
-        let _ = writeln!(md, "![{f}](figures/{f}.svg)\n");
+        png_beside(&figs.join(format!("{f}.svg")))?;
+        let _ = writeln!(md, "![{f}](figures/{f}.svg)\n([PNG](figures/{f}.png))\n");
     }
     std::fs::write(dir.join("report.md"), md)
         .map_err(|e| format!("cannot write {}: {e}", dir.join("report.md").display()))?;

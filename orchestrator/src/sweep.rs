@@ -4,7 +4,7 @@
 
 use crate::adapt::{adaptation, best_so_far, first_reaching};
 use crate::record::settled_at;
-use crate::report::{line_chart, line_chart_marked, Table};
+use crate::report::{line_chart, line_chart_marked, png_beside, Table};
 use mdb_shared::config::{Config, Mode};
 use plotters::style::RGBColor;
 use serde_json::{json, Value};
@@ -202,6 +202,9 @@ fn compare_modes(o: &SweepOptions, per_mode: &[(Mode, Vec<PathBuf>)]) -> Result<
     )?;
     let _ = writeln!(md, "\n![modes](modes_efficiency.svg)\n\n![applied](modes_applied.svg)");
     std::fs::write(o.dir.join("modes.md"), &md).map_err(|e| format!("cannot write modes.md: {e}"))?;
+    for f in ["modes_efficiency", "modes_applied"] {
+        png_beside(&o.dir.join(format!("{f}.svg")))?;
+    }
     Ok(md)
 }
 
@@ -409,6 +412,10 @@ fn aggregate(
         let _ = writeln!(md, "\n![world-model MSE](world_model_mse.svg)");
     }
     std::fs::write(out_dir.join("sweep.md"), &md).map_err(|e| format!("cannot write sweep.md: {e}"))?;
+    png_beside(&out_dir.join("efficiency.svg"))?;
+    if has_models {
+        png_beside(&out_dir.join("world_model_mse.svg"))?;
+    }
     std::fs::write(
         out_dir.join("sweep.json"),
         serde_json::to_string_pretty(&json!({ "task": task, "seeds": per_seed, "adaptation": recoveries }))

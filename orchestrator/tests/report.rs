@@ -28,8 +28,11 @@ fn assert_figure(dir: &std::path::Path, name: &str) {
         svg.len() > 2000 && svg.contains("<svg") && svg.contains("polyline") || svg.contains("<rect"),
         "{name} looks empty"
     );
+    let png = std::fs::read(dir.join("figures").join(format!("{name}.png"))).expect("a PNG beside the SVG");
+    assert!(png.starts_with(b"\x89PNG") && png.len() > 5000, "{name}.png looks empty ({} bytes)", png.len());
     let md = std::fs::read_to_string(dir.join("report.md")).unwrap();
     assert!(md.contains(&format!("figures/{name}.svg")), "report.md embeds {name}");
+    assert!(md.contains(&format!("figures/{name}.png")), "report.md links {name}.png");
 }
 
 #[test]
