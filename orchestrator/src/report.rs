@@ -430,7 +430,7 @@ pub fn report(dir: &Path) -> Result<Value, String> {
     for a in &adaptations {
         let _ = writeln!(
             md,
-            "| event at {}: {} | efficiency before {:.3}, dip {:.3}, back to {:.3} (80 %) after {} |",
+            "| event at {}: {} | efficiency before {:.3}, dip {:.3}, back to {:.3} (80 % of before; the sweep also uses the changed robot's best) after {} |",
             a.at,
             a.event,
             a.before,
