@@ -105,6 +105,18 @@ pub struct StrategyConfig {
     /// iteration's surprise (|real − predicted internal state|, at most 1).
     #[serde(default)]
     pub explore_sigma: f32,
+    /// Beyond the paper (0 = off; walk only): when the last surprise exceeds this (m), the
+    /// models are not trusted for one iteration and the strategy sent is a hill-climbing
+    /// step instead — the best of the last `fallback_window` real outcomes moved by a
+    /// Gaussian of `mutation_sigma` × the gene range.
+    #[serde(default)]
+    pub fallback_surprise: f32,
+    #[serde(default = "default_fallback_window")]
+    pub fallback_window: usize,
+}
+
+fn default_fallback_window() -> usize {
+    10
 }
 
 impl StrategyConfig {
@@ -381,6 +393,8 @@ impl Config {
                 },
                 generations: 20,
                 explore_sigma: 0.0,
+                fallback_surprise: 0.0,
+                fallback_window: default_fallback_window(),
             },
             gait: GaitConfig {
                 frequency: 0.5,
@@ -471,6 +485,16 @@ impl Config {
         c.int("strategy.elite", s.elite as u64, 0, s.population as u64 - 1);
         c.int("strategy.generations", s.generations as u64, 0, 100_000);
         c.real("strategy.explore_sigma", s.explore_sigma, 0.0, 1.0);
+        c.real("strategy.fallback_surprise", s.fallback_surprise, 0.0, 100.0);
+        c.int("strategy.fallback_window", s.fallback_window as u64, 1, 10_000);
+        if s.fallback_surprise > 0.0 && self.task != Task::Walk {
+            c.fail(
+                "strategy.fallback_surprise",
+                s.fallback_surprise.to_string(),
+                "0 for task turn: a past outcome only says how good a strategy is from the same perception (walk)"
+                    .into(),
+            );
+        }
         let g = &self.gait;
         c.real("gait.frequency", g.frequency, 0.05, 5.0);
         c.real("gait.amplitude", g.amplitude, 0.0, 1.2);

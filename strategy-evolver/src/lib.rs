@@ -49,17 +49,21 @@ pub struct StrategyEvolverState {
     /// The baselines' state (modes other than `mdb`, see [`direct`]).
     #[serde(default)]
     pub direct: Option<DirectState>,
-    /// Exploration on surprise (`strategy.explore_sigma > 0`): its random stream and the
-    /// last real outcome seen (iteration, internal state).
+    /// Exploration or fallback on surprise (`strategy.explore_sigma`, `fallback_surprise`):
+    /// their random stream and the recent real outcomes.
     #[serde(default)]
     pub explore: Option<Explore>,
 }
 
-/// What exploration on surprise remembers.
+/// What exploration and fallback on surprise remember.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Explore {
     pub rng: rand_chacha::ChaCha8Rng,
+    /// The last real outcome seen (iteration, internal state).
     pub outcome: Option<(u64, f32)>,
+    /// The last `fallback_window` strategies applied and their real internal states.
+    #[serde(default)]
+    pub recent: Vec<(Vec<f32>, f32)>,
 }
 
 /// A [`CurrentStrategy`] as kept in a checkpoint.
@@ -218,6 +222,8 @@ pub struct StrategyEvolver {
     mode: Mode,
     sigma: f32,
     explore_sigma: f32,
+    fallback_surprise: f32,
+    fallback_window: usize,
     generations: usize,
     state: StrategyEvolverState,
     venv: VirtualEnvironment,
@@ -236,15 +242,19 @@ impl StrategyEvolver {
         let range = [cfg.task.gene_range()];
         let population = Population::random(cfg.strategy.ga(), cfg.task.n_genes(), &range, &range, seed(cfg));
         let direct = (!cfg.mode.uses_models()).then(|| DirectState::new(cfg));
-        let explore = (cfg.mode.uses_models() && cfg.strategy.explore_sigma > 0.0).then(|| Explore {
+        let on = cfg.strategy.explore_sigma > 0.0 || cfg.strategy.fallback_surprise > 0.0;
+        let explore = (cfg.mode.uses_models() && on).then(|| Explore {
             rng: rand::SeedableRng::seed_from_u64(cfg.seed ^ 0x0045_5850_4c4f_5245),
             outcome: None,
+            recent: Vec::new(),
         });
         Self {
             task: cfg.task,
             mode: cfg.mode,
             sigma: cfg.strategy.mutation_sigma,
             explore_sigma: cfg.strategy.explore_sigma,
+            fallback_surprise: cfg.strategy.fallback_surprise,
+            fallback_window: cfg.strategy.fallback_window,
             generations: cfg.strategy.generations,
             state: StrategyEvolverState { population, iteration: 0, last: Vec::new(), direct, explore },
             venv: VirtualEnvironment::new(cfg.codec()),
@@ -289,6 +299,10 @@ impl StrategyEvolver {
         if let Some(x) = &mut self.state.explore {
             if x.outcome.is_none_or(|o| p.iteration > o.0) {
                 x.outcome = Some((p.iteration, p.internal_state));
+                x.recent.push((p.genes.clone(), p.internal_state));
+                if x.recent.len() > self.fallback_window {
+                    x.recent.remove(0);
+                }
             }
         }
     }
@@ -341,12 +355,17 @@ impl StrategyEvolver {
         let mut predicted = sign * pop.fitness(best);
         let mut genes = pop.individual(best).to_vec();
         let surprise = self.surprise(iteration);
+        let range = self.task.gene_range();
+        let fallback = self.fallback_surprise > 0.0 && surprise > self.fallback_surprise;
         if let Some(x) = self.state.explore.as_mut().filter(|_| surprise > 0.0) {
-            let range = self.task.gene_range();
-            let sd = self.explore_sigma * range.width() * surprise;
-            for g in &mut genes {
-                *g = range.confine(*g + sd * mdb_shared::ga::standard_normal(&mut x.rng));
-            }
+            // A hill-climbing step from the best recent real outcome, or the models' best
+            // moved in proportion to the surprise.
+            let parent = x.recent.iter().max_by(|a, b| (sign * a.1).total_cmp(&(sign * b.1))).map(|r| r.0.clone());
+            let (from, sd) = match parent {
+                Some(p) if fallback => (p, self.sigma * range.width()),
+                _ => (genes, self.explore_sigma * range.width() * surprise),
+            };
+            genes = from.iter().map(|g| range.confine(g + sd * mdb_shared::ga::standard_normal(&mut x.rng))).collect();
             predicted = self.venv.predict(perception, &genes, 1)?[0];
         }
         self.state.iteration = iteration;
@@ -526,6 +545,37 @@ mod tests {
         let moved: f32 = a.genes().iter().zip(b.genes()).map(|(x, y)| (x - y).abs()).sum();
         assert!(moved > 0.1, "a 0.4 m surprise moves the strategy: {moved}");
         assert!(b.validate().is_ok());
+    }
+
+    #[test]
+    fn after_a_large_surprise_the_fallback_steps_from_the_best_recent_real_outcome() {
+        let mut cfg = Config::paper(Task::Walk);
+        cfg.strategy.fallback_surprise = 0.1;
+        cfg.strategy.mutation_sigma = 0.01;
+        let mut s = StrategyEvolver::new(&cfg);
+        let w = [1.0, 0.0, -0.5, 0.0, 0.0, 0.0, 0.0, 0.0];
+        s.set_model(&CurrentModel::network(ModelKind::World, 0, &[7, 1], &w, 0.0, 0)).unwrap();
+        s.set_model(&CurrentModel::identity(ModelKind::Internal, 0, 1)).unwrap();
+        let pair = |iteration, genes: &[f32], d: f32| StoredPair {
+            iteration,
+            before: vec![1.0],
+            genes: genes.to_vec(),
+            after: vec![d],
+            internal_state: d,
+        };
+        let good = [1.0; 6];
+        s.observe(&pair(1, &good, 0.1), false);
+        let first = s.propose(2, &[1.0]).unwrap();
+        assert!(first.genes()[0] > 5.5, "no surprise known yet: the models' best");
+        s.state.last.push(SavedStrategy::of(&first));
+        s.observe(&pair(2, first.genes(), first.predicted_internal_state + 0.5), false);
+        let next = s.propose(3, &[1.0]).unwrap();
+        let off: f32 = next.genes().iter().zip(&good).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
+        assert!(off < 0.3, "a 0.5 m surprise: a small step from the best real outcome, got {:?}", next.genes());
+        assert!((next.predicted_internal_state - s.venv.predict(&[1.0], next.genes(), 1).unwrap()[0]).abs() < 1e-6);
+        let mut turn = Config::paper(Task::Turn);
+        turn.strategy.fallback_surprise = 0.1;
+        assert_eq!(turn.validate().unwrap_err().field, "strategy.fallback_surprise");
     }
 
     #[test]
