@@ -491,3 +491,41 @@ fn mdb_orchestrator_report(dir: &Path) -> Value {
     let s = std::fs::read_to_string(dir.join("report.json")).unwrap_or_default();
     serde_json::from_str(&s).unwrap_or(Value::Null)
 }
+
+/// One command compares modes on a changing world: every life, the per-mode aggregates with
+/// the adaptation table, and `modes.md`; run again, it keeps the lives it has.
+#[test]
+fn a_sweep_over_modes_runs_in_one_command_and_keeps_finished_lives() {
+    let dir = scratch("sweep-modes");
+    std::fs::create_dir_all(&dir).unwrap();
+    let cfg = dir.join("damage.toml");
+    std::fs::write(&cfg, "iterations = 8\n[[events]]\nat = 5\nkind = \"lock-leg\"\nleg = \"L2\"\n").unwrap();
+    let agg = dir.join("agg");
+    let sweep = || {
+        Command::new(bin("orchestrator"))
+            .args(["sweep", "--modes", "mdb,hill-climb", "--seeds", "1..2", "--in-process", "--config"])
+            .arg(&cfg)
+            .arg("--dir")
+            .arg(&agg)
+            .output()
+            .expect("orchestrator sweep runs")
+    };
+    assert_ok(&sweep());
+    let md = std::fs::read_to_string(agg.join("modes.md")).unwrap();
+    for row in ["| mdb |", "| hill-climb |"] {
+        assert!(md.contains(row), "modes.md has a row {row}:\n{md}");
+    }
+    for mode in ["mdb", "hill-climb"] {
+        let (_, rows) = csv(&agg.join(mode).join("seed-2/iterations.csv"));
+        assert_eq!(rows.len(), 8, "{mode}, seed 2");
+        let s = std::fs::read_to_string(agg.join(mode).join("sweep.md")).unwrap();
+        assert!(s.contains("lock-leg L2 at 5"), "{mode}: the adaptation table");
+    }
+    let png = std::fs::read(agg.join("modes_efficiency.png")).unwrap();
+    assert!(png.starts_with(b"\x89PNG"));
+    let life = agg.join("mdb/seed-1/iterations.csv");
+    let before = std::fs::metadata(&life).unwrap().modified().unwrap();
+    assert_ok(&sweep());
+    assert_eq!(std::fs::metadata(&life).unwrap().modified().unwrap(), before, "a finished life is kept");
+    let _ = std::fs::remove_dir_all(&dir);
+}
