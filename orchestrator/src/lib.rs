@@ -44,7 +44,8 @@ pub struct UpOptions {
 /// The experiment of a run: the file (or the paper's default), then the command-line overrides.
 pub fn effective_config(o: &UpOptions) -> Result<Config, String> {
     let mut cfg = match &o.config {
-        Some(p) => Config::load(p).map_err(|e| e.to_string())?,
+        // Checked after the overrides: `--iterations 400` may make an event at 350 valid.
+        Some(p) => Config::load_unchecked(p).map_err(|e| e.to_string())?,
         None => Config::paper(o.task.unwrap_or(Task::Walk)),
     };
     if let Some(t) = o.task {
@@ -61,7 +62,10 @@ pub fn effective_config(o: &UpOptions) -> Result<Config, String> {
     if let Some(s) = o.seed {
         cfg.seed = s;
     }
-    cfg.validate().map_err(|e| format!("{e} (after command-line overrides)"))?;
+    cfg.validate().map_err(|mut e| {
+        e.file = o.config.clone();
+        format!("{e} (after command-line overrides)")
+    })?;
     Ok(cfg)
 }
 

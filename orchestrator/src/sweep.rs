@@ -228,13 +228,13 @@ fn sliding_medians(curves: &[Vec<f64>]) -> Vec<Vec<f64>> {
 }
 
 /// The damaged robot's best efficiency at each scheduled event, from the landscape (200
-/// random and the 37 structured gaits), cached in `dir/landscape.json`.
+/// random and the 37 structured gaits), cached in `dir/landscape.json` for the sweep's modes.
 fn damaged_optima(dir: &std::path::Path, cfg: &Config) -> Vec<Option<f64>> {
     let cache = dir.join("landscape.json");
-    if let Some(v) =
-        std::fs::read_to_string(&cache).ok().and_then(|t| serde_json::from_str::<Vec<Option<f64>>>(&t).ok())
-    {
-        if v.len() == cfg.events.len() {
+    let key: Vec<String> = cfg.events.iter().map(|e| format!("{} at {}", e.label(), e.at)).collect();
+    let cached = std::fs::read_to_string(&cache).ok().and_then(|t| serde_json::from_str::<Value>(&t).ok());
+    if let Some(c) = cached.filter(|c| c["events"] == json!(key)) {
+        if let Ok(v) = serde_json::from_value::<Vec<Option<f64>>>(c["optima"].clone()) {
             return v;
         }
     }
@@ -249,7 +249,7 @@ fn damaged_optima(dir: &std::path::Path, cfg: &Config) -> Vec<Option<f64>> {
             })
         })
         .collect();
-    let _ = std::fs::write(&cache, serde_json::to_string(&v).unwrap_or_default());
+    let _ = std::fs::write(&cache, json!({ "events": key, "optima": v }).to_string());
     v
 }
 
@@ -361,7 +361,7 @@ fn aggregate(
     }
     let mut recoveries = Vec::new();
     if let Some(cfg) = cfg.filter(|c| !c.events.is_empty()) {
-        let optima = damaged_optima(out_dir, &cfg);
+        let optima = damaged_optima(&o.dir, &cfg);
         let _ = writeln!(
             md,
             "\n## Adaptation to the scheduled events\n\nTarget: 80 % of the lower of the median efficiency of the 20 iterations before the event and the changed robot's best (landscape of 237 gaits); recovered when the median of the last 5 iterations is back at the target.\n\n| seed | event | before | dip | changed robot's best | target | recovered after (iterations) |\n|---|---|---|---|---|---|---|"

@@ -53,5 +53,14 @@ fn bad_input_is_named_and_nothing_starts() {
         assert!(err.contains(needle), "{args:?}: `{err}` does not name {needle}");
     }
     assert!(!run.join("iterations.csv").exists(), "a bad config starts nothing");
+    // Overrides come before the checks: a longer life makes a late event valid...
+    let short = dir.join("short.toml");
+    std::fs::write(&short, "iterations = 4\n[[events]]\nat = 5\nkind = \"friction\"\nvalue = 0.5\n").unwrap();
+    let short_s = short.to_str().unwrap();
+    let (ok, _, err) = orch(&["up", "--config", short_s, "--iterations", "6", "--in-process", "--run-dir", run_s]);
+    assert!(ok, "--iterations 6 makes an event at 5 valid: {err}");
+    // ...and an override that makes it invalid is named with the file.
+    let (ok, _, err) = orch(&["up", "--config", short_s, "--iterations", "3", "--run-dir", run_s]);
+    assert!(!ok && err.contains("short.toml") && err.contains("events[0].at"), "{err}");
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -430,6 +430,17 @@ impl Config {
     /// Parses TOML text: the file's values over [`Config::paper`] of the file's task
     /// (walk when it names none), then validates.
     pub fn from_toml_str(text: &str, file: Option<&Path>) -> Result<Self, ConfigError> {
+        let cfg = Self::parse(text, file)?;
+        cfg.validate().map_err(|mut e| {
+            e.file = file.map(Path::to_path_buf);
+            e
+        })?;
+        Ok(cfg)
+    }
+
+    /// [`Config::from_toml_str`] without the range checks, for a caller that changes some
+    /// values (command-line overrides) and validates the result itself.
+    pub fn parse(text: &str, file: Option<&Path>) -> Result<Self, ConfigError> {
         let err = |field: String, allowed: String| ConfigError {
             file: file.map(Path::to_path_buf),
             field,
@@ -444,23 +455,26 @@ impl Config {
         };
         let mut base = toml::Table::try_from(Config::paper(task)).map_err(|e| err("defaults".into(), e.to_string()))?;
         merge(&mut base, user);
-        let cfg: Config =
-            toml::Value::Table(base).try_into().map_err(|e: toml::de::Error| err("type".into(), e.to_string()))?;
-        cfg.validate().map_err(|mut e| {
-            e.file = file.map(Path::to_path_buf);
-            e
-        })?;
-        Ok(cfg)
+        toml::Value::Table(base).try_into().map_err(|e: toml::de::Error| err("type".into(), e.to_string()))
     }
 
+    /// Reads and validates an experiment file.
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|e| ConfigError {
+        Self::from_toml_str(&Self::read(path)?, Some(path))
+    }
+
+    /// Reads an experiment file without the range checks (see [`Config::parse`]).
+    pub fn load_unchecked(path: &Path) -> Result<Self, ConfigError> {
+        Self::parse(&Self::read(path)?, Some(path))
+    }
+
+    fn read(path: &Path) -> Result<String, ConfigError> {
+        std::fs::read_to_string(path).map_err(|e| ConfigError {
             file: Some(path.to_path_buf()),
             field: "file".into(),
             value: String::new(),
             allowed: format!("cannot be read: {e}"),
-        })?;
-        Self::from_toml_str(&text, Some(path))
+        })
     }
 
     pub fn to_toml(&self) -> String {
