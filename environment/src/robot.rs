@@ -20,7 +20,7 @@ use mdb_shared::events::{Conditions, LegCondition};
 use rapier3d::prelude::*;
 
 /// Leg order everywhere in this project.
-pub const LEG_NAMES: [&str; 6] = ["L1", "L2", "L3", "R1", "R2", "R3"];
+pub use mdb_shared::events::LEGS as LEG_NAMES;
 
 /// Dimensions, masses and motor gains of the robot.
 #[derive(Debug, Clone, PartialEq)]

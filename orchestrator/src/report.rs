@@ -12,6 +12,7 @@ use crate::adapt::{adaptation, best_so_far, first_reaching};
 use crate::record::settled_at;
 use mdb_environment::gait::classify;
 use mdb_shared::config::{Config, Mode};
+use mdb_shared::events::LEGS;
 use plotters::prelude::*;
 use serde_json::{json, Value};
 use std::collections::BTreeMap;
@@ -154,7 +155,6 @@ pub fn line_chart_marked(
 /// Figs. 6/7: one cycle of the gait, legs labelled as in Fig. 6; a bar where the foot is on
 /// the ground (stance), and the initial phase in degrees.
 fn phase_diagram(path: &Path, title: &str, phases: &[f64; 6]) -> Result<(), String> {
-    let legs = ["L1", "L2", "L3", "R1", "R2", "R3"];
     let root = SVGBackend::new(path, (720, 360)).into_drawing_area();
     root.fill(&WHITE).map_err(err)?;
     let mut c = ChartBuilder::on(&root)
@@ -181,7 +181,7 @@ fn phase_diagram(path: &Path, title: &str, phases: &[f64; 6]) -> Result<(), Stri
                     .map_err(err)?;
             }
         }
-        let label = format!("{}  {:>3}°", legs[i], (p.to_degrees().round() as i64).rem_euclid(360));
+        let label = format!("{}  {:>3}°", LEGS[i], (p.to_degrees().round() as i64).rem_euclid(360));
         c.draw_series(std::iter::once(Text::new(label, (-75.0, row + 0.65), ("sans-serif", 14)))).map_err(err)?;
     }
     root.present().map_err(err)
@@ -298,21 +298,20 @@ pub fn report(dir: &Path) -> Result<Value, String> {
         )?;
         figures.push("fig5_efficiency");
     }
+    if has_models {
+        let (fig, title, unit) = if walk {
+            ("fig4_world_model_mse", "Fig. 4 — world-model MSE on the short-term memory", "MSE (m²)")
+        } else {
+            ("fig8_world_model_mse", "Fig. 8 — world-model MSE (distance and angle)", "MSE")
+        };
+        line_chart(&figs.join(format!("{fig}.svg")), title, unit, &[("world model", xy(&mse), BLUE)], true)?;
+        figures.push(fig);
+    }
     if walk {
-        if has_models {
-            line_chart(
-                &figs.join("fig4_world_model_mse.svg"),
-                "Fig. 4 — world-model MSE on the short-term memory",
-                "MSE (m²)",
-                &[("world model", xy(&mse), BLUE)],
-                true,
-            )?;
-            figures.push("fig4_world_model_mse");
-        }
         let phase = |row: usize| -> [f64; 6] {
             std::array::from_fn(|l| {
                 it.rows[row]
-                    .get(it.col(&format!("phase_{}", ["L1", "L2", "L3", "R1", "R2", "R3"][l])).unwrap_or(0))
+                    .get(it.col(&format!("phase_{}", LEGS[l])).unwrap_or(0))
                     .and_then(|v| v.parse().ok())
                     .unwrap_or(0.0)
             })
@@ -334,16 +333,6 @@ pub fn report(dir: &Path) -> Result<Value, String> {
         headline["final_phases"] = json!(final_phases);
         figures.extend(["fig6_phases_early", "fig7_phases_final"]);
     } else {
-        if has_models {
-            line_chart(
-                &figs.join("fig8_world_model_mse.svg"),
-                "Fig. 8 — world-model MSE (distance and angle)",
-                "MSE",
-                &[("world model", xy(&mse), BLUE)],
-                true,
-            )?;
-            figures.push("fig8_world_model_mse");
-        }
         let tr = Table::read(&dir.join("trajectory.csv"))?;
         let (ti, tx, ty) = (tr.num("iteration")?, tr.num("x")?, tr.num("y")?);
         let mut traj: BTreeMap<u64, Vec<(f64, f64)>> = BTreeMap::new();

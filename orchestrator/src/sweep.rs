@@ -113,9 +113,10 @@ pub fn sweep(o: &SweepOptions) -> Result<String, String> {
         let dir = mode_dir(m);
         let dirs: Vec<PathBuf> = o.seeds.iter().map(|s| dir.join(format!("seed-{s}"))).collect();
         let failed: Vec<u64> = failures.iter().filter(|f| f.0 == m).map(|f| f.1).collect();
-        out += &aggregate(o, &dir, &dirs, &failed)?;
+        let (md, curves) = aggregate(o, &dir, &dirs, &failed)?;
+        out += &md;
         out.push('\n');
-        per_mode.push((m.unwrap_or_default(), dirs));
+        per_mode.push((m.unwrap_or_default(), curves));
     }
     if !o.modes.is_empty() {
         out += &compare_modes(o, &per_mode)?;
@@ -123,8 +124,9 @@ pub fn sweep(o: &SweepOptions) -> Result<String, String> {
     Ok(out)
 }
 
-/// The modes against real iterations: `modes.md` and `modes_efficiency.svg`.
-fn compare_modes(o: &SweepOptions, per_mode: &[(Mode, Vec<PathBuf>)]) -> Result<String, String> {
+/// The modes against real iterations: `modes.md`, `modes_efficiency.svg`, `modes_applied.svg`.
+/// `per_mode`: each mode's efficiency per iteration, one curve per seed.
+fn compare_modes(o: &SweepOptions, per_mode: &[(Mode, Vec<Vec<f64>>)]) -> Result<String, String> {
     let palette = [RGBColor(200, 30, 30), RGBColor(30, 60, 200), RGBColor(120, 120, 120), RGBColor(30, 150, 60)];
     let mut series = Vec::new();
     let mut applied = Vec::new();
@@ -133,12 +135,7 @@ fn compare_modes(o: &SweepOptions, per_mode: &[(Mode, Vec<PathBuf>)]) -> Result<
         o.seeds
     );
     let mut medians = Vec::new();
-    for (i, (mode, dirs)) in per_mode.iter().enumerate() {
-        let effs: Vec<Vec<f64>> = dirs
-            .iter()
-            .filter_map(|d| Table::read(&d.join("iterations.csv")).ok())
-            .filter_map(|t| t.num("efficiency").ok())
-            .collect();
+    for (i, (mode, effs)) in per_mode.iter().enumerate() {
         let firsts: Vec<Option<u64>> = effs.iter().map(|e| first_reaching(e, 0.9)).collect();
         let settled: Vec<Option<u64>> =
             effs.iter().map(|e| settled_at(&e.iter().map(|&x| x as f32).collect::<Vec<_>>(), 0.9, 20)).collect();
@@ -146,7 +143,7 @@ fn compare_modes(o: &SweepOptions, per_mode: &[(Mode, Vec<PathBuf>)]) -> Result<
         let n = bests.iter().map(Vec::len).max().unwrap_or(0);
         series.push((mode.name(), across_seeds(&bests, 0.5), palette[i % palette.len()]));
         // What the robot did: the sliding median of 20 of its episodes, median over seeds.
-        applied.push((mode.name(), across_seeds(&sliding_medians(&effs), 0.5), palette[i % palette.len()]));
+        applied.push((mode.name(), across_seeds(&sliding_medians(effs), 0.5), palette[i % palette.len()]));
         let mut life_medians: Vec<f64> = effs.iter().map(|e| quantile(&mut e.clone(), 0.5)).collect();
         // Seeds that never got there count as beyond the life (the median is then a bound).
         let beyond =
@@ -258,7 +255,7 @@ fn aggregate(
     out_dir: &std::path::Path,
     dirs: &[PathBuf],
     failures: &[u64],
-) -> Result<String, String> {
+) -> Result<(String, Vec<Vec<f64>>), String> {
     let mut per_seed = Vec::new();
     let mut curves: Vec<Vec<f64>> = Vec::new();
     let mut mses: Vec<Vec<f64>> = Vec::new();
@@ -422,7 +419,7 @@ fn aggregate(
             .unwrap_or_default(),
     )
     .map_err(|e| format!("cannot write sweep.json: {e}"))?;
-    Ok(md + &format!("\nsweep in {}", out_dir.display()))
+    Ok((md + &format!("\nsweep in {}", out_dir.display()), curves))
 }
 
 #[cfg(test)]

@@ -61,6 +61,10 @@ impl GeneRange {
     pub fn width(&self) -> f32 {
         self.max - self.min
     }
+    /// `v` moved by a Gaussian of deviation `sd`, then brought into the range.
+    pub fn nudge(&self, v: f32, sd: f32, rng: &mut impl Rng) -> f32 {
+        self.confine(v + sd * standard_normal(rng))
+    }
     /// `v` brought into the range: wrapped if circular, clamped otherwise.
     pub fn confine(&self, v: f32) -> f32 {
         if self.wrap {

@@ -26,6 +26,16 @@ pub enum Objective {
     Maximise,
 }
 
+impl Objective {
+    /// +1 when larger internal states are better, −1 when smaller are: fitness = sign × I.
+    pub fn sign(self) -> f32 {
+        match self {
+            Objective::Minimise => -1.0,
+            Objective::Maximise => 1.0,
+        }
+    }
+}
+
 impl Task {
     pub fn name(self) -> &'static str {
         match self {

@@ -11,9 +11,9 @@
 //!   a Gaussian of `strategy.mutation_sigma` × the gene range, kept if it does better.
 
 use mdb_shared::config::{Config, Mode};
-use mdb_shared::ga::{standard_normal, GeneRange, Population};
+use mdb_shared::ga::{GeneRange, Population};
 use mdb_shared::stm::StoredPair;
-use mdb_shared::task::{Objective, Task};
+use mdb_shared::task::Task;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -45,13 +45,6 @@ impl DirectState {
     }
 }
 
-fn sign(task: Task) -> f32 {
-    match task.objective() {
-        Objective::Minimise => -1.0,
-        Objective::Maximise => 1.0,
-    }
-}
-
 /// The strategy to try in real iteration `k`.
 pub fn propose(mode: Mode, task: Task, sigma: f32, pop: &mut Population, st: &mut DirectState, k: u64) -> Vec<f32> {
     let range: GeneRange = task.gene_range();
@@ -69,10 +62,8 @@ pub fn propose(mode: Mode, task: Task, sigma: f32, pop: &mut Population, st: &mu
         }
         Mode::HillClimb if st.best.is_some() => {
             let parent = st.best.as_ref().map(|b| b.0.clone()).unwrap_or_default();
-            let genes = parent
-                .iter()
-                .map(|g| range.confine(g + sigma * range.width() * standard_normal(&mut st.rng)))
-                .collect();
+            let sd = sigma * range.width();
+            let genes = parent.iter().map(|g| range.nudge(*g, sd, &mut st.rng)).collect();
             (genes, None)
         }
         _ => ((0..n).map(|_| st.rng.random_range(range.min..range.max)).collect(), None),
@@ -90,7 +81,7 @@ pub fn observe(task: Task, pop: &mut Population, st: &mut DirectState, pair: &St
     }
     st.scored = pair.iteration;
     if !stale {
-        let f = sign(task) * pair.internal_state;
+        let f = task.objective().sign() * pair.internal_state;
         if let Some(i) = trial.individual {
             pop.set_fitness(i, f);
         }
@@ -103,7 +94,7 @@ pub fn observe(task: Task, pop: &mut Population, st: &mut DirectState, pair: &St
 
 /// The internal state of the best strategy met so far (what a baseline "predicts").
 pub fn best_internal_state(task: Task, st: &DirectState) -> f32 {
-    st.best.as_ref().map_or(0.0, |b| sign(task) * b.1)
+    st.best.as_ref().map_or(0.0, |b| task.objective().sign() * b.1)
 }
 
 #[cfg(test)]

@@ -15,7 +15,7 @@ use mdb_shared::messages::{CurrentModel, CurrentStrategy, ModelForm, ModelKind, 
 use mdb_shared::nn::{BatchEvaluator, Topology};
 use mdb_shared::node::Shell;
 use mdb_shared::stm::StoredPair;
-use mdb_shared::task::{Codec, Objective, Task};
+use mdb_shared::task::{Codec, Task};
 use mdb_shared::transport::{topics, Role, Wake};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -59,11 +59,9 @@ pub struct StrategyEvolverState {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Explore {
     pub rng: rand_chacha::ChaCha8Rng,
-    /// The last real outcome seen (iteration, internal state).
-    pub outcome: Option<(u64, f32)>,
-    /// The last `fallback_window` strategies applied and their real internal states.
-    #[serde(default)]
-    pub recent: Vec<(Vec<f32>, f32)>,
+    /// The last `fallback_window` strategies applied: (iteration, genes, real internal
+    /// state), the newest last.
+    pub recent: Vec<(u64, Vec<f32>, f32)>,
 }
 
 /// A [`CurrentStrategy`] as kept in a checkpoint.
@@ -245,7 +243,6 @@ impl StrategyEvolver {
         let on = cfg.strategy.explore_sigma > 0.0 || cfg.strategy.fallback_surprise > 0.0;
         let explore = (cfg.mode.uses_models() && on).then(|| Explore {
             rng: rand::SeedableRng::seed_from_u64(cfg.seed ^ 0x0045_5850_4c4f_5245),
-            outcome: None,
             recent: Vec::new(),
         });
         Self {
@@ -290,6 +287,12 @@ impl StrategyEvolver {
         self.state.direct.as_ref().map_or(0, |d| d.scored)
     }
 
+    /// Whether pairs matter to this evolver: a baseline's scores, or the outcomes the
+    /// mechanism explores on. The paper's mechanism ignores them.
+    pub fn observes_pairs(&self) -> bool {
+        self.state.direct.is_some() || self.state.explore.is_some()
+    }
+
     /// A baseline scores its last trial with pair `p`; the mechanism, when it explores on
     /// surprise, remembers the outcome.
     pub fn observe(&mut self, p: &StoredPair, stale: bool) {
@@ -297,9 +300,8 @@ impl StrategyEvolver {
             direct::observe(self.task, &mut self.state.population, d, p, stale);
         }
         if let Some(x) = &mut self.state.explore {
-            if x.outcome.is_none_or(|o| p.iteration > o.0) {
-                x.outcome = Some((p.iteration, p.internal_state));
-                x.recent.push((p.genes.clone(), p.internal_state));
+            if x.recent.last().is_none_or(|r| p.iteration > r.0) {
+                x.recent.push((p.iteration, p.genes.clone(), p.internal_state));
                 if x.recent.len() > self.fallback_window {
                     x.recent.remove(0);
                 }
@@ -309,8 +311,8 @@ impl StrategyEvolver {
 
     /// How wrong the models were about the strategy of iteration `k - 1` (0 if unknown).
     fn surprise(&self, k: u64) -> f32 {
-        let Some((it, real)) = self.state.explore.as_ref().and_then(|x| x.outcome) else { return 0.0 };
-        match self.state.last.iter().find(|s| s.iteration == it) {
+        let Some((it, _, real)) = self.state.explore.as_ref().and_then(|x| x.recent.last()) else { return 0.0 };
+        match self.state.last.iter().find(|s| s.iteration == *it) {
             Some(s) if it + 1 == k => (real - s.predicted).abs().min(1.0),
             _ => 0.0,
         }
@@ -331,10 +333,7 @@ impl StrategyEvolver {
             self.state.iteration = iteration;
             return Ok(CurrentStrategy::new(iteration, &genes, direct::best_internal_state(self.task, d), 0, 0));
         }
-        let sign = match self.task.objective() {
-            Objective::Minimise => -1.0,
-            Objective::Maximise => 1.0,
-        };
+        let sign = self.task.objective().sign();
         let (pop, venv) = (&mut self.state.population, &mut self.venv);
         let n = pop.len();
         let mut evaluate = |pop: &mut Population| -> Result<(), String> {
@@ -360,21 +359,19 @@ impl StrategyEvolver {
         if let Some(x) = self.state.explore.as_mut().filter(|_| surprise > 0.0) {
             // A hill-climbing step from the best recent real outcome, or the models' best
             // moved in proportion to the surprise.
-            let parent = x.recent.iter().max_by(|a, b| (sign * a.1).total_cmp(&(sign * b.1))).map(|r| r.0.clone());
+            let parent = x.recent.iter().max_by(|a, b| (sign * a.2).total_cmp(&(sign * b.2))).map(|r| r.1.clone());
             let (from, sd) = match parent {
                 Some(p) if fallback => (p, self.sigma * range.width()),
                 _ => (genes, self.explore_sigma * range.width() * surprise),
             };
-            genes = from.iter().map(|g| range.confine(g + sd * mdb_shared::ga::standard_normal(&mut x.rng))).collect();
+            genes = from.iter().map(|g| range.nudge(*g, sd, &mut x.rng)).collect();
             predicted = self.venv.predict(perception, &genes, 1)?[0];
         }
         self.state.iteration = iteration;
         let (w, i) = self.model_iterations();
         Ok(CurrentStrategy::new(iteration, &genes, predicted, w.unwrap_or(0), i.unwrap_or(0)))
     }
-}
 
-impl StrategyEvolver {
     /// Keeps `s` among the last two strategies and saves the state, before `s` is sent.
     fn remember_and_save(&mut self, s: &CurrentStrategy, ckpt: Option<&Path>) -> Result<(), String> {
         self.state.last.push(SavedStrategy::of(s));
@@ -401,14 +398,14 @@ pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Re
     let out = shell.ep.publisher(&topics::STRATEGY).map_err(e)?;
     let mut core = StrategyEvolver::new(cfg);
     let ckpt = run_dir.map(|d| checkpoint::path(d, Role::StrategyEvolver));
-    if let Some(path) = &ckpt {
-        if let Some(dir) = path.parent() {
-            std::fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
+    if let (Some(dir), Some(path)) = (run_dir, &ckpt) {
+        if let Some(parent) = path.parent() {
+            std::fs::create_dir_all(parent).map_err(|e| format!("cannot create {}: {e}", parent.display()))?;
         }
         if let Some(state) = checkpoint::load::<StrategyEvolverState>(path, CHECKPOINT).map_err(|e| e.to_string())? {
             core.restore(state).map_err(|e| format!("checkpoint {}: {e}", path.display()))?;
         }
-        if let Some(dir) = run_dir {
+        if core.observes_pairs() {
             // A baseline killed between a trial and its score finds the score in the log (and
             // so does the mechanism the outcome it explores on).
             for p in checkpoint::read_pairs(&checkpoint::pairs_log(dir)).map_err(|e| e.to_string())? {
@@ -438,8 +435,9 @@ pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Re
                 eprintln!("strategy-evolver: dropped a model: {err}");
             }
         }
-        for p in pairs.drain().map_err(e)? {
-            core.observe(&StoredPair::from(&p), p.stale == 1);
+        let observes = core.observes_pairs();
+        for p in pairs.drain().map_err(e)?.iter().filter(|_| observes) {
+            core.observe(&StoredPair::from(p), p.stale == 1);
         }
         for p in perceptions.drain().map_err(e)? {
             if p.iteration > core.state.iteration {
