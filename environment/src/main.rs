@@ -265,7 +265,8 @@ fn run_landscape(a: Landscape) -> Result<(), String> {
     let sets = landscape::phase_sets(a.samples, a.seed);
     let t0 = Instant::now();
     let all = landscape::evaluate(&cfg, a.at, &sets, a.jobs);
-    let changes: Vec<String> = cfg.events.iter().filter(|e| e.at <= a.at).map(|e| e.label()).collect();
+    let changes: Vec<String> =
+        cfg.events.iter().filter(|e| e.at <= a.at && e.kind.changes_world()).map(|e| e.label()).collect();
     if !changes.is_empty() {
         println!("robot of iteration {}: {}", a.at, changes.join(", "));
     }

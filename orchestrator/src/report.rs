@@ -272,7 +272,11 @@ pub fn report(dir: &Path) -> Result<Value, String> {
     let mode = cfg.as_ref().map_or(Mode::Mdb, |c| c.mode);
     let events = cfg.as_ref().map(|c| c.events.clone()).unwrap_or_default();
     let marks: Vec<(f64, String)> = events.iter().map(|e| (e.at as f64, e.label())).collect();
-    let adaptations: Vec<_> = events.iter().filter_map(|e| adaptation(&eff, e.at, &e.label(), None)).collect();
+    let adaptations: Vec<_> = events
+        .iter()
+        .filter(|e| e.kind.changes_world())
+        .filter_map(|e| adaptation(&eff, e.at, &e.label(), None))
+        .collect();
     let has_models = mse.iter().any(|m| m.is_finite());
     let mut headline = json!({
         "iterations": n,

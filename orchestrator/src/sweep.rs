@@ -239,7 +239,7 @@ fn damaged_optima(dir: &std::path::Path, cfg: &Config) -> Vec<Option<f64>> {
         .events
         .iter()
         .map(|e| {
-            (cfg.task == mdb_shared::task::Task::Walk).then(|| {
+            (cfg.task == mdb_shared::task::Task::Walk && e.kind.changes_world()).then(|| {
                 let sets = mdb_environment::landscape::phase_sets(200, 1);
                 let all = mdb_environment::landscape::evaluate(cfg, e.at, &sets, 2);
                 all.iter().map(|s| s.efficiency as f64).fold(f64::NEG_INFINITY, f64::max)
@@ -364,7 +364,7 @@ fn aggregate(
             "\n## Adaptation to the scheduled events\n\nTarget: 80 % of the lower of the median efficiency of the 20 iterations before the event and the changed robot's best (landscape of 237 gaits); recovered when the median of the last 5 iterations is back at the target.\n\n| seed | event | before | dip | changed robot's best | target | recovered after (iterations) |\n|---|---|---|---|---|---|---|"
         );
         for (seed, c) in o.seeds.iter().zip(&curves) {
-            for (e, opt) in cfg.events.iter().zip(&optima) {
+            for (e, opt) in cfg.events.iter().zip(&optima).filter(|(e, _)| e.kind.changes_world()) {
                 if let Some(a) = adaptation(c, e.at, &e.label(), *opt) {
                     let _ = writeln!(
                         md,
@@ -381,7 +381,7 @@ fn aggregate(
                 }
             }
         }
-        for e in &cfg.events {
+        for e in cfg.events.iter().filter(|e| e.kind.changes_world()) {
             let within: Vec<&Value> = recoveries
                 .iter()
                 .filter(|r| r["adaptation"]["at"] == e.at && r["adaptation"]["event"] == e.label())

@@ -3,7 +3,7 @@
 //! silent; a file only needs to say what differs. Every value is range-checked and an error
 //! names the file, the field, the value and what is allowed.
 
-use crate::events::Event;
+use crate::events::{Event, EventKind};
 use crate::ga::{Crossover, GaParams};
 use crate::task::{Codec, GeneInputs, Task};
 use serde::{Deserialize, Serialize};
@@ -559,6 +559,12 @@ impl Config {
         for (i, ev) in self.events.iter().enumerate() {
             if let Err((field, value, allowed)) = ev.check(i, self.iterations, self.task == Task::Walk) {
                 c.fail(&field, value, allowed);
+            } else if !ev.kind.changes_world() && !self.mode.uses_models() {
+                c.fail(
+                    &format!("events[{i}].kind"),
+                    format!("\"{}\"", ev.kind.name()),
+                    format!("a kind of the models' memory: mode {} has no models", self.mode.name()),
+                );
             }
         }
         match c.first {
@@ -579,7 +585,8 @@ impl Config {
             same: self.stm_same_action,
             differ: self.stm_contradiction,
         });
-        crate::stm::ShortTermMemory::forgetting(self.stm_capacity, rule)
+        let clear_at = self.events.iter().filter(|e| e.kind == EventKind::ClearMemory).map(|e| e.at).collect();
+        crate::stm::ShortTermMemory::forgetting(self.stm_capacity, rule, clear_at)
     }
 
     /// The world model's layer sizes: sensed values and genes in, sensed values out.
@@ -721,5 +728,14 @@ mod tests {
         let e = Config::from_toml_str("[[events]]\nat = 4\nkind = \"friction\"\nvalue = 0.5\nlegg = 1\n", None)
             .unwrap_err();
         assert!(e.to_string().contains("legg"), "{e}");
+        let clear = "[[events]]\nat = 150\nkind = \"clear-memory\"\n";
+        let c = Config::from_toml_str(clear, None).unwrap();
+        let mut stm = c.new_stm();
+        for k in [149, 150] {
+            stm.push(&crate::messages::ActionPerceptionPair::new(k, &[1.0], &[0.0; 6], &[0.5], 0.5, false));
+        }
+        assert_eq!(stm.len(), 1, "the memory was emptied before pair 150");
+        let e = Config::from_toml_str(&format!("mode = \"random\"\n{clear}"), None).unwrap_err();
+        assert!(e.field == "events[0].kind" && e.to_string().contains("no models"), "{e}");
     }
 }

@@ -20,6 +20,11 @@
 //! accumulate: the world of iteration k is the configured world changed by every event with
 //! `at <= k`, in file order. So the world of any iteration is a pure function of the config,
 //! which is what lets a restarted environment resume in the right world.
+//!
+//! One kind changes the mechanism instead of the world, for experiments on memory:
+//! `clear-memory` empties the model evolvers' short-term memories just before pair `at`
+//! enters them (their populations, the model memories, stay). Scheduled at the iteration of
+//! a change of the world, it is what an ideal detector of that change could do at most.
 
 use serde::{Deserialize, Serialize};
 
@@ -34,6 +39,7 @@ pub enum EventKind {
     WeakMotor,
     Friction,
     ConeDistance,
+    ClearMemory,
 }
 
 impl EventKind {
@@ -44,7 +50,12 @@ impl EventKind {
             EventKind::WeakMotor => "weak-motor",
             EventKind::Friction => "friction",
             EventKind::ConeDistance => "cone-distance",
+            EventKind::ClearMemory => "clear-memory",
         }
+    }
+    /// False for the kinds that change the mechanism, not the robot or its world.
+    pub fn changes_world(self) -> bool {
+        self != EventKind::ClearMemory
     }
     fn needs_leg(self) -> bool {
         matches!(self, EventKind::LockLeg | EventKind::RemoveLeg | EventKind::WeakMotor)
@@ -226,5 +237,9 @@ mod tests {
         let e = ev(10, EventKind::ConeDistance, None, Some(1.5)).check(0, 300, false).unwrap_err();
         assert!(e.2.contains("walk"), "{e:?}");
         assert!(ev(10, EventKind::ConeDistance, None, Some(1.5)).check(0, 300, true).is_ok());
+        let e = ev(10, EventKind::ClearMemory, Some("L1"), None).check(0, 300, true).unwrap_err();
+        assert!(e.2.contains("no leg"), "{e:?}");
+        assert!(ev(10, EventKind::ClearMemory, None, None).check(0, 300, false).is_ok());
+        assert!(Conditions::at(&[ev(1, EventKind::ClearMemory, None, None)], 5).intact(), "not a change of the world");
     }
 }

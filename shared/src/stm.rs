@@ -14,6 +14,9 @@ pub struct ShortTermMemory {
     /// Beyond the paper: also forget the older pairs the newest one contradicts.
     #[serde(default)]
     forget: Option<Contradiction>,
+    /// The iterations whose pair finds the memory emptied first (`clear-memory` events).
+    #[serde(default)]
+    clear_at: Vec<u64>,
 }
 
 /// When a new pair contradicts an older one (beyond the paper; `stm_forget = "contradicted"`):
@@ -89,17 +92,21 @@ impl StoredPair {
 impl ShortTermMemory {
     pub fn new(capacity: usize) -> Self {
         assert!(capacity > 0, "a short-term memory needs room for at least one pair");
-        Self { capacity, pairs: VecDeque::with_capacity(capacity), forget: None }
+        Self { capacity, pairs: VecDeque::with_capacity(capacity), forget: None, clear_at: Vec::new() }
     }
-    /// A memory that also forgets the pairs a newer one contradicts.
-    pub fn forgetting(capacity: usize, rule: Option<Contradiction>) -> Self {
-        Self { forget: rule, ..Self::new(capacity) }
+    /// A memory that also forgets the pairs a newer one contradicts, and everything before
+    /// the pairs of the iterations `clear_at`.
+    pub fn forgetting(capacity: usize, rule: Option<Contradiction>, clear_at: Vec<u64>) -> Self {
+        Self { forget: rule, clear_at, ..Self::new(capacity) }
     }
     /// Adds the newest pair, forgetting the oldest when full (and, with a contradiction
     /// rule, every older pair the new one contradicts). Returns how many pairs were
     /// forgotten by contradiction.
     pub fn push(&mut self, pair: &ActionPerceptionPair) -> usize {
         let new = StoredPair::from(pair);
+        if self.clear_at.contains(&new.iteration) {
+            self.pairs.clear();
+        }
         let before = self.pairs.len();
         if let Some(rule) = self.forget {
             self.pairs.retain(|old| !rule.contradicts(old, &new));
@@ -148,10 +155,20 @@ mod tests {
     }
 
     #[test]
+    fn a_clear_memory_event_empties_it_before_its_pair_only() {
+        let mut stm = ShortTermMemory::forgetting(40, None, vec![5]);
+        for k in 1..=9u64 {
+            stm.push(&ActionPerceptionPair::new(k, &[1.0], &[k as f32], &[0.5], 0.5, false));
+        }
+        let its: Vec<u64> = stm.iter().map(|p| p.iteration).collect();
+        assert_eq!(its, (5..=9).collect::<Vec<_>>(), "pairs 1-4 forgotten, the later ones kept");
+    }
+
+    #[test]
     fn a_contradicting_pair_replaces_the_same_action_and_nothing_else() {
         use std::f32::consts::PI;
         let rule = Contradiction { task: Task::Walk, same: 0.05, differ: 0.05 };
-        let mut stm = ShortTermMemory::forgetting(40, Some(rule));
+        let mut stm = ShortTermMemory::forgetting(40, Some(rule), Vec::new());
         let tripod = [0.0, PI, 0.0, PI, 0.0, PI];
         // The same gait written with a phase at 2π − 0.01: the same action around the circle.
         let wrapped = [6.27, PI, 0.0, PI, 0.0, PI];
