@@ -95,6 +95,11 @@ pub fn line_chart(path: &Path, title: &str, y_label: &str, series: &[Series], lo
     line_chart_marked(path, title, y_label, series, log_y, &[])
 }
 
+/// The scheduled events of an experiment as marks for [`line_chart_marked`].
+pub fn event_marks(cfg: &Config) -> Vec<(f64, String)> {
+    cfg.events.iter().map(|e| (e.at as f64, e.label())).collect()
+}
+
 /// [`line_chart`] with labelled vertical marks (scheduled events) at the given iterations.
 pub fn line_chart_marked(
     path: &Path,
@@ -120,8 +125,20 @@ pub fn line_chart_marked(
     let chart = builder.caption(title, ("sans-serif", 20)).margin(12).x_label_area_size(40).y_label_area_size(70);
     if log_y {
         lo = lo.max(1e-9);
-        let mut c = chart.build_cartesian_2d(0f64..x_max, (lo * 0.8..hi * 1.25).log_scale()).map_err(err)?;
-        c.configure_mesh().x_desc("iteration").y_desc(y_label).draw().map_err(err)?;
+        let (y0, y1) = (lo * 0.8, hi * 1.25);
+        let mut c = chart.build_cartesian_2d(0f64..x_max, (y0..y1).log_scale()).map_err(err)?;
+        c.configure_mesh()
+            .x_desc("iteration")
+            .y_desc(y_label)
+            .y_label_formatter(&|v| format!("{v:.0e}"))
+            .draw()
+            .map_err(err)?;
+        for (x, label) in marks {
+            c.draw_series(std::iter::once(PathElement::new(vec![(*x, y0), (*x, y1)], BLACK.stroke_width(2))))
+                .map_err(err)?;
+            c.draw_series(std::iter::once(Text::new(format!(" {label}"), (*x, hi), ("sans-serif", 14))))
+                .map_err(err)?;
+        }
         for (name, s, color) in series {
             let data: Vec<(f64, f64)> = s.iter().copied().filter(|p| p.1.is_finite() && p.1 > 0.0).collect();
             c.draw_series(LineSeries::new(data, color))
@@ -271,7 +288,7 @@ pub fn report(dir: &Path) -> Result<Value, String> {
     let cfg = Config::load(&dir.join("config.toml")).ok();
     let mode = cfg.as_ref().map_or(Mode::Mdb, |c| c.mode);
     let events = cfg.as_ref().map(|c| c.events.clone()).unwrap_or_default();
-    let marks: Vec<(f64, String)> = events.iter().map(|e| (e.at as f64, e.label())).collect();
+    let marks = cfg.as_ref().map(event_marks).unwrap_or_default();
     let adaptations: Vec<_> = events
         .iter()
         .filter(|e| e.kind.changes_world())
@@ -308,7 +325,8 @@ pub fn report(dir: &Path) -> Result<Value, String> {
         } else {
             ("fig8_world_model_mse", "Fig. 8 — world-model MSE (distance and angle)", "MSE")
         };
-        line_chart(&figs.join(format!("{fig}.svg")), title, unit, &[("world model", xy(&mse), BLUE)], true)?;
+        let series = [("world model", xy(&mse), BLUE)];
+        line_chart_marked(&figs.join(format!("{fig}.svg")), title, unit, &series, true, &marks)?;
         figures.push(fig);
     }
     if walk {

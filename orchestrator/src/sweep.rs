@@ -2,9 +2,9 @@
 //! as median with interquartile band, the iteration each seed settled at, the final gait
 //! class per seed, and `sweep.md` beside the paper's numbers.
 
-use crate::adapt::{adaptation, best_so_far, first_reaching};
+use crate::adapt::{adaptation, best_so_far, first_reaching, Adaptation};
 use crate::record::settled_at;
-use crate::report::{line_chart, line_chart_marked, png_beside, Table};
+use crate::report::{event_marks, line_chart_marked, png_beside, Table};
 use mdb_shared::config::{Config, Mode};
 use plotters::style::RGBColor;
 use serde_json::{json, Value};
@@ -119,14 +119,16 @@ pub fn sweep(o: &SweepOptions) -> Result<String, String> {
         per_mode.push((m.unwrap_or_default(), curves));
     }
     if !o.modes.is_empty() {
-        out += &compare_modes(o, &per_mode)?;
+        let cfg = lives.first().and_then(|l| Config::load(&l.2.join("config.toml")).ok());
+        out += &compare_modes(o, &per_mode, cfg.as_ref())?;
     }
     Ok(out)
 }
 
 /// The modes against real iterations: `modes.md`, `modes_efficiency.svg`, `modes_applied.svg`.
 /// `per_mode`: each mode's efficiency per iteration, one curve per seed.
-fn compare_modes(o: &SweepOptions, per_mode: &[(Mode, Vec<Vec<f64>>)]) -> Result<String, String> {
+/// `cfg`: the experiment of the lives (their scheduled events are marked and measured).
+fn compare_modes(o: &SweepOptions, per_mode: &[(Mode, Vec<Vec<f64>>)], cfg: Option<&Config>) -> Result<String, String> {
     let palette = [RGBColor(200, 30, 30), RGBColor(30, 60, 200), RGBColor(120, 120, 120), RGBColor(30, 150, 60)];
     let mut series = Vec::new();
     let mut applied = Vec::new();
@@ -183,19 +185,33 @@ fn compare_modes(o: &SweepOptions, per_mode: &[(Mode, Vec<Vec<f64>>)]) -> Result
             }
         );
     }
-    line_chart(
+    if let Some(cfg) = cfg.filter(|c| c.events.iter().any(|e| e.kind.changes_world())) {
+        let _ = writeln!(
+            md,
+            "\nAdaptation to the scheduled changes (each mode's target: 80 % of the lower of its own median of the 20 iterations before and the changed robot's best; see each mode's sweep.md):\n\n| mode | event | recovery |\n|---|---|---|"
+        );
+        for (mode, effs) in per_mode {
+            for (e, v) in adaptations(&o.dir, cfg, &o.seeds, effs) {
+                let _ = writeln!(md, "| {} | {} at {} | {} |", mode.name(), e.label(), e.at, recovery(&v));
+            }
+        }
+    }
+    let marks = cfg.map(event_marks).unwrap_or_default();
+    line_chart_marked(
         &o.dir.join("modes_efficiency.svg"),
         "Best efficiency so far against real iterations: median over seeds",
         "efficiency",
         &series,
         false,
+        &marks,
     )?;
-    line_chart(
+    line_chart_marked(
         &o.dir.join("modes_applied.svg"),
         "Efficiency of the applied strategies (sliding median of 20): median over seeds",
         "efficiency",
         &applied,
         false,
+        &marks,
     )?;
     let _ = writeln!(md, "\n![modes](modes_efficiency.svg)\n\n![applied](modes_applied.svg)");
     std::fs::write(o.dir.join("modes.md"), &md).map_err(|e| format!("cannot write modes.md: {e}"))?;
@@ -250,6 +266,41 @@ fn damaged_optima(dir: &std::path::Path, cfg: &Config) -> Vec<Option<f64>> {
     v
 }
 
+/// Within how many iterations of an event a seed must recover to count (the measure).
+const RECOVERY_LIMIT: u64 = 20;
+
+/// The adaptation of each seed's curve to each scheduled change of the world, against the
+/// changed robot's best from the landscape.
+fn adaptations<'a>(
+    dir: &std::path::Path,
+    cfg: &'a Config,
+    seeds: &[u64],
+    curves: &[Vec<f64>],
+) -> Vec<(&'a mdb_shared::events::Event, Vec<(u64, Adaptation)>)> {
+    let optima = damaged_optima(dir, cfg);
+    cfg.events
+        .iter()
+        .zip(optima)
+        .filter(|(e, _)| e.kind.changes_world())
+        .map(|(e, opt)| {
+            let v = seeds.iter().zip(curves).filter_map(|(s, c)| Some((*s, adaptation(c, e.at, &e.label(), opt)?)));
+            (e, v.collect())
+        })
+        .collect()
+}
+
+/// "recovered within 20 iterations in 5 of 10 seeds; median 24 iterations"
+fn recovery(v: &[(u64, Adaptation)]) -> String {
+    let ok = v.iter().filter(|(_, a)| a.recovered_after.is_some_and(|x| x <= RECOVERY_LIMIT)).count();
+    let mut after: Vec<f64> = v.iter().map(|(_, a)| a.recovered_after.map_or(f64::INFINITY, |x| x as f64)).collect();
+    let med = quantile(&mut after, 0.5);
+    format!(
+        "recovered within {RECOVERY_LIMIT} iterations in {ok} of {} seeds; median {}",
+        v.len(),
+        if med.is_finite() { format!("{med:.0} iterations") } else { "never".into() }
+    )
+}
+
 fn aggregate(
     o: &SweepOptions,
     out_dir: &std::path::Path,
@@ -284,8 +335,7 @@ fn aggregate(
     let sm = sliding_medians(&curves);
     let (blue, grey) = (RGBColor(30, 60, 200), RGBColor(150, 150, 200));
     let cfg = dirs.iter().find_map(|d| Config::load(&d.join("config.toml")).ok());
-    let marks: Vec<(f64, String)> =
-        cfg.iter().flat_map(|c| c.events.iter().map(|e| (e.at as f64, e.label()))).collect();
+    let marks = cfg.as_ref().map(event_marks).unwrap_or_default();
     line_chart_marked(
         &out_dir.join("efficiency.svg"),
         "Efficiency over seeds (sliding median of 20): median and interquartile band",
@@ -297,12 +347,13 @@ fn aggregate(
     // The baselines have no world model.
     let has_models = mses.iter().flatten().any(|m| m.is_finite());
     if has_models {
-        line_chart(
+        line_chart_marked(
             &out_dir.join("world_model_mse.svg"),
             "World-model MSE over seeds: median and interquartile band",
             "MSE",
             &[("q1", band(&mses, 0.25), grey), ("median", band(&mses, 0.5), blue), ("q3", band(&mses, 0.75), grey)],
             true,
+            &marks,
         )?;
     }
     let settled: Vec<f64> = per_seed.iter().filter_map(|s| s["settled_at"].as_f64()).collect();
@@ -358,47 +409,27 @@ fn aggregate(
     }
     let mut recoveries = Vec::new();
     if let Some(cfg) = cfg.filter(|c| !c.events.is_empty()) {
-        let optima = damaged_optima(&o.dir, &cfg);
         let _ = writeln!(
             md,
             "\n## Adaptation to the scheduled events\n\nTarget: 80 % of the lower of the median efficiency of the 20 iterations before the event and the changed robot's best (landscape of 237 gaits); recovered when the median of the last 5 iterations is back at the target.\n\n| seed | event | before | dip | changed robot's best | target | recovered after (iterations) |\n|---|---|---|---|---|---|---|"
         );
-        for (seed, c) in o.seeds.iter().zip(&curves) {
-            for (e, opt) in cfg.events.iter().zip(&optima).filter(|(e, _)| e.kind.changes_world()) {
-                if let Some(a) = adaptation(c, e.at, &e.label(), *opt) {
-                    let _ = writeln!(
-                        md,
-                        "| {seed} | {} at {} | {:.3} | {:.3} | {} | {:.3} | {} |",
-                        a.event,
-                        a.at,
-                        a.before,
-                        a.dip,
-                        a.optimum.map_or("-".into(), |v| format!("{v:.3}")),
-                        a.target,
-                        a.recovered_after.map_or("never".into(), |r| r.to_string())
-                    );
-                    recoveries.push(json!({ "seed": seed, "adaptation": a }));
-                }
-            }
-        }
-        for e in cfg.events.iter().filter(|e| e.kind.changes_world()) {
-            let within: Vec<&Value> = recoveries
-                .iter()
-                .filter(|r| r["adaptation"]["at"] == e.at && r["adaptation"]["event"] == e.label())
-                .collect();
-            let ok =
-                within.iter().filter(|r| r["adaptation"]["recovered_after"].as_u64().is_some_and(|x| x <= 20)).count();
-            let mut after: Vec<f64> =
-                within.iter().map(|r| r["adaptation"]["recovered_after"].as_f64().unwrap_or(f64::INFINITY)).collect();
-            let med = quantile(&mut after, 0.5);
+        let per_event = adaptations(&o.dir, &cfg, &o.seeds, &curves);
+        for (seed, a) in per_event.iter().flat_map(|(_, v)| v) {
             let _ = writeln!(
                 md,
-                "\n**{} at {}: recovered within 20 iterations in {ok} of {} seeds; median {}.**",
-                e.label(),
-                e.at,
-                within.len(),
-                if med.is_finite() { format!("{med:.0} iterations") } else { "never".into() }
+                "| {seed} | {} at {} | {:.3} | {:.3} | {} | {:.3} | {} |",
+                a.event,
+                a.at,
+                a.before,
+                a.dip,
+                a.optimum.map_or("-".into(), |v| format!("{v:.3}")),
+                a.target,
+                a.recovered_after.map_or("never".into(), |r| r.to_string())
             );
+            recoveries.push(json!({ "seed": seed, "adaptation": a }));
+        }
+        for (e, v) in &per_event {
+            let _ = writeln!(md, "\n**{} at {}: {}.**", e.label(), e.at, recovery(v));
         }
     }
     if !failures.is_empty() {

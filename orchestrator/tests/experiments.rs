@@ -21,3 +21,14 @@ fn the_damage_file_is_the_walk_with_a_leg_locked_at_150() {
     assert_eq!((d.events[0].at, d.events[0].label()), (150, "lock-leg L2".to_string()));
     assert_eq!(Config { events: Vec::new(), ..d }, Config::paper(Task::Walk), "otherwise the paper's walk");
 }
+
+#[test]
+fn the_clear_memory_file_is_the_damage_file_with_the_memories_emptied_at_150() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../experiments");
+    let d = Config::load(&root.join("damage.toml")).unwrap();
+    let c = Config::load(&root.join("damage-clear-memory.toml")).unwrap();
+    let labels: Vec<(u64, String)> = c.events.iter().map(|e| (e.at, e.label())).collect();
+    assert_eq!(labels, vec![(150, "lock-leg L2".to_string()), (150, "clear-memory".to_string())]);
+    assert!(!c.events[1].kind.changes_world());
+    assert_eq!(Config { events: d.events.clone(), ..c }, d, "otherwise the damage experiment");
+}

@@ -1,6 +1,6 @@
 //! System tests: the real binaries, as a user runs them, over iceoryx2 shared memory.
 
-use mdb_shared::transport::run_files;
+use mdb_shared::transport::{run_files, Role};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -464,19 +464,29 @@ fn the_model_free_baseline_is_reproducible_across_transports_and_kills() {
     }
 }
 
-/// A leg locked at an iteration: the report marks it on the efficiency curve and measures the
-/// dip and the recovery.
+/// A leg locked at an iteration, and the models' memories emptied then: the report marks both
+/// on the curves and measures the dip and the recovery after the damage; the world evolver's
+/// memory holds only the pairs from then on.
 #[test]
 fn a_scheduled_damage_is_applied_marked_and_measured() {
     let run = scratch("damage");
     std::fs::create_dir_all(&run).unwrap();
     let cfg = run.join("damage.toml");
-    std::fs::write(&cfg, "iterations = 16\n[[events]]\nat = 9\nkind = \"lock-leg\"\nleg = \"R2\"\n").unwrap();
+    let events = "[[events]]\nat = 9\nkind = \"lock-leg\"\nleg = \"R2\"\n[[events]]\nat = 9\nkind = \"clear-memory\"\n";
+    std::fs::write(&cfg, format!("iterations = 16\n{events}")).unwrap();
     let life = run.join("life");
     assert_ok(&up(&life, &["--config", cfg.to_str().unwrap(), "--in-process"]));
-    let fig = std::fs::read_to_string(life.join("figures/fig5_efficiency.svg")).unwrap();
-    assert!(fig.contains("lock-leg R2"), "the event is marked on Fig. 5");
+    for fig in ["fig5_efficiency", "fig4_world_model_mse"] {
+        let svg = std::fs::read_to_string(life.join(format!("figures/{fig}.svg"))).unwrap();
+        assert!(svg.contains("lock-leg R2") && svg.contains("clear-memory"), "the events are marked on {fig}");
+    }
+    let ckpt = mdb_shared::checkpoint::path(&life, Role::WorldEvolver);
+    let state: mdb_shared::model_evolver::ModelEvolverState =
+        mdb_shared::checkpoint::load(&ckpt, "model-evolver").unwrap().expect("a world-evolver checkpoint");
+    let kept: Vec<u64> = state.stm.iter().map(|p| p.iteration).collect();
+    assert_eq!(kept, (9..=16).collect::<Vec<_>>(), "the memory was emptied before pair 9");
     let h = mdb_orchestrator_report(&life);
+    assert_eq!(h["adaptation"].as_array().map(Vec::len), Some(1), "adaptation to the damage only");
     let a = &h["adaptation"][0];
     assert_eq!((a["at"].as_u64(), a["event"].as_str()), (Some(9), Some("lock-leg R2")));
     assert!(a["before"].as_f64().is_some() && a["dip"].as_f64().is_some());
@@ -512,9 +522,11 @@ fn a_sweep_over_modes_runs_in_one_command_and_keeps_finished_lives() {
     };
     assert_ok(&sweep());
     let md = std::fs::read_to_string(agg.join("modes.md")).unwrap();
-    for row in ["| mdb |", "| hill-climb |"] {
+    for row in ["| mdb |", "| hill-climb |", "| mdb | lock-leg L2 at 5 |", "| hill-climb | lock-leg L2 at 5 |"] {
         assert!(md.contains(row), "modes.md has a row {row}:\n{md}");
     }
+    let svg = std::fs::read_to_string(agg.join("modes_applied.svg")).unwrap();
+    assert!(svg.contains("lock-leg L2"), "the event is marked on the modes' curves");
     for mode in ["mdb", "hill-climb"] {
         let (_, rows) = csv(&agg.join(mode).join("seed-2/iterations.csv"));
         assert_eq!(rows.len(), 8, "{mode}, seed 2");
