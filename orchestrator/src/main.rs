@@ -151,12 +151,17 @@ fn parse_binaries(specs: &[String]) -> Result<Vec<(Role, PathBuf)>, String> {
 
 /// What `up` prints at the end: the headline and the CPU table of the run.
 fn summary_text(s: &serde_json::Value) -> String {
+    let genes: Vec<String> = s["final_strategy"]
+        .as_array()
+        .map(|g| g.iter().map(|v| v.as_f64().map_or("?".into(), |v| format!("{v:.2}"))).collect())
+        .unwrap_or_default();
+    let class = s["final_gait_class"].as_str().map_or(String::new(), |c| format!(", gait {c}"));
     let mut out = format!(
-        "done: {} iterations in {} s, final efficiency {:.3} (median of the last 20), final strategy {}\n",
+        "done: {} iterations in {} s, final efficiency {:.3} (median of the last 20), final strategy [{}]{class}\n",
         s["iterations"],
         s["wall_seconds"],
         s["final_efficiency"].as_f64().unwrap_or(f64::NAN),
-        s["final_strategy"]
+        genes.join(", ")
     );
     if let Some(p) = s["processes"].as_object().filter(|p| !p.is_empty()) {
         let wall = s["wall_seconds"].as_f64().unwrap_or(0.0).max(1e-9);
