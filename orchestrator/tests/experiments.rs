@@ -32,3 +32,17 @@ fn the_clear_memory_file_is_the_damage_file_with_the_memories_emptied_at_150() {
     assert!(!c.events[1].kind.changes_world());
     assert_eq!(Config { events: d.events.clone(), ..c }, d, "otherwise the damage experiment");
 }
+
+#[test]
+fn the_optimism_files_are_the_walk_and_the_damage_with_bootstrap_and_optimism() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../experiments");
+    let walk = Config::load(&root.join("walk-optimism.toml")).unwrap();
+    assert_eq!((walk.world_model.bootstrap, walk.strategy.optimism, walk.strategy.optimism_surprise), (5, 1.0, 0.1));
+    let mut paper = walk.clone();
+    paper.world_model.bootstrap = 1;
+    (paper.strategy.optimism, paper.strategy.optimism_surprise) = (0.0, 0.0);
+    assert_eq!(paper, Config::paper(Task::Walk), "otherwise the paper's walk");
+    let damage = Config::load(&root.join("damage-optimism.toml")).unwrap();
+    assert_eq!(Config { events: Vec::new(), ..damage.clone() }, walk);
+    assert_eq!(damage.events, Config::load(&root.join("damage.toml")).unwrap().events);
+}

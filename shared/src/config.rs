@@ -64,6 +64,12 @@ pub struct ModelConfig {
     /// The current model sent to the strategy evolver is the mean of this many best
     /// individuals (1 = the paper: the single best).
     pub ensemble: usize,
+    /// Beyond the paper (1 = off): this many model memories evolve side by side, the first
+    /// against the whole short-term memory, each other one against its own bootstrap of it
+    /// (online bagging: every pair counts a Poisson(1) number of times in each). The
+    /// current model is the ensemble of their best, whose disagreement measures what the
+    /// models do not know (`strategy.optimism`).
+    pub bootstrap: usize,
 }
 
 impl ModelConfig {
@@ -113,6 +119,17 @@ pub struct StrategyConfig {
     pub fallback_surprise: f32,
     #[serde(default = "default_fallback_window")]
     pub fallback_window: usize,
+    /// Beyond the paper (0 = off): optimism where the models do not know. A strategy is
+    /// scored on its predicted internal state moved toward the objective by `optimism` ×
+    /// the standard deviation of the world model's members' predictions
+    /// (`world_model.bootstrap`); the prediction it is sent with is the members' mean.
+    #[serde(default)]
+    pub optimism: f32,
+    /// With `optimism` (0 = always optimistic): the optimism is scaled by the last surprise
+    /// |real − predicted| over this (at most 1), so the mechanism explores when its world
+    /// has surprised it and exploits when its models are right.
+    #[serde(default)]
+    pub optimism_surprise: f32,
 }
 
 fn default_fallback_window() -> usize {
@@ -360,6 +377,7 @@ impl Config {
             weight_limit: 5.0,
             init_range: 1.0,
             ensemble: 1,
+            bootstrap: 1,
         };
         let (wm_pop, im_kind) = match task {
             Task::Walk => (700, InternalKind::Identity),
@@ -395,6 +413,8 @@ impl Config {
                 explore_sigma: 0.0,
                 fallback_surprise: 0.0,
                 fallback_window: default_fallback_window(),
+                optimism: 0.0,
+                optimism_surprise: 0.0,
             },
             gait: GaitConfig {
                 frequency: 0.5,
@@ -488,8 +508,8 @@ impl Config {
         c.int("stm_capacity", self.stm_capacity as u64, 1, 100_000);
         c.real("stm_same_action", self.stm_same_action, 0.0, 2.0);
         c.real("stm_contradiction", self.stm_contradiction, 0.0, 100.0);
-        c.model("world_model", &self.world_model);
-        c.model("internal_model.network", &self.internal_model.network);
+        c.model("world_model", &self.world_model, &self.world_layers());
+        c.model("internal_model.network", &self.internal_model.network, &self.internal_layers());
         let s = &self.strategy;
         c.int("strategy.population", s.population as u64, 2, 1_000_000);
         c.real("strategy.crossover", s.crossover, 0.0, 1.0);
@@ -507,6 +527,24 @@ impl Config {
                 s.fallback_surprise.to_string(),
                 "0 for task turn: a past outcome only says how good a strategy is from the same perception (walk)"
                     .into(),
+            );
+        }
+        c.real("strategy.optimism", s.optimism, 0.0, 100.0);
+        c.real("strategy.optimism_surprise", s.optimism_surprise, 0.0, 100.0);
+        let wm = &self.world_model;
+        if s.optimism > 0.0 && wm.bootstrap < 2 && wm.ensemble < 2 {
+            c.fail(
+                "strategy.optimism",
+                s.optimism.to_string(),
+                "0 unless world_model.bootstrap (or ensemble) > 1: one network has no spread to be optimistic about"
+                    .into(),
+            );
+        }
+        if s.optimism_surprise > 0.0 && s.optimism == 0.0 {
+            c.fail(
+                "strategy.optimism_surprise",
+                s.optimism_surprise.to_string(),
+                "0 unless strategy.optimism > 0 (it scales the optimism)".into(),
             );
         }
         let g = &self.gait;
@@ -638,7 +676,7 @@ impl Checker {
             self.fail(field, v.to_string(), format!("{lo}..={hi}"));
         }
     }
-    fn model(&mut self, name: &str, m: &ModelConfig) {
+    fn model(&mut self, name: &str, m: &ModelConfig, layers: &[usize]) {
         if m.hidden.len() > crate::messages::MAX_LAYERS - 2 {
             self.fail(
                 &format!("{name}.hidden"),
@@ -659,6 +697,27 @@ impl Checker {
         self.real(&format!("{name}.weight_limit"), m.weight_limit, 0.01, 1000.0);
         self.real(&format!("{name}.init_range"), m.init_range, 0.0, m.weight_limit);
         self.int(&format!("{name}.ensemble"), m.ensemble as u64, 1, m.population as u64);
+        self.int(&format!("{name}.bootstrap"), m.bootstrap as u64, 1, 64);
+        if m.ensemble > 1 && m.bootstrap > 1 {
+            self.fail(
+                &format!("{name}.bootstrap"),
+                m.bootstrap.to_string(),
+                format!("1 when {name}.ensemble > 1 (an ensemble is either the best of one memory or of several)"),
+            );
+        }
+        let members = m.ensemble.max(m.bootstrap);
+        let weights: usize = layers.windows(2).map(|w| (w[0] + 1) * w[1]).sum();
+        if members * weights > crate::messages::MAX_WEIGHTS {
+            self.fail(
+                &format!("{name}.{}", if m.bootstrap > 1 { "bootstrap" } else { "ensemble" }),
+                members.to_string(),
+                format!(
+                    "at most {} networks of {weights} weights (a message holds {})",
+                    crate::messages::MAX_WEIGHTS / weights.max(1),
+                    crate::messages::MAX_WEIGHTS
+                ),
+            );
+        }
     }
 }
 
@@ -735,6 +794,18 @@ mod tests {
             stm.push(&crate::messages::ActionPerceptionPair::new(k, &[1.0], &[0.0; 6], &[0.5], 0.5, false));
         }
         assert_eq!(stm.len(), 1, "the memory was emptied before pair 150");
+        for (text, field, says) in [
+            ("[strategy]\noptimism = 1.0\n", "strategy.optimism", "bootstrap"),
+            ("[strategy]\noptimism_surprise = 0.1\n", "strategy.optimism_surprise", "optimism > 0"),
+            ("[world_model]\nbootstrap = 3\nensemble = 2\n", "world_model.bootstrap", "ensemble"),
+            ("[world_model]\nbootstrap = 10\n", "world_model.bootstrap", "at most 8 networks of 57"),
+            ("[world_model]\nbootstrap = 0\n", "world_model.bootstrap", "1..=64"),
+        ] {
+            let e = Config::from_toml_str(text, None).unwrap_err();
+            assert!(e.field == field && e.to_string().contains(says), "{text}: {e}");
+        }
+        let ok = "[world_model]\nbootstrap = 5\n[strategy]\noptimism = 1.0\noptimism_surprise = 0.1\n";
+        assert_eq!(Config::from_toml_str(ok, None).unwrap().world_model.bootstrap, 5);
         let e = Config::from_toml_str(&format!("mode = \"random\"\n{clear}"), None).unwrap_err();
         assert!(e.field == "events[0].kind" && e.to_string().contains("no models"), "{e}");
     }

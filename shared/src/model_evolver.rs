@@ -38,6 +38,38 @@ pub struct ModelEvolverState {
     pub iteration: u64,
     pub best: usize,
     pub mse: f32,
+    /// The other model memories of a bootstrap ensemble (`bootstrap` > 1; beyond the paper).
+    #[serde(default)]
+    pub members: Vec<Member>,
+}
+
+/// One more model memory of a bootstrap ensemble, evolved against its own resample of the
+/// short-term memory, and its best individual.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Member {
+    pub population: Population,
+    pub best: usize,
+}
+
+/// How many times the pair of `iteration` counts in the resample of bootstrap member
+/// `member` (online bagging: a Poisson(1) draw). A pure function of its arguments, so a
+/// restarted evolver that learns the logged pairs again resamples them the same way.
+pub fn bootstrap_count(seed: u64, member: usize, iteration: u64) -> usize {
+    let mut x = seed ^ ((member as u64) << 48) ^ iteration.wrapping_mul(0x9e37_79b9_7f4a_7c15);
+    x ^= x >> 33;
+    x = x.wrapping_mul(0xff51_afd7_ed55_8ccd);
+    x ^= x >> 33;
+    x = x.wrapping_mul(0xc4ce_b9fe_1a85_ec53);
+    x ^= x >> 33;
+    let u = (x >> 11) as f64 / (1u64 << 53) as f64;
+    // Inverse CDF of Poisson(1): P(k) = e^-1 / k!.
+    let (mut k, mut p, mut cdf) = (0, (-1.0f64).exp(), (-1.0f64).exp());
+    while u >= cdf && k < 16 {
+        k += 1;
+        p /= k as f64;
+        cdf += p;
+    }
+    k
 }
 
 pub struct ModelEvolver {
@@ -51,6 +83,9 @@ pub struct ModelEvolver {
     state: ModelEvolverState,
     data: Dataset,
     eval: BatchEvaluator,
+    /// Where the bootstrap members' resamples come from, and their training rows.
+    bootstrap_seed: u64,
+    member_data: Vec<Dataset>,
 }
 
 impl ModelEvolver {
@@ -68,12 +103,19 @@ impl ModelEvolver {
         let init = [GeneRange::clamped(-cfg.init_range, cfg.init_range.max(1e-6))];
         let bounds = [GeneRange::clamped(-cfg.weight_limit, cfg.weight_limit)];
         let population = Population::random(cfg.ga(), topo.n_weights(), &init, &bounds, seed);
-        let state = ModelEvolverState { population: Some(population), stm, iteration: 0, best: 0, mse: 0.0 };
+        let members: Vec<Member> = (1..cfg.bootstrap)
+            .map(|m| Member {
+                population: Population::random(cfg.ga(), topo.n_weights(), &init, &bounds, bootstrap_seed(seed, m)),
+                best: 0,
+            })
+            .collect();
+        let member_data = members.iter().map(|_| Dataset::new(topo.inputs(), topo.outputs())).collect();
+        let state = ModelEvolverState { population: Some(population), stm, iteration: 0, best: 0, mse: 0.0, members };
         let data = Dataset::new(topo.inputs(), topo.outputs());
-        if cfg.ensemble * topo.n_weights() > crate::messages::MAX_WEIGHTS {
+        let networks = cfg.ensemble.max(cfg.bootstrap);
+        if networks * topo.n_weights() > crate::messages::MAX_WEIGHTS {
             return Err(format!(
-                "an ensemble of {} networks of {} weights does not fit a message ({} weights at most)",
-                cfg.ensemble,
+                "an ensemble of {networks} networks of {} weights does not fit a message ({} weights at most)",
                 topo.n_weights(),
                 crate::messages::MAX_WEIGHTS
             ));
@@ -89,6 +131,8 @@ impl ModelEvolver {
             state,
             data,
             eval: BatchEvaluator::new(),
+            bootstrap_seed: seed,
+            member_data,
         })
     }
 
@@ -101,7 +145,7 @@ impl ModelEvolver {
         row: RowFn,
     ) -> Result<Self, String> {
         let topo = Topology::new(&[width, width]).map_err(|e| e.to_string())?;
-        let state = ModelEvolverState { population: None, stm, iteration: 0, best: 0, mse: 0.0 };
+        let state = ModelEvolverState { population: None, stm, iteration: 0, best: 0, mse: 0.0, members: Vec::new() };
         let data = Dataset::new(width, width);
         Ok(Self {
             kind,
@@ -114,6 +158,8 @@ impl ModelEvolver {
             state,
             data,
             eval: BatchEvaluator::new(),
+            bootstrap_seed: 0,
+            member_data: Vec::new(),
         })
     }
 
@@ -130,6 +176,14 @@ impl ModelEvolver {
                 ))
             }
             (None, _) => return Err("saved state has no population but this model is a network".into()),
+        }
+        let n = self.topo.n_weights();
+        if state.members.len() != self.member_data.len() || state.members.iter().any(|m| m.population.n_genes() != n) {
+            return Err(format!(
+                "saved state has {} bootstrap members, this model evolver has {} of {n} genes",
+                state.members.len(),
+                self.member_data.len()
+            ));
         }
         self.state = state;
         self.rebuild_dataset();
@@ -149,6 +203,14 @@ impl ModelEvolver {
     /// The current model (iteration 0: the random population's first individual).
     pub fn current(&self) -> CurrentModel {
         match (&self.state.population, self.form) {
+            (Some(p), Form::Network) if !self.state.members.is_empty() => {
+                let mut weights = p.individual(self.state.best).to_vec();
+                for m in &self.state.members {
+                    weights.extend_from_slice(m.population.individual(m.best));
+                }
+                let (it, layers, k) = (self.state.iteration, self.topo.layers(), self.state.members.len() + 1);
+                CurrentModel::ensemble(self.kind, it, layers, &weights, k, self.state.mse, p.generation())
+            }
             (Some(p), Form::Network) if self.ensemble > 1 => {
                 let members = p.best_k(self.ensemble);
                 let weights: Vec<f32> = members.iter().flat_map(|&i| p.individual(i).iter().copied()).collect();
@@ -171,15 +233,24 @@ impl ModelEvolver {
         }
     }
 
+    /// The training rows of the short-term memory: the whole of it for the model memory of
+    /// the paper, and each bootstrap member's resample of it.
     fn rebuild_dataset(&mut self) {
         let (ni, no) = (self.topo.inputs(), self.topo.outputs());
         let mut rows = Vec::with_capacity(self.state.stm.len());
         for p in self.state.stm.iter() {
             let (mut x, mut y) = (vec![0.0; ni], vec![0.0; no]);
             (self.row)(&self.codec, p, &mut x, &mut y);
-            rows.push((x, y));
+            rows.push((p.iteration, x, y));
         }
-        self.data.fill(rows.iter().map(|(x, y)| (x.as_slice(), y.as_slice())));
+        self.data.fill(rows.iter().map(|(_, x, y)| (x.as_slice(), y.as_slice())));
+        for (m, data) in self.member_data.iter_mut().enumerate() {
+            let seed = self.bootstrap_seed;
+            let resample = rows.iter().flat_map(|(k, x, y)| {
+                std::iter::repeat_n((x.as_slice(), y.as_slice()), bootstrap_count(seed, m + 1, *k))
+            });
+            data.fill(resample);
+        }
     }
 
     /// Sec. 3: a new pair enters the short-term memory; the population evolves against it;
@@ -195,6 +266,13 @@ impl ModelEvolver {
                 let best = pop.evolve(self.generations, |w| -eval.mse(topo, w, data));
                 self.state.best = best;
                 self.state.mse = -pop.fitness(best);
+                for (m, data) in self.state.members.iter_mut().zip(&self.member_data) {
+                    // A resample with no pair yet leaves its member as it is.
+                    if !data.is_empty() {
+                        m.population.invalidate();
+                        m.best = m.population.evolve(self.generations, |w| -eval.mse(topo, w, data));
+                    }
+                }
             }
             None => {
                 // Identity: its error is the mean squared difference between input and target
@@ -206,6 +284,11 @@ impl ModelEvolver {
         }
         self.current()
     }
+}
+
+/// The random seed of bootstrap member `m` (the paper's memory, member 0, has `seed`).
+fn bootstrap_seed(seed: u64, m: usize) -> u64 {
+    seed ^ (m as u64).wrapping_mul(0x6a09_e667_f3bc_c909)
 }
 
 /// The checkpoint kind of a model evolver's state.
@@ -370,8 +453,32 @@ mod tests {
 
     #[test]
     fn a_resumed_evolver_continues_exactly_and_a_corrupt_checkpoint_is_refused_and_kept() {
-        let cfg = Config::paper(Task::Walk);
-        let dir = std::env::temp_dir().join(format!("mdb-resume-{}", std::process::id()));
+        resumes_exactly(1);
+    }
+
+    /// The same with a bootstrap ensemble of 3: the members' memories are saved and resumed
+    /// too, and their resamples of the caught-up pairs are the same.
+    #[test]
+    fn a_bootstrap_ensemble_sends_its_members_and_resumes_exactly() {
+        resumes_exactly(3);
+    }
+
+    #[test]
+    fn bootstrap_counts_are_a_fixed_poisson_draw_per_pair_and_member() {
+        let draws: Vec<usize> = (0..20_000u64).map(|k| bootstrap_count(7, 1, k)).collect();
+        let mean = draws.iter().sum::<usize>() as f64 / draws.len() as f64;
+        let zeros = draws.iter().filter(|&&c| c == 0).count() as f64 / draws.len() as f64;
+        assert!((mean - 1.0).abs() < 0.03, "mean {mean}");
+        assert!((zeros - (-1.0f64).exp()).abs() < 0.02, "P(0) {zeros}");
+        assert_eq!(bootstrap_count(7, 1, 42), bootstrap_count(7, 1, 42), "a pure function");
+        let other: Vec<usize> = (0..200u64).map(|k| bootstrap_count(7, 2, k)).collect();
+        assert_ne!(draws[..200], other[..], "each member resamples differently");
+    }
+
+    fn resumes_exactly(bootstrap: usize) {
+        let mut cfg = Config::paper(Task::Walk);
+        cfg.world_model.bootstrap = bootstrap;
+        let dir = std::env::temp_dir().join(format!("mdb-resume-{}-{bootstrap}", std::process::id()));
         std::fs::create_dir_all(dir.join("checkpoints")).unwrap();
         let log = checkpoint::pairs_log(&dir);
         let _ = std::fs::remove_file(&log);
@@ -401,6 +508,13 @@ mod tests {
         };
         let mut straight = make();
         let expected: Vec<CurrentModel> = pairs.iter().map(|p| straight.learn(p)).collect();
+        let last = &expected[5];
+        assert_eq!(last.members as usize, bootstrap, "one network per model memory");
+        if bootstrap > 1 {
+            let w = last.weights();
+            let per = w.len() / bootstrap;
+            assert_ne!(w[..per], w[per..2 * per], "the members learn different resamples");
+        }
         // Learn 3, save, "die"; the environment logs 4 and 5 meanwhile; restart and go on.
         let mut first = make();
         for p in &pairs[..3] {
@@ -456,5 +570,18 @@ mod tests {
         )
         .unwrap();
         assert!(b.restore(a.state().clone()).unwrap_err().contains("57 genes"));
+        let mut three = cfg.clone();
+        three.bootstrap = 3;
+        let mut c = ModelEvolver::network(
+            ModelKind::World,
+            Codec::paper(Task::Walk),
+            &[7, 4, 4, 1],
+            &three,
+            ShortTermMemory::new(40),
+            1,
+            row,
+        )
+        .unwrap();
+        assert!(c.restore(a.state().clone()).unwrap_err().contains("0 bootstrap members"), "a state without members");
     }
 }

@@ -105,11 +105,15 @@ pub struct VirtualEnvironment {
     eval_w: BatchEvaluator,
     eval_i: BatchEvaluator,
     inputs: Vec<f32>,
-    mean_w: Vec<f32>,
     mean_i: Vec<f32>,
+    /// Per genome of the last prediction: the mean internal state over the world model's
+    /// members, and their standard deviation (0 for a single network).
+    mean: Vec<f32>,
+    spread: Vec<f32>,
 }
 
-/// The outputs of a network, or the mean outputs of an ensemble, for a feature-major batch.
+/// The outputs of a network, or the mean outputs of an ensemble, for a feature-major batch
+/// (an internal model's).
 fn ensemble_forward<'a>(
     eval: &mut BatchEvaluator,
     mean: &'a mut Vec<f32>,
@@ -145,8 +149,9 @@ impl VirtualEnvironment {
             eval_w: BatchEvaluator::new(),
             eval_i: BatchEvaluator::new(),
             inputs: Vec::new(),
-            mean_w: Vec::new(),
             mean_i: Vec::new(),
+            mean: Vec::new(),
+            spread: Vec::new(),
         }
     }
 
@@ -187,14 +192,16 @@ impl VirtualEnvironment {
     }
 
     /// The internal state the current models predict for each of `n` genomes (`genes`
-    /// individual-major) applied from `perception`.
+    /// individual-major) applied from `perception`: with a world model of several members,
+    /// the mean over them of what the internal model makes of each member's prediction
+    /// ([`VirtualEnvironment::spread`] is how much they disagree).
     pub fn predict(&mut self, perception: &[f32], genes: &[f32], n: usize) -> Result<&[f32], String> {
         let (Some((world, _)), Some((internal, _))) = (&self.world, &self.internal) else {
             return Err("no current world or internal model yet".into());
         };
-        if !matches!(world, Model::Network { .. }) {
+        let Model::Network { topo, weights, members } = world else {
             return Err("the world model must be a network".into());
-        }
+        };
         let (ni, g, st) = (self.codec.world_inputs(), self.task.n_genes(), mdb_shared::nn::stride(n));
         self.inputs.clear();
         self.inputs.resize(ni * st, 0.0);
@@ -205,13 +212,40 @@ impl VirtualEnvironment {
                 self.inputs[f * st + s] = *v;
             }
         }
-        let predicted = ensemble_forward(&mut self.eval_w, &mut self.mean_w, world, &self.inputs, n)?;
-        Ok(match internal {
-            Model::Identity => &predicted[..n],
-            Model::Network { .. } => {
-                &ensemble_forward(&mut self.eval_i, &mut self.mean_i, internal, predicted, n)?[..n]
+        let per = topo.n_weights();
+        self.mean.clear();
+        self.mean.resize(n, 0.0);
+        self.spread.clear();
+        self.spread.resize(n, 0.0);
+        for m in 0..*members {
+            let sensed = self.eval_w.forward(topo, &weights[m * per..(m + 1) * per], &self.inputs, n);
+            let state = match internal {
+                Model::Identity => &sensed[..n],
+                Model::Network { .. } => {
+                    &ensemble_forward(&mut self.eval_i, &mut self.mean_i, internal, sensed, n)?[..n]
+                }
+            };
+            for ((a, q), i) in self.mean.iter_mut().zip(self.spread.iter_mut()).zip(state) {
+                *a += i;
+                *q += i * i;
             }
-        })
+        }
+        if *members > 1 {
+            let k = *members as f32;
+            for (a, q) in self.mean.iter_mut().zip(self.spread.iter_mut()) {
+                *a /= k;
+                *q = (*q / k - *a * *a).max(0.0).sqrt();
+            }
+        } else {
+            self.spread.fill(0.0);
+        }
+        Ok(&self.mean)
+    }
+
+    /// The last [`VirtualEnvironment::predict`] per genome: the mean internal state and how
+    /// much the world model's members disagree about it (the standard deviation).
+    pub fn last_prediction(&self) -> (&[f32], &[f32]) {
+        (&self.mean, &self.spread)
     }
 }
 
@@ -222,6 +256,8 @@ pub struct StrategyEvolver {
     explore_sigma: f32,
     fallback_surprise: f32,
     fallback_window: usize,
+    optimism: f32,
+    optimism_surprise: f32,
     generations: usize,
     state: StrategyEvolverState,
     venv: VirtualEnvironment,
@@ -240,7 +276,8 @@ impl StrategyEvolver {
         let range = [cfg.task.gene_range()];
         let population = Population::random(cfg.strategy.ga(), cfg.task.n_genes(), &range, &range, seed(cfg));
         let direct = (!cfg.mode.uses_models()).then(|| DirectState::new(cfg));
-        let on = cfg.strategy.explore_sigma > 0.0 || cfg.strategy.fallback_surprise > 0.0;
+        let st = &cfg.strategy;
+        let on = st.explore_sigma > 0.0 || st.fallback_surprise > 0.0 || st.optimism_surprise > 0.0;
         let explore = (cfg.mode.uses_models() && on).then(|| Explore {
             rng: rand::SeedableRng::seed_from_u64(cfg.seed ^ 0x0045_5850_4c4f_5245),
             recent: Vec::new(),
@@ -252,6 +289,8 @@ impl StrategyEvolver {
             explore_sigma: cfg.strategy.explore_sigma,
             fallback_surprise: cfg.strategy.fallback_surprise,
             fallback_window: cfg.strategy.fallback_window,
+            optimism: cfg.strategy.optimism,
+            optimism_surprise: cfg.strategy.optimism_surprise,
             generations: cfg.strategy.generations,
             state: StrategyEvolverState { population, iteration: 0, last: Vec::new(), direct, explore },
             venv: VirtualEnvironment::new(cfg.codec()),
@@ -334,11 +373,20 @@ impl StrategyEvolver {
             return Ok(CurrentStrategy::new(iteration, &genes, direct::best_internal_state(self.task, d), 0, 0));
         }
         let sign = self.task.objective().sign();
+        let surprise = self.surprise(iteration);
+        let optimism = match self.optimism_surprise {
+            s if s > 0.0 => self.optimism * (surprise / s).min(1.0),
+            _ => self.optimism,
+        };
         let (pop, venv) = (&mut self.state.population, &mut self.venv);
         let n = pop.len();
         let mut evaluate = |pop: &mut Population| -> Result<(), String> {
             let mut result = Ok(());
             pop.evaluate_batch(|genes, fit| match venv.predict(perception, genes, n) {
+                Ok(_) if optimism > 0.0 => {
+                    let (mean, spread) = venv.last_prediction();
+                    fit.iter_mut().zip(mean.iter().zip(spread)).for_each(|(f, (i, sd))| *f = sign * i + optimism * sd)
+                }
                 Ok(predicted) => fit.iter_mut().zip(predicted).for_each(|(f, i)| *f = sign * i),
                 Err(e) => result = Err(e),
             });
@@ -351,12 +399,15 @@ impl StrategyEvolver {
             evaluate(pop)?;
         }
         let best = pop.best();
-        let mut predicted = sign * pop.fitness(best);
         let mut genes = pop.individual(best).to_vec();
-        let surprise = self.surprise(iteration);
+        // Sent with what the models expect of it, not with the optimism it was chosen by.
+        let mut predicted =
+            if optimism > 0.0 { self.venv.predict(perception, &genes, 1)?[0] } else { sign * pop.fitness(best) };
         let range = self.task.gene_range();
         let fallback = self.fallback_surprise > 0.0 && surprise > self.fallback_surprise;
-        if let Some(x) = self.state.explore.as_mut().filter(|_| surprise > 0.0) {
+        // (Optimism on surprise also watches the outcomes, but moves nothing after the fact.)
+        let moved = self.explore_sigma > 0.0 || self.fallback_surprise > 0.0;
+        if let Some(x) = self.state.explore.as_mut().filter(|_| moved && surprise > 0.0) {
             // A hill-climbing step from the best recent real outcome, or the models' best
             // moved in proportion to the surprise.
             let parent = x.recent.iter().max_by(|a, b| (sign * a.2).total_cmp(&(sign * b.2))).map(|r| r.1.clone());
@@ -509,6 +560,28 @@ mod tests {
         assert!(st.predicted_internal_state < 0.55, "{}", st.predicted_internal_state);
         let bad = CurrentModel::network(ModelKind::World, 0, &[3, 2], &[0.0; 8], 0.0, 0);
         assert!(s.set_model(&bad).is_err(), "a turn-task model is refused by a walk evolver");
+    }
+
+    /// Two world-model members that disagree about phase L1 (distance = ±0.3 × its encoded
+    /// value): their mean is 0 everywhere, their spread grows toward the ends of the range.
+    /// Optimism goes where they disagree, and the strategy is sent with their mean.
+    #[test]
+    fn optimism_seeks_where_the_members_disagree_and_sends_their_mean() {
+        let mut cfg = Config::paper(Task::Walk);
+        cfg.world_model.bootstrap = 2;
+        cfg.strategy.optimism = 1.0;
+        let mut s = StrategyEvolver::new(&cfg);
+        let (a, b) = ([0.0, 0.0, 0.3, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, -0.3, 0.0, 0.0, 0.0, 0.0, 0.0]);
+        let both: Vec<f32> = a.iter().chain(&b).copied().collect();
+        s.set_model(&CurrentModel::ensemble(ModelKind::World, 0, &[7, 1], &both, 2, 0.0, 0)).unwrap();
+        s.set_model(&CurrentModel::identity(ModelKind::Internal, 0, 1)).unwrap();
+        let st = s.propose(1, &[1.0]).unwrap();
+        let l1 = st.genes()[0];
+        let to_seam = l1.min(std::f32::consts::TAU - l1);
+        assert!(to_seam < 0.6, "phase L1 goes where the members disagree most (0 = 2π), got {l1}");
+        assert!(st.predicted_internal_state.abs() < 1e-6, "sent with the mean, {}", st.predicted_internal_state);
+        let (_, spread) = s.venv.last_prediction();
+        assert!(spread[0] > 0.2, "the chosen strategy is one they disagree on: {}", spread[0]);
     }
 
     #[test]

@@ -464,6 +464,35 @@ fn the_model_free_baseline_is_reproducible_across_transports_and_kills() {
     }
 }
 
+/// The mechanism with a bootstrap ensemble and optimism on surprise
+/// (`experiments/walk-optimism.toml`): the members' memories and the last outcome that
+/// sets the optimism survive SIGKILLs of the world and strategy evolvers.
+#[test]
+fn the_optimistic_bootstrap_mechanism_is_unchanged_by_kills() {
+    let (a, c) = (scratch("opt-calm"), scratch("opt-kill"));
+    let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("../experiments/walk-optimism.toml");
+    let args = ["--iterations", "40", "--seed", "3", "--config", file.to_str().unwrap()];
+    assert_ok(&up(&a, &args));
+    let mut child = spawn_up(&c, &args);
+    for (at, role) in [(10, "world-evolver"), (25, "strategy-evolver")] {
+        wait_for("the life to progress", || {
+            std::fs::read_to_string(c.join("iterations.csv")).is_ok_and(|t| t.lines().count() > at)
+        });
+        let pid = pid_of(&c, role).expect("the role's pid");
+        // SAFETY: killing a child of the run under test.
+        unsafe { libc::kill(pid as i32, libc::SIGKILL) };
+    }
+    assert!(child.wait().unwrap().success(), "the disturbed run completes");
+    let life = |d: &Path| std::fs::read(d.join("iterations.csv")).unwrap();
+    assert!(life(&a) == life(&c), "two SIGKILLs changed the life");
+    let (h, rows) = csv(&a.join("iterations.csv"));
+    let phases: std::collections::BTreeSet<&str> = column(&h, &rows, "phase_L1").into_iter().collect();
+    assert!(phases.len() > 10, "the strategies change");
+    for d in [a, c] {
+        let _ = std::fs::remove_dir_all(&d);
+    }
+}
+
 /// A leg locked at an iteration, and the models' memories emptied then: the report marks both
 /// on the curves and measures the dip and the recovery after the damage; the world evolver's
 /// memory holds only the pairs from then on.
