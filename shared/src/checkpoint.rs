@@ -77,8 +77,12 @@ pub fn load<T: DeserializeOwned>(path: &Path, kind: &str) -> Result<Option<T>, C
     if fnv1a(payload) != sum {
         return Err(fail("checksum mismatch: the file is corrupt".into()));
     }
-    let (value, _) = bincode::serde::decode_from_slice(payload, bincode::config::standard())
-        .map_err(|e| fail(format!("cannot decode: {e}")))?;
+    let (value, _) = bincode::serde::decode_from_slice(payload, bincode::config::standard()).map_err(|e| {
+        fail(format!(
+            "cannot decode ({e}): a checksum-valid checkpoint that does not decode was written by another \
+                 build of mdb, whose state has other fields; resume it with that build"
+        ))
+    })?;
     Ok(Some(value))
 }
 
@@ -159,6 +163,10 @@ mod tests {
         assert!(load::<Vec<f32>>(&p, "pop").unwrap_err().to_string().contains("checksum"));
         std::fs::write(&p, b"hello world, not a checkpoint").unwrap();
         assert!(load::<Vec<f32>>(&p, "pop").unwrap_err().to_string().contains("magic"));
+        // A sound file of a state with other fields (another build): said so.
+        save(&p, "pop", &(Some(7u8), vec![0u64; 3])).unwrap();
+        let e = load::<(Option<u8>, Vec<u64>, String)>(&p, "pop").unwrap_err().to_string();
+        assert!(e.contains("cannot decode") && e.contains("another build"), "{e}");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 
