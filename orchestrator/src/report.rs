@@ -133,12 +133,7 @@ pub fn line_chart_marked(
             .y_label_formatter(&|v| format!("{v:.0e}"))
             .draw()
             .map_err(err)?;
-        for (x, label) in marks {
-            c.draw_series(std::iter::once(PathElement::new(vec![(*x, y0), (*x, y1)], BLACK.stroke_width(2))))
-                .map_err(err)?;
-            c.draw_series(std::iter::once(Text::new(format!(" {label}"), (*x, hi), ("sans-serif", 14))))
-                .map_err(err)?;
-        }
+        draw_marks(&mut c, marks, (y0, y1), hi)?;
         for (name, s, color) in series {
             let data: Vec<(f64, f64)> = s.iter().copied().filter(|p| p.1.is_finite() && p.1 > 0.0).collect();
             c.draw_series(LineSeries::new(data, color))
@@ -151,12 +146,7 @@ pub fn line_chart_marked(
         let pad = 0.05 * (hi - lo);
         let mut c = chart.build_cartesian_2d(0f64..x_max, (lo - pad)..(hi + pad)).map_err(err)?;
         c.configure_mesh().x_desc("iteration").y_desc(y_label).draw().map_err(err)?;
-        for (x, label) in marks {
-            let line = vec![(*x, lo - pad), (*x, hi + pad)];
-            c.draw_series(std::iter::once(PathElement::new(line, BLACK.stroke_width(2)))).map_err(err)?;
-            c.draw_series(std::iter::once(Text::new(format!(" {label}"), (*x, hi), ("sans-serif", 14))))
-                .map_err(err)?;
-        }
+        draw_marks(&mut c, marks, (lo - pad, hi + pad), hi)?;
         for (name, s, color) in series {
             let data: Vec<(f64, f64)> = s.iter().copied().filter(|p| p.1.is_finite()).collect();
             c.draw_series(LineSeries::new(data, color))
@@ -167,6 +157,22 @@ pub fn line_chart_marked(
         c.configure_series_labels().border_style(BLACK).background_style(WHITE).draw().map_err(err)?;
     }
     root.present().map_err(err)
+}
+
+/// Labelled vertical lines at the marks' iterations, spanning `y`, labelled at `label_y`.
+fn draw_marks<DB: DrawingBackend, Y: plotters::coord::ranged1d::Ranged<ValueType = f64>>(
+    c: &mut ChartContext<'_, DB, Cartesian2d<plotters::coord::types::RangedCoordf64, Y>>,
+    marks: &[(f64, String)],
+    y: (f64, f64),
+    label_y: f64,
+) -> Result<(), String> {
+    for (x, label) in marks {
+        c.draw_series(std::iter::once(PathElement::new(vec![(*x, y.0), (*x, y.1)], BLACK.stroke_width(2))))
+            .map_err(err)?;
+        c.draw_series(std::iter::once(Text::new(format!(" {label}"), (*x, label_y), ("sans-serif", 14))))
+            .map_err(err)?;
+    }
+    Ok(())
 }
 
 /// Figs. 6/7: one cycle of the gait, legs labelled as in Fig. 6; a bar where the foot is on

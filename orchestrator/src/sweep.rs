@@ -331,16 +331,23 @@ fn aggregate(
             "wall_seconds": s["wall_seconds"],
         }));
     }
-    let band = across_seeds;
     let sm = sliding_medians(&curves);
     let (blue, grey) = (RGBColor(30, 60, 200), RGBColor(150, 150, 200));
+    // Median and interquartile band over seeds.
+    let quartiles = |c: &[Vec<f64>]| {
+        [
+            ("q1", across_seeds(c, 0.25), grey),
+            ("median", across_seeds(c, 0.5), blue),
+            ("q3", across_seeds(c, 0.75), grey),
+        ]
+    };
     let cfg = dirs.iter().find_map(|d| Config::load(&d.join("config.toml")).ok());
     let marks = cfg.as_ref().map(event_marks).unwrap_or_default();
     line_chart_marked(
         &out_dir.join("efficiency.svg"),
         "Efficiency over seeds (sliding median of 20): median and interquartile band",
         "efficiency",
-        &[("q1", band(&sm, 0.25), grey), ("median", band(&sm, 0.5), blue), ("q3", band(&sm, 0.75), grey)],
+        &quartiles(&sm),
         false,
         &marks,
     )?;
@@ -351,7 +358,7 @@ fn aggregate(
             &out_dir.join("world_model_mse.svg"),
             "World-model MSE over seeds: median and interquartile band",
             "MSE",
-            &[("q1", band(&mses, 0.25), grey), ("median", band(&mses, 0.5), blue), ("q3", band(&mses, 0.75), grey)],
+            &quartiles(&mses),
             true,
             &marks,
         )?;

@@ -706,7 +706,7 @@ impl Checker {
             );
         }
         let members = m.ensemble.max(m.bootstrap);
-        let weights: usize = layers.windows(2).map(|w| (w[0] + 1) * w[1]).sum();
+        let weights = crate::nn::Topology::new(layers).map_or(0, |t| t.n_weights());
         if members * weights > crate::messages::MAX_WEIGHTS {
             self.fail(
                 &format!("{name}.{}", if m.bootstrap > 1 { "bootstrap" } else { "ensemble" }),

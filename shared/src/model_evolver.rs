@@ -203,19 +203,24 @@ impl ModelEvolver {
     /// The current model (iteration 0: the random population's first individual).
     pub fn current(&self) -> CurrentModel {
         match (&self.state.population, self.form) {
-            (Some(p), Form::Network) if !self.state.members.is_empty() => {
-                let mut weights = p.individual(self.state.best).to_vec();
-                for m in &self.state.members {
-                    weights.extend_from_slice(m.population.individual(m.best));
-                }
-                let (it, layers, k) = (self.state.iteration, self.topo.layers(), self.state.members.len() + 1);
-                CurrentModel::ensemble(self.kind, it, layers, &weights, k, self.state.mse, p.generation())
-            }
-            (Some(p), Form::Network) if self.ensemble > 1 => {
-                let members = p.best_k(self.ensemble);
-                let weights: Vec<f32> = members.iter().flat_map(|&i| p.individual(i).iter().copied()).collect();
+            (Some(p), Form::Network) if self.ensemble > 1 || !self.state.members.is_empty() => {
+                // The best of each bootstrap member's memory, or the best few of the one memory.
+                let nets: Vec<&[f32]> = if self.state.members.is_empty() {
+                    p.best_k(self.ensemble).into_iter().map(|i| p.individual(i)).collect()
+                } else {
+                    let others = self.state.members.iter().map(|m| m.population.individual(m.best));
+                    std::iter::once(p.individual(self.state.best)).chain(others).collect()
+                };
                 let (it, layers) = (self.state.iteration, self.topo.layers());
-                CurrentModel::ensemble(self.kind, it, layers, &weights, members.len(), self.state.mse, p.generation())
+                CurrentModel::ensemble(
+                    self.kind,
+                    it,
+                    layers,
+                    &nets.concat(),
+                    nets.len(),
+                    self.state.mse,
+                    p.generation(),
+                )
             }
             (Some(p), Form::Network) => CurrentModel::network(
                 self.kind,
@@ -414,16 +419,7 @@ mod tests {
             rng = rng.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
             (rng >> 40) as f32 / (1u64 << 24) as f32
         };
-        let mut w = ModelEvolver::network(
-            ModelKind::World,
-            Codec::paper(Task::Walk),
-            &layers,
-            &cfg,
-            ShortTermMemory::new(40),
-            9,
-            row,
-        )
-        .unwrap();
+        let mut w = walk_world(&layers, &cfg, 9, row);
         let mut first = None;
         for k in 1..=40u64 {
             let genes: Vec<f32> = (0..6).map(|_| rnd() * std::f32::consts::TAU).collect();
@@ -494,18 +490,7 @@ mod tests {
                 )
             })
             .collect();
-        let make = || {
-            ModelEvolver::network(
-                ModelKind::World,
-                Codec::paper(Task::Walk),
-                &[7, 4, 4, 1],
-                &cfg.world_model,
-                ShortTermMemory::new(40),
-                3,
-                world_row,
-            )
-            .unwrap()
-        };
+        let make = || walk_world(&[7, 4, 4, 1], &cfg.world_model, 3, world_row);
         let mut straight = make();
         let expected: Vec<CurrentModel> = pairs.iter().map(|p| straight.learn(p)).collect();
         let last = &expected[5];
@@ -540,6 +525,12 @@ mod tests {
         std::fs::remove_dir_all(&dir).unwrap();
     }
 
+    /// A walk world-model evolver of `layers` with a 40-pair memory.
+    fn walk_world(layers: &[usize], cfg: &crate::config::ModelConfig, seed: u64, row: RowFn) -> ModelEvolver {
+        let stm = ShortTermMemory::new(40);
+        ModelEvolver::network(ModelKind::World, Codec::paper(Task::Walk), layers, cfg, stm, seed, row).unwrap()
+    }
+
     fn world_row(c: &Codec, p: &StoredPair, x: &mut [f32], y: &mut [f32]) {
         c.world_input(&p.before, &p.genes, x);
         c.task.encode_sensed(&p.after, y);
@@ -549,39 +540,12 @@ mod tests {
     fn restore_rejects_a_state_of_another_shape() {
         fn row(_: &Codec, _: &StoredPair, _: &mut [f32], _: &mut [f32]) {}
         let cfg = Config::paper(Task::Walk).world_model;
-        let a = ModelEvolver::network(
-            ModelKind::World,
-            Codec::paper(Task::Walk),
-            &[7, 4, 4, 1],
-            &cfg,
-            ShortTermMemory::new(40),
-            1,
-            row,
-        )
-        .unwrap();
-        let mut b = ModelEvolver::network(
-            ModelKind::World,
-            Codec::paper(Task::Walk),
-            &[7, 2, 1],
-            &cfg,
-            ShortTermMemory::new(40),
-            1,
-            row,
-        )
-        .unwrap();
+        let a = walk_world(&[7, 4, 4, 1], &cfg, 1, row);
+        let mut b = walk_world(&[7, 2, 1], &cfg, 1, row);
         assert!(b.restore(a.state().clone()).unwrap_err().contains("57 genes"));
         let mut three = cfg.clone();
         three.bootstrap = 3;
-        let mut c = ModelEvolver::network(
-            ModelKind::World,
-            Codec::paper(Task::Walk),
-            &[7, 4, 4, 1],
-            &three,
-            ShortTermMemory::new(40),
-            1,
-            row,
-        )
-        .unwrap();
+        let mut c = walk_world(&[7, 4, 4, 1], &three, 1, row);
         assert!(c.restore(a.state().clone()).unwrap_err().contains("0 bootstrap members"), "a state without members");
     }
 }

@@ -9,7 +9,7 @@
 
 use iceoryx2::prelude::Service;
 use mdb_shared::checkpoint;
-use mdb_shared::config::{Config, Mode};
+use mdb_shared::config::{Config, Mode, StrategyConfig};
 use mdb_shared::ga::Population;
 use mdb_shared::messages::{CurrentModel, CurrentStrategy, ModelForm, ModelKind, Perception, RoleState};
 use mdb_shared::nn::{BatchEvaluator, Topology};
@@ -252,13 +252,7 @@ impl VirtualEnvironment {
 pub struct StrategyEvolver {
     task: Task,
     mode: Mode,
-    sigma: f32,
-    explore_sigma: f32,
-    fallback_surprise: f32,
-    fallback_window: usize,
-    optimism: f32,
-    optimism_surprise: f32,
-    generations: usize,
+    params: StrategyConfig,
     state: StrategyEvolverState,
     venv: VirtualEnvironment,
 }
@@ -285,13 +279,7 @@ impl StrategyEvolver {
         Self {
             task: cfg.task,
             mode: cfg.mode,
-            sigma: cfg.strategy.mutation_sigma,
-            explore_sigma: cfg.strategy.explore_sigma,
-            fallback_surprise: cfg.strategy.fallback_surprise,
-            fallback_window: cfg.strategy.fallback_window,
-            optimism: cfg.strategy.optimism,
-            optimism_surprise: cfg.strategy.optimism_surprise,
-            generations: cfg.strategy.generations,
+            params: cfg.strategy.clone(),
             state: StrategyEvolverState { population, iteration: 0, last: Vec::new(), direct, explore },
             venv: VirtualEnvironment::new(cfg.codec()),
         }
@@ -341,7 +329,7 @@ impl StrategyEvolver {
         if let Some(x) = &mut self.state.explore {
             if x.recent.last().is_none_or(|r| p.iteration > r.0) {
                 x.recent.push((p.iteration, p.genes.clone(), p.internal_state));
-                if x.recent.len() > self.fallback_window {
+                if x.recent.len() > self.params.fallback_window {
                     x.recent.remove(0);
                 }
             }
@@ -368,15 +356,22 @@ impl StrategyEvolver {
     /// for `iteration`, starting from `perception`.
     pub fn propose(&mut self, iteration: u64, perception: &[f32]) -> Result<CurrentStrategy, String> {
         if let Some(d) = &mut self.state.direct {
-            let genes = direct::propose(self.mode, self.task, self.sigma, &mut self.state.population, d, iteration);
+            let genes = direct::propose(
+                self.mode,
+                self.task,
+                self.params.mutation_sigma,
+                &mut self.state.population,
+                d,
+                iteration,
+            );
             self.state.iteration = iteration;
             return Ok(CurrentStrategy::new(iteration, &genes, direct::best_internal_state(self.task, d), 0, 0));
         }
         let sign = self.task.objective().sign();
         let surprise = self.surprise(iteration);
-        let optimism = match self.optimism_surprise {
-            s if s > 0.0 => self.optimism * (surprise / s).min(1.0),
-            _ => self.optimism,
+        let optimism = match self.params.optimism_surprise {
+            s if s > 0.0 => self.params.optimism * (surprise / s).min(1.0),
+            _ => self.params.optimism,
         };
         let (pop, venv) = (&mut self.state.population, &mut self.venv);
         let n = pop.len();
@@ -394,7 +389,7 @@ impl StrategyEvolver {
         };
         pop.invalidate();
         evaluate(pop)?;
-        for _ in 0..self.generations {
+        for _ in 0..self.params.generations {
             pop.breed();
             evaluate(pop)?;
         }
@@ -404,16 +399,16 @@ impl StrategyEvolver {
         let mut predicted =
             if optimism > 0.0 { self.venv.predict(perception, &genes, 1)?[0] } else { sign * pop.fitness(best) };
         let range = self.task.gene_range();
-        let fallback = self.fallback_surprise > 0.0 && surprise > self.fallback_surprise;
+        let fallback = self.params.fallback_surprise > 0.0 && surprise > self.params.fallback_surprise;
         // (Optimism on surprise also watches the outcomes, but moves nothing after the fact.)
-        let moved = self.explore_sigma > 0.0 || self.fallback_surprise > 0.0;
+        let moved = self.params.explore_sigma > 0.0 || self.params.fallback_surprise > 0.0;
         if let Some(x) = self.state.explore.as_mut().filter(|_| moved && surprise > 0.0) {
             // A hill-climbing step from the best recent real outcome, or the models' best
             // moved in proportion to the surprise.
             let parent = x.recent.iter().max_by(|a, b| (sign * a.2).total_cmp(&(sign * b.2))).map(|r| r.1.clone());
             let (from, sd) = match parent {
-                Some(p) if fallback => (p, self.sigma * range.width()),
-                _ => (genes, self.explore_sigma * range.width() * surprise),
+                Some(p) if fallback => (p, self.params.mutation_sigma * range.width()),
+                _ => (genes, self.params.explore_sigma * range.width() * surprise),
             };
             genes = from.iter().map(|g| range.nudge(*g, sd, &mut x.rng)).collect();
             predicted = self.venv.predict(perception, &genes, 1)?[0];
@@ -544,16 +539,25 @@ mod tests {
     use mdb_shared::messages::Validate;
 
     /// A hand-made world model that predicts distance = 1 − 0.5·(encoded phase of L1): the
-    /// best strategy sets L1's phase to the top of its range.
+    /// best strategy sets L1's phase to the top of its range. A 7-1 network: bias 1, weight 0
+    /// on distance, −0.5 on phase L1, 0 elsewhere.
+    fn climb() -> CurrentModel {
+        CurrentModel::network(ModelKind::World, 0, &[7, 1], &[1.0, 0.0, -0.5, 0.0, 0.0, 0.0, 0.0, 0.0], 0.0, 0)
+    }
+
+    /// A walk strategy evolver given `world` and the identity internal model.
+    fn with_world(cfg: &Config, world: &CurrentModel) -> StrategyEvolver {
+        let mut s = StrategyEvolver::new(cfg);
+        s.set_model(world).unwrap();
+        s.set_model(&CurrentModel::identity(ModelKind::Internal, 0, 1)).unwrap();
+        s
+    }
+
     #[test]
     fn strategies_climb_the_models_prediction() {
         let cfg = Config::paper(Task::Walk);
-        let mut s = StrategyEvolver::new(&cfg);
-        assert!(s.propose(1, &[1.0]).is_err(), "no models yet");
-        // 7-1 network: bias 1, weight 0 on distance, −0.5 on phase L1, 0 elsewhere.
-        let w = [1.0, 0.0, -0.5, 0.0, 0.0, 0.0, 0.0, 0.0];
-        s.set_model(&CurrentModel::network(ModelKind::World, 0, &[7, 1], &w, 0.0, 0)).unwrap();
-        s.set_model(&CurrentModel::identity(ModelKind::Internal, 0, 1)).unwrap();
+        assert!(StrategyEvolver::new(&cfg).propose(1, &[1.0]).is_err(), "no models yet");
+        let mut s = with_world(&cfg, &climb());
         let st = s.propose(1, &[1.0]).unwrap();
         assert!(st.validate().is_ok());
         assert!(st.genes()[0] > 5.5, "phase L1 should approach 2π, got {}", st.genes()[0]);
@@ -570,11 +574,9 @@ mod tests {
         let mut cfg = Config::paper(Task::Walk);
         cfg.world_model.bootstrap = 2;
         cfg.strategy.optimism = 1.0;
-        let mut s = StrategyEvolver::new(&cfg);
         let (a, b) = ([0.0, 0.0, 0.3, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, -0.3, 0.0, 0.0, 0.0, 0.0, 0.0]);
         let both: Vec<f32> = a.iter().chain(&b).copied().collect();
-        s.set_model(&CurrentModel::ensemble(ModelKind::World, 0, &[7, 1], &both, 2, 0.0, 0)).unwrap();
-        s.set_model(&CurrentModel::identity(ModelKind::Internal, 0, 1)).unwrap();
+        let mut s = with_world(&cfg, &CurrentModel::ensemble(ModelKind::World, 0, &[7, 1], &both, 2, 0.0, 0));
         let st = s.propose(1, &[1.0]).unwrap();
         let l1 = st.genes()[0];
         let to_seam = l1.min(std::f32::consts::TAU - l1);
@@ -588,13 +590,7 @@ mod tests {
     fn exploration_moves_the_strategy_only_after_a_surprise() {
         let mut cfg = Config::paper(Task::Walk);
         cfg.strategy.explore_sigma = 0.3;
-        let w = [1.0, 0.0, -0.5, 0.0, 0.0, 0.0, 0.0, 0.0];
-        let make = |cfg: &Config| {
-            let mut s = StrategyEvolver::new(cfg);
-            s.set_model(&CurrentModel::network(ModelKind::World, 0, &[7, 1], &w, 0.0, 0)).unwrap();
-            s.set_model(&CurrentModel::identity(ModelKind::Internal, 0, 1)).unwrap();
-            s
-        };
+        let make = |cfg: &Config| with_world(cfg, &climb());
         let (mut calm, mut plain) = (make(&cfg), make(&Config::paper(Task::Walk)));
         let first = calm.propose(1, &[1.0]).unwrap();
         assert_eq!(first, plain.propose(1, &[1.0]).unwrap(), "nothing seen yet: no exploration");
@@ -623,10 +619,7 @@ mod tests {
         let mut cfg = Config::paper(Task::Walk);
         cfg.strategy.fallback_surprise = 0.1;
         cfg.strategy.mutation_sigma = 0.01;
-        let mut s = StrategyEvolver::new(&cfg);
-        let w = [1.0, 0.0, -0.5, 0.0, 0.0, 0.0, 0.0, 0.0];
-        s.set_model(&CurrentModel::network(ModelKind::World, 0, &[7, 1], &w, 0.0, 0)).unwrap();
-        s.set_model(&CurrentModel::identity(ModelKind::Internal, 0, 1)).unwrap();
+        let mut s = with_world(&cfg, &climb());
         let pair = |iteration, genes: &[f32], d: f32| StoredPair {
             iteration,
             before: vec![1.0],

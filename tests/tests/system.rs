@@ -266,6 +266,18 @@ fn alive(pid: u64) -> bool {
 /// Kill every role once with SIGKILL during a life: the run completes every iteration, with
 /// no gap and no duplicate, every restart is logged, and the life is the same as an
 /// undisturbed one with the same seed (checkpoints + the pair log make restarts exact).
+/// SIGKILLs `role` of the run in `run` once it has recorded more than `at` iterations;
+/// returns the pid killed.
+fn kill_after(run: &Path, at: usize, role: &str) -> u64 {
+    wait_for("the life to progress", || {
+        std::fs::read_to_string(run.join("iterations.csv")).is_ok_and(|t| t.lines().count() > at)
+    });
+    let pid = pid_of(run, role).expect("the role's pid");
+    // SAFETY: killing a child of the run under test.
+    unsafe { libc::kill(pid as i32, libc::SIGKILL) };
+    pid
+}
+
 #[test]
 fn chaos_kill_every_role_and_the_life_is_unchanged() {
     let (calm, chaos) = (scratch("calm"), scratch("chaos"));
@@ -274,13 +286,7 @@ fn chaos_kill_every_role_and_the_life_is_unchanged() {
     let mut killed = Vec::new();
     for (i, role) in ["world-evolver", "environment", "strategy-evolver", "internal-evolver"].iter().enumerate() {
         // Kill at different points of the life: after 6, 18, 30 and 42 iterations.
-        let at = 6 + 12 * i;
-        wait_for("the life to progress", || {
-            std::fs::read_to_string(chaos.join("iterations.csv")).is_ok_and(|t| t.lines().count() > at)
-        });
-        let pid = pid_of(&chaos, role).expect("the role's pid");
-        // SAFETY: killing a child of the run under test.
-        unsafe { libc::kill(pid as i32, libc::SIGKILL) };
+        let pid = kill_after(&chaos, 6 + 12 * i, role);
         killed.push((role.to_string(), pid));
     }
     assert!(child.wait().unwrap().success(), "the disturbed run completes");
@@ -448,12 +454,7 @@ fn the_model_free_baseline_is_reproducible_across_transports_and_kills() {
     assert_ok(&up(&b, &[&args[..], &["--in-process"]].concat()));
     let mut child = spawn_up(&c, &args);
     for at in [10, 25] {
-        wait_for("the life to progress", || {
-            std::fs::read_to_string(c.join("iterations.csv")).is_ok_and(|t| t.lines().count() > at)
-        });
-        let pid = pid_of(&c, "strategy-evolver").expect("the strategy evolver's pid");
-        // SAFETY: killing a child of the run under test.
-        unsafe { libc::kill(pid as i32, libc::SIGKILL) };
+        kill_after(&c, at, "strategy-evolver");
     }
     assert!(child.wait().unwrap().success(), "the disturbed run completes");
     let life = |d: &Path| std::fs::read(d.join("iterations.csv")).unwrap();
@@ -475,12 +476,7 @@ fn the_optimistic_bootstrap_mechanism_is_unchanged_by_kills() {
     assert_ok(&up(&a, &args));
     let mut child = spawn_up(&c, &args);
     for (at, role) in [(10, "world-evolver"), (25, "strategy-evolver")] {
-        wait_for("the life to progress", || {
-            std::fs::read_to_string(c.join("iterations.csv")).is_ok_and(|t| t.lines().count() > at)
-        });
-        let pid = pid_of(&c, role).expect("the role's pid");
-        // SAFETY: killing a child of the run under test.
-        unsafe { libc::kill(pid as i32, libc::SIGKILL) };
+        kill_after(&c, at, role);
     }
     assert!(child.wait().unwrap().success(), "the disturbed run completes");
     let life = |d: &Path| std::fs::read(d.join("iterations.csv")).unwrap();
