@@ -6,8 +6,8 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use mdb_environment::gait::{Gait, NAMED_GAITS};
 use mdb_environment::robot::{Pose2, RobotSpec};
 use mdb_environment::sim::run_episode;
-use mdb_shared::config::Config;
-use mdb_shared::task::Task;
+use mdb_experiment::Config;
+use mdb_wire::Task;
 
 fn episode(c: &mut Criterion) {
     let cfg = Config::paper(Task::Walk);

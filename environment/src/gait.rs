@@ -17,7 +17,7 @@
 //! per leg sets both: the walk task's strategy is the six φᵢ; f, A and B are fixed by config.
 //! The turn task fixes the φᵢ (the tripod) and sets Aᵢ per side from the amplitude of turn.
 
-use mdb_shared::config::{GaitConfig, SwingShape};
+use mdb_experiment::config::{GaitConfig, SwingShape};
 use std::f32::consts::{PI, TAU};
 
 /// One episode's gait: fixed parameters plus the strategy's phases and side amplitudes.
@@ -166,7 +166,8 @@ pub fn parse_phases(s: &str) -> Result<[f32; 6], String> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use mdb_shared::{config::Config, task::Task};
+    use mdb_experiment::Config;
+    use mdb_wire::Task;
 
     #[test]
     fn the_foot_is_up_exactly_while_the_leg_swings_forward() {

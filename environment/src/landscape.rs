@@ -23,7 +23,7 @@ use crate::gait::{Gait, NAMED_GAITS};
 use crate::robot::Pose2;
 use crate::sim::run_episode;
 use crate::tasks::World;
-use mdb_shared::config::Config;
+use mdb_experiment::Config;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;

@@ -6,8 +6,8 @@ use mdb_environment::gait::{classify, parse_phases, Gait};
 use mdb_environment::landscape;
 use mdb_environment::robot::{Pose2, RobotSpec};
 use mdb_environment::sim::run_episode;
-use mdb_shared::config::Config;
-use mdb_shared::task::Task;
+use mdb_experiment::Config;
+use mdb_wire::Task;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
@@ -28,7 +28,7 @@ enum Command {
     /// Physics speed and accuracy: the walk episode at the configured and a fine step, and the MuJoCo peer.
     Bench(Bench),
     /// Join a run's cycle over iceoryx2 (started by the orchestrator).
-    Run(mdb_shared::node::RunArgs),
+    Run(mdb_node::RunArgs),
 }
 
 #[derive(clap::Args)]
@@ -180,7 +180,7 @@ fn bench(a: Bench) -> Result<(), String> {
 
 fn load(task: Task, path: &Option<PathBuf>) -> Result<Config, String> {
     match path {
-        Some(p) => Config::load(p).map_err(|e| e.to_string()),
+        Some(p) => mdb_node::files::load_config(p).map_err(|e| e.to_string()),
         None => Ok(Config::paper(task)),
     }
 }
@@ -336,7 +336,7 @@ fn main() -> ExitCode {
         Command::TryGait(a) => try_gait(a),
         Command::Landscape(a) => run_landscape(a),
         Command::Bench(a) => bench(a),
-        Command::Run(a) => mdb_environment::node::main(a),
+        Command::Run(a) => mdb_environment::node::main(a).map_err(|e| e.to_string()),
     };
     match r {
         Ok(()) => ExitCode::SUCCESS,

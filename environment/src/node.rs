@@ -8,27 +8,26 @@
 
 use crate::tasks::{Environment, EnvironmentState, Outcome};
 use iceoryx2::prelude::Service;
-use mdb_shared::checkpoint;
-use mdb_shared::config::Config;
-use mdb_shared::messages::{
-    ActionPerceptionPair, CurrentStrategy, EpisodeReport, Perception, RoleState, MAX_TRAJECTORY,
-};
-use mdb_shared::node::{RunArgs, Shell};
-use mdb_shared::stm::StoredPair;
-use mdb_shared::transport::{topics, Role, Wake};
+use mdb_experiment::Config;
+use mdb_node::checkpoint;
+use mdb_node::Wake;
+use mdb_node::{RoleError, RunArgs, Shell};
+use mdb_wire::messages::{ActionPerceptionPair, CurrentStrategy, EpisodeReport, Perception, RoleState, MAX_TRAJECTORY};
+use mdb_wire::StoredPair;
+use mdb_wire::{topics, Role};
 use std::path::Path;
 use std::time::{Duration, Instant};
 
 /// Outlets of different payloads, resynced alike.
 trait Resync {
-    fn resync(&self) -> Result<(), mdb_shared::transport::TransportError>;
+    fn resync(&self) -> Result<(), mdb_node::transport::TransportError>;
 }
 
 impl<S: Service, T: std::fmt::Debug + iceoryx2::prelude::ZeroCopySend + 'static> Resync
-    for mdb_shared::transport::Outlet<S, T>
+    for mdb_node::transport::Outlet<S, T>
 {
-    fn resync(&self) -> Result<(), mdb_shared::transport::TransportError> {
-        mdb_shared::transport::Outlet::resync(self)
+    fn resync(&self) -> Result<(), mdb_node::transport::TransportError> {
+        mdb_node::transport::Outlet::resync(self)
     }
 }
 
@@ -56,22 +55,25 @@ pub fn report(iteration: u64, o: &Outcome, physics_seconds: f32) -> EpisodeRepor
 }
 
 /// Joins the run `prefix` as the environment and acts until shut down.
-pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Result<(), String> {
-    let e = |x: mdb_shared::transport::TransportError| x.to_string();
-    let mut shell = Shell::<S>::open(Role::Environment, prefix).map_err(e)?;
-    let mut strategies = shell.ep.subscriber(&topics::STRATEGY).map_err(e)?;
-    let perception_out = shell.ep.publisher(&topics::PERCEPTION).map_err(e)?;
-    let pairs_out = shell.ep.publisher(&topics::PAIRS).map_err(e)?;
-    let episodes_out = shell.ep.publisher(&topics::EPISODE).map_err(e)?;
+pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Result<(), RoleError> {
+    let mut shell = Shell::<S>::open(Role::Environment, prefix)?;
+    let mut strategies = shell.ep.subscriber(&topics::STRATEGY)?;
+    let perception_out = shell.ep.publisher(&topics::PERCEPTION)?;
+    let pairs_out = shell.ep.publisher(&topics::PAIRS)?;
+    let episodes_out = shell.ep.publisher(&topics::EPISODE)?;
     let timeout = Duration::from_secs_f32(cfg.timeouts.peer_seconds);
     let mut env = Environment::new(cfg);
     let mut last: Option<LastIteration> = None;
     let ckpt = run_dir.map(|d| checkpoint::path(d, Role::Environment));
     if let Some(path) = &ckpt {
         if let Some(dir) = path.parent() {
-            std::fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
+            std::fs::create_dir_all(dir).map_err(|source| RoleError::Io {
+                path: dir.to_path_buf(),
+                action: "create",
+                source,
+            })?;
         }
-        if let Some(saved) = checkpoint::load::<Saved>(path, CHECKPOINT).map_err(|e| e.to_string())? {
+        if let Some(saved) = checkpoint::load::<Saved>(path, CHECKPOINT)? {
             env = Environment::restore(cfg, saved.state);
             last = saved.last;
         }
@@ -81,9 +83,9 @@ pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Re
     let mut rejected = 0u64;
     let mut started = false;
     let mut since = Instant::now();
-    shell.report(RoleState::Ready, 0, 0, 0, 0).map_err(e)?;
+    shell.report(RoleState::Ready, 0, 0, 0, 0)?;
     loop {
-        if shell.wait(timeout).map_err(e)? == Wake::Terminate {
+        if shell.wait(timeout)? == Wake::Terminate {
             break;
         }
         let Some(last_iteration) = shell.last_iteration() else { continue };
@@ -92,19 +94,19 @@ pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Re
             started = true;
             if let Some(l) = &last {
                 // Restarted: what the last iteration published may not have gone out.
-                pairs_out.send(&l.pair.to_message_stale(l.stale)).map_err(e)?;
-                episodes_out.send(&l.report()).map_err(e)?;
+                pairs_out.send(&l.pair.to_message_stale(l.stale))?;
+                episodes_out.send(&l.report())?;
             }
-            perception_out.send(&Perception::new(next, env.perception())).map_err(e)?;
+            perception_out.send(&Perception::new(next, env.perception()))?;
             since = Instant::now();
         }
         if shell.take_resync() {
             for o in [&pairs_out as &dyn Resync, &episodes_out, &perception_out] {
-                o.resync().map_err(e)?;
+                o.resync()?;
             }
         }
         let mut fresh = None;
-        for s in strategies.drain().map_err(e)? {
+        for s in strategies.drain()? {
             if s.genes().len() != cfg.task.n_genes() {
                 rejected += 1;
                 continue;
@@ -118,7 +120,7 @@ pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Re
         }
         let invalid = strategies.invalid() + rejected + shell.invalid_control();
         if next > last_iteration {
-            shell.report(RoleState::Done, next - 1, 0, 0, invalid).map_err(e)?;
+            shell.report(RoleState::Done, next - 1, 0, 0, invalid)?;
             continue;
         }
         let stale_ok = since.elapsed() > timeout && current.is_some();
@@ -127,15 +129,15 @@ pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Re
             (None, Some(s)) if stale_ok => (s, true),
             _ => {
                 let state = if since.elapsed() > timeout { RoleState::PeerLate } else { RoleState::Waiting };
-                shell.report(state, next - 1, 0, Role::StrategyEvolver.bit(), invalid).map_err(e)?;
+                shell.report(state, next - 1, 0, Role::StrategyEvolver.bit(), invalid)?;
                 continue;
             }
         };
-        shell.report(RoleState::Working, next, 0, 0, invalid).map_err(e)?;
+        shell.report(RoleState::Working, next, 0, 0, invalid)?;
         let t0 = Instant::now();
         let ep = &shell.ep;
         let Some(o) =
-            env.apply_unless(strategy.genes(), &mut || ep.termination_requested() || mdb_shared::node::orphaned())
+            env.apply_unless(strategy.genes(), &mut || ep.termination_requested() || mdb_node::shell::orphaned())
         else {
             break; // told to stop mid-episode: the checkpoint still says the last finished iteration
         };
@@ -146,26 +148,26 @@ pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Re
         // iteration's outputs, which a restarted environment sends again (a kill between the
         // save and the sends must not lose them).
         if let Some(log) = &log {
-            checkpoint::append_pair(log, &StoredPair::from(&pair)).map_err(|e| e.to_string())?;
+            checkpoint::append_pair(log, &StoredPair::from(&pair))?;
         }
         if let Some(path) = &ckpt {
             let saved = Saved { state: env.state().clone(), last: Some(LastIteration::of(&pair, &episode)) };
-            checkpoint::save(path, CHECKPOINT, &saved).map_err(|e| e.to_string())?;
+            checkpoint::save(path, CHECKPOINT, &saved)?;
         }
-        pairs_out.send(&pair).map_err(e)?;
-        episodes_out.send(&episode).map_err(e)?;
+        pairs_out.send(&pair)?;
+        episodes_out.send(&episode)?;
         if next < last_iteration {
-            perception_out.send(&Perception::new(next + 1, env.perception())).map_err(e)?;
+            perception_out.send(&Perception::new(next + 1, env.perception()))?;
         }
         since = Instant::now();
-        shell.report(RoleState::Waiting, next, 0, Role::StrategyEvolver.bit(), invalid).map_err(e)?;
+        shell.report(RoleState::Waiting, next, 0, Role::StrategyEvolver.bit(), invalid)?;
     }
-    shell.report(RoleState::Done, env.state().iteration, 0, 0, 0).map_err(e)
+    Ok(shell.report(RoleState::Done, env.state().iteration, 0, 0, 0)?)
 }
 
 /// `environment run`.
-pub fn main(args: RunArgs) -> Result<(), String> {
-    mdb_shared::node::die_with_parent();
+pub fn main(args: RunArgs) -> Result<(), RoleError> {
+    mdb_node::shell::die_with_parent();
     let cfg = args.load_config()?;
     run::<iceoryx2::prelude::ipc::Service>(&cfg, &args.prefix, args.run_dir.as_deref())
 }

@@ -16,11 +16,11 @@
 //! these light links sag and creep, multibody joints do not (measured, see NOTES.md). Motors
 //! are force-based, so the gains are physical (N·m/rad, N·m·s/rad).
 
-use mdb_shared::events::{Conditions, LegCondition};
+use mdb_experiment::events::{Conditions, LegCondition};
 use rapier3d::prelude::*;
 
 /// Leg order everywhere in this project.
-pub use mdb_shared::events::LEGS as LEG_NAMES;
+pub use mdb_experiment::events::LEGS as LEG_NAMES;
 
 /// Dimensions, masses and motor gains of the robot.
 #[derive(Debug, Clone, PartialEq)]

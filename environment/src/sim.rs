@@ -3,7 +3,7 @@
 
 use crate::gait::Gait;
 use crate::robot::{ground_world, Hexapod, Pose2, RobotSpec};
-use mdb_shared::config::PhysicsConfig;
+use mdb_experiment::config::PhysicsConfig;
 
 /// Samples per simulated second kept in a trajectory.
 pub const TRAJECTORY_HZ: f32 = 10.0;

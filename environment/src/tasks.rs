@@ -32,10 +32,10 @@ use crate::efficiency::efficiency;
 use crate::gait::{wrap_pi, Gait};
 use crate::robot::{Pose2, RobotSpec};
 use crate::sim::{run_episode, Episode};
-use mdb_shared::config::Config;
-use mdb_shared::events::Conditions;
-use mdb_shared::messages::ConeEvent;
-use mdb_shared::task::Task;
+use mdb_experiment::events::Conditions;
+use mdb_experiment::Config;
+use mdb_wire::messages::ConeEvent;
+use mdb_wire::Task;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -70,7 +70,7 @@ pub struct Outcome {
 }
 
 /// The robot and the walk task's cone as they are in iteration `k` of a life: the configured
-/// ones changed by every scheduled event up to `k` (see [`mdb_shared::events`]).
+/// ones changed by every scheduled event up to `k` (see [`mdb_experiment::events`]).
 #[derive(Debug, Clone, PartialEq)]
 pub struct World {
     pub spec: RobotSpec,
@@ -99,7 +99,7 @@ impl Environment {
     /// A new environment for `cfg.task`, seeded from `cfg.seed`.
     pub fn new(cfg: &Config) -> Self {
         let world = World::of(cfg, 1);
-        let rng = ChaCha8Rng::seed_from_u64(cfg.seed ^ 0x454e_5649_524f_4e4d);
+        let rng = ChaCha8Rng::seed_from_u64(cfg.stream(mdb_experiment::Stream::Environment));
         let state = EnvironmentState {
             iteration: 0,
             pose: [0.0; 3],
@@ -149,7 +149,7 @@ impl Environment {
         if sigma <= 0.0 {
             return 0.0;
         }
-        sigma * mdb_shared::ga::standard_normal(&mut self.state.rng)
+        sigma * mdb_experiment::seeds::standard_normal(&mut self.state.rng)
     }
 
     /// True distance and bearing (rad, + = left) of the cone from pose `p`.
@@ -312,7 +312,7 @@ mod tests {
 
     #[test]
     fn scheduled_damage_changes_the_robot_from_its_iteration_on_and_survives_a_restore() {
-        use mdb_shared::events::{Event, EventKind};
+        use mdb_experiment::events::{Event, EventKind};
         let tripod = crate::gait::NAMED_GAITS[0].phases;
         let mut cfg = Config::paper(Task::Walk);
         cfg.events = vec![
@@ -338,7 +338,7 @@ mod tests {
 
     #[test]
     fn a_removed_leg_and_a_weak_motor_change_the_walk() {
-        use mdb_shared::events::{Event, EventKind};
+        use mdb_experiment::events::{Event, EventKind};
         let tripod = crate::gait::NAMED_GAITS[0].phases;
         let walk = |kind, value| {
             let mut cfg = Config::paper(Task::Walk);

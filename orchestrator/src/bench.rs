@@ -7,8 +7,9 @@
 //! * peak resident memory of every process.
 
 use iceoryx2::prelude::ipc;
-use mdb_shared::messages::{Command, Control, RoleState, Status};
-use mdb_shared::transport::{new_prefix, remove_run_files, topics, Endpoint, Role, Wake};
+use mdb_node::transport::{new_prefix, remove_run_files, Endpoint, Wake};
+use mdb_wire::messages::{Command, Control, RoleState, Status};
+use mdb_wire::{topics, Code, Role};
 use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
 use std::process::{Command as Proc, Stdio};
@@ -49,13 +50,13 @@ fn life(dir: &Path, iterations: u64, in_process: bool) -> Result<Value, String> 
 
 /// The echo side of the latency measurement: answers every `Control` with a `Status`.
 pub fn echo(prefix: &str) -> Result<(), String> {
-    let e = |x: mdb_shared::transport::TransportError| x.to_string();
+    let e = |x: mdb_node::TransportError| x.to_string();
     let ep = Endpoint::<ipc::Service>::open(Role::Environment, prefix).map_err(e)?;
     let mut inbox = ep.subscriber(&topics::CONTROL).map_err(e)?;
     let out = ep.publisher(&topics::STATUS).map_err(e)?;
     let mut reply = Status {
         role: 0,
-        state: RoleState::Ready as u32,
+        state: RoleState::Ready.code(),
         pid: std::process::id(),
         waiting_on: 0,
         iteration: 0,
@@ -81,7 +82,7 @@ pub fn echo(prefix: &str) -> Result<(), String> {
 /// Round trips of a `Control` to another process and its `Status` back, each side waiting on
 /// its inbox (no polling). Returns the round-trip times in µs.
 fn latency(messages: usize) -> Result<Vec<f64>, String> {
-    let e = |x: mdb_shared::transport::TransportError| x.to_string();
+    let e = |x: mdb_node::TransportError| x.to_string();
     let prefix = new_prefix();
     let ep = Endpoint::<ipc::Service>::open(Role::Orchestrator, &prefix).map_err(e)?;
     let out = ep.publisher(&topics::CONTROL).map_err(e)?;
@@ -103,7 +104,7 @@ fn latency(messages: usize) -> Result<Vec<f64>, String> {
     let mut rtt = Vec::with_capacity(messages);
     for k in 0..messages as u64 {
         let t = Instant::now();
-        out.send(&Control { command: Command::Run as u32, last_iteration: k }).map_err(e)?;
+        out.send(&Control::new(Command::Run, k)).map_err(e)?;
         loop {
             if back.drain().map_err(e)?.iter().any(|s| s.iteration == k) {
                 break;
@@ -114,7 +115,7 @@ fn latency(messages: usize) -> Result<Vec<f64>, String> {
         }
         rtt.push(t.elapsed().as_secs_f64() * 1e6);
     }
-    let _ = out.send(&Control { command: Command::Shutdown as u32, last_iteration: 0 });
+    let _ = out.send(&Control::new(Command::Shutdown, 0));
     let _ = child.wait();
     drop((back, out, ep));
     remove_run_files(&prefix);

@@ -4,9 +4,10 @@
 use crate::cycle::{Member, Supervisor};
 use crate::record::Recorder;
 use iceoryx2::prelude::{ipc, local};
-use mdb_shared::config::{Config, RestartPolicy, SupervisionConfig};
-use mdb_shared::messages::Status;
-use mdb_shared::transport::{cleanup_dead_nodes, Role};
+use mdb_experiment::config::{Config, RestartPolicy, SupervisionConfig};
+use mdb_node::transport::cleanup_dead_nodes;
+use mdb_wire::messages::Status;
+use mdb_wire::Role;
 use serde_json::json;
 use std::collections::HashMap;
 use std::os::unix::process::CommandExt;
@@ -77,7 +78,7 @@ impl Processes {
         rec: &mut Recorder,
     ) -> Result<Self, String> {
         let mut kids = Vec::new();
-        for &role in Role::children(cfg.mode) {
+        for &role in cfg.mode.roles() {
             let bin = match launch.binaries.iter().find(|(r, _)| *r == role) {
                 Some((_, b)) => b.clone(),
                 None => binary(role)?,
@@ -277,12 +278,12 @@ pub struct Threads {
 }
 
 /// A role running as a thread; it ends with the role's result.
-type RoleThread = JoinHandle<Result<(), String>>;
+type RoleThread = JoinHandle<Result<(), mdb_node::RoleError>>;
 
 impl Threads {
     pub fn spawn(cfg: &Config, prefix: &str, run_dir: &Path, rec: &mut Recorder) -> Result<Self, String> {
         let mut threads = Vec::new();
-        for &role in Role::children(cfg.mode) {
+        for &role in cfg.mode.roles() {
             let (cfg, prefix, dir) = (cfg.clone(), prefix.to_string(), run_dir.to_path_buf());
             let h = std::thread::Builder::new()
                 .name(role.name().to_string())
@@ -318,7 +319,7 @@ impl Supervisor for Threads {
             if slot.as_ref().is_some_and(|h| h.is_finished()) {
                 let why = match slot.take().map(|h| h.join()) {
                     Some(Ok(Ok(()))) => "ended".to_string(),
-                    Some(Ok(Err(e))) => e,
+                    Some(Ok(Err(e))) => e.to_string(),
                     _ => "panicked".to_string(),
                 };
                 rec.event("exit", json!({ "role": role.name(), "thread": true, "why": why }));

@@ -5,11 +5,12 @@
 use crate::procs;
 use crate::record::{Recorder, Row};
 use iceoryx2::prelude::Service;
-use mdb_shared::config::Config;
-use mdb_shared::messages::{
+use mdb_experiment::Config;
+use mdb_node::transport::{Endpoint, Inlet, Outlet, TransportError, Wake};
+use mdb_wire::messages::{
     ActionPerceptionPair, Command, Control, CurrentModel, CurrentStrategy, EpisodeReport, Perception, RoleState, Status,
 };
-use mdb_shared::transport::{topics, Endpoint, Inlet, Outlet, Role, TransportError, Wake};
+use mdb_wire::{topics, Role};
 use serde_json::{json, Value};
 use std::collections::{BTreeMap, HashMap};
 use std::io::{IsTerminal, Write};
@@ -118,7 +119,7 @@ impl<S: Service> Cycle<S> {
         sup: &mut dyn Supervisor,
     ) -> Result<Value, String> {
         let result = self.run(cfg, prefix, transport, rec, sup);
-        let _ = self.control.send(&Control { command: Command::Shutdown as u32, last_iteration: cfg.iterations });
+        let _ = self.control.send(&Control::new(Command::Shutdown, cfg.iterations));
         sup.stop(rec, Duration::from_secs(10));
         let (done, interrupted, totals) = match &result {
             Ok(r) => (r.0, r.1, r.2.clone()),
@@ -154,13 +155,13 @@ impl<S: Service> Cycle<S> {
         // 1. Everyone ready.
         let startup = Instant::now();
         let startup_limit = Duration::from_secs_f32(cfg.timeouts.startup_seconds);
-        let children = Role::children(cfg.mode);
+        let children = cfg.mode.roles();
         while statuses.len() < children.len() {
             if ep.wait(TICK).map_err(terr)? == Wake::Terminate {
                 return Err("interrupted while the roles were starting".into());
             }
             for s in statuses_in.drain().map_err(terr)? {
-                if let Some(r) = Role::from_u32(s.role) {
+                if let Some(r) = s.role() {
                     if !statuses.contains_key(&r) {
                         rec.event("ready", json!({ "role": r.name(), "pid": s.pid }));
                     }
@@ -181,7 +182,7 @@ impl<S: Service> Cycle<S> {
         }
 
         // 2. Run.
-        control.send(&Control { command: Command::Run as u32, last_iteration: total }).map_err(terr)?;
+        control.send(&Control::new(Command::Run, total)).map_err(terr)?;
         rec.event("run", json!({ "iterations": total, "transport": transport }));
         let mut rows: BTreeMap<u64, Row> = BTreeMap::new();
         let mut next_row = rec.rows + 1;
@@ -198,14 +199,14 @@ impl<S: Service> Cycle<S> {
                 break;
             }
             for s in statuses_in.drain().map_err(terr)? {
-                if let Some(r) = Role::from_u32(s.role) {
+                if let Some(r) = s.role() {
                     if statuses.get(&r).is_some_and(|o| o.pid != s.pid) {
                         // A restarted role: tell it to run, and every peer to resend its history.
                         rec.event("rejoined", json!({ "role": r.name(), "pid": s.pid, "iteration": s.iteration }));
-                        control.send(&Control { command: Command::Run as u32, last_iteration: total }).map_err(terr)?;
+                        control.send(&Control::new(Command::Run, total)).map_err(terr)?;
                     }
-                    if s.state == RoleState::PeerLate as u32 && statuses.get(&r).is_none_or(|o| o.state != s.state) {
-                        rec.event("peer-late", json!({ "role": r.name(), "waiting_on": Role::names_in(s.waiting_on), "iteration": s.iteration }));
+                    if s.state() == Some(RoleState::PeerLate) && statuses.get(&r).is_none_or(|o| o.state != s.state) {
+                        rec.event("peer-late", json!({ "role": r.name(), "waiting_on": Role::in_mask(s.waiting_on).iter().map(|r| r.name()).collect::<Vec<_>>(), "iteration": s.iteration }));
                     }
                     statuses.insert(r, s);
                 }
@@ -300,13 +301,13 @@ fn status_json(
             json!({
                 "role": m.role.name(),
                 "pid": m.tid.unwrap_or(m.pid),
-                "state": s.and_then(|s| RoleState::from_u32(s.state)).map_or("starting", |x| x.name()),
+                "state": s.and_then(|s| s.state()).map_or("starting", |x| x.name()),
                 "restarts": m.restarts,
                 "cpu_percent": cpu.get(&m.role),
                 "rss_mb": samples.get(&m.role).map(|x| x.rss_mb).filter(|v| v.is_finite()),
                 "iteration": s.map(|s| s.iteration),
                 "generation": s.map(|s| s.generation),
-                "waiting_on": s.map(|s| Role::names_in(s.waiting_on)),
+                "waiting_on": s.map(|s| Role::in_mask(s.waiting_on).iter().map(|r| r.name()).collect::<Vec<_>>()),
                 "invalid_messages": s.map(|s| s.invalid_messages),
             })
         })

@@ -18,9 +18,9 @@ pub mod report;
 pub mod sweep;
 
 use iceoryx2::prelude::{ipc, local};
-use mdb_shared::config::{Config, Mode};
-use mdb_shared::task::Task;
-use mdb_shared::transport::{new_prefix, remove_run_files};
+use mdb_experiment::config::{Config, Mode};
+use mdb_node::transport::{new_prefix, remove_run_files};
+use mdb_wire::Task;
 use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
 use std::time::Duration;
@@ -45,7 +45,7 @@ pub struct UpOptions {
 pub fn effective_config(o: &UpOptions) -> Result<Config, String> {
     let mut cfg = match &o.config {
         // Checked after the overrides: `--iterations 400` may make an event at 350 valid.
-        Some(p) => Config::load_unchecked(p).map_err(|e| e.to_string())?,
+        Some(p) => mdb_node::files::load_config_unchecked(p).map_err(|e| e.to_string())?,
         None => Config::paper(o.task.unwrap_or(Task::Walk)),
     };
     if let Some(t) = o.task {
@@ -140,7 +140,8 @@ pub fn up(o: &UpOptions) -> Result<Value, String> {
             if o.config.is_some() || o.task.is_some() || o.mode.is_some() || o.seed.is_some() || o.run_dir.is_some() {
                 return Err("--resume continues a run as it was configured: only --iterations (to extend it) may be given with it".into());
             }
-            let mut cfg = Config::load(&dir.join("config.toml")).map_err(|e| format!("cannot resume: {e}"))?;
+            let mut cfg =
+                mdb_node::files::load_config(&dir.join("config.toml")).map_err(|e| format!("cannot resume: {e}"))?;
             if let Some(n) = o.iterations {
                 cfg.iterations = n;
             }
@@ -214,7 +215,7 @@ pub fn up(o: &UpOptions) -> Result<Value, String> {
     } else {
         let config_path = run_dir.join("config.toml");
         cycle::Cycle::<ipc::Service>::open(&prefix).and_then(|c| {
-            mdb_shared::transport::restrict_run_files(&prefix);
+            mdb_node::transport::restrict_run_files(&prefix);
             let mut p = children::Processes::spawn(&cfg, &prefix, &config_path, &run_dir, o.launch.clone(), &mut rec)?;
             c.drive(&cfg, &prefix, transport, &mut rec, &mut p)
         })

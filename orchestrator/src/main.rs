@@ -1,11 +1,11 @@
 //! `orchestrator`: the command line users live in.
 
 use clap::{Parser, Subcommand};
+use mdb_experiment::Mode;
 use mdb_orchestrator::children::Launch;
 use mdb_orchestrator::{down, status, up, UpOptions};
-use mdb_shared::config::Mode;
-use mdb_shared::task::Task;
-use mdb_shared::transport::Role;
+use mdb_wire::Role;
+use mdb_wire::Task;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -226,7 +226,7 @@ fn main() -> ExitCode {
             mdb_orchestrator::bench::bench(&dir, repeats, iterations, messages)
         }
         Command::BenchEcho { prefix } => {
-            mdb_shared::node::die_with_parent();
+            mdb_node::shell::die_with_parent();
             mdb_orchestrator::bench::echo(&prefix).map(|_| String::new())
         }
         Command::Report { run_dir } => mdb_orchestrator::report::report(&run_dir).map(|h| {

@@ -13,8 +13,8 @@
 //! | `summary.json` | the headline numbers, written at the end |
 //! | `logs/ROLE.log` | what each child printed |
 
-use mdb_shared::config::Config;
-use mdb_shared::messages::{ActionPerceptionPair, CurrentModel, CurrentStrategy, EpisodeReport};
+use mdb_experiment::Config;
+use mdb_wire::messages::{ActionPerceptionPair, CurrentModel, CurrentStrategy, EpisodeReport};
 use serde_json::{json, Value};
 use std::fs::{File, OpenOptions};
 use std::io::{BufWriter, Write};
@@ -290,7 +290,7 @@ impl Recorder {
         sorted.sort_by(f32::total_cmp);
         let final_eff = sorted.get(sorted.len() / 2).copied().unwrap_or(f32::NAN);
         let gait_class = match (self.cfg.task, <[f32; 6]>::try_from(self.last_genes.as_slice())) {
-            (mdb_shared::task::Task::Walk, Ok(p)) => json!(mdb_environment::gait::classify(&p, 0.5)),
+            (mdb_wire::Task::Walk, Ok(p)) => json!(mdb_environment::gait::classify(&p, 0.5)),
             _ => Value::Null,
         };
         let mut summary = json!({

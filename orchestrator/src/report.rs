@@ -11,8 +11,8 @@
 use crate::adapt::{adaptation, best_so_far, first_reaching};
 use crate::record::settled_at;
 use mdb_environment::gait::classify;
-use mdb_shared::config::{Config, Mode};
-use mdb_shared::events::LEGS;
+use mdb_experiment::config::{Config, Mode};
+use mdb_experiment::events::LEGS;
 use plotters::prelude::*;
 use serde_json::{json, Value};
 use std::collections::BTreeMap;
@@ -291,7 +291,7 @@ pub fn report(dir: &Path) -> Result<Value, String> {
     let n = it.rows.len();
     let settled = settled_at(&eff.iter().map(|&e| e as f32).collect::<Vec<_>>(), 0.9, 20);
     // The run's own experiment: its mode and scheduled events.
-    let cfg = Config::load(&dir.join("config.toml")).ok();
+    let cfg = mdb_node::files::load_config(&dir.join("config.toml")).ok();
     let mode = cfg.as_ref().map_or(Mode::Mdb, |c| c.mode);
     let events = cfg.as_ref().map(|c| c.events.clone()).unwrap_or_default();
     let marks = cfg.as_ref().map(event_marks).unwrap_or_default();

@@ -5,7 +5,7 @@
 use crate::adapt::{adaptation, best_so_far, first_reaching, Adaptation};
 use crate::record::settled_at;
 use crate::report::{event_marks, line_chart_marked, png_beside, Table};
-use mdb_shared::config::{Config, Mode};
+use mdb_experiment::config::{Config, Mode};
 use plotters::style::RGBColor;
 use serde_json::{json, Value};
 use std::fmt::Write as _;
@@ -72,7 +72,7 @@ pub fn sweep(o: &SweepOptions) -> Result<String, String> {
     let finished = |dir: &PathBuf| {
         let summary =
             std::fs::read_to_string(dir.join("summary.json")).ok().and_then(|t| serde_json::from_str::<Value>(&t).ok());
-        let planned = Config::load(&dir.join("config.toml")).ok().map(|c| c.iterations);
+        let planned = mdb_node::files::load_config(&dir.join("config.toml")).ok().map(|c| c.iterations);
         summary.is_some_and(|s| s["interrupted"] == false && s["iterations"].as_u64() == planned)
     };
     let todo: Vec<_> = lives.iter().filter(|l| !finished(&l.2)).collect();
@@ -119,7 +119,7 @@ pub fn sweep(o: &SweepOptions) -> Result<String, String> {
         per_mode.push((m.unwrap_or_default(), curves));
     }
     if !o.modes.is_empty() {
-        let cfg = lives.first().and_then(|l| Config::load(&l.2.join("config.toml")).ok());
+        let cfg = lives.first().and_then(|l| mdb_node::files::load_config(&l.2.join("config.toml")).ok());
         out += &compare_modes(o, &per_mode, cfg.as_ref())?;
     }
     Ok(out)
@@ -255,7 +255,7 @@ fn damaged_optima(dir: &std::path::Path, cfg: &Config) -> Vec<Option<f64>> {
         .events
         .iter()
         .map(|e| {
-            (cfg.task == mdb_shared::task::Task::Walk && e.kind.changes_world()).then(|| {
+            (cfg.task == mdb_wire::Task::Walk && e.kind.changes_world()).then(|| {
                 let sets = mdb_environment::landscape::phase_sets(200, 1);
                 let all = mdb_environment::landscape::evaluate(cfg, e.at, &sets, 2);
                 all.iter().map(|s| s.efficiency as f64).fold(f64::NEG_INFINITY, f64::max)
@@ -276,7 +276,7 @@ fn adaptations<'a>(
     cfg: &'a Config,
     seeds: &[u64],
     curves: &[Vec<f64>],
-) -> Vec<(&'a mdb_shared::events::Event, Vec<(u64, Adaptation)>)> {
+) -> Vec<(&'a mdb_experiment::events::Event, Vec<(u64, Adaptation)>)> {
     let optima = damaged_optima(dir, cfg);
     cfg.events
         .iter()
@@ -341,7 +341,7 @@ fn aggregate(
             ("q3", across_seeds(c, 0.75), grey),
         ]
     };
-    let cfg = dirs.iter().find_map(|d| Config::load(&d.join("config.toml")).ok());
+    let cfg = dirs.iter().find_map(|d| mdb_node::files::load_config(&d.join("config.toml")).ok());
     let marks = cfg.as_ref().map(event_marks).unwrap_or_default();
     line_chart_marked(
         &out_dir.join("efficiency.svg"),

@@ -1,22 +1,22 @@
 //! The shipped experiment files are valid and are the paper's defaults.
 
-use mdb_shared::config::Config;
-use mdb_shared::task::Task;
+use mdb_experiment::Config;
+use mdb_wire::Task;
 use std::path::Path;
 
 #[test]
 fn the_walk_file_is_the_default_and_the_turn_file_is_the_papers_turn() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../experiments");
-    let walk = Config::load(&root.join("walk.toml")).unwrap();
+    let walk = mdb_node::files::load_config(&root.join("walk.toml")).unwrap();
     assert_eq!(walk, Config::paper(Task::Walk), "experiments/walk.toml is what `orchestrator up` runs");
-    let turn = Config::load(&root.join("turn.toml")).unwrap();
+    let turn = mdb_node::files::load_config(&root.join("turn.toml")).unwrap();
     assert_eq!(turn, Config::paper(Task::Turn));
 }
 
 #[test]
 fn the_damage_file_is_the_walk_with_a_leg_locked_at_150() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../experiments");
-    let d = Config::load(&root.join("damage.toml")).unwrap();
+    let d = mdb_node::files::load_config(&root.join("damage.toml")).unwrap();
     assert_eq!(d.events.len(), 1);
     assert_eq!((d.events[0].at, d.events[0].label()), (150, "lock-leg L2".to_string()));
     assert_eq!(Config { events: Vec::new(), ..d }, Config::paper(Task::Walk), "otherwise the paper's walk");
@@ -25,8 +25,8 @@ fn the_damage_file_is_the_walk_with_a_leg_locked_at_150() {
 #[test]
 fn the_clear_memory_file_is_the_damage_file_with_the_memories_emptied_at_150() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../experiments");
-    let d = Config::load(&root.join("damage.toml")).unwrap();
-    let c = Config::load(&root.join("damage-clear-memory.toml")).unwrap();
+    let d = mdb_node::files::load_config(&root.join("damage.toml")).unwrap();
+    let c = mdb_node::files::load_config(&root.join("damage-clear-memory.toml")).unwrap();
     let labels: Vec<(u64, String)> = c.events.iter().map(|e| (e.at, e.label())).collect();
     assert_eq!(labels, vec![(150, "lock-leg L2".to_string()), (150, "clear-memory".to_string())]);
     assert!(!c.events[1].kind.changes_world());
@@ -36,13 +36,13 @@ fn the_clear_memory_file_is_the_damage_file_with_the_memories_emptied_at_150() {
 #[test]
 fn the_optimism_files_are_the_walk_and_the_damage_with_bootstrap_and_optimism() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../experiments");
-    let walk = Config::load(&root.join("walk-optimism.toml")).unwrap();
+    let walk = mdb_node::files::load_config(&root.join("walk-optimism.toml")).unwrap();
     assert_eq!((walk.world_model.bootstrap, walk.strategy.optimism, walk.strategy.optimism_surprise), (5, 1.0, 0.1));
     let mut paper = walk.clone();
     paper.world_model.bootstrap = 1;
     (paper.strategy.optimism, paper.strategy.optimism_surprise) = (0.0, 0.0);
     assert_eq!(paper, Config::paper(Task::Walk), "otherwise the paper's walk");
-    let damage = Config::load(&root.join("damage-optimism.toml")).unwrap();
+    let damage = mdb_node::files::load_config(&root.join("damage-optimism.toml")).unwrap();
     assert_eq!(Config { events: Vec::new(), ..damage.clone() }, walk);
-    assert_eq!(damage.events, Config::load(&root.join("damage.toml")).unwrap().events);
+    assert_eq!(damage.events, mdb_node::files::load_config(&root.join("damage.toml")).unwrap().events);
 }

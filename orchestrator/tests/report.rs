@@ -1,7 +1,7 @@
 //! The report of a short life: the figures exist and are drawn, the numbers parse.
 
 use mdb_orchestrator::{up, UpOptions};
-use mdb_shared::task::Task;
+use mdb_wire::Task;
 use std::path::PathBuf;
 
 fn life(task: Task, iterations: u64, name: &str) -> PathBuf {

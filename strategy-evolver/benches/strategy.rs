@@ -2,10 +2,10 @@
 //! 7-4-4-1 world model and the identity internal model (`cargo bench -p mdb-strategy-evolver`).
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use mdb_shared::config::Config;
-use mdb_shared::messages::{CurrentModel, ModelKind};
-use mdb_shared::task::Task;
+use mdb_experiment::Config;
 use mdb_strategy_evolver::StrategyEvolver;
+use mdb_wire::messages::{CurrentModel, ModelKind};
+use mdb_wire::Task;
 use std::hint::black_box;
 
 fn strategy_generation(c: &mut Criterion) {

@@ -10,10 +10,10 @@
 //! * `hill-climb`: a (1+1) evolution strategy: every gene of the best strategy so far moved by
 //!   a Gaussian of `strategy.mutation_sigma` × the gene range, kept if it does better.
 
-use mdb_shared::config::{Config, Mode};
-use mdb_shared::ga::{GeneRange, Population};
-use mdb_shared::stm::StoredPair;
-use mdb_shared::task::Task;
+use mdb_core::ga::{nudge, GeneRange, Population};
+use mdb_experiment::config::{Config, Mode};
+use mdb_experiment::Stream;
+use mdb_wire::{StoredPair, Task};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -41,7 +41,7 @@ pub struct DirectState {
 
 impl DirectState {
     pub fn new(cfg: &Config) -> Self {
-        Self { rng: ChaCha8Rng::seed_from_u64(cfg.seed ^ 0x4449_5245_4354), best: None, trial: None, scored: 0 }
+        Self { rng: ChaCha8Rng::seed_from_u64(cfg.stream(Stream::Direct)), best: None, trial: None, scored: 0 }
     }
 }
 
@@ -63,7 +63,7 @@ pub fn propose(mode: Mode, task: Task, sigma: f32, pop: &mut Population, st: &mu
         Mode::HillClimb if st.best.is_some() => {
             let parent = st.best.as_ref().map(|b| b.0.clone()).unwrap_or_default();
             let sd = sigma * range.width();
-            let genes = parent.iter().map(|g| range.nudge(*g, sd, &mut st.rng)).collect();
+            let genes = parent.iter().map(|g| nudge(&range, *g, sd, &mut st.rng)).collect();
             (genes, None)
         }
         _ => ((0..n).map(|_| st.rng.random_range(range.min..range.max)).collect(), None),
@@ -100,6 +100,7 @@ pub fn best_internal_state(task: Task, st: &DirectState) -> f32 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use mdb_core::ga::GaParams;
 
     fn pair(iteration: u64, genes: &[f32], internal_state: f32) -> StoredPair {
         StoredPair { iteration, before: vec![1.0], genes: genes.to_vec(), after: vec![internal_state], internal_state }
@@ -114,11 +115,11 @@ mod tests {
     fn life(mode: Mode, n: u64) -> (Vec<f32>, DirectState) {
         let cfg = Config::paper(Task::Walk);
         let mut pop = Population::random(
-            cfg.strategy.ga(),
+            GaParams::from(&cfg.strategy),
             6,
             &[Task::Walk.gene_range()],
             &[Task::Walk.gene_range()],
-            crate::seed(&cfg),
+            cfg.stream(Stream::Strategy),
         );
         let mut st = DirectState::new(&cfg);
         let mut seen = Vec::new();
@@ -147,7 +148,7 @@ mod tests {
     fn the_model_free_ga_tries_each_individual_once_then_breeds() {
         let cfg = Config::paper(Task::Walk);
         let range = [Task::Walk.gene_range()];
-        let mut pop = Population::random(cfg.strategy.ga(), 6, &range, &range, 7);
+        let mut pop = Population::random(GaParams::from(&cfg.strategy), 6, &range, &range, 7);
         let mut st = DirectState::new(&cfg);
         for k in 1..=120 {
             let g = propose(Mode::ModelFree, Task::Walk, 0.1, &mut pop, &mut st, k);

@@ -1,40 +1,57 @@
 //! The Strategy Evolver of Fig. 1: it evolves strategies (Sec. 4.2: 120 individuals, 6 genes,
 //! the initial phases; Sec. 4.3: the amplitude of turn) in a virtual environment made of the
-//! current models: "the current world model provides the sensory inputs in instant t+1 for the
-//! strategy we want to test. The current internal model uses these predicted values as input
-//! to predict the internal state". The best becomes the Current Strategy.
+//! current models (`mdb_core::venv`): "the current world model provides the sensory inputs in
+//! instant t+1 for the strategy we want to test. The current internal model uses these
+//! predicted values as input to predict the internal state". The best becomes the Current
+//! Strategy.
 //!
-//! The whole population is run through the models as one batch, so a generation costs two
-//! small matrix passes.
+//! * this module: the core, [`StrategyEvolver`]: models and a perception in, a strategy out;
+//! * [`options`]: what the mechanism may do beyond the paper (optimism where the models
+//!   disagree, exploration or a hill-climbing fallback after a surprise), all off by default;
+//! * [`direct`]: the baselines without models (`--mode`);
+//! * `node`: the process loop ([`run`]).
 
-use iceoryx2::prelude::Service;
-use mdb_shared::checkpoint;
-use mdb_shared::config::{Config, Mode, StrategyConfig};
-use mdb_shared::ga::Population;
-use mdb_shared::messages::{CurrentModel, CurrentStrategy, ModelForm, ModelKind, Perception, RoleState};
-use mdb_shared::nn::{BatchEvaluator, Topology};
-use mdb_shared::node::Shell;
-use mdb_shared::stm::StoredPair;
-use mdb_shared::task::{Codec, Task};
-use mdb_shared::transport::{topics, Role, Wake};
+use mdb_core::ga::{GaParams, Population};
+use mdb_core::{Codec, VenvError, VirtualEnvironment};
+use mdb_experiment::config::{Config, Mode, StrategyConfig};
+use mdb_experiment::Stream;
+use mdb_wire::messages::{CurrentModel, CurrentStrategy};
+use mdb_wire::{StoredPair, Task};
 use serde::{Deserialize, Serialize};
-use std::collections::BTreeMap;
-use std::path::Path;
-use std::time::{Duration, Instant};
+use std::fmt;
 
 pub mod direct;
-use direct::DirectState;
+mod node;
+pub mod options;
 
-/// A current model as the strategy evolver uses it.
+use direct::DirectState;
+pub use node::run;
+use options::Explore;
+
+/// Why the strategy evolver cannot go on.
 #[derive(Debug, Clone, PartialEq)]
-enum Model {
-    /// One network, or an ensemble of `members` networks whose outputs are averaged.
-    Network {
-        topo: Topology,
-        weights: Vec<f32>,
-        members: usize,
-    },
-    Identity,
+pub enum StrategyError {
+    /// The virtual environment refused (no models yet, a model that does not fit).
+    Venv(VenvError),
+    /// A saved state that does not fit this evolver.
+    Shape(String),
+}
+
+impl fmt::Display for StrategyError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Venv(e) => e.fmt(f),
+            Self::Shape(s) => f.write_str(s),
+        }
+    }
+}
+
+impl std::error::Error for StrategyError {}
+
+impl From<VenvError> for StrategyError {
+    fn from(e: VenvError) -> Self {
+        Self::Venv(e)
+    }
 }
 
 /// What the strategy evolver must remember to resume: its strategy memory.
@@ -53,15 +70,6 @@ pub struct StrategyEvolverState {
     /// their random stream and the recent real outcomes.
     #[serde(default)]
     pub explore: Option<Explore>,
-}
-
-/// What exploration and fallback on surprise remember.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Explore {
-    pub rng: rand_chacha::ChaCha8Rng,
-    /// The last `fallback_window` strategies applied: (iteration, genes, real internal
-    /// state), the newest last.
-    pub recent: Vec<(u64, Vec<f32>, f32)>,
 }
 
 /// A [`CurrentStrategy`] as kept in a checkpoint.
@@ -95,160 +103,6 @@ impl SavedStrategy {
     }
 }
 
-/// The paper's virtual environment: the current world model followed by the current
-/// internal model, evaluated for a whole population at once.
-pub struct VirtualEnvironment {
-    task: Task,
-    codec: Codec,
-    world: Option<(Model, u64)>,
-    internal: Option<(Model, u64)>,
-    eval_w: BatchEvaluator,
-    eval_i: BatchEvaluator,
-    inputs: Vec<f32>,
-    mean_i: Vec<f32>,
-    /// Per genome of the last prediction: the mean internal state over the world model's
-    /// members, and their standard deviation (0 for a single network).
-    mean: Vec<f32>,
-    spread: Vec<f32>,
-}
-
-/// The outputs of a network, or the mean outputs of an ensemble, for a feature-major batch
-/// (an internal model's).
-fn ensemble_forward<'a>(
-    eval: &mut BatchEvaluator,
-    mean: &'a mut Vec<f32>,
-    model: &Model,
-    inputs: &[f32],
-    n: usize,
-) -> Result<&'a [f32], String> {
-    let Model::Network { topo, weights, members } = model else { return Err("not a network".into()) };
-    let per = topo.n_weights();
-    mean.clear();
-    for m in 0..*members {
-        let out = eval.forward(topo, &weights[m * per..(m + 1) * per], inputs, n);
-        if m == 0 {
-            mean.extend_from_slice(out);
-        } else {
-            mean.iter_mut().zip(out).for_each(|(a, o)| *a += o);
-        }
-    }
-    if *members > 1 {
-        let k = *members as f32;
-        mean.iter_mut().for_each(|a| *a /= k);
-    }
-    Ok(mean)
-}
-
-impl VirtualEnvironment {
-    pub fn new(codec: Codec) -> Self {
-        Self {
-            task: codec.task,
-            codec,
-            world: None,
-            internal: None,
-            eval_w: BatchEvaluator::new(),
-            eval_i: BatchEvaluator::new(),
-            inputs: Vec::new(),
-            mean_i: Vec::new(),
-            mean: Vec::new(),
-            spread: Vec::new(),
-        }
-    }
-
-    /// Takes a current model, after checking it fits the task.
-    pub fn set_model(&mut self, m: &CurrentModel) -> Result<(), String> {
-        let kind = m.model_kind().ok_or("unknown model kind")?;
-        let layers = m.layers();
-        let (want_in, want_out) = match kind {
-            ModelKind::World => (self.codec.world_inputs(), self.task.n_sensed()),
-            ModelKind::Internal => (
-                self.task.n_sensed(),
-                if m.model_form() == Some(ModelForm::Identity) { self.task.n_sensed() } else { 1 },
-            ),
-        };
-        let (got_in, got_out) = (layers[0], layers[layers.len() - 1]);
-        if (got_in, got_out) != (want_in, want_out) {
-            return Err(format!("a {kind:?} model for task {} must map {want_in} values to {want_out}, this one maps {got_in} to {got_out}", self.task.name()));
-        }
-        let model = match m.model_form() {
-            Some(ModelForm::Identity) if kind == ModelKind::Internal => Model::Identity,
-            Some(ModelForm::Network) => Model::Network {
-                topo: Topology::new(&layers).map_err(|e| e.to_string())?,
-                weights: m.weights().to_vec(),
-                members: m.members.max(1) as usize,
-            },
-            _ => return Err(format!("a {kind:?} model cannot be an identity")),
-        };
-        match kind {
-            ModelKind::World => self.world = Some((model, m.iteration)),
-            ModelKind::Internal => self.internal = Some((model, m.iteration)),
-        }
-        Ok(())
-    }
-
-    /// Iterations of the current world and internal models, if any.
-    pub fn model_iterations(&self) -> (Option<u64>, Option<u64>) {
-        (self.world.as_ref().map(|w| w.1), self.internal.as_ref().map(|i| i.1))
-    }
-
-    /// The internal state the current models predict for each of `n` genomes (`genes`
-    /// individual-major) applied from `perception`: with a world model of several members,
-    /// the mean over them of what the internal model makes of each member's prediction
-    /// ([`VirtualEnvironment::spread`] is how much they disagree).
-    pub fn predict(&mut self, perception: &[f32], genes: &[f32], n: usize) -> Result<&[f32], String> {
-        let (Some((world, _)), Some((internal, _))) = (&self.world, &self.internal) else {
-            return Err("no current world or internal model yet".into());
-        };
-        let Model::Network { topo, weights, members } = world else {
-            return Err("the world model must be a network".into());
-        };
-        let (ni, g, st) = (self.codec.world_inputs(), self.task.n_genes(), mdb_shared::nn::stride(n));
-        self.inputs.clear();
-        self.inputs.resize(ni * st, 0.0);
-        let mut row = [0.0; mdb_shared::messages::MAX_SENSED + 2 * mdb_shared::messages::MAX_GENES];
-        for s in 0..n {
-            self.codec.world_input(perception, &genes[s * g..(s + 1) * g], &mut row[..ni]);
-            for (f, v) in row[..ni].iter().enumerate() {
-                self.inputs[f * st + s] = *v;
-            }
-        }
-        let per = topo.n_weights();
-        self.mean.clear();
-        self.mean.resize(n, 0.0);
-        self.spread.clear();
-        self.spread.resize(n, 0.0);
-        for m in 0..*members {
-            let sensed = self.eval_w.forward(topo, &weights[m * per..(m + 1) * per], &self.inputs, n);
-            let state = match internal {
-                Model::Identity => &sensed[..n],
-                Model::Network { .. } => {
-                    &ensemble_forward(&mut self.eval_i, &mut self.mean_i, internal, sensed, n)?[..n]
-                }
-            };
-            for ((a, q), i) in self.mean.iter_mut().zip(self.spread.iter_mut()).zip(state) {
-                *a += i;
-                *q += i * i;
-            }
-        }
-        if *members > 1 {
-            let k = *members as f32;
-            for (a, q) in self.mean.iter_mut().zip(self.spread.iter_mut()) {
-                *a /= k;
-                *q = (*q / k - *a * *a).max(0.0).sqrt();
-            }
-        } else {
-            self.spread.fill(0.0);
-        }
-        Ok(&self.mean)
-    }
-
-    /// The last [`VirtualEnvironment::predict`] per genome: the mean internal state and how
-    /// much the world model's members disagree about it (the standard deviation).
-    pub fn last_prediction(&self) -> (&[f32], &[f32]) {
-        (&self.mean, &self.spread)
-    }
-}
-
 pub struct StrategyEvolver {
     task: Task,
     mode: Mode,
@@ -257,48 +111,40 @@ pub struct StrategyEvolver {
     venv: VirtualEnvironment,
 }
 
-/// The checkpoint kind of the strategy evolver's state.
-const CHECKPOINT: &str = "strategy-evolver";
-
-pub fn seed(cfg: &Config) -> u64 {
-    cfg.seed ^ 0x5354_5241_5445_4759
-}
-
 impl StrategyEvolver {
     /// A random strategy memory ("random for the first iteration").
     pub fn new(cfg: &Config) -> Self {
         let range = [cfg.task.gene_range()];
-        let population = Population::random(cfg.strategy.ga(), cfg.task.n_genes(), &range, &range, seed(cfg));
+        let ga = GaParams::from(&cfg.strategy);
+        let population = Population::random(ga, cfg.task.n_genes(), &range, &range, cfg.stream(Stream::Strategy));
         let direct = (!cfg.mode.uses_models()).then(|| DirectState::new(cfg));
-        let st = &cfg.strategy;
-        let on = st.explore_sigma > 0.0 || st.fallback_surprise > 0.0 || st.optimism_surprise > 0.0;
-        let explore = (cfg.mode.uses_models() && on).then(|| Explore {
-            rng: rand::SeedableRng::seed_from_u64(cfg.seed ^ 0x0045_5850_4c4f_5245),
-            recent: Vec::new(),
-        });
+        let explore = cfg.mode.uses_models().then(|| Explore::new(cfg)).flatten();
         Self {
             task: cfg.task,
             mode: cfg.mode,
             params: cfg.strategy.clone(),
             state: StrategyEvolverState { population, iteration: 0, last: Vec::new(), direct, explore },
-            venv: VirtualEnvironment::new(cfg.codec()),
+            venv: VirtualEnvironment::new(Codec::of(cfg)),
         }
     }
 
     pub fn state(&self) -> &StrategyEvolverState {
         &self.state
     }
-    pub fn restore(&mut self, state: StrategyEvolverState) -> Result<(), String> {
+    pub fn restore(&mut self, state: StrategyEvolverState) -> Result<(), StrategyError> {
         if state.population.n_genes() != self.task.n_genes() {
-            return Err(format!(
+            return Err(StrategyError::Shape(format!(
                 "saved strategies have {} genes, task {} needs {}",
                 state.population.n_genes(),
                 self.task.name(),
                 self.task.n_genes()
-            ));
+            )));
         }
         if state.direct.is_some() == self.mode.uses_models() {
-            return Err(format!("saved strategies are of another mode than {}", self.mode.name()));
+            return Err(StrategyError::Shape(format!(
+                "saved strategies are of another mode than {}",
+                self.mode.name()
+            )));
         }
         self.state = state;
         Ok(())
@@ -327,25 +173,11 @@ impl StrategyEvolver {
             direct::observe(self.task, &mut self.state.population, d, p, stale);
         }
         if let Some(x) = &mut self.state.explore {
-            if x.recent.last().is_none_or(|r| p.iteration > r.0) {
-                x.recent.push((p.iteration, p.genes.clone(), p.internal_state));
-                if x.recent.len() > self.params.fallback_window {
-                    x.recent.remove(0);
-                }
-            }
+            x.remember(p, self.params.fallback_window);
         }
     }
 
-    /// How wrong the models were about the strategy of iteration `k - 1` (0 if unknown).
-    fn surprise(&self, k: u64) -> f32 {
-        let Some((it, _, real)) = self.state.explore.as_ref().and_then(|x| x.recent.last()) else { return 0.0 };
-        match self.state.last.iter().find(|s| s.iteration == *it) {
-            Some(s) if it + 1 == k => (real - s.predicted).abs().min(1.0),
-            _ => 0.0,
-        }
-    }
-
-    pub fn set_model(&mut self, m: &CurrentModel) -> Result<(), String> {
+    pub fn set_model(&mut self, m: &CurrentModel) -> Result<(), VenvError> {
         self.venv.set_model(m)
     }
     pub fn model_iterations(&self) -> (Option<u64>, Option<u64>) {
@@ -353,8 +185,8 @@ impl StrategyEvolver {
     }
 
     /// Evolves the strategy memory against the current models and returns the best strategy
-    /// for `iteration`, starting from `perception`.
-    pub fn propose(&mut self, iteration: u64, perception: &[f32]) -> Result<CurrentStrategy, String> {
+    /// for `iteration`, starting from `perception` (a baseline: its next real trial).
+    pub fn propose(&mut self, iteration: u64, perception: &[f32]) -> Result<CurrentStrategy, StrategyError> {
         if let Some(d) = &mut self.state.direct {
             let genes = direct::propose(
                 self.mode,
@@ -367,15 +199,29 @@ impl StrategyEvolver {
             self.state.iteration = iteration;
             return Ok(CurrentStrategy::new(iteration, &genes, direct::best_internal_state(self.task, d), 0, 0));
         }
+        let surprise = self.state.explore.as_ref().map_or(0.0, |x| x.surprise(&self.state.last, iteration));
+        let optimism = options::optimism(&self.params, surprise);
+        let (mut genes, mut predicted) = self.evolve(perception, optimism)?;
+        if let Some(x) = self.state.explore.as_mut() {
+            if let Some(moved) = x.after_surprise(&self.params, self.task, &genes, surprise) {
+                predicted = self.venv.predict(perception, &moved, 1)?[0];
+                genes = moved;
+            }
+        }
+        self.state.iteration = iteration;
+        let (w, i) = self.model_iterations();
+        Ok(CurrentStrategy::new(iteration, &genes, predicted, w.unwrap_or(0), i.unwrap_or(0)))
+    }
+
+    /// Sec. 3: the strategy memory evolves in the virtual environment; the fittest individual
+    /// and the internal state the models predict for it. With `optimism` (beyond the paper) a
+    /// strategy is scored toward the objective by the spread of the world model's members,
+    /// but sent with their mean.
+    fn evolve(&mut self, perception: &[f32], optimism: f32) -> Result<(Vec<f32>, f32), StrategyError> {
         let sign = self.task.objective().sign();
-        let surprise = self.surprise(iteration);
-        let optimism = match self.params.optimism_surprise {
-            s if s > 0.0 => self.params.optimism * (surprise / s).min(1.0),
-            _ => self.params.optimism,
-        };
         let (pop, venv) = (&mut self.state.population, &mut self.venv);
         let n = pop.len();
-        let mut evaluate = |pop: &mut Population| -> Result<(), String> {
+        let mut evaluate = |pop: &mut Population| -> Result<(), VenvError> {
             let mut result = Ok(());
             pop.evaluate_batch(|genes, fit| match venv.predict(perception, genes, n) {
                 Ok(_) if optimism > 0.0 => {
@@ -394,149 +240,26 @@ impl StrategyEvolver {
             evaluate(pop)?;
         }
         let best = pop.best();
-        let mut genes = pop.individual(best).to_vec();
-        // Sent with what the models expect of it, not with the optimism it was chosen by.
-        let mut predicted =
+        let genes = pop.individual(best).to_vec();
+        let predicted =
             if optimism > 0.0 { self.venv.predict(perception, &genes, 1)?[0] } else { sign * pop.fitness(best) };
-        let range = self.task.gene_range();
-        let fallback = self.params.fallback_surprise > 0.0 && surprise > self.params.fallback_surprise;
-        // (Optimism on surprise also watches the outcomes, but moves nothing after the fact.)
-        let moved = self.params.explore_sigma > 0.0 || self.params.fallback_surprise > 0.0;
-        if let Some(x) = self.state.explore.as_mut().filter(|_| moved && surprise > 0.0) {
-            // A hill-climbing step from the best recent real outcome, or the models' best
-            // moved in proportion to the surprise.
-            let parent = x.recent.iter().max_by(|a, b| (sign * a.2).total_cmp(&(sign * b.2))).map(|r| r.1.clone());
-            let (from, sd) = match parent {
-                Some(p) if fallback => (p, self.params.mutation_sigma * range.width()),
-                _ => (genes, self.params.explore_sigma * range.width() * surprise),
-            };
-            genes = from.iter().map(|g| range.nudge(*g, sd, &mut x.rng)).collect();
-            predicted = self.venv.predict(perception, &genes, 1)?[0];
-        }
-        self.state.iteration = iteration;
-        let (w, i) = self.model_iterations();
-        Ok(CurrentStrategy::new(iteration, &genes, predicted, w.unwrap_or(0), i.unwrap_or(0)))
+        Ok((genes, predicted))
     }
 
-    /// Keeps `s` among the last two strategies and saves the state, before `s` is sent.
-    fn remember_and_save(&mut self, s: &CurrentStrategy, ckpt: Option<&Path>) -> Result<(), String> {
+    /// Keeps `s` among the last two strategies, before `s` is saved and sent.
+    fn remember(&mut self, s: &CurrentStrategy) {
         self.state.last.push(SavedStrategy::of(s));
         if self.state.last.len() > 2 {
             self.state.last.remove(0);
         }
-        match ckpt {
-            Some(path) => checkpoint::save(path, CHECKPOINT, &self.state).map_err(|e| e.to_string()),
-            None => Ok(()),
-        }
     }
-}
-
-/// The process loop: for each iteration k, wait for perception k and models k − 1 (a
-/// baseline: pair k − 1), then publish strategy k. A model evolver that stays silent longer
-/// than the peer timeout is reported, and the strategy is evolved with the last models it sent.
-pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Result<(), String> {
-    let e = |x: mdb_shared::transport::TransportError| x.to_string();
-    let mut shell = Shell::<S>::open(Role::StrategyEvolver, prefix).map_err(e)?;
-    let mut perceptions = shell.ep.subscriber(&topics::PERCEPTION).map_err(e)?;
-    let mut worlds = shell.ep.subscriber(&topics::WORLD_MODEL).map_err(e)?;
-    let mut internals = shell.ep.subscriber(&topics::INTERNAL_MODEL).map_err(e)?;
-    let mut pairs = shell.ep.subscriber(&topics::PAIRS).map_err(e)?;
-    let out = shell.ep.publisher(&topics::STRATEGY).map_err(e)?;
-    let mut core = StrategyEvolver::new(cfg);
-    let ckpt = run_dir.map(|d| checkpoint::path(d, Role::StrategyEvolver));
-    if let (Some(dir), Some(path)) = (run_dir, &ckpt) {
-        if let Some(parent) = path.parent() {
-            std::fs::create_dir_all(parent).map_err(|e| format!("cannot create {}: {e}", parent.display()))?;
-        }
-        if let Some(state) = checkpoint::load::<StrategyEvolverState>(path, CHECKPOINT).map_err(|e| e.to_string())? {
-            core.restore(state).map_err(|e| format!("checkpoint {}: {e}", path.display()))?;
-        }
-        if core.observes_pairs() {
-            // A baseline killed between a trial and its score finds the score in the log (and
-            // so does the mechanism the outcome it explores on).
-            for p in checkpoint::read_pairs(&checkpoint::pairs_log(dir)).map_err(|e| e.to_string())? {
-                core.observe(&p, false);
-            }
-        }
-    }
-    let timeout = Duration::from_secs_f32(cfg.timeouts.peer_seconds);
-    let mut pending: BTreeMap<u64, Perception> = BTreeMap::new();
-    let mut rejected = 0u64;
-    let mut waiting_since = Instant::now();
-    shell.report(RoleState::Ready, core.state.iteration, core.state.population.generation(), 0, 0).map_err(e)?;
-    for last in &core.state.last {
-        // Restarted: the environment may still be waiting for the strategy saved last.
-        out.send(&last.message()).map_err(e)?;
-    }
-    loop {
-        if shell.wait(timeout).map_err(e)? == Wake::Terminate {
-            break;
-        }
-        if shell.take_resync() {
-            out.resync().map_err(e)?;
-        }
-        for m in worlds.drain().map_err(e)?.iter().chain(internals.drain().map_err(e)?.iter()) {
-            if let Err(err) = core.set_model(m) {
-                rejected += 1;
-                eprintln!("strategy-evolver: dropped a model: {err}");
-            }
-        }
-        let observes = core.observes_pairs();
-        for p in pairs.drain().map_err(e)?.iter().filter(|_| observes) {
-            core.observe(&StoredPair::from(p), p.stale == 1);
-        }
-        for p in perceptions.drain().map_err(e)? {
-            if p.iteration > core.state.iteration {
-                pending.insert(p.iteration, p);
-            }
-        }
-        let invalid = perceptions.invalid()
-            + worlds.invalid()
-            + internals.invalid()
-            + pairs.invalid()
-            + rejected
-            + shell.invalid_control();
-        // Strategy k needs perception k and models k - 1 (a baseline: pair k - 1).
-        let mut state = RoleState::Waiting;
-        let mut waiting_on = Role::Environment.bit();
-        if let Some((&k, p)) = pending.iter().next() {
-            let late = waiting_since.elapsed() > timeout;
-            let go = if core.uses_models() {
-                let (w, i) = core.model_iterations();
-                let fresh = w.is_some_and(|w| w + 1 >= k) && i.is_some_and(|i| i + 1 >= k);
-                waiting_on = if w.is_none_or(|w| w + 1 < k) { Role::WorldEvolver.bit() } else { 0 }
-                    | if i.is_none_or(|i| i + 1 < k) { Role::InternalEvolver.bit() } else { 0 };
-                fresh || (w.is_some() && i.is_some() && late)
-            } else {
-                // A baseline's strategy k needs the score of strategy k - 1: pair k - 1.
-                core.scored() + 1 >= k || late
-            };
-            if go {
-                let p = *p;
-                shell.report(RoleState::Working, k, core.state.population.generation(), 0, invalid).map_err(e)?;
-                let s = core.propose(k, p.sensed())?;
-                core.remember_and_save(&s, ckpt.as_deref())?;
-                out.send(&s).map_err(e)?;
-                pending.remove(&k);
-                waiting_since = Instant::now();
-                waiting_on = Role::Environment.bit();
-            } else if late {
-                state = RoleState::PeerLate;
-            }
-        } else {
-            waiting_since = Instant::now();
-        }
-        shell
-            .report(state, core.state.iteration, core.state.population.generation(), waiting_on, invalid)
-            .map_err(e)?;
-    }
-    shell.report(RoleState::Done, core.state.iteration, core.state.population.generation(), 0, 0).map_err(e)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use mdb_shared::messages::Validate;
+    use mdb_wire::messages::ModelKind;
+    use mdb_wire::Validate;
 
     /// A hand-made world model that predicts distance = 1 − 0.5·(encoded phase of L1): the
     /// best strategy sets L1's phase to the top of its range. A 7-1 network: bias 1, weight 0

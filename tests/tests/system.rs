@@ -1,6 +1,7 @@
 //! System tests: the real binaries, as a user runs them, over iceoryx2 shared memory.
 
-use mdb_shared::transport::{run_files, Role};
+use mdb_node::transport::run_files;
+use mdb_wire::Role;
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -505,9 +506,9 @@ fn a_scheduled_damage_is_applied_marked_and_measured() {
         let svg = std::fs::read_to_string(life.join(format!("figures/{fig}.svg"))).unwrap();
         assert!(svg.contains("lock-leg R2") && svg.contains("clear-memory"), "the events are marked on {fig}");
     }
-    let ckpt = mdb_shared::checkpoint::path(&life, Role::WorldEvolver);
-    let state: mdb_shared::model_evolver::ModelEvolverState =
-        mdb_shared::checkpoint::load(&ckpt, "model-evolver").unwrap().expect("a world-evolver checkpoint");
+    let ckpt = mdb_node::checkpoint::path(&life, Role::WorldEvolver);
+    let state: mdb_core::model::ModelEvolverState =
+        mdb_node::checkpoint::load(&ckpt, "model-evolver").unwrap().expect("a world-evolver checkpoint");
     let kept: Vec<u64> = state.stm.iter().map(|p| p.iteration).collect();
     assert_eq!(kept, (9..=16).collect::<Vec<_>>(), "the memory was emptied before pair 9");
     let h = mdb_orchestrator_report(&life);

@@ -3,6 +3,7 @@
 //! new checkpoint, never half of one. A header (magic, kind, length, checksum) makes a
 //! truncated or foreign file an error that names the file instead of garbage state.
 
+use mdb_wire::{Role, StoredPair};
 use serde::{de::DeserializeOwned, Serialize};
 use std::fmt;
 use std::io::Write;
@@ -10,19 +11,66 @@ use std::path::{Path, PathBuf};
 
 const MAGIC: &[u8; 8] = b"MDBCKPT1";
 
+/// What is wrong with a checkpoint or the pair log, and which file it is.
 #[derive(Debug)]
-pub struct CheckpointError {
-    pub path: PathBuf,
-    pub problem: String,
+pub enum CheckpointError {
+    /// The operating system refused: what was being done (`create`, `write`, …) and its error.
+    Io { path: PathBuf, action: String, source: std::io::Error },
+    /// A state that bincode cannot encode.
+    Encode { path: PathBuf, source: bincode::error::EncodeError },
+    /// Not a checkpoint of this kind, or damaged: truncated, corrupt, foreign.
+    Damaged { path: PathBuf, problem: String },
+    /// A sound file whose state does not decode: written by another build of mdb.
+    OtherBuild { path: PathBuf, source: bincode::error::DecodeError },
+    /// A record of the pair log that does not decode.
+    CorruptRecord { path: PathBuf, record: usize, source: bincode::error::DecodeError },
+}
+
+impl CheckpointError {
+    pub fn path(&self) -> &Path {
+        match self {
+            Self::Io { path, .. }
+            | Self::Encode { path, .. }
+            | Self::Damaged { path, .. }
+            | Self::OtherBuild { path, .. }
+            | Self::CorruptRecord { path, .. } => path,
+        }
+    }
+    fn io(path: &Path, action: impl fmt::Display, source: std::io::Error) -> Self {
+        Self::Io { path: path.to_path_buf(), action: action.to_string(), source }
+    }
+    fn damaged(path: &Path, problem: impl Into<String>) -> Self {
+        Self::Damaged { path: path.to_path_buf(), problem: problem.into() }
+    }
 }
 
 impl fmt::Display for CheckpointError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "checkpoint {}: {}", self.path.display(), self.problem)
+        write!(f, "checkpoint {}: ", self.path().display())?;
+        match self {
+            Self::Io { action, source, .. } => write!(f, "cannot {action}: {source}"),
+            Self::Encode { source, .. } => write!(f, "cannot encode: {source}"),
+            Self::Damaged { problem, .. } => f.write_str(problem),
+            Self::OtherBuild { source, .. } => write!(
+                f,
+                "cannot decode ({source}): a checksum-valid checkpoint that does not decode was written by another \
+                 build of mdb, whose state has other fields; resume it with that build"
+            ),
+            Self::CorruptRecord { record, source, .. } => write!(f, "corrupt record {record}: {source}"),
+        }
     }
 }
 
-impl std::error::Error for CheckpointError {}
+impl std::error::Error for CheckpointError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Self::Io { source, .. } => Some(source),
+            Self::Encode { source, .. } => Some(source),
+            Self::OtherBuild { source, .. } | Self::CorruptRecord { source, .. } => Some(source),
+            Self::Damaged { .. } => None,
+        }
+    }
+}
 
 fn fnv1a(bytes: &[u8]) -> u64 {
     bytes.iter().fold(0xcbf29ce484222325u64, |h, &b| (h ^ b as u64).wrapping_mul(0x100000001b3))
@@ -30,9 +78,8 @@ fn fnv1a(bytes: &[u8]) -> u64 {
 
 /// Writes `value` as a checkpoint of `kind` to `path`, atomically.
 pub fn save<T: Serialize>(path: &Path, kind: &str, value: &T) -> Result<(), CheckpointError> {
-    let fail = |problem: String| CheckpointError { path: path.to_path_buf(), problem };
     let payload = bincode::serde::encode_to_vec(value, bincode::config::standard())
-        .map_err(|e| fail(format!("cannot encode: {e}")))?;
+        .map_err(|source| CheckpointError::Encode { path: path.to_path_buf(), source })?;
     let mut bytes = Vec::with_capacity(payload.len() + 64);
     bytes.extend_from_slice(MAGIC);
     bytes.extend_from_slice(&(kind.len() as u32).to_le_bytes());
@@ -41,18 +88,22 @@ pub fn save<T: Serialize>(path: &Path, kind: &str, value: &T) -> Result<(), Chec
     bytes.extend_from_slice(&fnv1a(&payload).to_le_bytes());
     bytes.extend_from_slice(&payload);
     let tmp = path.with_extension("tmp");
-    let mut f = std::fs::File::create(&tmp).map_err(|e| fail(format!("cannot create {}: {e}", tmp.display())))?;
-    f.write_all(&bytes).and_then(|_| f.sync_all()).map_err(|e| fail(format!("cannot write {}: {e}", tmp.display())))?;
-    std::fs::rename(&tmp, path).map_err(|e| fail(format!("cannot rename {} into place: {e}", tmp.display())))
+    let mut f =
+        std::fs::File::create(&tmp).map_err(|e| CheckpointError::io(path, format!("create {}", tmp.display()), e))?;
+    f.write_all(&bytes)
+        .and_then(|_| f.sync_all())
+        .map_err(|e| CheckpointError::io(path, format!("write {}", tmp.display()), e))?;
+    std::fs::rename(&tmp, path)
+        .map_err(|e| CheckpointError::io(path, format!("rename {} into place", tmp.display()), e))
 }
 
 /// Reads a checkpoint of `kind`; `Ok(None)` when there is none.
 pub fn load<T: DeserializeOwned>(path: &Path, kind: &str) -> Result<Option<T>, CheckpointError> {
-    let fail = |problem: String| CheckpointError { path: path.to_path_buf(), problem };
+    let fail = |problem: String| CheckpointError::damaged(path, problem);
     let bytes = match std::fs::read(path) {
         Ok(b) => b,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
-        Err(e) => return Err(fail(format!("cannot read: {e}"))),
+        Err(e) => return Err(CheckpointError::io(path, "read", e)),
     };
     let mut rest = bytes.as_slice();
     let mut take = |n: usize, what: &str| -> Result<&[u8], CheckpointError> {
@@ -77,17 +128,13 @@ pub fn load<T: DeserializeOwned>(path: &Path, kind: &str) -> Result<Option<T>, C
     if fnv1a(payload) != sum {
         return Err(fail("checksum mismatch: the file is corrupt".into()));
     }
-    let (value, _) = bincode::serde::decode_from_slice(payload, bincode::config::standard()).map_err(|e| {
-        fail(format!(
-            "cannot decode ({e}): a checksum-valid checkpoint that does not decode was written by another \
-                 build of mdb, whose state has other fields; resume it with that build"
-        ))
-    })?;
+    let (value, _) = bincode::serde::decode_from_slice(payload, bincode::config::standard())
+        .map_err(|source| CheckpointError::OtherBuild { path: path.to_path_buf(), source })?;
     Ok(Some(value))
 }
 
 /// Where each role keeps its checkpoint in a run directory.
-pub fn path(run_dir: &Path, role: crate::transport::Role) -> PathBuf {
+pub fn path(run_dir: &Path, role: Role) -> PathBuf {
     run_dir.join("checkpoints").join(format!("{}.ckpt", role.name()))
 }
 
@@ -99,26 +146,25 @@ pub fn pairs_log(run_dir: &Path) -> PathBuf {
 }
 
 /// Appends one pair to the log and syncs it to disk.
-pub fn append_pair(log: &Path, pair: &crate::stm::StoredPair) -> Result<(), CheckpointError> {
-    let fail = |problem: String| CheckpointError { path: log.to_path_buf(), problem };
+pub fn append_pair(log: &Path, pair: &StoredPair) -> Result<(), CheckpointError> {
     let bytes = bincode::serde::encode_to_vec(pair, bincode::config::standard())
-        .map_err(|e| fail(format!("cannot encode: {e}")))?;
+        .map_err(|source| CheckpointError::Encode { path: log.to_path_buf(), source })?;
     let mut f = std::fs::OpenOptions::new()
         .create(true)
         .append(true)
         .open(log)
-        .map_err(|e| fail(format!("cannot open: {e}")))?;
+        .map_err(|e| CheckpointError::io(log, "open", e))?;
     let mut rec = (bytes.len() as u32).to_le_bytes().to_vec();
     rec.extend_from_slice(&bytes);
-    f.write_all(&rec).and_then(|_| f.sync_data()).map_err(|e| fail(format!("cannot append: {e}")))
+    f.write_all(&rec).and_then(|_| f.sync_data()).map_err(|e| CheckpointError::io(log, "append", e))
 }
 
 /// Every pair in the log, in order; a torn last record (a kill mid-append) is ignored.
-pub fn read_pairs(log: &Path) -> Result<Vec<crate::stm::StoredPair>, CheckpointError> {
+pub fn read_pairs(log: &Path) -> Result<Vec<StoredPair>, CheckpointError> {
     let bytes = match std::fs::read(log) {
         Ok(b) => b,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
-        Err(e) => return Err(CheckpointError { path: log.to_path_buf(), problem: format!("cannot read: {e}") }),
+        Err(e) => return Err(CheckpointError::io(log, "read", e)),
     };
     let mut out = Vec::new();
     let mut rest = bytes.as_slice();
@@ -129,11 +175,8 @@ pub fn read_pairs(log: &Path) -> Result<Vec<crate::stm::StoredPair>, CheckpointE
         }
         match bincode::serde::decode_from_slice(&rest[4..4 + n], bincode::config::standard()) {
             Ok((p, _)) => out.push(p),
-            Err(e) => {
-                return Err(CheckpointError {
-                    path: log.to_path_buf(),
-                    problem: format!("corrupt record {}: {e}", out.len() + 1),
-                })
+            Err(source) => {
+                return Err(CheckpointError::CorruptRecord { path: log.to_path_buf(), record: out.len() + 1, source })
             }
         }
         rest = &rest[4 + n..];
@@ -177,8 +220,8 @@ mod tests {
         let log = pairs_log(&dir);
         let _ = std::fs::remove_file(&log);
         for k in 1..=3u64 {
-            let p = crate::messages::ActionPerceptionPair::new(k, &[1.0], &[0.5; 6], &[0.2], 0.2, false);
-            append_pair(&log, &crate::stm::StoredPair::from(&p)).unwrap();
+            let p = mdb_wire::ActionPerceptionPair::new(k, &[1.0], &[0.5; 6], &[0.2], 0.2, false);
+            append_pair(&log, &StoredPair::from(&p)).unwrap();
         }
         let mut bytes = std::fs::read(&log).unwrap();
         bytes.extend_from_slice(&[200, 0, 0, 0, 1, 2]);

@@ -7,22 +7,13 @@
 //! models and not a superindividual"). Fitness is maximised. The RNG is part of the
 //! population's state, so saving and restoring a population resumes the exact same run.
 
+pub use mdb_experiment::config::Crossover;
+use mdb_experiment::config::{ModelConfig, StrategyConfig};
+use mdb_experiment::seeds::standard_normal;
+pub use mdb_wire::GeneRange;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
-
-/// How two parents make a child.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Crossover {
-    /// Genes before a random cut from one parent, after it from the other.
-    OnePoint,
-    /// Each gene from either parent with probability 1/2.
-    Uniform,
-    /// Each gene drawn on the segment between the parents, widened by 25 % (BLX-0.25);
-    /// the only kind that means something for a one-gene strategy.
-    Blend,
-}
 
 /// Parameters of one GA (one block of the config file).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -43,44 +34,37 @@ pub struct GaParams {
     pub crossover_kind: Crossover,
 }
 
-/// Bounds of one gene. `wrap` genes are angles: mutation wraps them around instead of clamping.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct GeneRange {
-    pub min: f32,
-    pub max: f32,
-    pub wrap: bool,
+/// `v` moved by a Gaussian of deviation `sd`, then brought into `range`.
+pub fn nudge(range: &GeneRange, v: f32, sd: f32, rng: &mut impl Rng) -> f32 {
+    range.confine(v + sd * standard_normal(rng))
 }
 
-impl GeneRange {
-    pub fn clamped(min: f32, max: f32) -> Self {
-        Self { min, max, wrap: false }
-    }
-    pub fn circular(min: f32, max: f32) -> Self {
-        Self { min, max, wrap: true }
-    }
-    pub fn width(&self) -> f32 {
-        self.max - self.min
-    }
-    /// `v` moved by a Gaussian of deviation `sd`, then brought into the range.
-    pub fn nudge(&self, v: f32, sd: f32, rng: &mut impl Rng) -> f32 {
-        self.confine(v + sd * standard_normal(rng))
-    }
-    /// `v` brought into the range: wrapped if circular, clamped otherwise.
-    pub fn confine(&self, v: f32) -> f32 {
-        if self.wrap {
-            self.min + (v - self.min).rem_euclid(self.width())
-        } else {
-            v.clamp(self.min, self.max)
+impl From<&ModelConfig> for GaParams {
+    fn from(c: &ModelConfig) -> Self {
+        Self {
+            population: c.population,
+            crossover: c.crossover,
+            mutation: c.mutation,
+            mutation_sigma: c.mutation_sigma,
+            tournament: c.tournament,
+            elite: c.elite,
+            crossover_kind: c.crossover_kind,
         }
     }
 }
 
-/// A standard normal sample (Box-Muller; u1 in (0, 1] so the log is finite). Every role draws
-/// its Gaussians here, so a stream of draws is the same on every build of this code.
-pub fn standard_normal(rng: &mut impl Rng) -> f32 {
-    let u1: f32 = 1.0 - rng.random::<f32>();
-    let u2: f32 = rng.random::<f32>();
-    (-2.0 * u1.ln()).sqrt() * (std::f32::consts::TAU * u2).cos()
+impl From<&StrategyConfig> for GaParams {
+    fn from(c: &StrategyConfig) -> Self {
+        Self {
+            population: c.population,
+            crossover: c.crossover,
+            mutation: c.mutation,
+            mutation_sigma: c.mutation_sigma,
+            tournament: c.tournament,
+            elite: c.elite,
+            crossover_kind: c.crossover_kind,
+        }
+    }
 }
 
 /// A population of real-valued genomes with their fitness, persisting between calls.
@@ -432,14 +416,6 @@ mod tests {
         p.mutate(&mut children);
         let rate = children.iter().filter(|&&v| v != 0.0).count() as f32 / children.len() as f32;
         assert!((rate - 0.02).abs() < 0.003, "mutation rate {rate}");
-    }
-
-    #[test]
-    fn circular_genes_wrap_and_clamped_genes_clamp() {
-        let c = GeneRange::circular(0.0, 10.0);
-        assert!((c.confine(12.5) - 2.5).abs() < 1e-6);
-        assert!((c.confine(-1.0) - 9.0).abs() < 1e-6);
-        assert_eq!(GeneRange::clamped(-1.0, 1.0).confine(3.0), 1.0);
     }
 
     #[test]

@@ -9,7 +9,10 @@
 //! value and 6 genes and a 57-weight world model (7-4-4-1); turn needs 2 sensed values, 1 gene,
 //! a 46-weight world model (3-4-4-2) and a 25-weight internal model (2-3-3-1).
 
-use iceoryx2::prelude::ZeroCopySend;
+use crate::code::Code;
+use crate::role::Role;
+use iceoryx2_bb_derive_macros::ZeroCopySend;
+use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
 use std::fmt;
 
 /// Most sensed values a perception may carry (walk: distance; turn: distance, angle).
@@ -58,6 +61,14 @@ fn check_finite(message: &'static str, field: &'static str, values: &[f32]) -> R
         }
         None => Ok(()),
     }
+}
+
+fn check_code<C: Code>(message: &'static str, field: &'static str, code: u32) -> Result<C, MessageError> {
+    C::from_code(code).ok_or_else(|| MessageError {
+        message,
+        field,
+        problem: format!("is {code}, not a known {}", C::WHAT),
+    })
 }
 
 fn fill<const N: usize>(values: &[f32]) -> ([f32; N], u32) {
@@ -160,23 +171,29 @@ impl Validate for ActionPerceptionPair {
     }
 }
 
-/// Which of the two model evolvers a [`CurrentModel`] comes from.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-#[repr(u32)]
-pub enum ModelKind {
-    World = 0,
-    Internal = 1,
+crate::codes! {
+    /// Which of the two model evolvers a [`CurrentModel`] comes from.
+    pub enum ModelKind: "model kind" {
+        World = 0 => "world",
+        Internal = 1 => "internal",
+    }
 }
 
-/// How a [`CurrentModel`] computes its output.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-#[repr(u32)]
-pub enum ModelForm {
-    /// A feed-forward network with `layers` and `weights`.
-    Network = 0,
-    /// Output = input: the walk task's internal model (Sec. 4.2: "the internal state is, in this
-    /// case, directly the predicted distance").
-    Identity = 1,
+crate::codes! {
+    /// How a [`CurrentModel`] computes its output.
+    pub enum ModelForm: "model form" {
+        /// A feed-forward network with `layers` and `weights`.
+        Network = 0 => "network",
+        /// Output = input: the walk task's internal model (Sec. 4.2: "the internal state is, in this
+        /// case, directly the predicted distance").
+        Identity = 1 => "identity",
+    }
+}
+
+/// Weights and biases of a feed-forward network of `layers` (inputs first): each neuron has
+/// a bias and one weight per input (Sec. 4.2: 57 for 7-4-4-1).
+pub fn network_weights(layers: &[usize]) -> usize {
+    layers.windows(2).map(|w| (w[0] + 1) * w[1]).sum()
 }
 
 /// The best model of an evolver after iteration `iteration` (Fig. 1: Current World Model,
@@ -236,18 +253,10 @@ impl CurrentModel {
         m
     }
     pub fn model_kind(&self) -> Option<ModelKind> {
-        match self.kind {
-            0 => Some(ModelKind::World),
-            1 => Some(ModelKind::Internal),
-            _ => None,
-        }
+        ModelKind::from_code(self.kind)
     }
     pub fn model_form(&self) -> Option<ModelForm> {
-        match self.form {
-            0 => Some(ModelForm::Network),
-            1 => Some(ModelForm::Identity),
-            _ => None,
-        }
+        ModelForm::from_code(self.form)
     }
     pub fn layers(&self) -> Vec<usize> {
         self.layers[..(self.n_layers as usize).min(MAX_LAYERS)].iter().map(|&l| l as usize).collect()
@@ -313,8 +322,8 @@ impl Validate for CurrentModel {
                         problem: "is 0: a model has at least one network".into(),
                     });
                 }
-                let one: usize = layers.windows(2).map(|w| (w[0] as usize + 1) * w[1] as usize).sum();
-                let expected = one * self.members as usize;
+                let sizes: Vec<usize> = layers.iter().map(|&l| l as usize).collect();
+                let expected = network_weights(&sizes) * self.members as usize;
                 if expected != nw {
                     return Err(MessageError {
                         message: M,
@@ -388,13 +397,13 @@ impl Validate for CurrentStrategy {
     }
 }
 
-/// What happened to the cone at the end of an iteration (turn task).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-#[repr(u32)]
-pub enum ConeEvent {
-    None = 0,
-    Reached = 1,
-    Lost = 2,
+crate::codes! {
+    /// What happened to the cone at the end of an iteration (turn task).
+    pub enum ConeEvent: "cone event" {
+        None = 0 => "none",
+        Reached = 1 => "reached",
+        Lost = 2 => "lost",
+    }
 }
 
 /// The environment's report of one episode, for the orchestrator's records only: the
@@ -420,6 +429,9 @@ pub struct EpisodeReport {
 }
 
 impl EpisodeReport {
+    pub fn event(&self) -> Option<ConeEvent> {
+        ConeEvent::from_code(self.cone_event)
+    }
     pub fn trajectory(&self) -> &[[f32; 4]] {
         &self.trajectory[..(self.n_trajectory as usize).min(MAX_TRAJECTORY)]
     }
@@ -434,25 +446,19 @@ impl Validate for EpisodeReport {
             "efficiency",
             &[self.efficiency, self.distance_to_cone, self.cone_x, self.cone_y, self.max_tilt_deg],
         )?;
-        if self.cone_event > 2 {
-            return Err(MessageError {
-                message: M,
-                field: "cone_event",
-                problem: format!("is {}, not 0, 1 or 2", self.cone_event),
-            });
-        }
+        check_code::<ConeEvent>(M, "cone_event", self.cone_event)?;
         check_finite(M, "trajectory", self.trajectory[..n].as_flattened())
     }
 }
 
-/// Commands of the orchestrator to every role.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-#[repr(u32)]
-pub enum Command {
-    /// Run the cycle up to and including iteration `last_iteration`.
-    Run = 1,
-    /// Finish the current work and exit.
-    Shutdown = 2,
+crate::codes! {
+    /// Commands of the orchestrator to every role.
+    pub enum Command: "command" {
+        /// Run the cycle up to and including iteration `last_iteration`.
+        Run = 1 => "run",
+        /// Finish the current work and exit.
+        Shutdown = 2 => "shutdown",
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
@@ -464,59 +470,29 @@ pub struct Control {
 }
 
 impl Control {
+    pub fn new(command: Command, last_iteration: u64) -> Self {
+        Self { command: command.code(), last_iteration }
+    }
     pub fn command(&self) -> Option<Command> {
-        match self.command {
-            1 => Some(Command::Run),
-            2 => Some(Command::Shutdown),
-            _ => None,
-        }
+        Command::from_code(self.command)
     }
 }
 
 impl Validate for Control {
     fn validate(&self) -> Result<(), MessageError> {
-        match self.command() {
-            Some(_) => Ok(()),
-            None => Err(MessageError {
-                message: "Control",
-                field: "command",
-                problem: format!("is {}, not a known command", self.command),
-            }),
-        }
+        check_code::<Command>("Control", "command", self.command).map(|_| ())
     }
 }
 
-/// What a role is doing, as told in its [`Status`].
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-#[repr(u32)]
-pub enum RoleState {
-    Ready = 1,
-    Working = 2,
-    Waiting = 3,
-    /// Waited longer than the peer timeout for `waiting_on`.
-    PeerLate = 4,
-    Done = 5,
-}
-
-impl RoleState {
-    pub fn from_u32(v: u32) -> Option<Self> {
-        Some(match v {
-            1 => Self::Ready,
-            2 => Self::Working,
-            3 => Self::Waiting,
-            4 => Self::PeerLate,
-            5 => Self::Done,
-            _ => return None,
-        })
-    }
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::Ready => "ready",
-            Self::Working => "working",
-            Self::Waiting => "waiting",
-            Self::PeerLate => "peer-late",
-            Self::Done => "done",
-        }
+crate::codes! {
+    /// What a role is doing, as told in its [`Status`].
+    pub enum RoleState: "role state" {
+        Ready = 1 => "ready",
+        Working = 2 => "working",
+        Waiting = 3 => "waiting",
+        /// Waited longer than the peer timeout for `waiting_on`.
+        PeerLate = 4 => "peer-late",
+        Done = 5 => "done",
     }
 }
 
@@ -528,7 +504,7 @@ pub struct Status {
     pub role: u32,
     pub state: u32,
     pub pid: u32,
-    /// Bit mask of roles (by [`crate::transport::Role`] index) this role is waiting for.
+    /// Bit mask of roles ([`Role::bit`]) this role is waiting for.
     pub waiting_on: u32,
     pub iteration: u64,
     pub generation: u64,
@@ -536,23 +512,19 @@ pub struct Status {
     pub invalid_messages: u64,
 }
 
+impl Status {
+    pub fn role(&self) -> Option<Role> {
+        Role::from_code(self.role)
+    }
+    pub fn state(&self) -> Option<RoleState> {
+        RoleState::from_code(self.state)
+    }
+}
+
 impl Validate for Status {
     fn validate(&self) -> Result<(), MessageError> {
-        if crate::transport::Role::from_u32(self.role).is_none() {
-            return Err(MessageError {
-                message: "Status",
-                field: "role",
-                problem: format!("is {}, not a known role", self.role),
-            });
-        }
-        if RoleState::from_u32(self.state).is_none() {
-            return Err(MessageError {
-                message: "Status",
-                field: "state",
-                problem: format!("is {}, not a known state", self.state),
-            });
-        }
-        Ok(())
+        check_code::<Role>("Status", "role", self.role)?;
+        check_code::<RoleState>("Status", "state", self.state).map(|_| ())
     }
 }
 

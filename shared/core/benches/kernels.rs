@@ -1,12 +1,12 @@
 //! The hot kernels of the mechanism at the paper's sizes, and how they scale.
 //!
-//! `cargo bench -p mdb-shared` — criterion reports the median of many samples.
+//! `cargo bench -p mdb-core` — criterion reports the median of many samples.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use mdb_shared::config::Config;
-use mdb_shared::ga::{GeneRange, Population};
-use mdb_shared::nn::{BatchEvaluator, Dataset, Topology};
-use mdb_shared::task::Task;
+use mdb_core::ga::{GaParams, GeneRange, Population};
+use mdb_core::nn::{BatchEvaluator, Dataset, Topology};
+use mdb_experiment::Config;
+use mdb_wire::Task;
 use std::hint::black_box;
 
 /// A short-term memory of `n` walk pairs, as the world model sees it.
@@ -20,7 +20,7 @@ fn stm(n: usize) -> Dataset {
 }
 
 fn population(size: usize, genes: usize) -> Population {
-    let mut ga = Config::paper(Task::Walk).world_model.ga();
+    let mut ga = GaParams::from(&Config::paper(Task::Walk).world_model);
     ga.population = size;
     let r = [GeneRange::clamped(-5.0, 5.0)];
     Population::random(ga, genes, &r, &r, 1)

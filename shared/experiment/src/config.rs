@@ -1,14 +1,52 @@
 //! One TOML file holds every parameter of a run. `Config::paper(task)` is exactly the paper
 //! where the paper says something (Sec. 4.2 and 4.3) and our documented choice where it is
 //! silent; a file only needs to say what differs. Every value is range-checked and an error
-//! names the file, the field, the value and what is allowed.
+//! names the file, the field, the value and what is allowed. This module parses text; reading
+//! the file is the node layer's (`mdb_node::files`).
 
-use crate::events::{Event, EventKind};
-use crate::ga::{Crossover, GaParams};
-use crate::task::{Codec, GeneInputs, Task};
+use crate::events::Event;
+use mdb_wire::messages::{network_weights, MAX_LAYERS, MAX_WEIGHTS};
+use mdb_wire::{Role, Task};
 use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::path::{Path, PathBuf};
+
+/// How two parents make a child (the GA of `mdb_core::ga`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Crossover {
+    /// Genes before a random cut from one parent, after it from the other.
+    OnePoint,
+    /// Each gene from either parent with probability 1/2.
+    Uniform,
+    /// Each gene drawn on the segment between the parents, widened by 25 % (BLX-0.25);
+    /// the only kind that means something for a one-gene strategy.
+    Blend,
+}
+
+/// How phases enter the world model.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum GeneInputs {
+    /// One input per gene, a phase scaled to [-1, 1) (Sec. 4.2's 7 inputs). A phase just
+    /// below 2π and one just above 0 are the same leg timing but opposite inputs.
+    #[default]
+    Linear,
+    /// Beyond the paper: two inputs per circular gene, (cos φ, sin φ): no seam at 0 = 2π,
+    /// at the cost of 6 more inputs (13 for walk). Genes that are not circular stay linear.
+    Circular,
+}
+
+impl GeneInputs {
+    /// Whether a task's genes enter as (cos, sin) pairs.
+    pub fn circular(self, task: Task) -> bool {
+        self == GeneInputs::Circular && task.gene_range().wrap
+    }
+    /// Width of the world model's input layer for `task`: sensed values then genes (Sec. 4.2: 7).
+    pub fn world_inputs(self, task: Task) -> usize {
+        task.n_sensed() + task.n_genes() * if self.circular(task) { 2 } else { 1 }
+    }
+}
 
 #[derive(Debug, Clone, PartialEq)]
 pub struct ConfigError {
@@ -72,20 +110,6 @@ pub struct ModelConfig {
     pub bootstrap: usize,
 }
 
-impl ModelConfig {
-    pub fn ga(&self) -> GaParams {
-        GaParams {
-            population: self.population,
-            crossover: self.crossover,
-            mutation: self.mutation,
-            mutation_sigma: self.mutation_sigma,
-            tournament: self.tournament,
-            elite: self.elite,
-            crossover_kind: self.crossover_kind,
-        }
-    }
-}
-
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct InternalModelConfig {
@@ -134,20 +158,6 @@ pub struct StrategyConfig {
 
 fn default_fallback_window() -> usize {
     10
-}
-
-impl StrategyConfig {
-    pub fn ga(&self) -> GaParams {
-        GaParams {
-            population: self.population,
-            crossover: self.crossover,
-            mutation: self.mutation,
-            mutation_sigma: self.mutation_sigma,
-            tournament: self.tournament,
-            elite: self.elite,
-            crossover_kind: self.crossover_kind,
-        }
-    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -274,45 +284,36 @@ fn default_tolerance() -> f32 {
     0.05
 }
 
-/// How strategies are found (beyond the paper: `--mode`). Every mode counts real iterations
-/// the same way: one iteration is one episode in the environment.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Mode {
-    /// The mechanism: strategies evolved in the virtual environment of the current models.
-    #[default]
-    Mdb,
-    /// The same strategy GA without models: every fitness evaluation is a real episode.
-    ModelFree,
-    /// A uniformly random strategy every iteration.
-    Random,
-    /// A (1+1) hill climber: a Gaussian mutation of the best strategy so far, kept if better.
-    HillClimb,
+mdb_wire::codes! {
+    /// How strategies are found (beyond the paper: `--mode`). Every mode counts real iterations
+    /// the same way: one iteration is one episode in the environment.
+    #[derive(Default, Serialize, Deserialize)]
+    #[serde(rename_all = "kebab-case")]
+    pub enum Mode: "mode" {
+        /// The mechanism: strategies evolved in the virtual environment of the current models.
+        #[default]
+        Mdb = 0 => "mdb",
+        /// The same strategy GA without models: every fitness evaluation is a real episode.
+        ModelFree = 1 => "model-free",
+        /// A uniformly random strategy every iteration.
+        Random = 2 => "random",
+        /// A (1+1) hill climber: a Gaussian mutation of the best strategy so far, kept if better.
+        HillClimb = 3 => "hill-climb",
+    }
 }
 
 impl Mode {
-    pub const ALL: [Mode; 4] = [Mode::Mdb, Mode::ModelFree, Mode::Random, Mode::HillClimb];
-    pub fn name(self) -> &'static str {
-        match self {
-            Mode::Mdb => "mdb",
-            Mode::ModelFree => "model-free",
-            Mode::Random => "random",
-            Mode::HillClimb => "hill-climb",
-        }
-    }
     /// Whether the mode uses the world and internal models (and so their evolvers).
     pub fn uses_models(self) -> bool {
         self == Mode::Mdb
     }
-}
-
-impl std::str::FromStr for Mode {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        Mode::ALL
-            .into_iter()
-            .find(|m| m.name() == s)
-            .ok_or_else(|| format!("unknown mode `{s}`: expected mdb, model-free, random or hill-climb"))
+    /// The roles a run of this mode starts: the baselines run without the model evolvers.
+    pub fn roles(self) -> &'static [Role] {
+        if self.uses_models() {
+            &Role::CHILDREN
+        } else {
+            &[Role::Environment, Role::StrategyEvolver]
+        }
     }
 }
 
@@ -470,31 +471,14 @@ impl Config {
         let user: toml::Table = text.parse().map_err(|e: toml::de::Error| err("syntax".into(), e.to_string()))?;
         let task = match user.get("task") {
             None => Task::Walk,
-            Some(toml::Value::String(s)) => s.parse().map_err(|e: String| err("task".into(), e))?,
+            Some(toml::Value::String(s)) => {
+                s.parse().map_err(|e: mdb_wire::UnknownName| err("task".into(), e.to_string()))?
+            }
             Some(v) => return Err(err("task".into(), format!("must be a string `walk` or `turn`, found {v}"))),
         };
         let mut base = toml::Table::try_from(Config::paper(task)).map_err(|e| err("defaults".into(), e.to_string()))?;
         merge(&mut base, user);
         toml::Value::Table(base).try_into().map_err(|e: toml::de::Error| err("type".into(), e.to_string()))
-    }
-
-    /// Reads and validates an experiment file.
-    pub fn load(path: &Path) -> Result<Self, ConfigError> {
-        Self::from_toml_str(&Self::read(path)?, Some(path))
-    }
-
-    /// Reads an experiment file without the range checks (see [`Config::parse`]).
-    pub fn load_unchecked(path: &Path) -> Result<Self, ConfigError> {
-        Self::parse(&Self::read(path)?, Some(path))
-    }
-
-    fn read(path: &Path) -> Result<String, ConfigError> {
-        std::fs::read_to_string(path).map_err(|e| ConfigError {
-            file: Some(path.to_path_buf()),
-            field: "file".into(),
-            value: String::new(),
-            allowed: format!("cannot be read: {e}"),
-        })
     }
 
     pub fn to_toml(&self) -> String {
@@ -572,11 +556,12 @@ impl Config {
         c.real("timeouts.startup_seconds", self.timeouts.startup_seconds, 0.1, 3600.0);
         let sv = &self.supervision;
         for name in sv.roles.keys() {
-            if !["environment", "world-evolver", "internal-evolver", "strategy-evolver"].contains(&name.as_str()) {
+            if !Role::CHILDREN.iter().any(|r| r.name() == name) {
+                let roles: Vec<&str> = Role::CHILDREN.iter().map(|r| r.name()).collect();
                 c.fail(
                     &format!("supervision.roles.{name}"),
                     "(a policy)".into(),
-                    "a role: environment, world-evolver, internal-evolver or strategy-evolver".into(),
+                    format!("a role: {}", roles.join(", ")),
                 );
             }
         }
@@ -611,25 +596,21 @@ impl Config {
         }
     }
 
-    /// The world model's input layout.
-    pub fn codec(&self) -> Codec {
-        Codec { task: self.task, genes: self.gene_inputs }
+    /// The iterations whose pair finds the models' short-term memories emptied first
+    /// (`clear-memory` events).
+    pub fn clear_memory_at(&self) -> Vec<u64> {
+        self.events.iter().filter(|e| e.kind == crate::events::EventKind::ClearMemory).map(|e| e.at).collect()
     }
 
-    /// An empty short-term memory as configured.
-    pub fn new_stm(&self) -> crate::stm::ShortTermMemory {
-        let rule = (self.stm_forget == StmForget::Contradicted).then_some(crate::stm::Contradiction {
-            task: self.task,
-            same: self.stm_same_action,
-            differ: self.stm_contradiction,
-        });
-        let clear_at = self.events.iter().filter(|e| e.kind == EventKind::ClearMemory).map(|e| e.at).collect();
-        crate::stm::ShortTermMemory::forgetting(self.stm_capacity, rule, clear_at)
+    /// The random stream of one part of the run, derived from the run's seed: one seed
+    /// determines the whole run, and every part draws from its own stream.
+    pub fn stream(&self, s: crate::seeds::Stream) -> u64 {
+        crate::seeds::stream(self.seed, s)
     }
 
     /// The world model's layer sizes: sensed values and genes in, sensed values out.
     pub fn world_layers(&self) -> Vec<usize> {
-        let mut l = vec![self.codec().world_inputs()];
+        let mut l = vec![self.gene_inputs.world_inputs(self.task)];
         l.extend(&self.world_model.hidden);
         l.push(self.task.n_sensed());
         l
@@ -677,11 +658,11 @@ impl Checker {
         }
     }
     fn model(&mut self, name: &str, m: &ModelConfig, layers: &[usize]) {
-        if m.hidden.len() > crate::messages::MAX_LAYERS - 2 {
+        if m.hidden.len() > MAX_LAYERS - 2 {
             self.fail(
                 &format!("{name}.hidden"),
                 format!("{:?}", m.hidden),
-                format!("at most {} hidden layers", crate::messages::MAX_LAYERS - 2),
+                format!("at most {} hidden layers", MAX_LAYERS - 2),
             );
         }
         for (i, h) in m.hidden.iter().enumerate() {
@@ -706,15 +687,14 @@ impl Checker {
             );
         }
         let members = m.ensemble.max(m.bootstrap);
-        let weights = crate::nn::Topology::new(layers).map_or(0, |t| t.n_weights());
-        if members * weights > crate::messages::MAX_WEIGHTS {
+        let weights = network_weights(layers);
+        if members * weights > MAX_WEIGHTS {
             self.fail(
                 &format!("{name}.{}", if m.bootstrap > 1 { "bootstrap" } else { "ensemble" }),
                 members.to_string(),
                 format!(
-                    "at most {} networks of {weights} weights (a message holds {})",
-                    crate::messages::MAX_WEIGHTS / weights.max(1),
-                    crate::messages::MAX_WEIGHTS
+                    "at most {} networks of {weights} weights (a message holds {MAX_WEIGHTS})",
+                    MAX_WEIGHTS / weights.max(1)
                 ),
             );
         }
@@ -789,11 +769,7 @@ mod tests {
         assert!(e.to_string().contains("legg"), "{e}");
         let clear = "[[events]]\nat = 150\nkind = \"clear-memory\"\n";
         let c = Config::from_toml_str(clear, None).unwrap();
-        let mut stm = c.new_stm();
-        for k in [149, 150] {
-            stm.push(&crate::messages::ActionPerceptionPair::new(k, &[1.0], &[0.0; 6], &[0.5], 0.5, false));
-        }
-        assert_eq!(stm.len(), 1, "the memory was emptied before pair 150");
+        assert_eq!(c.clear_memory_at(), vec![150]);
         for (text, field, says) in [
             ("[strategy]\noptimism = 1.0\n", "strategy.optimism", "bootstrap"),
             ("[strategy]\noptimism_surprise = 0.1\n", "strategy.optimism_surprise", "optimism > 0"),

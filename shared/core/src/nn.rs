@@ -18,12 +18,21 @@ pub struct Topology {
     layers: Vec<usize>,
 }
 
+/// Layer sizes that make no network.
 #[derive(Debug, Clone, PartialEq, Eq)]
-pub struct TopologyError(pub String);
+pub enum TopologyError {
+    /// Fewer than an input and an output layer.
+    TooFewLayers(Vec<usize>),
+    /// A layer without neurons.
+    EmptyLayer(Vec<usize>),
+}
 
 impl fmt::Display for TopologyError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(&self.0)
+        match self {
+            Self::TooFewLayers(l) => write!(f, "a network needs an input and an output layer, got {l:?}"),
+            Self::EmptyLayer(l) => write!(f, "every layer needs at least one neuron, got {l:?}"),
+        }
     }
 }
 impl std::error::Error for TopologyError {}
@@ -31,10 +40,10 @@ impl std::error::Error for TopologyError {}
 impl Topology {
     pub fn new(layers: &[usize]) -> Result<Self, TopologyError> {
         if layers.len() < 2 {
-            return Err(TopologyError(format!("a network needs an input and an output layer, got {layers:?}")));
+            return Err(TopologyError::TooFewLayers(layers.to_vec()));
         }
         if layers.contains(&0) {
-            return Err(TopologyError(format!("every layer needs at least one neuron, got {layers:?}")));
+            return Err(TopologyError::EmptyLayer(layers.to_vec()));
         }
         Ok(Self { layers: layers.to_vec() })
     }
@@ -49,7 +58,7 @@ impl Topology {
     }
     /// Weights and biases, i.e. the number of genes.
     pub fn n_weights(&self) -> usize {
-        self.layers.windows(2).map(|w| (w[0] + 1) * w[1]).sum()
+        mdb_wire::messages::network_weights(&self.layers)
     }
     fn widest(&self) -> usize {
         self.layers.iter().copied().max().unwrap_or(1)

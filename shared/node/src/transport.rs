@@ -1,149 +1,68 @@
 //! The iceoryx2 transport, generic over the service type: `ipc::Service` between processes,
 //! `local::Service` between threads of one process (the tests and `orchestrator up --in-process`).
 //!
-//! One place, [`topics`], defines every topic: its service name, payload type, buffer and
-//! history, and which roles subscribe. Waking is event-driven: each role owns one *inbox*
+//! One place, `mdb_wire::topics`, defines every topic: its service name, payload type, buffer
+//! and history, and which roles subscribe. Waking is event-driven: each role owns one *inbox*
 //! event service; a publisher notifies the inbox of every role that subscribes to its topic
 //! after each send, and a role sleeps in [`Endpoint::wait`] until its inbox is notified (or a
 //! timeout passes). Nothing polls.
 //!
 //! Every name lives under a per-run prefix, so two runs or two tests never see each other.
 
-use crate::messages::Validate;
 use iceoryx2::node::NodeWaitFailure;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
+use mdb_wire::topics::Topic;
+use mdb_wire::{Role, Validate};
+use std::error::Error;
 use std::fmt;
-use std::marker::PhantomData;
 use std::time::Duration;
-
-/// The five blocks of Fig. 1 that run as processes (or threads).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-#[repr(u32)]
-pub enum Role {
-    Environment = 0,
-    WorldEvolver = 1,
-    InternalEvolver = 2,
-    StrategyEvolver = 3,
-    Orchestrator = 4,
-}
-
-impl Role {
-    /// The four children the orchestrator starts, in start order.
-    pub const CHILDREN: [Role; 4] =
-        [Role::Environment, Role::WorldEvolver, Role::InternalEvolver, Role::StrategyEvolver];
-
-    /// The children a run of `mode` needs: the baselines run without the model evolvers.
-    pub fn children(mode: crate::config::Mode) -> &'static [Role] {
-        if mode.uses_models() {
-            &Self::CHILDREN
-        } else {
-            &[Role::Environment, Role::StrategyEvolver]
-        }
-    }
-
-    /// Also the name of the role's binary.
-    pub fn name(self) -> &'static str {
-        match self {
-            Role::Environment => "environment",
-            Role::WorldEvolver => "world-evolver",
-            Role::InternalEvolver => "internal-evolver",
-            Role::StrategyEvolver => "strategy-evolver",
-            Role::Orchestrator => "orchestrator",
-        }
-    }
-    pub fn from_u32(v: u32) -> Option<Self> {
-        Some(match v {
-            0 => Role::Environment,
-            1 => Role::WorldEvolver,
-            2 => Role::InternalEvolver,
-            3 => Role::StrategyEvolver,
-            4 => Role::Orchestrator,
-            _ => return None,
-        })
-    }
-    pub fn bit(self) -> u32 {
-        1 << (self as u32)
-    }
-    /// Names of the roles in a [`crate::messages::Status::waiting_on`] mask.
-    pub fn names_in(mask: u32) -> Vec<&'static str> {
-        (0..5).filter(|i| mask & (1 << i) != 0).filter_map(Role::from_u32).map(Role::name).collect()
-    }
-}
-
-impl std::str::FromStr for Role {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        (0..5)
-            .filter_map(Role::from_u32)
-            .find(|r| r.name() == s)
-            .ok_or_else(|| format!("unknown role `{s}`: expected environment, world-evolver, internal-evolver, strategy-evolver or orchestrator"))
-    }
-}
-
-/// A topic: service name, payload type, who listens, and how many samples are kept.
-pub struct Topic<T> {
-    pub name: &'static str,
-    pub subscribers: &'static [Role],
-    /// Samples a subscriber can hold before the oldest is overwritten.
-    pub buffer: usize,
-    /// Samples a late-joining subscriber receives on connection.
-    pub history: usize,
-    _payload: PhantomData<fn() -> T>,
-}
-
-impl<T> Topic<T> {
-    const fn new(name: &'static str, subscribers: &'static [Role], buffer: usize, history: usize) -> Self {
-        Self { name, subscribers, buffer, history, _payload: PhantomData }
-    }
-}
-
-/// Every topic of the mechanism (Fig. 1's arrows).
-pub mod topics {
-    use super::{Role::*, Topic};
-    use crate::messages::*;
-
-    /// environment → strategy evolver: what the robot senses before strategy k.
-    pub const PERCEPTION: Topic<Perception> = Topic::new("perception", &[StrategyEvolver, Orchestrator], 64, 1);
-    /// environment → model evolvers (their short-term memories): pair k; and the strategy
-    /// evolver, which scores strategies by it in the model-free baselines.
-    pub const PAIRS: Topic<ActionPerceptionPair> =
-        Topic::new("pairs", &[WorldEvolver, InternalEvolver, StrategyEvolver, Orchestrator], 64, 1);
-    /// world evolver → strategy evolver: Current World Model.
-    pub const WORLD_MODEL: Topic<CurrentModel> = Topic::new("world-model", &[StrategyEvolver, Orchestrator], 64, 1);
-    /// internal evolver → strategy evolver: Current Internal Model.
-    pub const INTERNAL_MODEL: Topic<CurrentModel> =
-        Topic::new("internal-model", &[StrategyEvolver, Orchestrator], 64, 1);
-    /// strategy evolver → environment (effectors): Current Strategy.
-    pub const STRATEGY: Topic<CurrentStrategy> = Topic::new("strategy", &[Environment, Orchestrator], 64, 1);
-    /// environment → orchestrator: efficiency and trajectory, for the records only.
-    pub const EPISODE: Topic<EpisodeReport> = Topic::new("episode", &[Orchestrator], 64, 0);
-    /// orchestrator → everyone.
-    pub const CONTROL: Topic<Control> =
-        Topic::new("control", &[Environment, WorldEvolver, InternalEvolver, StrategyEvolver], 16, 1);
-    /// everyone → orchestrator.
-    pub const STATUS: Topic<Status> = Topic::new("status", &[Orchestrator], 256, 0);
-}
 
 /// Publishers, subscribers and nodes a service admits: room for every role plus restarts.
 const MAX_PORTS: usize = 16;
 
+/// What went wrong between a role and the run's shared memory.
 #[derive(Debug)]
-pub struct TransportError(pub String);
+pub enum TransportError {
+    /// A run prefix that cannot prefix iceoryx2's file names.
+    BadPrefix(String),
+    /// A role asked for a topic the topic table does not give it: it would never be woken.
+    NotSubscriber { role: Role, topic: &'static str },
+    /// iceoryx2 refused: what was being done, and its error.
+    Iceoryx { action: String, source: Box<dyn Error + Send + Sync> },
+}
+
+impl TransportError {
+    fn iox(action: impl fmt::Display, source: impl Error + Send + Sync + 'static) -> Self {
+        Self::Iceoryx { action: action.to_string(), source: Box::new(source) }
+    }
+}
 
 impl fmt::Display for TransportError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(&self.0)
+        match self {
+            Self::BadPrefix(p) => write!(f, "run prefix `{p}` must be 1-64 characters of [A-Za-z0-9_-]"),
+            Self::NotSubscriber { role, topic } => {
+                write!(f, "{role} is not a subscriber of topic `{topic}` in the topic table")
+            }
+            Self::Iceoryx { action, source } => write!(f, "{action}: {source}"),
+        }
     }
 }
-impl std::error::Error for TransportError {}
 
-fn terr(what: impl fmt::Display, e: impl fmt::Debug) -> TransportError {
-    TransportError(format!("{what}: {e:?}"))
+impl Error for TransportError {
+    fn source(&self) -> Option<&(dyn Error + 'static)> {
+        match self {
+            Self::Iceoryx { source, .. } => Some(source.as_ref()),
+            _ => None,
+        }
+    }
 }
+
+use TransportError as TE;
 
 /// Why [`Endpoint::wait`] returned.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -173,7 +92,7 @@ pub fn validate_prefix(prefix: &str) -> Result<(), TransportError> {
         || prefix.len() > 64
         || !prefix.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-')
     {
-        return Err(TransportError(format!("run prefix `{prefix}` must be 1-64 characters of [A-Za-z0-9_-]")));
+        return Err(TE::BadPrefix(prefix.to_string()));
     }
     Ok(())
 }
@@ -188,7 +107,7 @@ pub fn new_prefix() -> String {
 pub fn run_config(prefix: &str) -> Result<Config, TransportError> {
     validate_prefix(prefix)?;
     let mut cfg = Config::default();
-    cfg.global.prefix = FileName::new(prefix.as_bytes()).map_err(|e| terr(format!("run prefix `{prefix}`"), e))?;
+    cfg.global.prefix = FileName::new(prefix.as_bytes()).map_err(|e| TE::iox(format!("run prefix `{prefix}`"), e))?;
     Ok(cfg)
 }
 
@@ -196,16 +115,16 @@ impl<S: Service> Endpoint<S> {
     /// Joins the run `prefix` as `role`.
     pub fn open(role: Role, prefix: &str) -> Result<Self, TransportError> {
         let cfg = run_config(prefix)?;
-        let name = NodeName::new(&format!("mdb-{}", role.name())).map_err(|e| terr("node name", e))?;
+        let name = NodeName::new(&format!("mdb-{}", role.name())).map_err(|e| TE::iox("node name", e))?;
         let node = NodeBuilder::new()
             .name(&name)
             .config(&cfg)
             .create::<S>()
-            .map_err(|e| terr(format!("cannot create the {} node", role.name()), e))?;
+            .map_err(|e| TE::iox(format!("cannot create the {} node", role.name()), e))?;
         let inbox = Self::event_service(&node, &inbox_name(role))?
             .listener_builder()
             .create()
-            .map_err(|e| terr(format!("cannot create the {} inbox listener", role.name()), e))?;
+            .map_err(|e| TE::iox(format!("cannot create the {} inbox listener", role.name()), e))?;
         Ok(Self { node, role, inbox })
     }
 
@@ -213,14 +132,14 @@ impl<S: Service> Endpoint<S> {
         node: &Node<S>,
         name: &str,
     ) -> Result<iceoryx2::service::port_factory::event::PortFactory<S>, TransportError> {
-        let sname = ServiceName::new(name).map_err(|e| terr(format!("service name `{name}`"), e))?;
+        let sname = ServiceName::new(name).map_err(|e| TE::iox(format!("service name `{name}`"), e))?;
         node.service_builder(&sname)
             .event()
             .max_notifiers(MAX_PORTS * 4)
             .max_listeners(MAX_PORTS)
             .max_nodes(MAX_PORTS * 2)
             .open_or_create()
-            .map_err(|e| terr(format!("cannot open event service `{name}`"), e))
+            .map_err(|e| TE::iox(format!("cannot open event service `{name}`"), e))
     }
 
     fn pubsub<T: fmt::Debug + ZeroCopySend + 'static>(
@@ -228,7 +147,7 @@ impl<S: Service> Endpoint<S> {
         topic: &Topic<T>,
     ) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<S, T, ()>, TransportError> {
         let name = format!("mdb/{}", topic.name);
-        let sname = ServiceName::new(&name).map_err(|e| terr(format!("service name `{name}`"), e))?;
+        let sname = ServiceName::new(&name).map_err(|e| TE::iox(format!("service name `{name}`"), e))?;
         self.node
             .service_builder(&sname)
             .publish_subscribe::<T>()
@@ -238,7 +157,7 @@ impl<S: Service> Endpoint<S> {
             .max_subscribers(MAX_PORTS)
             .max_nodes(MAX_PORTS * 2)
             .open_or_create()
-            .map_err(|e| terr(format!("cannot open topic `{name}`"), e))
+            .map_err(|e| TE::iox(format!("cannot open topic `{name}`"), e))
     }
 
     /// A publisher on `topic` that wakes every subscribing role after each send.
@@ -250,13 +169,13 @@ impl<S: Service> Endpoint<S> {
             .pubsub(topic)?
             .publisher_builder()
             .create()
-            .map_err(|e| terr(format!("cannot publish on `{}`", topic.name), e))?;
+            .map_err(|e| TE::iox(format!("cannot publish on `{}`", topic.name), e))?;
         let mut notifiers = Vec::with_capacity(topic.subscribers.len());
         for role in topic.subscribers {
             let n = Self::event_service(&self.node, &inbox_name(*role))?
                 .notifier_builder()
                 .create()
-                .map_err(|e| terr(format!("cannot notify the {} inbox", role.name()), e))?;
+                .map_err(|e| TE::iox(format!("cannot notify the {} inbox", role.name()), e))?;
             notifiers.push(n);
         }
         Ok(Outlet { publisher, notifiers, topic: topic.name })
@@ -269,11 +188,7 @@ impl<S: Service> Endpoint<S> {
         topic: &Topic<T>,
     ) -> Result<Inlet<S, T>, TransportError> {
         if !topic.subscribers.contains(&self.role) {
-            return Err(TransportError(format!(
-                "{} is not a subscriber of topic `{}` in the topic table",
-                self.role.name(),
-                topic.name
-            )));
+            return Err(TE::NotSubscriber { role: self.role, topic: topic.name });
         }
         let subscriber = self
             .pubsub(topic)?
@@ -281,7 +196,7 @@ impl<S: Service> Endpoint<S> {
             .buffer_size(topic.buffer)
             .history_request(topic.history)
             .create()
-            .map_err(|e| terr(format!("cannot subscribe to `{}`", topic.name), e))?;
+            .map_err(|e| TE::iox(format!("cannot subscribe to `{}`", topic.name), e))?;
         Ok(Inlet { subscriber, topic: topic.name, invalid: 0 })
     }
 
@@ -298,7 +213,7 @@ impl<S: Service> Endpoint<S> {
             Ok(_) if notified => Ok(Wake::Event),
             Ok(_) => Ok(Wake::Timeout),
             Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => Ok(Wake::Terminate),
-            Err(e) => Err(terr(format!("{} inbox wait failed", self.role.name()), e)),
+            Err(e) => Err(TE::iox(format!("{} inbox wait failed", self.role.name()), e)),
         }
     }
 
@@ -322,11 +237,13 @@ pub struct Outlet<S: Service, T: fmt::Debug + ZeroCopySend + 'static> {
 impl<S: Service, T: fmt::Debug + ZeroCopySend + Copy + 'static> Outlet<S, T> {
     /// Sends a copy of `msg` into shared memory and wakes the subscribers.
     pub fn send(&self, msg: &T) -> Result<(), TransportError> {
-        let sample =
-            self.publisher.loan_uninit().map_err(|e| terr(format!("cannot loan a sample on `{}`", self.topic), e))?;
-        sample.write_payload(*msg).send().map_err(|e| terr(format!("cannot send on `{}`", self.topic), e))?;
+        let sample = self
+            .publisher
+            .loan_uninit()
+            .map_err(|e| TE::iox(format!("cannot loan a sample on `{}`", self.topic), e))?;
+        sample.write_payload(*msg).send().map_err(|e| TE::iox(format!("cannot send on `{}`", self.topic), e))?;
         for n in &self.notifiers {
-            n.notify().map_err(|e| terr(format!("cannot notify subscribers of `{}`", self.topic), e))?;
+            n.notify().map_err(|e| TE::iox(format!("cannot notify subscribers of `{}`", self.topic), e))?;
         }
         Ok(())
     }
@@ -340,9 +257,9 @@ impl<S: Service, T: fmt::Debug + ZeroCopySend + 'static> Outlet<S, T> {
         use iceoryx2::port::update_connections::UpdateConnections;
         self.publisher
             .update_connections()
-            .map_err(|e| terr(format!("cannot update connections of `{}`", self.topic), e))?;
+            .map_err(|e| TE::iox(format!("cannot update connections of `{}`", self.topic), e))?;
         for n in &self.notifiers {
-            n.notify().map_err(|e| terr(format!("cannot notify subscribers of `{}`", self.topic), e))?;
+            n.notify().map_err(|e| TE::iox(format!("cannot notify subscribers of `{}`", self.topic), e))?;
         }
         Ok(())
     }
@@ -359,7 +276,7 @@ impl<S: Service, T: fmt::Debug + ZeroCopySend + Copy + Validate + 'static> Inlet
     /// The next valid sample, if any has arrived.
     pub fn receive(&mut self) -> Result<Option<T>, TransportError> {
         loop {
-            match self.subscriber.receive().map_err(|e| terr(format!("cannot receive on `{}`", self.topic), e))? {
+            match self.subscriber.receive().map_err(|e| TE::iox(format!("cannot receive on `{}`", self.topic), e))? {
                 None => return Ok(None),
                 Some(sample) => {
                     let msg: T = *sample.payload();
@@ -456,18 +373,14 @@ pub fn remove_run_files(prefix: &str) -> usize {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::messages::Control;
+    use mdb_wire::messages::Control;
+    use mdb_wire::topics;
 
     #[test]
-    fn roles_parse_and_mask_names() {
-        assert_eq!("world-evolver".parse::<Role>().unwrap(), Role::WorldEvolver);
-        assert!("brain".parse::<Role>().is_err());
-        assert_eq!(
-            Role::names_in(Role::WorldEvolver.bit() | Role::Environment.bit()),
-            vec!["environment", "world-evolver"]
-        );
+    fn prefixes_are_checked() {
         assert!(validate_prefix("ok_1-").is_ok());
-        assert!(validate_prefix("bad/prefix").is_err());
+        let e = validate_prefix("bad/prefix").unwrap_err().to_string();
+        assert!(e.contains("bad/prefix"), "{e}");
     }
 
     #[test]

@@ -3,8 +3,8 @@
 //! left in /dev/shm afterwards.
 
 use iceoryx2::prelude::{ipc, local, Service};
-use mdb_shared::messages::ActionPerceptionPair;
-use mdb_shared::transport::{new_prefix, remove_run_files, run_files, topics, Endpoint, Role, Wake};
+use mdb_node::transport::{new_prefix, remove_run_files, run_files, Endpoint, Wake};
+use mdb_wire::{topics, ActionPerceptionPair, Role};
 use std::time::Duration;
 
 fn bytes(p: &ActionPerceptionPair) -> Vec<u8> {

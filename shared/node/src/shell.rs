@@ -1,10 +1,12 @@
 //! What every process shell shares: its command line, joining the run, following the
 //! orchestrator's control, telling its status, and dying with its parent.
 
-use crate::config::Config;
-use crate::messages::{Command, Control, RoleState, Status};
-use crate::transport::{topics, Endpoint, Inlet, Outlet, Role, TransportError, Wake};
+use crate::error::RoleError;
+use crate::transport::{Endpoint, Inlet, Outlet, TransportError, Wake};
 use iceoryx2::prelude::Service;
+use mdb_experiment::{Config, ConfigError};
+use mdb_wire::messages::{Command, Control, RoleState, Status};
+use mdb_wire::{topics, Code, Role};
 use std::path::PathBuf;
 use std::time::Duration;
 
@@ -30,8 +32,8 @@ pub struct RunArgs {
 }
 
 impl RunArgs {
-    pub fn load_config(&self) -> Result<Config, String> {
-        Config::load(&self.config).map_err(|e| e.to_string())
+    pub fn load_config(&self) -> Result<Config, ConfigError> {
+        crate::files::load_config(&self.config)
     }
 }
 
@@ -53,7 +55,7 @@ impl<S: Service> Shell<S> {
         let control = ep.subscriber(&topics::CONTROL)?;
         let status = ep.publisher(&topics::STATUS)?;
         let current = Status {
-            role: role as u32,
+            role: role.code(),
             state: 0,
             // The thread id: the process id for a role's main thread, and what the orchestrator
             // samples for a role running as a thread in-process.
@@ -87,7 +89,7 @@ impl<S: Service> Shell<S> {
         invalid: u64,
     ) -> Result<(), TransportError> {
         let next = Status {
-            state: state as u32,
+            state: state.code(),
             iteration,
             generation,
             waiting_on,
@@ -125,7 +127,7 @@ impl<S: Service> Shell<S> {
     }
 
     /// True once after the orchestrator repeated `Run` (a peer restarted): the role should
-    /// [`crate::transport::Outlet::resync`] its outlets.
+    /// [`Outlet::resync`] its outlets.
     pub fn take_resync(&mut self) -> bool {
         std::mem::take(&mut self.resync)
     }
@@ -144,7 +146,7 @@ impl<S: Service> Shell<S> {
 pub fn role_main(
     name: &'static str,
     about: &'static str,
-    run: impl FnOnce(&Config, &str, Option<&std::path::Path>) -> Result<(), String>,
+    run: impl FnOnce(&Config, &str, Option<&std::path::Path>) -> Result<(), RoleError>,
 ) -> std::process::ExitCode {
     use clap::{Args, FromArgMatches};
     let cmd =
@@ -157,8 +159,8 @@ pub fn role_main(
     let matches = cmd.get_matches();
     let result = matches
         .subcommand_matches("run")
-        .ok_or_else(|| "no command given: try `run --help`".to_string())
-        .and_then(|m| RunArgs::from_arg_matches(m).map_err(|e| e.to_string()))
+        .ok_or_else(|| RoleError::Usage("no command given: try `run --help`".into()))
+        .and_then(|m| RunArgs::from_arg_matches(m).map_err(|e| RoleError::Usage(e.to_string())))
         .and_then(|args| {
             die_with_parent();
             let cfg = args.load_config()?;
@@ -208,10 +210,10 @@ mod tests {
         shell.report(RoleState::Ready, 0, 0, 0, 0).unwrap();
         shell.report(RoleState::Ready, 0, 0, 0, 0).unwrap();
         assert_eq!(statuses.drain().unwrap().len(), 1, "an unchanged status is not sent again");
-        ctl.send(&Control { command: Command::Run as u32, last_iteration: 12 }).unwrap();
+        ctl.send(&Control::new(Command::Run, 12)).unwrap();
         assert_eq!(shell.wait(Duration::from_secs(2)).unwrap(), Wake::Event);
         assert_eq!(shell.last_iteration(), Some(12));
-        ctl.send(&Control { command: Command::Shutdown as u32, last_iteration: 0 }).unwrap();
+        ctl.send(&Control::new(Command::Shutdown, 0)).unwrap();
         assert_eq!(shell.wait(Duration::from_secs(2)).unwrap(), Wake::Terminate);
     }
 }

@@ -1,22 +1,65 @@
 //! What the World Model Evolver and the Internal Model Evolver have in common (Sec. 3): a
 //! population of networks (the model memory), a short-term memory of action-perception pairs
 //! that is their fitness function, and, after every new pair, a few generations of evolution
-//! whose best individual becomes the current model. The two differ only in how a pair becomes
-//! a training row, which their crates supply as a [`RowFn`].
+//! whose best individual becomes the current model. The two differ in how a pair becomes a
+//! training row, which their crates supply as a [`RowFn`], and in their form (the walk
+//! task's internal model is the identity). Ensembles of model memories (the K best of one,
+//! or a bootstrap of K, beyond the paper) are model-memory mechanics and live here too,
+//! since both evolvers read the same `ModelConfig`.
+//!
+//! A functional core: a pair in, the next current model out; no files, no transport. The
+//! process loop is `mdb_node::learner`.
 
-use crate::checkpoint;
-use crate::config::ModelConfig;
-use crate::ga::{GeneRange, Population};
-use crate::messages::{ActionPerceptionPair, CurrentModel, ModelKind, RoleState};
-use crate::nn::{BatchEvaluator, Dataset, Topology};
-use crate::node::Shell;
-use crate::stm::{ShortTermMemory, StoredPair};
-use crate::task::Codec;
-use crate::transport::{topics, Role, Topic, Wake};
-use iceoryx2::prelude::Service;
+use crate::codec::Codec;
+use crate::ga::{GaParams, GeneRange, Population};
+use crate::nn::{BatchEvaluator, Dataset, Topology, TopologyError};
+use crate::stm::ShortTermMemory;
+use mdb_experiment::config::ModelConfig;
+use mdb_wire::messages::{CurrentModel, ModelKind, MAX_WEIGHTS};
+use mdb_wire::{ActionPerceptionPair, StoredPair};
 use serde::{Deserialize, Serialize};
-use std::path::Path;
-use std::time::{Duration, Instant};
+use std::fmt;
+
+/// Why a model evolver cannot be made, or cannot take a saved state.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ModelError {
+    Topology(TopologyError),
+    /// An ensemble that does not fit one [`CurrentModel`] message.
+    TooManyNetworks {
+        networks: usize,
+        weights: usize,
+    },
+    /// A saved state of another shape than this evolver's.
+    Shape(String),
+}
+
+impl fmt::Display for ModelError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Topology(e) => e.fmt(f),
+            Self::TooManyNetworks { networks, weights } => write!(
+                f,
+                "an ensemble of {networks} networks of {weights} weights does not fit a message ({MAX_WEIGHTS} weights at most)"
+            ),
+            Self::Shape(s) => f.write_str(s),
+        }
+    }
+}
+
+impl std::error::Error for ModelError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Self::Topology(e) => Some(e),
+            _ => None,
+        }
+    }
+}
+
+impl From<TopologyError> for ModelError {
+    fn from(e: TopologyError) -> Self {
+        Self::Topology(e)
+    }
+}
 
 /// Writes the network input row and the target row for one stored pair.
 pub type RowFn = fn(&Codec, &StoredPair, &mut [f32], &mut [f32]);
@@ -98,14 +141,15 @@ impl ModelEvolver {
         stm: ShortTermMemory,
         seed: u64,
         row: RowFn,
-    ) -> Result<Self, String> {
-        let topo = Topology::new(layers).map_err(|e| e.to_string())?;
+    ) -> Result<Self, ModelError> {
+        let topo = Topology::new(layers)?;
         let init = [GeneRange::clamped(-cfg.init_range, cfg.init_range.max(1e-6))];
         let bounds = [GeneRange::clamped(-cfg.weight_limit, cfg.weight_limit)];
-        let population = Population::random(cfg.ga(), topo.n_weights(), &init, &bounds, seed);
+        let ga = GaParams::from(cfg);
+        let population = Population::random(ga.clone(), topo.n_weights(), &init, &bounds, seed);
         let members: Vec<Member> = (1..cfg.bootstrap)
             .map(|m| Member {
-                population: Population::random(cfg.ga(), topo.n_weights(), &init, &bounds, bootstrap_seed(seed, m)),
+                population: Population::random(ga.clone(), topo.n_weights(), &init, &bounds, bootstrap_seed(seed, m)),
                 best: 0,
             })
             .collect();
@@ -113,12 +157,8 @@ impl ModelEvolver {
         let state = ModelEvolverState { population: Some(population), stm, iteration: 0, best: 0, mse: 0.0, members };
         let data = Dataset::new(topo.inputs(), topo.outputs());
         let networks = cfg.ensemble.max(cfg.bootstrap);
-        if networks * topo.n_weights() > crate::messages::MAX_WEIGHTS {
-            return Err(format!(
-                "an ensemble of {networks} networks of {} weights does not fit a message ({} weights at most)",
-                topo.n_weights(),
-                crate::messages::MAX_WEIGHTS
-            ));
+        if networks * topo.n_weights() > MAX_WEIGHTS {
+            return Err(ModelError::TooManyNetworks { networks, weights: topo.n_weights() });
         }
         Ok(Self {
             kind,
@@ -143,8 +183,8 @@ impl ModelEvolver {
         width: usize,
         stm: ShortTermMemory,
         row: RowFn,
-    ) -> Result<Self, String> {
-        let topo = Topology::new(&[width, width]).map_err(|e| e.to_string())?;
+    ) -> Result<Self, ModelError> {
+        let topo = Topology::new(&[width, width])?;
         let state = ModelEvolverState { population: None, stm, iteration: 0, best: 0, mse: 0.0, members: Vec::new() };
         let data = Dataset::new(width, width);
         Ok(Self {
@@ -164,26 +204,28 @@ impl ModelEvolver {
     }
 
     /// Replaces the state with a saved one, checking that it fits this evolver.
-    pub fn restore(&mut self, state: ModelEvolverState) -> Result<(), String> {
+    pub fn restore(&mut self, state: ModelEvolverState) -> Result<(), ModelError> {
         match (&state.population, self.form) {
             (Some(p), Form::Network) if p.n_genes() == self.topo.n_weights() => {}
             (None, Form::Identity) => {}
             (Some(p), _) => {
-                return Err(format!(
+                return Err(ModelError::Shape(format!(
                     "saved population has {} genes per individual, this model needs {}",
                     p.n_genes(),
                     self.topo.n_weights()
-                ))
+                )))
             }
-            (None, _) => return Err("saved state has no population but this model is a network".into()),
+            (None, _) => {
+                return Err(ModelError::Shape("saved state has no population but this model is a network".into()))
+            }
         }
         let n = self.topo.n_weights();
         if state.members.len() != self.member_data.len() || state.members.iter().any(|m| m.population.n_genes() != n) {
-            return Err(format!(
+            return Err(ModelError::Shape(format!(
                 "saved state has {} bootstrap members, this model evolver has {} of {n} genes",
                 state.members.len(),
                 self.member_data.len()
-            ));
+            )));
         }
         self.state = state;
         self.rebuild_dataset();
@@ -296,118 +338,29 @@ fn bootstrap_seed(seed: u64, m: usize) -> u64 {
     seed ^ (m as u64).wrapping_mul(0x6a09_e667_f3bc_c909)
 }
 
-/// The checkpoint kind of a model evolver's state.
-const CHECKPOINT: &str = "model-evolver";
-
 impl ModelEvolver {
-    /// Resumes from the role's checkpoint in `run_dir`, if there is one, then learns every
-    /// pair of the run's pair log it has not seen (what happened while it was down). A
-    /// checkpoint that cannot be read is an error, and is left as it is.
-    pub fn resume(&mut self, run_dir: &Path, role: Role) -> Result<bool, String> {
-        let path = checkpoint::path(run_dir, role);
-        let restored = match checkpoint::load::<ModelEvolverState>(&path, CHECKPOINT).map_err(|e| e.to_string())? {
-            Some(state) => {
-                self.restore(state).map_err(|e| format!("checkpoint {}: {e}", path.display()))?;
-                true
-            }
-            None => false,
-        };
-        self.catch_up(run_dir, u64::MAX)?;
-        Ok(restored)
-    }
-
-    /// Learns the logged pairs after the current iteration, up to and including `until`.
-    pub fn catch_up(&mut self, run_dir: &Path, until: u64) -> Result<(), String> {
-        for p in checkpoint::read_pairs(&checkpoint::pairs_log(run_dir)).map_err(|e| e.to_string())? {
+    /// Learns the logged pairs after the current iteration, up to and including `until`
+    /// (what happened while this evolver was down: the node layer reads the log).
+    pub fn learn_logged<'a>(&mut self, pairs: impl IntoIterator<Item = &'a StoredPair>, until: u64) {
+        for p in pairs {
             if p.iteration > self.iteration() && p.iteration <= until {
                 self.learn(&p.to_message());
             }
         }
-        Ok(())
     }
-
-    pub fn save(&self, run_dir: &Path, role: Role) -> Result<(), String> {
-        checkpoint::save(&checkpoint::path(run_dir, role), CHECKPOINT, &self.state).map_err(|e| e.to_string())
-    }
-}
-
-/// The process loop of a model evolver, for any transport: publish the current model when the
-/// orchestrator says `Run` (the initial one, or the last one after a restart), then one
-/// current model per action-perception pair, checkpointing each.
-pub fn serve<S: Service>(
-    mut shell: Shell<S>,
-    mut evolver: ModelEvolver,
-    topic: &Topic<CurrentModel>,
-    peer_timeout: Duration,
-    run_dir: Option<&Path>,
-) -> Result<(), String> {
-    let e = |x: crate::transport::TransportError| x.to_string();
-    let role = shell.ep.role();
-    if let Some(dir) = run_dir {
-        std::fs::create_dir_all(dir.join("checkpoints"))
-            .map_err(|e| format!("cannot create {}/checkpoints: {e}", dir.display()))?;
-        evolver.resume(dir, role)?;
-    }
-    let mut pairs = shell.ep.subscriber(&topics::PAIRS).map_err(e)?;
-    let out = shell.ep.publisher(topic).map_err(e)?;
-    shell.report(RoleState::Ready, evolver.iteration(), evolver.generation(), 0, 0).map_err(e)?;
-    let mut started = false;
-    let mut since = Instant::now();
-    loop {
-        if shell.wait(peer_timeout).map_err(e)? == Wake::Terminate {
-            break;
-        }
-        if !started {
-            if shell.last_iteration().is_none() {
-                continue;
-            }
-            started = true;
-            since = Instant::now();
-            out.send(&evolver.current()).map_err(e)?;
-        }
-        if shell.take_resync() {
-            out.resync().map_err(e)?;
-        }
-        for p in pairs.drain().map_err(e)? {
-            if p.iteration <= evolver.iteration() {
-                continue; // a pair already learnt (a repeated sample after a restart)
-            }
-            shell.report(RoleState::Working, p.iteration, evolver.generation(), 0, pairs.invalid()).map_err(e)?;
-            if p.iteration > evolver.iteration() + 1 {
-                // Pairs were missed (this role was down): learn them from the log first.
-                if let Some(dir) = run_dir {
-                    evolver.catch_up(dir, p.iteration - 1)?;
-                }
-            }
-            let m = evolver.learn(&p);
-            out.send(&m).map_err(e)?;
-            if let Some(dir) = run_dir {
-                evolver.save(dir, role)?;
-            }
-            since = Instant::now();
-        }
-        let late = since.elapsed() > peer_timeout && shell.last_iteration().is_some_and(|l| evolver.iteration() < l);
-        let state = if late { RoleState::PeerLate } else { RoleState::Waiting };
-        let invalid = pairs.invalid() + shell.invalid_control();
-        shell.report(state, evolver.iteration(), evolver.generation(), Role::Environment.bit(), invalid).map_err(e)?;
-    }
-    shell.report(RoleState::Done, evolver.iteration(), evolver.generation(), 0, pairs.invalid()).map_err(e)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::config::Config;
-    use crate::task::Task;
+    use crate::codec::encode_sensed;
+    use mdb_experiment::Config;
+    use mdb_wire::Task;
 
     /// A hidden 7-4-4-1 network generates 40 pairs; the GA must find a model whose error is at
     /// least 10x below the first generation's.
     #[test]
     fn evolves_a_world_model_of_a_synthetic_world() {
-        fn row(c: &Codec, p: &StoredPair, x: &mut [f32], y: &mut [f32]) {
-            c.world_input(&p.before, &p.genes, x);
-            c.task.encode_sensed(&p.after, y);
-        }
         let mut cfg = Config::paper(Task::Walk).world_model;
         cfg.generations = 0;
         let layers = [7, 4, 4, 1];
@@ -419,7 +372,7 @@ mod tests {
             rng = rng.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
             (rng >> 40) as f32 / (1u64 << 24) as f32
         };
-        let mut w = walk_world(&layers, &cfg, 9, row);
+        let mut w = walk_world(&layers, &cfg, 9, synthetic_row);
         let mut first = None;
         for k in 1..=40u64 {
             let genes: Vec<f32> = (0..6).map(|_| rnd() * std::f32::consts::TAU).collect();
@@ -448,7 +401,7 @@ mod tests {
     }
 
     #[test]
-    fn a_resumed_evolver_continues_exactly_and_a_corrupt_checkpoint_is_refused_and_kept() {
+    fn a_resumed_evolver_continues_exactly() {
         resumes_exactly(1);
     }
 
@@ -471,13 +424,11 @@ mod tests {
         assert_ne!(draws[..200], other[..], "each member resamples differently");
     }
 
+    /// Learn 3 pairs, keep the state, "die"; pairs 4 and 5 are logged meanwhile; restore the
+    /// state, learn the logged pairs, go on: the same models as a life never interrupted.
     fn resumes_exactly(bootstrap: usize) {
         let mut cfg = Config::paper(Task::Walk);
         cfg.world_model.bootstrap = bootstrap;
-        let dir = std::env::temp_dir().join(format!("mdb-resume-{}-{bootstrap}", std::process::id()));
-        std::fs::create_dir_all(dir.join("checkpoints")).unwrap();
-        let log = checkpoint::pairs_log(&dir);
-        let _ = std::fs::remove_file(&log);
         let pairs: Vec<ActionPerceptionPair> = (1..=6u64)
             .map(|k| {
                 ActionPerceptionPair::new(
@@ -490,7 +441,7 @@ mod tests {
                 )
             })
             .collect();
-        let make = || walk_world(&[7, 4, 4, 1], &cfg.world_model, 3, world_row);
+        let make = || walk_world(&[7, 4, 4, 1], &cfg.world_model, 3, synthetic_row);
         let mut straight = make();
         let expected: Vec<CurrentModel> = pairs.iter().map(|p| straight.learn(p)).collect();
         let last = &expected[5];
@@ -500,40 +451,30 @@ mod tests {
             let per = w.len() / bootstrap;
             assert_ne!(w[..per], w[per..2 * per], "the members learn different resamples");
         }
-        // Learn 3, save, "die"; the environment logs 4 and 5 meanwhile; restart and go on.
         let mut first = make();
         for p in &pairs[..3] {
             first.learn(p);
-            checkpoint::append_pair(&log, &StoredPair::from(p)).unwrap();
         }
-        first.save(&dir, Role::WorldEvolver).unwrap();
-        for p in &pairs[3..5] {
-            checkpoint::append_pair(&log, &StoredPair::from(p)).unwrap();
-        }
+        let saved = first.state().clone();
+        let log: Vec<StoredPair> = pairs[..5].iter().map(StoredPair::from).collect();
         let mut again = make();
-        assert!(again.resume(&dir, Role::WorldEvolver).unwrap());
+        again.restore(saved).unwrap();
+        again.learn_logged(&log, u64::MAX);
         assert_eq!(again.iteration(), 5);
         assert_eq!(again.current(), expected[4], "resumed + caught up = never interrupted");
         assert_eq!(again.learn(&pairs[5]), expected[5]);
-        // A truncated checkpoint: refused with the file's name, and not overwritten.
-        let ck = checkpoint::path(&dir, Role::WorldEvolver);
-        let bytes = std::fs::read(&ck).unwrap();
-        std::fs::write(&ck, &bytes[..bytes.len() / 2]).unwrap();
-        let err = make().resume(&dir, Role::WorldEvolver).unwrap_err();
-        assert!(err.contains("world-evolver.ckpt") && err.contains("truncated"), "{err}");
-        assert_eq!(std::fs::read(&ck).unwrap().len(), bytes.len() / 2);
-        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     /// A walk world-model evolver of `layers` with a 40-pair memory.
-    fn walk_world(layers: &[usize], cfg: &crate::config::ModelConfig, seed: u64, row: RowFn) -> ModelEvolver {
+    fn walk_world(layers: &[usize], cfg: &ModelConfig, seed: u64, row: RowFn) -> ModelEvolver {
         let stm = ShortTermMemory::new(40);
         ModelEvolver::network(ModelKind::World, Codec::paper(Task::Walk), layers, cfg, stm, seed, row).unwrap()
     }
 
-    fn world_row(c: &Codec, p: &StoredPair, x: &mut [f32], y: &mut [f32]) {
+    /// Rows of a stand-in world: (s(t), A(t)) → s(t+1), like the world evolver's.
+    fn synthetic_row(c: &Codec, p: &StoredPair, x: &mut [f32], y: &mut [f32]) {
         c.world_input(&p.before, &p.genes, x);
-        c.task.encode_sensed(&p.after, y);
+        encode_sensed(c.task, &p.after, y);
     }
 
     #[test]
@@ -542,10 +483,11 @@ mod tests {
         let cfg = Config::paper(Task::Walk).world_model;
         let a = walk_world(&[7, 4, 4, 1], &cfg, 1, row);
         let mut b = walk_world(&[7, 2, 1], &cfg, 1, row);
-        assert!(b.restore(a.state().clone()).unwrap_err().contains("57 genes"));
+        assert!(b.restore(a.state().clone()).unwrap_err().to_string().contains("57 genes"));
         let mut three = cfg.clone();
         three.bootstrap = 3;
         let mut c = walk_world(&[7, 4, 4, 1], &three, 1, row);
-        assert!(c.restore(a.state().clone()).unwrap_err().contains("0 bootstrap members"), "a state without members");
+        let e = c.restore(a.state().clone()).unwrap_err().to_string();
+        assert!(e.contains("0 bootstrap members"), "a state without members: {e}");
     }
 }

@@ -2,8 +2,9 @@
 //! short-term memory contains 40 action-perception pairs and ... works like a FIFO memory").
 //! It is the fitness function of the world and internal models.
 
-use crate::messages::ActionPerceptionPair;
-use crate::task::Task;
+use crate::codec::{encode_genes, encode_sensed};
+use mdb_experiment::config::{Config, StmForget};
+use mdb_wire::{ActionPerceptionPair, StoredPair, Task};
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 
@@ -49,43 +50,10 @@ impl Contradiction {
                 })
         };
         let circular = self.task.gene_range().wrap;
-        let (ob, nb) = (enc(Task::encode_sensed, &old.before), enc(Task::encode_sensed, &new.before));
-        let (og, ng) = (enc(Task::encode_genes, &old.genes), enc(Task::encode_genes, &new.genes));
-        let (oa, na) = (enc(Task::encode_sensed, &old.after), enc(Task::encode_sensed, &new.after));
+        let (ob, nb) = (enc(encode_sensed, &old.before), enc(encode_sensed, &new.before));
+        let (og, ng) = (enc(encode_genes, &old.genes), enc(encode_genes, &new.genes));
+        let (oa, na) = (enc(encode_sensed, &old.after), enc(encode_sensed, &new.after));
         !far(&ob, &nb, false, self.same) && !far(&og, &ng, circular, self.same) && far(&oa, &na, false, self.differ)
-    }
-}
-
-/// A pair as kept in memory and on disk (the wire type is `repr(C)` and not serde).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct StoredPair {
-    pub iteration: u64,
-    pub before: Vec<f32>,
-    pub genes: Vec<f32>,
-    pub after: Vec<f32>,
-    pub internal_state: f32,
-}
-
-impl From<&ActionPerceptionPair> for StoredPair {
-    fn from(p: &ActionPerceptionPair) -> Self {
-        Self {
-            iteration: p.iteration,
-            before: p.before().to_vec(),
-            genes: p.genes().to_vec(),
-            after: p.after().to_vec(),
-            internal_state: p.internal_state,
-        }
-    }
-}
-
-impl StoredPair {
-    /// Back to the wire form (for learning a pair read from the log).
-    pub fn to_message(&self) -> ActionPerceptionPair {
-        self.to_message_stale(false)
-    }
-    /// Back to the wire form, with the flag saying whether the strategy was stale.
-    pub fn to_message_stale(&self, stale: bool) -> ActionPerceptionPair {
-        ActionPerceptionPair::new(self.iteration, &self.before, &self.genes, &self.after, self.internal_state, stale)
     }
 }
 
@@ -93,6 +61,16 @@ impl ShortTermMemory {
     pub fn new(capacity: usize) -> Self {
         assert!(capacity > 0, "a short-term memory needs room for at least one pair");
         Self { capacity, pairs: VecDeque::with_capacity(capacity), forget: None, clear_at: Vec::new() }
+    }
+    /// An empty memory as the experiment configures it: its capacity (Sec. 4.2: 40), what it
+    /// forgets, and the iterations whose pair finds it emptied (`clear-memory` events).
+    pub fn of(cfg: &Config) -> Self {
+        let rule = (cfg.stm_forget == StmForget::Contradicted).then_some(Contradiction {
+            task: cfg.task,
+            same: cfg.stm_same_action,
+            differ: cfg.stm_contradiction,
+        });
+        Self::forgetting(cfg.stm_capacity, rule, cfg.clear_memory_at())
     }
     /// A memory that also forgets the pairs a newer one contradicts, and everything before
     /// the pairs of the iterations `clear_at`.
@@ -152,6 +130,17 @@ mod tests {
         assert_eq!(its, (61..=100).collect::<Vec<_>>());
         assert_eq!(stm.iter().next().unwrap().genes, vec![61.0]);
         assert_eq!(stm.last_iteration(), Some(100));
+    }
+
+    #[test]
+    fn the_configured_memory_is_emptied_by_a_clear_memory_event() {
+        let clear = "[[events]]\nat = 150\nkind = \"clear-memory\"\n";
+        let mut stm = ShortTermMemory::of(&Config::from_toml_str(clear, None).unwrap());
+        for k in [149, 150] {
+            stm.push(&ActionPerceptionPair::new(k, &[1.0], &[0.0; 6], &[0.5], 0.5, false));
+        }
+        assert_eq!(stm.len(), 1, "the memory was emptied before pair 150");
+        assert_eq!(stm.capacity(), 40);
     }
 
     #[test]

@@ -1,0 +1,122 @@
+//! The strategy evolver as a role of the cycle: for each iteration k, wait for perception k
+//! and models k − 1 (a baseline: pair k − 1), then publish strategy k. A model evolver that
+//! stays silent longer than the peer timeout is reported, and the strategy is evolved with
+//! the last models it sent.
+
+use crate::{StrategyEvolver, StrategyEvolverState};
+use iceoryx2::prelude::Service;
+use mdb_experiment::Config;
+use mdb_node::{checkpoint, RoleError, Shell, Wake};
+use mdb_wire::messages::{Perception, RoleState};
+use mdb_wire::{topics, Role, StoredPair};
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+/// The checkpoint kind of the strategy evolver's state.
+const CHECKPOINT: &str = "strategy-evolver";
+
+/// Joins the run `prefix` as the strategy evolver and serves strategies until shut down.
+pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Result<(), RoleError> {
+    let mut shell = Shell::<S>::open(Role::StrategyEvolver, prefix)?;
+    let mut perceptions = shell.ep.subscriber(&topics::PERCEPTION)?;
+    let mut worlds = shell.ep.subscriber(&topics::WORLD_MODEL)?;
+    let mut internals = shell.ep.subscriber(&topics::INTERNAL_MODEL)?;
+    let mut pairs = shell.ep.subscriber(&topics::PAIRS)?;
+    let out = shell.ep.publisher(&topics::STRATEGY)?;
+    let mut core = StrategyEvolver::new(cfg);
+    let ckpt = run_dir.map(|d| checkpoint::path(d, Role::StrategyEvolver));
+    if let (Some(dir), Some(path)) = (run_dir, &ckpt) {
+        if let Some(parent) = path.parent() {
+            std::fs::create_dir_all(parent).map_err(|source| RoleError::Io {
+                path: parent.to_path_buf(),
+                action: "create",
+                source,
+            })?;
+        }
+        if let Some(state) = checkpoint::load::<StrategyEvolverState>(path, CHECKPOINT)? {
+            core.restore(state).map_err(|e| RoleError::core(format!("checkpoint {}", path.display()), e))?;
+        }
+        if core.observes_pairs() {
+            // A baseline killed between a trial and its score finds the score in the log (and
+            // so does the mechanism the outcome it explores on).
+            for p in checkpoint::read_pairs(&checkpoint::pairs_log(dir))? {
+                core.observe(&p, false);
+            }
+        }
+    }
+    let timeout = Duration::from_secs_f32(cfg.timeouts.peer_seconds);
+    let mut pending: BTreeMap<u64, Perception> = BTreeMap::new();
+    let mut rejected = 0u64;
+    let mut waiting_since = Instant::now();
+    let generation = |core: &StrategyEvolver| core.state().population.generation();
+    shell.report(RoleState::Ready, core.state().iteration, generation(&core), 0, 0)?;
+    for last in &core.state().last {
+        // Restarted: the environment may still be waiting for the strategy saved last.
+        out.send(&last.message())?;
+    }
+    loop {
+        if shell.wait(timeout)? == Wake::Terminate {
+            break;
+        }
+        if shell.take_resync() {
+            out.resync()?;
+        }
+        for m in worlds.drain()?.iter().chain(internals.drain()?.iter()) {
+            if let Err(err) = core.set_model(m) {
+                rejected += 1;
+                eprintln!("strategy-evolver: dropped a model: {err}");
+            }
+        }
+        let observes = core.observes_pairs();
+        for p in pairs.drain()?.iter().filter(|_| observes) {
+            core.observe(&StoredPair::from(p), p.stale == 1);
+        }
+        for p in perceptions.drain()? {
+            if p.iteration > core.state().iteration {
+                pending.insert(p.iteration, p);
+            }
+        }
+        let invalid = perceptions.invalid()
+            + worlds.invalid()
+            + internals.invalid()
+            + pairs.invalid()
+            + rejected
+            + shell.invalid_control();
+        // Strategy k needs perception k and models k - 1 (a baseline: pair k - 1).
+        let mut state = RoleState::Waiting;
+        let mut waiting_on = Role::Environment.bit();
+        if let Some((&k, p)) = pending.iter().next() {
+            let late = waiting_since.elapsed() > timeout;
+            let go = if core.uses_models() {
+                let (w, i) = core.model_iterations();
+                let fresh = w.is_some_and(|w| w + 1 >= k) && i.is_some_and(|i| i + 1 >= k);
+                waiting_on = if w.is_none_or(|w| w + 1 < k) { Role::WorldEvolver.bit() } else { 0 }
+                    | if i.is_none_or(|i| i + 1 < k) { Role::InternalEvolver.bit() } else { 0 };
+                fresh || (w.is_some() && i.is_some() && late)
+            } else {
+                // A baseline's strategy k needs the score of strategy k - 1: pair k - 1.
+                core.scored() + 1 >= k || late
+            };
+            if go {
+                let p = *p;
+                shell.report(RoleState::Working, k, generation(&core), 0, invalid)?;
+                let s = core.propose(k, p.sensed()).map_err(|e| RoleError::core(format!("strategy {k}"), e))?;
+                core.remember(&s);
+                if let Some(path) = &ckpt {
+                    checkpoint::save(path, CHECKPOINT, core.state())?;
+                }
+                out.send(&s)?;
+                pending.remove(&k);
+                waiting_since = Instant::now();
+                waiting_on = Role::Environment.bit();
+            } else if late {
+                state = RoleState::PeerLate;
+            }
+        } else {
+            waiting_since = Instant::now();
+        }
+        shell.report(state, core.state().iteration, generation(&core), waiting_on, invalid)?;
+    }
+    Ok(shell.report(RoleState::Done, core.state().iteration, generation(&core), 0, 0)?)
+}
