@@ -1,7 +1,8 @@
 //! Measures of a life beyond the paper's: how the robot adapts to a scheduled change of its
 //! world, and how many real iterations a mode needs to reach an efficiency.
 
-use serde::Serialize;
+use mdb_experiment::stats::{median, sliding_median};
+use serde::{Deserialize, Serialize};
 
 /// Iterations before an event whose median efficiency is the level to recover.
 pub const PRE_WINDOW: usize = 20;
@@ -13,17 +14,8 @@ pub const RECOVERY_WINDOW: usize = 5;
 /// The share of the level before the event that counts as recovered.
 pub const RECOVERED_SHARE: f64 = 0.8;
 
-fn median(v: &[f64]) -> f64 {
-    let mut s: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
-    if s.is_empty() {
-        return f64::NAN;
-    }
-    s.sort_by(f64::total_cmp);
-    s[s.len() / 2]
-}
-
 /// How the robot fared across one event.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Adaptation {
     pub at: u64,
     pub event: String,
@@ -54,6 +46,17 @@ pub fn adaptation(eff: &[f64], at: u64, event: &str, optimum: Option<f64>) -> Op
     let recovered_after =
         (RECOVERY_WINDOW..=after.len()).find(|&j| median(&after[j - RECOVERY_WINDOW..j]) >= target).map(|j| j as u64);
     Some(Adaptation { at, event: event.to_string(), before, dip, optimum, target, recovered_after })
+}
+
+/// The first iteration (1-based) after which the median of every window of `window`
+/// efficiencies is ≥ `threshold` (the walk's "settled"); `None` if the last window is below.
+pub fn settled_at(eff: &[f64], threshold: f64, window: usize) -> Option<u64> {
+    if eff.len() < window || window == 0 {
+        return None;
+    }
+    let medians = &sliding_median(eff, window)[window - 1..];
+    let good = medians.iter().rev().take_while(|m| **m >= threshold).count();
+    (good > 0).then(|| (medians.len() - good) as u64 + 1)
 }
 
 /// The first iteration (1-based) whose episode reaches `threshold`: what a mode needs to find
@@ -96,6 +99,17 @@ mod tests {
         let never = adaptation(&[vec![0.95; 30], vec![0.1; 30]].concat(), 31, "x", None).unwrap();
         assert_eq!(never.recovered_after, None);
         assert!(adaptation(&eff, 1, "x", None).is_none() && adaptation(&eff, 500, "x", None).is_none());
+    }
+
+    #[test]
+    fn settled_is_the_start_of_the_last_good_stretch() {
+        let mut e = vec![0.2; 30];
+        e.extend(vec![0.95; 40]);
+        assert_eq!(settled_at(&e, 0.9, 20), Some(21));
+        e.push(0.1);
+        assert_eq!(settled_at(&e, 0.9, 20), Some(21), "one bad iteration does not move the median");
+        assert_eq!(settled_at(&[0.1; 50], 0.9, 20), None);
+        assert_eq!(settled_at(&[0.95; 20], 0.9, 20), Some(1));
     }
 
     #[test]

@@ -6,54 +6,39 @@
 //! * event-driven round-trip latency between two processes over our transport;
 //! * peak resident memory of every process.
 
+use crate::error::Error;
+use crate::files::{read_timings, write_json, ProcessTotal};
+use crate::UpOptions;
 use iceoryx2::prelude::ipc;
+use mdb_experiment::stats::{median, quantile};
 use mdb_node::transport::{new_prefix, remove_run_files, Endpoint, Wake};
 use mdb_wire::messages::{Command, Control, RoleState, Status};
 use mdb_wire::{topics, Code, Role};
-use serde_json::{json, Value};
+use serde::Serialize;
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::{Command as Proc, Stdio};
 use std::time::{Duration, Instant};
 
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    if v.is_empty() {
-        f64::NAN
-    } else {
-        v[v.len() / 2]
-    }
-}
-
-fn percentile(mut v: Vec<f64>, q: f64) -> f64 {
-    v.sort_by(f64::total_cmp);
-    if v.is_empty() {
-        f64::NAN
-    } else {
-        v[((v.len() - 1) as f64 * q).round() as usize]
-    }
-}
-
-fn life(dir: &Path, iterations: u64, in_process: bool) -> Result<Value, String> {
-    let me = std::env::current_exe().map_err(|e| e.to_string())?;
-    let mut cmd = Proc::new(me);
-    cmd.args(["up", "--iterations", &iterations.to_string(), "--run-dir"]).arg(dir);
-    if in_process {
-        cmd.arg("--in-process");
-    }
-    let st = cmd.stdout(Stdio::null()).stderr(Stdio::null()).status().map_err(|e| e.to_string())?;
-    if !st.success() {
-        return Err(format!("a benchmark life failed; see {}", dir.display()));
-    }
-    let text = std::fs::read_to_string(dir.join("summary.json")).map_err(|e| e.to_string())?;
-    serde_json::from_str(&text).map_err(|e| e.to_string())
+/// One life of the benchmark: its wall time and what its processes used.
+fn life(dir: &Path, iterations: u64, in_process: bool) -> Result<(f64, BTreeMap<String, ProcessTotal>), Error> {
+    let _ = std::fs::remove_dir_all(dir);
+    let o = UpOptions {
+        iterations: Some(iterations),
+        run_dir: Some(dir.to_path_buf()),
+        in_process,
+        quiet: true,
+        ..UpOptions::default()
+    };
+    let life = crate::up(&o).map_err(|e| Error::Life { dir: dir.to_path_buf(), source: Box::new(e) })?;
+    Ok((life.summary.wall_seconds, life.summary.processes))
 }
 
 /// The echo side of the latency measurement: answers every `Control` with a `Status`.
-pub fn echo(prefix: &str) -> Result<(), String> {
-    let e = |x: mdb_node::TransportError| x.to_string();
-    let ep = Endpoint::<ipc::Service>::open(Role::Environment, prefix).map_err(e)?;
-    let mut inbox = ep.subscriber(&topics::CONTROL).map_err(e)?;
-    let out = ep.publisher(&topics::STATUS).map_err(e)?;
+pub fn echo(prefix: &str) -> Result<(), Error> {
+    let ep = Endpoint::<ipc::Service>::open(Role::Environment, prefix)?;
+    let mut inbox = ep.subscriber(&topics::CONTROL)?;
+    let out = ep.publisher(&topics::STATUS)?;
     let mut reply = Status {
         role: 0,
         state: RoleState::Ready.code(),
@@ -63,54 +48,53 @@ pub fn echo(prefix: &str) -> Result<(), String> {
         generation: 0,
         invalid_messages: 0,
     };
-    out.send(&reply).map_err(e)?;
+    out.send(&reply)?;
     loop {
-        match ep.wait(Duration::from_secs(5)).map_err(e)? {
+        match ep.wait(Duration::from_secs(5))? {
             Wake::Terminate | Wake::Timeout => return Ok(()),
             Wake::Event => {}
         }
-        for c in inbox.drain().map_err(e)? {
+        for c in inbox.drain()? {
             if c.command() == Some(Command::Shutdown) {
                 return Ok(());
             }
             reply.iteration = c.last_iteration;
-            out.send(&reply).map_err(e)?;
+            out.send(&reply)?;
         }
     }
 }
 
 /// Round trips of a `Control` to another process and its `Status` back, each side waiting on
 /// its inbox (no polling). Returns the round-trip times in µs.
-fn latency(messages: usize) -> Result<Vec<f64>, String> {
-    let e = |x: mdb_node::TransportError| x.to_string();
+fn latency(messages: usize) -> Result<Vec<f64>, Error> {
     let prefix = new_prefix();
-    let ep = Endpoint::<ipc::Service>::open(Role::Orchestrator, &prefix).map_err(e)?;
-    let out = ep.publisher(&topics::CONTROL).map_err(e)?;
-    let mut back = ep.subscriber(&topics::STATUS).map_err(e)?;
-    let me = std::env::current_exe().map_err(|e| e.to_string())?;
+    let ep = Endpoint::<ipc::Service>::open(Role::Orchestrator, &prefix)?;
+    let out = ep.publisher(&topics::CONTROL)?;
+    let mut back = ep.subscriber(&topics::STATUS)?;
+    let me = std::env::current_exe().map_err(|e| Error::Internal(format!("cannot locate the orchestrator: {e}")))?;
     let mut child = Proc::new(me)
         .args(["bench-echo", "--prefix", &prefix])
         .stdout(Stdio::null())
         .spawn()
-        .map_err(|e| e.to_string())?;
+        .map_err(|e| Error::Internal(format!("cannot start the echo process: {e}")))?;
     let t0 = Instant::now();
-    while back.drain().map_err(e)?.is_empty() {
+    while back.drain()?.is_empty() {
         if t0.elapsed() > Duration::from_secs(10) {
             let _ = child.kill();
-            return Err("the echo process did not come up".into());
+            return Err(Error::Internal("the echo process did not come up".into()));
         }
-        ep.wait(Duration::from_millis(100)).map_err(e)?;
+        ep.wait(Duration::from_millis(100))?;
     }
     let mut rtt = Vec::with_capacity(messages);
     for k in 0..messages as u64 {
         let t = Instant::now();
-        out.send(&Control::new(Command::Run, k)).map_err(e)?;
+        out.send(&Control::new(Command::Run, k))?;
         loop {
-            if back.drain().map_err(e)?.iter().any(|s| s.iteration == k) {
+            if back.drain()?.iter().any(|s| s.iteration == k) {
                 break;
             }
-            if ep.wait(Duration::from_secs(2)).map_err(e)? == Wake::Timeout {
-                return Err(format!("no echo of message {k}"));
+            if ep.wait(Duration::from_secs(2))? == Wake::Timeout {
+                return Err(Error::Internal(format!("no echo of message {k}")));
             }
         }
         rtt.push(t.elapsed().as_secs_f64() * 1e6);
@@ -122,27 +106,43 @@ fn latency(messages: usize) -> Result<Vec<f64>, String> {
     Ok(rtt)
 }
 
-pub fn bench(dir: &Path, repeats: usize, iterations: u64, messages: usize) -> Result<String, String> {
-    std::fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
+/// `bench.json`.
+#[derive(Debug, Clone, Serialize)]
+pub struct BenchReport {
+    pub iterations: u64,
+    pub ipc_wall_seconds: Vec<f64>,
+    pub local_wall_seconds: Vec<f64>,
+    pub ratio_local_over_ipc: f64,
+    pub physics_episode_ms_median: f64,
+    pub round_trip_us_median: f64,
+    pub round_trip_us_p99: f64,
+    pub processes: BTreeMap<String, ProcessTotal>,
+}
+
+pub fn bench(dir: &Path, repeats: usize, iterations: u64, messages: usize) -> Result<String, Error> {
+    if repeats == 0 || iterations == 0 || messages == 0 {
+        return Err(Error::Usage("--repeats, --iterations and --messages must each be at least 1".into()));
+    }
+    std::fs::create_dir_all(dir).map_err(|source| crate::files::RunFileError::Io {
+        path: dir.to_path_buf(),
+        action: "create",
+        source,
+    })?;
     let (mut ipc_walls, mut local_walls) = (Vec::new(), Vec::new());
-    let mut last_ipc = Value::Null;
+    let mut last_ipc = BTreeMap::new();
     let mut physics = Vec::new();
-    for r in 0..repeats.max(1) {
+    for r in 0..repeats {
         let d: PathBuf = dir.join(format!("ipc-{r}"));
-        let s = life(&d, iterations, false)?;
-        ipc_walls.push(s["wall_seconds"].as_f64().unwrap_or(f64::NAN));
-        if let Ok(t) = crate::report::Table::read(&d.join("timings.csv")) {
-            physics.extend(t.num("physics_seconds")?);
-        }
-        last_ipc = s;
-        let s = life(&dir.join(format!("local-{r}")), iterations, true)?;
-        local_walls.push(s["wall_seconds"].as_f64().unwrap_or(f64::NAN));
+        let (wall, processes) = life(&d, iterations, false)?;
+        ipc_walls.push(wall);
+        physics.extend(read_timings(&d.join("timings.csv"))?.iter().map(|t| t.physics_seconds));
+        last_ipc = processes;
+        local_walls.push(life(&dir.join(format!("local-{r}")), iterations, true)?.0);
     }
     let rtt = latency(messages)?;
-    let (wi, wl) = (median(ipc_walls.clone()), median(local_walls.clone()));
+    let (wi, wl) = (median(&ipc_walls), median(&local_walls));
     let mut out = format!(
-        "orchestrator bench: {} repeats of a {iterations}-iteration walk life, {messages} round trips\n\n",
-        repeats.max(1)
+        "orchestrator bench: {repeats} repeats of a {iterations}-iteration walk life, {messages} round trips\n\n"
     );
     out += "| what | median | detail |\n|---|---|---|\n";
     out += &format!("| full life, 5 processes over ipc | {wi:.2} s | runs {ipc_walls:.2?} |\n");
@@ -151,34 +151,32 @@ pub fn bench(dir: &Path, repeats: usize, iterations: u64, messages: usize) -> Re
     out += &format!("| wall per iteration (ipc) | {:.1} ms | |\n", 1e3 * wi / iterations as f64);
     out += &format!(
         "| physics per 13 s episode | {:.1} ms | median of {} episodes |\n",
-        1e3 * median(physics.clone()),
+        1e3 * median(&physics),
         physics.len()
     );
-    if let Some(p) = last_ipc["processes"].as_object() {
-        for (role, v) in p {
-            out += &format!(
-                "| CPU per iteration: {role} | {:.2} ms | peak RSS {:.1} MB |\n",
-                1e3 * v["cpu_seconds"].as_f64().unwrap_or(f64::NAN) / iterations as f64,
-                v["peak_rss_mb"].as_f64().unwrap_or(f64::NAN)
-            );
-        }
+    for (role, v) in &last_ipc {
+        out += &format!(
+            "| CPU per iteration: {role} | {:.2} ms | peak RSS {} MB |\n",
+            1e3 * v.cpu_seconds / iterations as f64,
+            v.peak_rss_mb.map_or("-".into(), |m| format!("{m:.1}"))
+        );
     }
+    let min = rtt.iter().copied().fold(f64::INFINITY, f64::min);
     out += &format!(
-        "| round trip between two processes, event-driven | {:.1} µs | p99 {:.1} µs, min {:.1} µs |\n",
-        median(rtt.clone()),
-        percentile(rtt.clone(), 0.99),
-        rtt.iter().copied().fold(f64::INFINITY, f64::min)
+        "| round trip between two processes, event-driven | {:.1} µs | p99 {:.1} µs, min {min:.1} µs |\n",
+        median(&rtt),
+        quantile(&rtt, 0.99),
     );
-    let report = json!({
-        "iterations": iterations,
-        "ipc_wall_seconds": ipc_walls,
-        "local_wall_seconds": local_walls,
-        "ratio_local_over_ipc": wl / wi,
-        "physics_episode_ms_median": 1e3 * median(physics),
-        "round_trip_us": { "median": median(rtt.clone()), "p99": percentile(rtt.clone(), 0.99), "n": rtt.len() },
-        "processes": last_ipc["processes"],
-    });
-    std::fs::write(dir.join("bench.json"), serde_json::to_string_pretty(&report).unwrap_or_default())
-        .map_err(|e| e.to_string())?;
+    let report = BenchReport {
+        iterations,
+        ratio_local_over_ipc: wl / wi,
+        ipc_wall_seconds: ipc_walls,
+        local_wall_seconds: local_walls,
+        physics_episode_ms_median: 1e3 * median(&physics),
+        round_trip_us_median: median(&rtt),
+        round_trip_us_p99: quantile(&rtt, 0.99),
+        processes: last_ipc,
+    };
+    write_json(&dir.join("bench.json"), &report)?;
     Ok(out + &format!("\n(also {})", dir.join("bench.json").display()))
 }

@@ -1,15 +1,19 @@
 //! The roles as child processes (multi-process runs over `ipc::Service`) or as threads of this
-//! process (`--in-process`, over `local::Service`).
+//! process (`--in-process`, over `local::Service`), supervised the Erlang/OTP way: each role
+//! has a restart policy (`permanent`, `transient`, `temporary`), restarts back off
+//! exponentially, and more than `max_restarts` restarts within `window_seconds` stop the run.
 
 use crate::cycle::{Member, Supervisor};
+use crate::error::{Error, SupervisionError};
+use crate::files::{ProcessTotal, RunEvent};
 use crate::record::Recorder;
 use iceoryx2::prelude::{ipc, local};
 use mdb_experiment::config::{Config, RestartPolicy, SupervisionConfig};
 use mdb_node::transport::cleanup_dead_nodes;
+use mdb_node::RoleError;
 use mdb_wire::messages::Status;
 use mdb_wire::Role;
-use serde_json::json;
-use std::collections::HashMap;
+use std::collections::{BTreeMap, HashMap};
 use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -17,23 +21,48 @@ use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 /// Where the role binaries are: next to this executable.
-pub fn binary(role: Role) -> Result<PathBuf, String> {
-    let me = std::env::current_exe().map_err(|e| format!("cannot locate the orchestrator executable: {e}"))?;
-    let dir = me.parent().ok_or("the orchestrator executable has no directory")?;
-    let p = dir.join(role.name());
+pub fn binary(role: Role) -> Result<PathBuf, SupervisionError> {
+    let fail = |binary: PathBuf, problem: String| SupervisionError::Start { role: role.name().into(), binary, problem };
+    let me =
+        std::env::current_exe().map_err(|e| fail(PathBuf::new(), format!("cannot locate the orchestrator: {e}")))?;
+    let p = me.with_file_name(role.name());
     if !p.is_file() {
-        return Err(format!(
-            "cannot find the `{}` binary next to {}: build every role with `cargo build --release --workspace`",
-            role.name(),
-            me.display()
-        ));
+        return Err(fail(p, "no such file: build every role with `cargo build --release --workspace`".into()));
     }
     Ok(p)
+}
+
+/// How a reaped child ended, with what it used.
+struct Ended {
+    status: std::process::ExitStatus,
+    cpu_seconds: f64,
+    peak_rss_mb: f64,
+}
+
+/// Reaps child `pid` if it has ended (`wait4`, which also gives its rusage: exact CPU time and
+/// peak memory). Reaping at once matters: a zombie keeps iceoryx2 thinking its node is alive.
+fn reap(pid: u32, block: bool) -> Option<Ended> {
+    use std::os::unix::process::ExitStatusExt;
+    let mut status = 0;
+    // SAFETY: rusage is plain data that wait4 fills in.
+    let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
+    // SAFETY: waiting on our own child; status and usage are valid for writes.
+    let r = unsafe { libc::wait4(pid as i32, &mut status, if block { 0 } else { libc::WNOHANG }, &mut usage) };
+    if r != pid as i32 {
+        return None;
+    }
+    let secs = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
+    Some(Ended {
+        status: std::process::ExitStatus::from_raw(status),
+        cpu_seconds: secs(usage.ru_utime) + secs(usage.ru_stime),
+        peak_rss_mb: usage.ru_maxrss as f64 / 1024.0,
+    })
 }
 
 struct Kid {
     role: Role,
     bin: PathBuf,
+    /// The running process (reaped with [`reap`], never with `Child::wait`).
     child: Option<Child>,
     pid: u32,
     restarts: u32,
@@ -43,6 +72,8 @@ struct Kid {
     restart_at: Option<Instant>,
     /// Ended for good (its policy said not to restart it).
     gone: bool,
+    /// CPU and peak memory of the processes of this role that have ended.
+    used: ProcessTotal,
 }
 
 /// How the children are started.
@@ -55,7 +86,7 @@ pub struct Launch {
     pub binaries: Vec<(Role, PathBuf)>,
 }
 
-/// The four roles as child processes, supervised: reaped as soon as they end, restarted per
+/// The roles as child processes, supervised: reaped as soon as they end, restarted per
 /// their policy with exponential backoff, and given up on past the intensity limit.
 pub struct Processes {
     kids: Vec<Kid>,
@@ -76,7 +107,16 @@ impl Processes {
         run_dir: &Path,
         launch: Launch,
         rec: &mut Recorder,
-    ) -> Result<Self, String> {
+    ) -> Result<Self, Error> {
+        if let Some(cpus) = &launch.cpus {
+            let n = available_cpus();
+            if let Some(bad) = cpus.iter().find(|c| **c >= n) {
+                return Err(Error::Usage(format!(
+                    "--cpus: CPU {bad} does not exist: this machine offers CPUs 0..{} to this process",
+                    n.saturating_sub(1)
+                )));
+            }
+        }
         let mut kids = Vec::new();
         for &role in cfg.mode.roles() {
             let bin = match launch.binaries.iter().find(|(r, _)| *r == role) {
@@ -92,6 +132,7 @@ impl Processes {
                 recent: Vec::new(),
                 restart_at: None,
                 gone: false,
+                used: ProcessTotal { cpu_seconds: 0.0, peak_rss_mb: None },
             });
         }
         let mut me = Self {
@@ -112,15 +153,20 @@ impl Processes {
         self.run_dir.join("logs").join(format!("{}.log", role.name()))
     }
 
-    fn start(&mut self, i: usize, rec: &mut Recorder) -> Result<(), String> {
+    fn start(&mut self, i: usize, rec: &mut Recorder) -> Result<(), Error> {
         let role = self.kids[i].role;
         let log_path = self.log_path(role);
+        let fail = |problem: String| SupervisionError::Start {
+            role: role.name().into(),
+            binary: self.kids[i].bin.clone(),
+            problem,
+        };
         let log = std::fs::OpenOptions::new()
             .create(true)
             .append(true)
             .open(&log_path)
-            .map_err(|e| format!("cannot open {}: {e}", log_path.display()))?;
-        let err = log.try_clone().map_err(|e| format!("cannot share {}: {e}", log_path.display()))?;
+            .map_err(|e| fail(format!("cannot open {}: {e}", log_path.display())))?;
+        let err = log.try_clone().map_err(|e| fail(format!("cannot share {}: {e}", log_path.display())))?;
         let mut cmd = Command::new(&self.kids[i].bin);
         cmd.arg("run")
             .arg("--prefix")
@@ -151,78 +197,98 @@ impl Processes {
                 });
             }
         }
-        let child = cmd.spawn().map_err(|e| format!("cannot start {}: {e}", self.kids[i].bin.display()))?;
+        let child = cmd.spawn().map_err(|e| fail(e.to_string()))?;
         let kid = &mut self.kids[i];
         kid.pid = child.id();
         kid.child = Some(child);
         kid.restart_at = None;
-        let kind = if kid.restarts == 0 { "start" } else { "restart" };
-        rec.event(kind, json!({ "role": role.name(), "pid": kid.pid, "restarts": kid.restarts, "log": log_path.display().to_string() }));
+        let log = log_path.display().to_string();
+        rec.event(if kid.restarts == 0 {
+            RunEvent::Start { role: role.name().into(), pid: Some(kid.pid), restarts: 0, log: Some(log) }
+        } else {
+            RunEvent::Restart { role: role.name().into(), pid: kid.pid, restarts: kid.restarts, log }
+        });
         Ok(())
     }
+
+    /// Accounts for a reaped process of kid `i` and decides, per its policy, whether and
+    /// when it comes back.
+    fn ended(&mut self, i: usize, e: Ended, rec: &mut Recorder) -> Result<(), Error> {
+        let sv = &self.supervision;
+        let log = self.log_path(self.kids[i].role);
+        let kid = &mut self.kids[i];
+        let role = kid.role.name();
+        kid.child = None;
+        kid.used.cpu_seconds += e.cpu_seconds;
+        kid.used.peak_rss_mb = Some(kid.used.peak_rss_mb.map_or(e.peak_rss_mb, |p| p.max(e.peak_rss_mb)));
+        rec.event(RunEvent::Exit { role: role.into(), pid: Some(kid.pid), status: e.status.to_string() });
+        // What the dead process left in shared memory goes before its successor comes.
+        let cleaned = cleanup_dead_nodes::<ipc::Service>(&self.prefix);
+        let policy = sv.policy(role);
+        let restart = match policy {
+            RestartPolicy::Permanent => true,
+            RestartPolicy::Transient => !e.status.success(),
+            RestartPolicy::Temporary => false,
+        };
+        if !restart {
+            kid.gone = true;
+            rec.event(RunEvent::Gone { role: role.into(), policy: policy.name().into() });
+            if kid.role == Role::Environment {
+                return Err(SupervisionError::EnvironmentGone { status: e.status.to_string() }.into());
+            }
+            return Ok(());
+        }
+        let now = Instant::now();
+        let window = Duration::from_secs_f32(sv.window_seconds);
+        kid.recent.retain(|t| now.duration_since(*t) < window);
+        if kid.recent.len() as u32 >= sv.max_restarts {
+            return Err(SupervisionError::GaveUp {
+                role: role.into(),
+                restarts: kid.recent.len(),
+                window: sv.window_seconds,
+                last: e.status.to_string(),
+                log,
+            }
+            .into());
+        }
+        let delay = match kid.recent.len() {
+            0 => 0.0,
+            k => (sv.backoff_initial_seconds * 2f32.powi(k as i32 - 1)).min(sv.backoff_max_seconds),
+        };
+        kid.recent.push(now);
+        kid.restarts += 1;
+        kid.restart_at = Some(now + Duration::from_secs_f32(delay));
+        rec.event(RunEvent::Backoff { role: role.into(), delay_s: delay as f64, cleaned_nodes: cleaned });
+        Ok(())
+    }
+}
+
+/// The CPUs this process may run on (its affinity), at least 1.
+pub fn available_cpus() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
 }
 
 impl Supervisor for Processes {
     fn members(&self, _: &HashMap<Role, Status>) -> Vec<Member> {
         self.kids
             .iter()
-            .filter(|k| k.child.is_some())
-            .map(|k| Member { role: k.role, pid: k.pid, tid: None, restarts: k.restarts })
+            .map(|k| Member {
+                role: k.role,
+                pid: k.pid,
+                tid: None,
+                restarts: k.restarts,
+                running: k.child.is_some(),
+                gone: k.gone,
+            })
             .collect()
     }
 
-    fn check(&mut self, rec: &mut Recorder) -> Result<(), String> {
-        let sv = self.supervision.clone();
+    fn check(&mut self, rec: &mut Recorder) -> Result<(), Error> {
         for i in 0..self.kids.len() {
-            let role = self.kids[i].role;
-            // try_wait reaps: a dead child never lingers as a zombie that iceoryx2 would
-            // still count as alive.
-            let exited = match self.kids[i].child.as_mut().map(|c| c.try_wait()) {
-                Some(Ok(Some(status))) => Some(status),
-                _ => None,
-            };
-            if let Some(status) = exited {
-                let log = self.log_path(role);
-                let kid = &mut self.kids[i];
-                kid.child = None;
-                rec.event("exit", json!({ "role": role.name(), "pid": kid.pid, "status": status.to_string() }));
-                // What the dead process left in shared memory goes before its successor comes.
-                let cleaned = cleanup_dead_nodes::<ipc::Service>(&self.prefix);
-                let restart = match sv.policy(role.name()) {
-                    RestartPolicy::Permanent => true,
-                    RestartPolicy::Transient => !status.success(),
-                    RestartPolicy::Temporary => false,
-                };
-                if !restart {
-                    kid.gone = true;
-                    rec.event("gone", json!({ "role": role.name(), "policy": format!("{:?}", sv.policy(role.name())).to_lowercase() }));
-                    if role == Role::Environment {
-                        return Err(format!(
-                            "the environment ended ({status}) and its policy does not restart it: the run cannot go on"
-                        ));
-                    }
-                    continue;
+            if self.kids[i].child.is_some() {
+                if let Some(e) = reap(self.kids[i].pid, false) {
+                    self.ended(i, e, rec)?;
                 }
-                let now = Instant::now();
-                let window = Duration::from_secs_f32(sv.window_seconds);
-                kid.recent.retain(|t| now.duration_since(*t) < window);
-                if kid.recent.len() as u32 >= sv.max_restarts {
-                    return Err(format!(
-                        "{} kept dying: {} restarts within {:.0} s (last: {status}); giving up. Its log is {}",
-                        role.name(),
-                        kid.recent.len(),
-                        sv.window_seconds,
-                        log.display()
-                    ));
-                }
-                let delay = match kid.recent.len() {
-                    0 => 0.0,
-                    k => (sv.backoff_initial_seconds * 2f32.powi(k as i32 - 1)).min(sv.backoff_max_seconds),
-                };
-                kid.recent.push(now);
-                kid.restarts += 1;
-                kid.restart_at = Some(now + Duration::from_secs_f32(delay));
-                rec.event("backoff", json!({ "role": role.name(), "delay_s": delay, "cleaned_nodes": cleaned }));
             }
             if self.kids[i].restart_at.is_some_and(|t| Instant::now() >= t) {
                 self.start(i, rec)?;
@@ -231,70 +297,98 @@ impl Supervisor for Processes {
         Ok(())
     }
 
-    fn stop(&mut self, rec: &mut Recorder, timeout: Duration) {
+    fn kill(&mut self, role: Role) {
+        if let Some(k) = self.kids.iter_mut().find(|k| k.role == role && k.child.is_some()) {
+            // SAFETY: signalling our own child, which has not been reaped (its pid is ours).
+            unsafe { libc::kill(k.pid as i32, libc::SIGKILL) };
+        }
+    }
+
+    fn stop(&mut self, rec: &mut Recorder, timeout: Duration) -> BTreeMap<String, ProcessTotal> {
         let deadline = Instant::now() + timeout;
         for k in &mut self.kids {
-            let Some(child) = k.child.as_mut() else { continue };
-            loop {
-                match child.try_wait() {
-                    Ok(Some(status)) => {
-                        rec.event("exit", json!({ "role": k.role.name(), "pid": k.pid, "status": status.to_string() }));
-                        break;
-                    }
-                    Ok(None) if Instant::now() < deadline => std::thread::sleep(Duration::from_millis(20)),
-                    _ => {
-                        let _ = child.kill();
-                        let _ = child.wait();
-                        rec.event(
-                            "killed",
-                            json!({ "role": k.role.name(), "pid": k.pid, "why": "did not exit after Shutdown" }),
-                        );
-                        break;
+            if k.child.take().is_none() {
+                continue;
+            }
+            let ended = loop {
+                if let Some(e) = reap(k.pid, false) {
+                    rec.event(RunEvent::Exit {
+                        role: k.role.name().into(),
+                        pid: Some(k.pid),
+                        status: e.status.to_string(),
+                    });
+                    break e;
+                }
+                if Instant::now() >= deadline {
+                    // SAFETY: killing our own unreaped child.
+                    unsafe { libc::kill(k.pid as i32, libc::SIGKILL) };
+                    rec.event(RunEvent::Killed {
+                        role: k.role.name().into(),
+                        pid: Some(k.pid),
+                        why: "did not exit after Shutdown".into(),
+                    });
+                    match reap(k.pid, true) {
+                        Some(e) => break e,
+                        None => {
+                            break Ended {
+                                status: std::process::ExitStatus::default(),
+                                cpu_seconds: 0.0,
+                                peak_rss_mb: 0.0,
+                            }
+                        }
                     }
                 }
-            }
-            k.child = None;
+                std::thread::sleep(Duration::from_millis(20));
+            };
+            k.used.cpu_seconds += ended.cpu_seconds;
+            k.used.peak_rss_mb = Some(k.used.peak_rss_mb.map_or(ended.peak_rss_mb, |p| p.max(ended.peak_rss_mb)));
         }
+        self.kids.iter().map(|k| (k.role.name().to_string(), k.used)).collect()
     }
 }
 
 impl Drop for Processes {
     fn drop(&mut self) {
         for k in &mut self.kids {
-            if let Some(c) = k.child.as_mut() {
-                if let Ok(None) = c.try_wait() {
-                    let _ = c.kill();
-                    let _ = c.wait();
-                }
+            if k.child.take().is_some() {
+                // SAFETY: killing and reaping our own unreaped child.
+                unsafe { libc::kill(k.pid as i32, libc::SIGKILL) };
+                reap(k.pid, true);
             }
         }
     }
 }
 
-/// The four roles as threads of this process, over `local::Service`: the same code as the
+/// The roles as threads of this process, over `local::Service`: the same code as the
 /// binaries run, for tests and for `orchestrator up --in-process`.
 pub struct Threads {
     threads: Vec<(Role, Option<RoleThread>)>,
 }
 
 /// A role running as a thread; it ends with the role's result.
-type RoleThread = JoinHandle<Result<(), mdb_node::RoleError>>;
+type RoleThread = JoinHandle<Result<(), RoleError>>;
 
 impl Threads {
-    pub fn spawn(cfg: &Config, prefix: &str, run_dir: &Path, rec: &mut Recorder) -> Result<Self, String> {
+    pub fn spawn(cfg: &Config, prefix: &str, run_dir: &Path, rec: &mut Recorder) -> Result<Self, Error> {
         let mut threads = Vec::new();
         for &role in cfg.mode.roles() {
             let (cfg, prefix, dir) = (cfg.clone(), prefix.to_string(), run_dir.to_path_buf());
+            let run = match role {
+                Role::Environment => mdb_environment::node::run::<local::Service>,
+                Role::WorldEvolver => mdb_world_evolver::run::<local::Service>,
+                Role::InternalEvolver => mdb_internal_evolver::run::<local::Service>,
+                Role::StrategyEvolver => mdb_strategy_evolver::run::<local::Service>,
+                Role::Orchestrator => return Err(Error::Internal("the orchestrator is not a role it starts".into())),
+            };
             let h = std::thread::Builder::new()
                 .name(role.name().to_string())
-                .spawn(move || match role {
-                    Role::Environment => mdb_environment::node::run::<local::Service>(&cfg, &prefix, Some(&dir)),
-                    Role::WorldEvolver => mdb_world_evolver::run::<local::Service>(&cfg, &prefix, Some(&dir)),
-                    Role::InternalEvolver => mdb_internal_evolver::run::<local::Service>(&cfg, &prefix, Some(&dir)),
-                    _ => mdb_strategy_evolver::run::<local::Service>(&cfg, &prefix, Some(&dir)),
-                })
-                .map_err(|e| format!("cannot start the {} thread: {e}", role.name()))?;
-            rec.event("start", json!({ "role": role.name(), "thread": true }));
+                .spawn(move || run(&cfg, &prefix, Some(&dir)))
+                .map_err(|e| SupervisionError::Start {
+                    role: role.name().into(),
+                    binary: PathBuf::from("(thread)"),
+                    problem: e.to_string(),
+                })?;
+            rec.event(RunEvent::Start { role: role.name().into(), pid: None, restarts: 0, log: None });
             threads.push((role, Some(h)));
         }
         Ok(Self { threads })
@@ -305,16 +399,18 @@ impl Supervisor for Threads {
     fn members(&self, statuses: &HashMap<Role, Status>) -> Vec<Member> {
         self.threads
             .iter()
-            .map(|(r, _)| Member {
+            .map(|(r, h)| Member {
                 role: *r,
                 pid: std::process::id(),
                 tid: statuses.get(r).map(|s| s.pid),
                 restarts: 0,
+                running: h.is_some(),
+                gone: false,
             })
             .collect()
     }
 
-    fn check(&mut self, rec: &mut Recorder) -> Result<(), String> {
+    fn check(&mut self, rec: &mut Recorder) -> Result<(), Error> {
         for (role, slot) in &mut self.threads {
             if slot.as_ref().is_some_and(|h| h.is_finished()) {
                 let why = match slot.take().map(|h| h.join()) {
@@ -322,14 +418,17 @@ impl Supervisor for Threads {
                     Some(Ok(Err(e))) => e.to_string(),
                     _ => "panicked".to_string(),
                 };
-                rec.event("exit", json!({ "role": role.name(), "thread": true, "why": why }));
-                return Err(format!("the {} thread stopped unexpectedly: {why}", role.name()));
+                rec.event(RunEvent::Exit { role: role.name().into(), pid: None, status: why.clone() });
+                return Err(SupervisionError::ThreadStopped { role: role.name().into(), why }.into());
             }
         }
         Ok(())
     }
 
-    fn stop(&mut self, rec: &mut Recorder, timeout: Duration) {
+    /// A thread cannot be killed: a hung role in-process stops the run (the watchdog says so).
+    fn kill(&mut self, _role: Role) {}
+
+    fn stop(&mut self, rec: &mut Recorder, timeout: Duration) -> BTreeMap<String, ProcessTotal> {
         let deadline = Instant::now() + timeout;
         for (role, slot) in &mut self.threads {
             while slot.as_ref().is_some_and(|h| !h.is_finished()) && Instant::now() < deadline {
@@ -337,12 +436,22 @@ impl Supervisor for Threads {
             }
             match slot.take() {
                 Some(h) if h.is_finished() => {
-                    let r = h.join();
-                    rec.event("exit", json!({ "role": role.name(), "thread": true, "ok": matches!(r, Ok(Ok(()))) }));
+                    let status = match h.join() {
+                        Ok(Ok(())) => "ok".to_string(),
+                        Ok(Err(e)) => e.to_string(),
+                        Err(_) => "panicked".to_string(),
+                    };
+                    rec.event(RunEvent::Exit { role: role.name().into(), pid: None, status });
                 }
-                Some(_) => rec.event("stuck", json!({ "role": role.name(), "thread": true })),
+                Some(_) => rec.event(RunEvent::Killed {
+                    role: role.name().into(),
+                    pid: None,
+                    why: "a thread that did not stop after Shutdown (left behind)".into(),
+                }),
                 None => {}
             }
         }
+        // Threads have no rusage of their own: the cycle's last /proc samples are the totals.
+        BTreeMap::new()
     }
 }

@@ -1,17 +1,19 @@
 //! Drives one life of the robot, for any transport: waits until every role is ready, tells them
-//! to run N iterations, records every iteration as its messages come in, watches the roles, and
-//! shuts them down at the end or on Ctrl-C / `orchestrator down`.
+//! to run N iterations, records every iteration as its messages come in, watches the roles
+//! (a watchdog kills a hung one so that it is restarted), and shuts them down at the end or on
+//! Ctrl-C / `orchestrator down`.
 
+use crate::error::{Error, SupervisionError};
+use crate::files::{LiveStatus, ProcessTotal, RoleStatus, RunEvent, RunState, Summary};
 use crate::procs;
 use crate::record::{Recorder, Row};
 use iceoryx2::prelude::Service;
 use mdb_experiment::Config;
-use mdb_node::transport::{Endpoint, Inlet, Outlet, TransportError, Wake};
+use mdb_node::transport::{Endpoint, Inlet, Outlet, Wake};
 use mdb_wire::messages::{
     ActionPerceptionPair, Command, Control, CurrentModel, CurrentStrategy, EpisodeReport, Perception, RoleState, Status,
 };
 use mdb_wire::{topics, Role};
-use serde_json::{json, Value};
 use std::collections::{BTreeMap, HashMap};
 use std::io::{IsTerminal, Write};
 use std::time::{Duration, Instant};
@@ -29,23 +31,34 @@ pub struct Member {
     /// Thread id, in-process.
     pub tid: Option<u32>,
     pub restarts: u32,
+    /// Whether a process (or thread) plays the role now.
+    pub running: bool,
+    /// Ended for good: its policy did not restart it.
+    pub gone: bool,
 }
 
 /// Who runs the roles: child processes or threads.
 pub trait Supervisor {
     /// The roles as they run now.
     fn members(&self, statuses: &HashMap<Role, Status>) -> Vec<Member>;
-    /// Notices roles that ended; an error stops the run with its message.
-    fn check(&mut self, rec: &mut Recorder) -> Result<(), String>;
-    /// Waits for the roles to exit after `Shutdown`, forcing them after `timeout`.
-    fn stop(&mut self, rec: &mut Recorder, timeout: Duration);
+    /// Notices roles that ended, and restarts them per their policy; an error stops the run.
+    fn check(&mut self, rec: &mut Recorder) -> Result<(), Error>;
+    /// Kills a role (the watchdog's verdict); [`Supervisor::check`] then restarts it.
+    fn kill(&mut self, role: Role);
+    /// Waits for the roles to exit after `Shutdown`, forcing them after `timeout`. Returns
+    /// what each role's processes used in all (exactly, from their rusage), where known.
+    fn stop(&mut self, rec: &mut Recorder, timeout: Duration) -> BTreeMap<String, ProcessTotal>;
 }
 
-fn terr(e: TransportError) -> String {
-    e.to_string()
+/// How the run ended, for `drive`.
+struct Ended {
+    done: u64,
+    interrupted: bool,
+    samples: HashMap<Role, procs::Sample>,
 }
 
 struct Progress {
+    quiet: bool,
     tty: bool,
     last_line: Instant,
     started: Instant,
@@ -54,7 +67,7 @@ struct Progress {
 impl Progress {
     fn show(&mut self, done: u64, total: u64, eff: f32, mse: f32) {
         let now = Instant::now();
-        if !self.tty && done != total && now.duration_since(self.last_line) < Duration::from_secs(5) {
+        if self.quiet || (!self.tty && done != total && now.duration_since(self.last_line) < Duration::from_secs(5)) {
             return;
         }
         self.last_line = now;
@@ -78,6 +91,28 @@ impl Progress {
     }
 }
 
+/// What the watchdog knows of one role: when it last spoke and when it last made progress.
+struct Watch {
+    heard: Instant,
+    progressed: Instant,
+    last: Option<Status>,
+}
+
+impl Watch {
+    fn new() -> Self {
+        Self { heard: Instant::now(), progressed: Instant::now(), last: None }
+    }
+    fn heard(&mut self, s: &Status) {
+        self.heard = Instant::now();
+        let moved =
+            self.last.is_none_or(|l| (l.iteration, l.generation, l.state) != (s.iteration, s.generation, s.state));
+        if moved {
+            self.progressed = self.heard;
+        }
+        self.last = Some(*s);
+    }
+}
+
 /// The orchestrator's ports, opened before any role starts so that nothing a role says is
 /// missed.
 pub struct Cycle<S: Service> {
@@ -92,18 +127,25 @@ pub struct Cycle<S: Service> {
     perceptions: Inlet<S, Perception>,
 }
 
+/// Where a run is, for [`Cycle::status`].
+struct Where<'a> {
+    cfg: &'a Config,
+    prefix: &'a str,
+    transport: &'a str,
+}
+
 impl<S: Service> Cycle<S> {
-    pub fn open(prefix: &str) -> Result<Self, String> {
-        let ep = Endpoint::<S>::open(Role::Orchestrator, prefix).map_err(terr)?;
+    pub fn open(prefix: &str) -> Result<Self, Error> {
+        let ep = Endpoint::<S>::open(Role::Orchestrator, prefix)?;
         Ok(Self {
-            control: ep.publisher(&topics::CONTROL).map_err(terr)?,
-            statuses_in: ep.subscriber(&topics::STATUS).map_err(terr)?,
-            pairs: ep.subscriber(&topics::PAIRS).map_err(terr)?,
-            episodes: ep.subscriber(&topics::EPISODE).map_err(terr)?,
-            strategies: ep.subscriber(&topics::STRATEGY).map_err(terr)?,
-            worlds: ep.subscriber(&topics::WORLD_MODEL).map_err(terr)?,
-            internals: ep.subscriber(&topics::INTERNAL_MODEL).map_err(terr)?,
-            perceptions: ep.subscriber(&topics::PERCEPTION).map_err(terr)?,
+            control: ep.publisher(&topics::CONTROL)?,
+            statuses_in: ep.subscriber(&topics::STATUS)?,
+            pairs: ep.subscriber(&topics::PAIRS)?,
+            episodes: ep.subscriber(&topics::EPISODE)?,
+            strategies: ep.subscriber(&topics::STRATEGY)?,
+            worlds: ep.subscriber(&topics::WORLD_MODEL)?,
+            internals: ep.subscriber(&topics::INTERNAL_MODEL)?,
+            perceptions: ep.subscriber(&topics::PERCEPTION)?,
             ep,
         })
     }
@@ -115,40 +157,44 @@ impl<S: Service> Cycle<S> {
         cfg: &Config,
         prefix: &str,
         transport: &str,
+        quiet: bool,
         rec: &mut Recorder,
         sup: &mut dyn Supervisor,
-    ) -> Result<Value, String> {
-        let result = self.run(cfg, prefix, transport, rec, sup);
+    ) -> Result<Summary, Error> {
+        let at = Where { cfg, prefix, transport };
+        let result = self.run(&at, quiet, rec, sup);
         let _ = self.control.send(&Control::new(Command::Shutdown, cfg.iterations));
-        sup.stop(rec, Duration::from_secs(10));
-        let (done, interrupted, totals) = match &result {
-            Ok(r) => (r.0, r.1, r.2.clone()),
-            Err(_) => (rec.rows, false, Value::Null),
+        let mut totals = sup.stop(rec, Duration::from_secs(10));
+        let (done, interrupted) = match &result {
+            Ok(e) => (e.done, e.interrupted),
+            Err(_) => (rec.rows, false),
         };
-        rec.event("stopped", json!({ "iterations": done, "interrupted": interrupted }));
-        let summary = rec.finish(json!({ "transport": transport, "interrupted": interrupted, "processes": totals }))?;
-        rec.write_status(&json!({ "state": "finished", "run_dir": rec.dir.display().to_string(), "iterations": done, "of": cfg.iterations }));
+        // Roles without rusage (threads): their last /proc sample is their total.
+        if let Ok(e) = &result {
+            for (role, s) in &e.samples {
+                totals
+                    .entry(role.name().to_string())
+                    .or_insert(ProcessTotal { cpu_seconds: s.cpu_seconds, peak_rss_mb: None });
+            }
+        }
+        rec.event(RunEvent::Stopped { iterations: done, interrupted });
+        let summary = rec.finish(transport, interrupted || result.is_err(), totals)?;
+        let state = if done >= cfg.iterations { RunState::Finished } else { RunState::Interrupted };
+        rec.write_status(&LiveStatus {
+            state,
+            ..Self::status(&at, rec, &[], &HashMap::new(), &HashMap::new(), &HashMap::new(), done)
+        });
         result?;
         if interrupted {
-            return Err(format!(
-                "interrupted after {done} of {} iterations; what was recorded is in {}",
-                cfg.iterations,
-                rec.dir.display()
-            ));
+            return Err(Error::Interrupted { done, of: cfg.iterations, dir: rec.dir.clone() });
         }
         Ok(summary)
     }
 
-    /// The cycle proper: returns (iterations done, interrupted, per-process totals).
-    fn run(
-        &mut self,
-        cfg: &Config,
-        prefix: &str,
-        transport: &str,
-        rec: &mut Recorder,
-        sup: &mut dyn Supervisor,
-    ) -> Result<(u64, bool, Value), String> {
+    /// The cycle proper.
+    fn run(&mut self, at: &Where, quiet: bool, rec: &mut Recorder, sup: &mut dyn Supervisor) -> Result<Ended, Error> {
         let Self { ep, control, statuses_in, pairs, episodes, strategies, worlds, internals, perceptions } = self;
+        let cfg = at.cfg;
         let total = cfg.iterations;
         let mut statuses: HashMap<Role, Status> = HashMap::new();
 
@@ -157,77 +203,82 @@ impl<S: Service> Cycle<S> {
         let startup_limit = Duration::from_secs_f32(cfg.timeouts.startup_seconds);
         let children = cfg.mode.roles();
         while statuses.len() < children.len() {
-            if ep.wait(TICK).map_err(terr)? == Wake::Terminate {
-                return Err("interrupted while the roles were starting".into());
+            if ep.wait(TICK)? == Wake::Terminate {
+                return Ok(Ended { done: rec.rows, interrupted: true, samples: HashMap::new() });
             }
-            for s in statuses_in.drain().map_err(terr)? {
+            for s in statuses_in.drain()? {
                 if let Some(r) = s.role() {
                     if !statuses.contains_key(&r) {
-                        rec.event("ready", json!({ "role": r.name(), "pid": s.pid }));
+                        rec.event(RunEvent::Ready { role: r.name().into(), pid: s.pid });
                     }
                     statuses.insert(r, s);
                 }
             }
             sup.check(rec)?;
             if startup.elapsed() > startup_limit {
-                let missing: Vec<&str> =
-                    children.iter().filter(|r| !statuses.contains_key(r)).map(|r| r.name()).collect();
-                return Err(format!(
-                    "{} not ready after {:.0} s (see {}/logs/)",
-                    missing.join(", "),
-                    startup_limit.as_secs_f32(),
-                    rec.dir.display()
-                ));
+                let roles =
+                    children.iter().filter(|r| !statuses.contains_key(r)).map(|r| r.name().to_string()).collect();
+                let logs = rec.dir.join("logs");
+                return Err(SupervisionError::NotReady { roles, seconds: startup_limit.as_secs_f32(), logs }.into());
             }
         }
 
         // 2. Run.
-        control.send(&Control::new(Command::Run, total)).map_err(terr)?;
-        rec.event("run", json!({ "iterations": total, "transport": transport }));
+        control.send(&Control::new(Command::Run, total))?;
+        rec.event(RunEvent::Run { iterations: total, transport: at.transport.to_string() });
         let mut rows: BTreeMap<u64, Row> = BTreeMap::new();
         let mut next_row = rec.rows + 1;
-        let mut progress =
-            Progress { tty: std::io::stderr().is_terminal(), last_line: Instant::now(), started: Instant::now() };
+        let mut progress = Progress {
+            quiet,
+            tty: std::io::stderr().is_terminal(),
+            last_line: Instant::now(),
+            started: Instant::now(),
+        };
         let mut last_sample = Instant::now() - Duration::from_secs(2);
         let mut prev: HashMap<Role, procs::Sample> = HashMap::new();
         let mut cpu: HashMap<Role, f64> = HashMap::new();
+        let mut watch: HashMap<Role, Watch> = children.iter().map(|r| (*r, Watch::new())).collect();
+        let mut hung: HashMap<Role, u32> = HashMap::new();
+        let watchdog = Duration::from_secs_f32(cfg.timeouts.watchdog_seconds);
         let mut interrupted = false;
         while next_row <= total {
-            if ep.wait(TICK).map_err(terr)? == Wake::Terminate {
+            if ep.wait(TICK)? == Wake::Terminate {
                 interrupted = true;
-                rec.event("interrupted", json!({ "at_iteration": next_row - 1 }));
+                rec.event(RunEvent::Interrupted { at_iteration: next_row - 1 });
                 break;
             }
-            for s in statuses_in.drain().map_err(terr)? {
-                if let Some(r) = s.role() {
-                    if statuses.get(&r).is_some_and(|o| o.pid != s.pid) {
-                        // A restarted role: tell it to run, and every peer to resend its history.
-                        rec.event("rejoined", json!({ "role": r.name(), "pid": s.pid, "iteration": s.iteration }));
-                        control.send(&Control::new(Command::Run, total)).map_err(terr)?;
-                    }
-                    if s.state() == Some(RoleState::PeerLate) && statuses.get(&r).is_none_or(|o| o.state != s.state) {
-                        rec.event("peer-late", json!({ "role": r.name(), "waiting_on": Role::in_mask(s.waiting_on).iter().map(|r| r.name()).collect::<Vec<_>>(), "iteration": s.iteration }));
-                    }
-                    statuses.insert(r, s);
+            for s in statuses_in.drain()? {
+                let Some(r) = s.role() else { continue };
+                if statuses.get(&r).is_some_and(|o| o.pid != s.pid) {
+                    // A restarted role: tell it to run, and every peer to resend its history.
+                    rec.event(RunEvent::Rejoined { role: r.name().into(), pid: s.pid, iteration: s.iteration });
+                    control.send(&Control::new(Command::Run, total))?;
+                    hung.remove(&r);
                 }
+                if s.state() == Some(RoleState::PeerLate) && statuses.get(&r).is_none_or(|o| o.state != s.state) {
+                    let waiting_on = Role::in_mask(s.waiting_on).iter().map(|r| r.name().to_string()).collect();
+                    rec.event(RunEvent::PeerLate { role: r.name().into(), waiting_on, iteration: s.iteration });
+                }
+                watch.entry(r).or_insert_with(Watch::new).heard(&s);
+                statuses.insert(r, s);
             }
-            let _ = perceptions.drain().map_err(terr)?;
+            let _ = perceptions.drain()?;
             // Messages of iterations already written are repeats sent by a restarted role.
-            for p in pairs.drain().map_err(terr)?.into_iter().filter(|p| p.iteration >= next_row) {
+            for p in pairs.drain()?.into_iter().filter(|p| p.iteration >= next_row) {
                 rows.entry(p.iteration).or_default().pair = Some(p);
             }
-            for e in episodes.drain().map_err(terr)?.into_iter().filter(|e| e.iteration >= next_row) {
+            for e in episodes.drain()?.into_iter().filter(|e| e.iteration >= next_row) {
                 rows.entry(e.iteration).or_default().episode = Some(Box::new(e));
             }
-            for s in strategies.drain().map_err(terr)?.into_iter().filter(|s| s.iteration >= next_row) {
+            for s in strategies.drain()?.into_iter().filter(|s| s.iteration >= next_row) {
                 rows.entry(s.iteration).or_default().strategy = Some(s);
             }
-            for m in worlds.drain().map_err(terr)? {
+            for m in worlds.drain()? {
                 if m.iteration > 0 && m.iteration >= next_row {
                     rows.entry(m.iteration).or_default().world = Some(m);
                 }
             }
-            for m in internals.drain().map_err(terr)? {
+            for m in internals.drain()? {
                 if m.iteration > 0 && m.iteration >= next_row {
                     rows.entry(m.iteration).or_default().internal = Some(m);
                 }
@@ -241,88 +292,113 @@ impl<S: Service> Cycle<S> {
                 }
                 next_row += 1;
             }
+            // The watchdog: a role silent (a stopped process sends no heartbeat) or standing
+            // still while a peer waits on it is hung: killed, so that it is restarted.
+            let members = sup.members(&statuses);
+            let suspects: Vec<&Member> = members.iter().filter(|m| m.running && !hung.contains_key(&m.role)).collect();
+            for m in suspects {
+                let Some(w) = watch.get(&m.role) else { continue };
+                let awaited = statuses.values().any(|s| s.waiting_on & m.role.bit() != 0);
+                let silent = w.heard.elapsed();
+                let still = w.progressed.elapsed();
+                if silent > watchdog || (awaited && still > watchdog) {
+                    let iteration = w.last.map_or(0, |s| s.iteration);
+                    rec.event(RunEvent::Hung {
+                        role: m.role.name().into(),
+                        pid: m.tid.unwrap_or(m.pid),
+                        iteration,
+                        silent_seconds: (silent.min(still).as_secs_f64() * 10.0).round() / 10.0,
+                    });
+                    hung.insert(m.role, m.pid);
+                    sup.kill(m.role);
+                }
+            }
             if last_sample.elapsed() >= Duration::from_secs(1) {
                 let wall = last_sample.elapsed().as_secs_f64();
                 last_sample = Instant::now();
-                for m in sup.members(&statuses) {
-                    if let Some(s) = procs::sample(m.pid, m.tid) {
-                        let pct = prev.get(&m.role).and_then(|p| procs::cpu_percent(p, &s, wall));
-                        if let Some(p) = pct {
-                            cpu.insert(m.role, p);
-                            rec.process_sample(m.role.name(), &s, p);
-                        }
-                        prev.insert(m.role, s);
+                sample(rec, &members, &mut prev, &mut cpu, wall);
+                rec.write_status(&Self::status(at, rec, &members, &statuses, &cpu, &prev, next_row - 1));
+                for (r, w) in watch.iter_mut() {
+                    // A role that is not running (restarting) is not silent.
+                    if !members.iter().any(|m| m.role == *r && m.running) {
+                        *w = Watch::new();
                     }
                 }
-                rec.write_status(&status_json(
-                    cfg,
-                    prefix,
-                    transport,
-                    rec,
-                    &sup.members(&statuses),
-                    &statuses,
-                    &cpu,
-                    &prev,
-                    next_row - 1,
-                ));
             }
             sup.check(rec)?;
         }
+        // One last sample, so that a short run has its CPU in processes.csv too.
+        let members = sup.members(&statuses);
+        sample(rec, &members, &mut prev, &mut cpu, last_sample.elapsed().as_secs_f64());
+        Ok(Ended { done: next_row - 1, interrupted, samples: prev })
+    }
 
-        let totals: serde_json::Map<String, Value> = prev
+    #[allow(clippy::too_many_arguments)]
+    fn status(
+        at: &Where,
+        rec: &Recorder,
+        members: &[Member],
+        statuses: &HashMap<Role, Status>,
+        cpu: &HashMap<Role, f64>,
+        samples: &HashMap<Role, procs::Sample>,
+        done: u64,
+    ) -> LiveStatus {
+        let roles = members
             .iter()
-            .map(|(r, s)| {
-                (
-                    r.name().to_string(),
-                    json!({ "cpu_seconds": s.cpu_seconds, "rss_mb": s.rss_mb, "peak_rss_mb": s.peak_rss_mb }),
-                )
+            .map(|m| {
+                let s = statuses.get(&m.role);
+                let state = match (m.gone, m.running, s.and_then(|s| s.state())) {
+                    (true, _, _) => "gone",
+                    (_, false, _) => "restarting",
+                    (_, _, Some(st)) => st.name(),
+                    _ => "starting",
+                };
+                RoleStatus {
+                    role: m.role.name().into(),
+                    pid: m.tid.unwrap_or(m.pid),
+                    state: state.into(),
+                    restarts: m.restarts,
+                    cpu_percent: cpu.get(&m.role).copied(),
+                    rss_mb: samples.get(&m.role).map(|x| x.rss_mb).filter(|v| v.is_finite()),
+                    iteration: s.map(|s| s.iteration),
+                    generation: s.map(|s| s.generation),
+                    waiting_on: s
+                        .map_or(Vec::new(), |s| Role::in_mask(s.waiting_on).iter().map(|r| r.name().into()).collect()),
+                    invalid_messages: s.map(|s| s.invalid_messages),
+                }
             })
             .collect();
-        Ok((next_row - 1, interrupted, Value::Object(totals)))
+        LiveStatus {
+            state: RunState::Running,
+            task: at.cfg.task,
+            seed: at.cfg.seed,
+            transport: at.transport.into(),
+            prefix: at.prefix.into(),
+            orchestrator_pid: std::process::id(),
+            run_dir: rec.dir.display().to_string(),
+            iterations: done,
+            of: at.cfg.iterations,
+            elapsed_seconds: (rec.elapsed() * 10.0).round() / 10.0,
+            roles,
+        }
     }
 }
 
-#[allow(clippy::too_many_arguments)]
-fn status_json(
-    cfg: &Config,
-    prefix: &str,
-    transport: &str,
-    rec: &Recorder,
+/// Samples every running member's CPU and memory into `processes.csv`.
+fn sample(
+    rec: &mut Recorder,
     members: &[Member],
-    statuses: &HashMap<Role, Status>,
-    cpu: &HashMap<Role, f64>,
-    samples: &HashMap<Role, procs::Sample>,
-    done: u64,
-) -> Value {
-    let roles: Vec<Value> = members
-        .iter()
-        .map(|m| {
-            let s = statuses.get(&m.role);
-            json!({
-                "role": m.role.name(),
-                "pid": m.tid.unwrap_or(m.pid),
-                "state": s.and_then(|s| s.state()).map_or("starting", |x| x.name()),
-                "restarts": m.restarts,
-                "cpu_percent": cpu.get(&m.role),
-                "rss_mb": samples.get(&m.role).map(|x| x.rss_mb).filter(|v| v.is_finite()),
-                "iteration": s.map(|s| s.iteration),
-                "generation": s.map(|s| s.generation),
-                "waiting_on": s.map(|s| Role::in_mask(s.waiting_on).iter().map(|r| r.name()).collect::<Vec<_>>()),
-                "invalid_messages": s.map(|s| s.invalid_messages),
-            })
-        })
-        .collect();
-    json!({
-        "state": "running",
-        "task": cfg.task.name(),
-        "seed": cfg.seed,
-        "transport": transport,
-        "prefix": prefix,
-        "orchestrator_pid": std::process::id(),
-        "run_dir": rec.dir.display().to_string(),
-        "iterations": done,
-        "of": cfg.iterations,
-        "elapsed_seconds": (rec.elapsed() * 10.0).round() / 10.0,
-        "roles": roles,
-    })
+    prev: &mut HashMap<Role, procs::Sample>,
+    cpu: &mut HashMap<Role, f64>,
+    wall: f64,
+) {
+    for m in members.iter().filter(|m| m.running) {
+        if let Some(s) = procs::sample(m.pid, m.tid) {
+            if let Some(p) = prev.get(&m.role).and_then(|p| procs::cpu_percent(p, &s, wall)) {
+                cpu.insert(m.role, p);
+                rec.process_sample(m.role.name(), &s, p);
+            }
+            prev.insert(m.role, s);
+        }
+    }
 }

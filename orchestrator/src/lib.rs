@@ -3,25 +3,30 @@
 //!
 //! * [`cycle`]: the driver, generic over the transport;
 //! * [`children`]: the roles as child processes or as threads;
-//! * [`record`]: the run directory and its files;
+//! * [`record`]: the recorder of a run directory; [`files`]: its files, typed;
 //! * [`procs`]: CPU and memory from `/proc`;
-//! * [`up`], [`status`], [`down`]: the commands.
+//! * [`report`], [`sweep`], [`chaos`], [`bench`]: what is made of runs;
+//! * [`up`], [`status`], [`down`]: the commands; [`error`]: why one failed.
 
 pub mod adapt;
 pub mod bench;
 pub mod chaos;
 pub mod children;
 pub mod cycle;
+pub mod error;
+pub mod files;
 pub mod procs;
 pub mod record;
 pub mod report;
 pub mod sweep;
 
+pub use error::Error;
+
+use files::{read_json, LiveStatus, RunEvent, RunInfo, RunState, Summary};
 use iceoryx2::prelude::{ipc, local};
 use mdb_experiment::config::{Config, Mode};
 use mdb_node::transport::{new_prefix, remove_run_files};
 use mdb_wire::Task;
-use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
@@ -39,18 +44,24 @@ pub struct UpOptions {
     pub launch: children::Launch,
     /// Continue the interrupted run in this directory from its checkpoints.
     pub resume: Option<PathBuf>,
+    /// No progress line on stderr (lives run by `sweep`, `chaos`, `bench`).
+    pub quiet: bool,
 }
 
 /// The experiment of a run: the file (or the paper's default), then the command-line overrides.
-pub fn effective_config(o: &UpOptions) -> Result<Config, String> {
+pub fn effective_config(o: &UpOptions) -> Result<Config, Error> {
     let mut cfg = match &o.config {
         // Checked after the overrides: `--iterations 400` may make an event at 350 valid.
-        Some(p) => mdb_node::files::load_config_unchecked(p).map_err(|e| e.to_string())?,
+        Some(p) => mdb_node::files::load_config_unchecked(p)?,
         None => Config::paper(o.task.unwrap_or(Task::Walk)),
     };
     if let Some(t) = o.task {
         if o.config.is_some() && t != cfg.task {
-            return Err(format!("--task {} contradicts task = \"{}\" in the config file", t.name(), cfg.task.name()));
+            return Err(Error::Usage(format!(
+                "--task {} contradicts task = \"{}\" in the config file",
+                t.name(),
+                cfg.task.name()
+            )));
         }
     }
     if let Some(n) = o.iterations {
@@ -64,7 +75,8 @@ pub fn effective_config(o: &UpOptions) -> Result<Config, String> {
     }
     cfg.validate().map_err(|mut e| {
         e.file = o.config.clone();
-        format!("{e} (after command-line overrides)")
+        e.allowed += " (after command-line overrides)";
+        e
     })?;
     Ok(cfg)
 }
@@ -133,22 +145,32 @@ pub fn clean_dead_runs() -> Vec<String> {
     cleaned
 }
 
-/// `orchestrator up`: one whole life of the robot. Returns the summary.
-pub fn up(o: &UpOptions) -> Result<Value, String> {
+/// A life that ran to its end: its summary, and where its report is (or why it could not be
+/// drawn: the life is on disk either way).
+pub struct Life {
+    pub summary: Summary,
+    pub report: Result<PathBuf, Error>,
+}
+
+/// `orchestrator up`: one whole life of the robot.
+pub fn up(o: &UpOptions) -> Result<Life, Error> {
     let (cfg, run_dir) = match &o.resume {
         Some(dir) => {
             if o.config.is_some() || o.task.is_some() || o.mode.is_some() || o.seed.is_some() || o.run_dir.is_some() {
-                return Err("--resume continues a run as it was configured: only --iterations (to extend it) may be given with it".into());
+                return Err(Error::Usage("--resume continues a run as it was configured: only --iterations (to extend it) may be given with it".into()));
             }
-            let mut cfg =
-                mdb_node::files::load_config(&dir.join("config.toml")).map_err(|e| format!("cannot resume: {e}"))?;
+            let mut cfg = mdb_node::files::load_config(&dir.join("config.toml"))?;
             if let Some(n) = o.iterations {
                 cfg.iterations = n;
             }
-            cfg.validate().map_err(|e| e.to_string())?;
+            cfg.validate()?;
             if o.iterations.is_some() {
-                std::fs::write(dir.join("config.toml"), cfg.to_toml())
-                    .map_err(|e| format!("cannot update {}/config.toml: {e}", dir.display()))?;
+                let p = dir.join("config.toml");
+                std::fs::write(&p, cfg.to_toml()).map_err(|source| files::RunFileError::Io {
+                    path: p,
+                    action: "update",
+                    source,
+                })?;
             }
             (cfg, dir.clone())
         }
@@ -158,30 +180,40 @@ pub fn up(o: &UpOptions) -> Result<Value, String> {
             (cfg, dir)
         }
     };
+    // Refused before anything is made of the run directory.
+    if let Some(cpus) = &o.launch.cpus {
+        let n = children::available_cpus();
+        if let Some(bad) = cpus.iter().find(|c| **c >= n) {
+            return Err(Error::Usage(format!(
+                "--cpus: CPU {bad} is not one this process may run on (it may use CPUs 0..{})",
+                n.saturating_sub(1)
+            )));
+        }
+    }
     let cleaned = clean_dead_runs();
     let prefix = new_prefix();
     let transport = if o.in_process { "local" } else { "ipc" };
-    let info = json!({
-        "transport": transport,
-        "prefix": prefix,
-        "orchestrator_pid": std::process::id(),
-        "started": timestamp(),
-        "task": cfg.task.name(),
-        "seed": cfg.seed,
-        "iterations": cfg.iterations,
-    });
+    let info = RunInfo {
+        transport: transport.into(),
+        prefix: prefix.clone(),
+        orchestrator_pid: std::process::id(),
+        started: timestamp(),
+        task: cfg.task,
+        seed: cfg.seed,
+        iterations: cfg.iterations,
+    };
     let mut rec = match &o.resume {
         Some(_) => record::Recorder::resume(&run_dir, &cfg, &info)?,
         None => record::Recorder::create(&run_dir, &cfg, &info)?,
     };
     if o.resume.is_some() {
-        rec.event("resume", json!({ "from_iteration": rec.rows + 1 }));
+        rec.event(RunEvent::Resume { from_iteration: rec.rows + 1 });
         if rec.rows >= cfg.iterations {
-            return Err(format!(
+            return Err(Error::Usage(format!(
                 "{} already holds {} iterations; pass --iterations N to extend it",
                 run_dir.display(),
                 rec.rows
-            ));
+            )));
         }
     }
     // So that `cd RUN_DIR && iox2 service list` (iceoryx2's own CLI) sees this run's services.
@@ -193,9 +225,9 @@ pub fn up(o: &UpOptions) -> Result<Value, String> {
                 format!("# iceoryx2 configuration of this run, for the iox2 CLI\n[global]\nprefix = \"{prefix}\"\n"),
             )
         })
-        .map_err(|e| format!("cannot write {}: {e}", iox.display()))?;
+        .map_err(|source| files::RunFileError::Io { path: iox.clone(), action: "write", source })?;
     for p in cleaned {
-        rec.event("cleaned", json!({ "prefix": p, "why": "its orchestrator is gone" }));
+        rec.event(RunEvent::Cleaned { prefix: p, why: "its orchestrator is gone".into() });
     }
     if o.run_dir.is_none() && o.resume.is_none() {
         let latest = PathBuf::from("runs").join("latest");
@@ -210,94 +242,82 @@ pub fn up(o: &UpOptions) -> Result<Value, String> {
     let result = if o.in_process {
         cycle::Cycle::<local::Service>::open(&prefix).and_then(|c| {
             let mut t = children::Threads::spawn(&cfg, &prefix, &run_dir, &mut rec)?;
-            c.drive(&cfg, &prefix, transport, &mut rec, &mut t)
+            c.drive(&cfg, &prefix, transport, o.quiet, &mut rec, &mut t)
         })
     } else {
         let config_path = run_dir.join("config.toml");
         cycle::Cycle::<ipc::Service>::open(&prefix).and_then(|c| {
             mdb_node::transport::restrict_run_files(&prefix);
             let mut p = children::Processes::spawn(&cfg, &prefix, &config_path, &run_dir, o.launch.clone(), &mut rec)?;
-            c.drive(&cfg, &prefix, transport, &mut rec, &mut p)
+            c.drive(&cfg, &prefix, transport, o.quiet, &mut rec, &mut p)
         })
     };
     // Every role has exited (or been killed) by now: what is left of the prefix is ours to remove.
     let removed = remove_run_files(&prefix);
     let _ = std::fs::remove_file(&reg);
-    rec.event("cleanup", json!({ "removed_files": removed }));
+    rec.event(RunEvent::Cleanup { removed_files: removed });
     if let Err(e) = &result {
-        rec.event("error", json!({ "message": e }));
+        rec.event(RunEvent::Error { message: e.to_string() });
     }
-    let mut summary = result?;
-    match report::report(&run_dir) {
-        Ok(_) => summary["report"] = json!(run_dir.join("report.md").display().to_string()),
-        Err(e) => summary["report_error"] = json!(e),
-    }
-    Ok(summary)
-}
-
-fn read_json(p: &Path) -> Result<Value, String> {
-    let text = std::fs::read_to_string(p).map_err(|e| format!("cannot read {}: {e}", p.display()))?;
-    serde_json::from_str(&text).map_err(|e| format!("{} is not valid JSON: {e}", p.display()))
+    let summary = result?;
+    let report = report::report(&run_dir).map(|_| run_dir.join("report.md"));
+    Ok(Life { summary, report })
 }
 
 /// The run directory a command refers to: the given one, or `runs/latest`.
-pub fn resolve_run_dir(dir: Option<&Path>) -> Result<PathBuf, String> {
+pub fn resolve_run_dir(dir: Option<&Path>) -> Result<PathBuf, Error> {
     let d = dir.map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from("runs").join("latest"));
     if !d.join("run.json").is_file() {
-        return Err(format!("{} is not a run directory (no run.json); pass --run-dir", d.display()));
+        return Err(Error::Usage(format!("{} is not a run directory (no run.json); pass --run-dir", d.display())));
     }
     Ok(d)
 }
 
 /// `orchestrator status`: the table of a run's roles.
-pub fn status(dir: Option<&Path>) -> Result<String, String> {
+pub fn status(dir: Option<&Path>) -> Result<String, Error> {
     let d = resolve_run_dir(dir)?;
-    let info = read_json(&d.join("run.json"))?;
-    let st = read_json(&d.join("status.json")).unwrap_or(json!({ "state": "starting" }));
-    let pid = info["orchestrator_pid"].as_i64().unwrap_or(0) as i32;
-    let running = st["state"] == "running" && alive(pid);
+    let info: RunInfo = read_json(&d.join("run.json"))?;
+    let st: Option<LiveStatus> = read_json(&d.join("status.json")).ok();
+    let running = st.as_ref().is_some_and(|s| s.state == RunState::Running) && alive(info.orchestrator_pid as i32);
+    let (done, of) = st.as_ref().map_or((0, info.iterations), |s| (s.iterations, s.of));
+    let elapsed = st.as_ref().map_or("-".to_string(), |s| format!("{:.1}", s.elapsed_seconds));
+    let state = match st.as_ref().map(|s| s.state) {
+        _ if running => "running",
+        None => "starting (or never started)",
+        Some(RunState::Finished) => "finished",
+        Some(_) => "interrupted (continue it with `orchestrator up --resume`)",
+    };
     let mut out = format!(
-        "run {}  task {}  seed {}  transport {}  {}: {}/{} iterations, {} s\n",
+        "run {}  task {}  seed {}  transport {}  {state}: {done}/{of} iterations, {elapsed} s\n",
         d.display(),
-        info["task"].as_str().unwrap_or("?"),
-        info["seed"],
-        info["transport"].as_str().unwrap_or("?"),
-        if running {
-            "running"
-        } else if st["state"] == "finished" {
-            "finished"
-        } else {
-            "not running"
-        },
-        st["iterations"],
-        st["of"].as_u64().unwrap_or(info["iterations"].as_u64().unwrap_or(0)),
-        st["elapsed_seconds"],
+        info.task.name(),
+        info.seed,
+        info.transport,
     );
     out += &format!(
         "{:<17} {:>8} {:>10} {:>8} {:>6} {:>8} {:>9} {:>10}  waiting on\n",
         "role", "pid", "state", "restarts", "cpu%", "rss MB", "iteration", "generation"
     );
-    out += &format!("{:<17} {:>8} {:>10}\n", "orchestrator", pid, if running { "running" } else { "exited" });
-    let text = |v: &Value| match v {
-        Value::String(s) => s.clone(),
-        Value::Null => "-".into(),
-        v => v.to_string(),
-    };
-    for r in st["roles"].as_array().into_iter().flatten() {
-        let num = |v: &Value, p: usize| v.as_f64().map_or("-".to_string(), |x| format!("{x:.p$}"));
-        let waiting =
-            r["waiting_on"].as_array().map(|a| a.iter().filter_map(|x| x.as_str()).collect::<Vec<_>>().join(","));
+    out += &format!(
+        "{:<17} {:>8} {:>10}\n",
+        "orchestrator",
+        info.orchestrator_pid,
+        if running { "running" } else { "exited" }
+    );
+    let num = |v: Option<f64>, p: usize| v.map_or("-".to_string(), |x| format!("{x:.p$}"));
+    let int = |v: Option<u64>| v.map_or("-".to_string(), |x| x.to_string());
+    for r in st.iter().flat_map(|s| &s.roles) {
         out += &format!(
             "{:<17} {:>8} {:>10} {:>8} {:>6} {:>8} {:>9} {:>10}  {}\n",
-            text(&r["role"]),
-            text(&r["pid"]),
-            if running { text(&r["state"]) } else { "exited".into() },
-            text(&r["restarts"]),
-            num(&r["cpu_percent"], 1),
-            num(&r["rss_mb"], 1),
-            text(&r["iteration"]),
-            text(&r["generation"]),
-            waiting.unwrap_or_default(),
+            r.role,
+            r.pid,
+            if running { r.state.as_str() } else { "exited" },
+            r.restarts,
+            num(r.cpu_percent, 1),
+            num(r.rss_mb, 1),
+            int(r.iteration),
+            int(r.generation),
+            r.waiting_on.join(","),
         );
     }
     Ok(out)
@@ -305,11 +325,10 @@ pub fn status(dir: Option<&Path>) -> Result<String, String> {
 
 /// `orchestrator down`: asks a running run to stop (SIGTERM), waits for it, and removes what
 /// it left in shared memory.
-pub fn down(dir: Option<&Path>) -> Result<String, String> {
+pub fn down(dir: Option<&Path>) -> Result<String, Error> {
     let d = resolve_run_dir(dir)?;
-    let info = read_json(&d.join("run.json"))?;
-    let pid = info["orchestrator_pid"].as_i64().unwrap_or(0) as i32;
-    let prefix = info["prefix"].as_str().unwrap_or_default().to_string();
+    let info: RunInfo = read_json(&d.join("run.json"))?;
+    let pid = info.orchestrator_pid as i32;
     if alive(pid) {
         // SAFETY: sending SIGTERM to the run's orchestrator, which handles it.
         unsafe { libc::kill(pid, libc::SIGTERM) };
@@ -318,10 +337,10 @@ pub fn down(dir: Option<&Path>) -> Result<String, String> {
             std::thread::sleep(Duration::from_millis(50));
         }
         if alive(pid) {
-            return Err(format!("the orchestrator (pid {pid}) did not stop within 20 s"));
+            return Err(Error::Usage(format!("the orchestrator (pid {pid}) did not stop within 20 s")));
         }
     }
-    let removed = remove_run_files(&prefix);
-    let _ = std::fs::remove_file(registry().join(&prefix));
+    let removed = remove_run_files(&info.prefix);
+    let _ = std::fs::remove_file(registry().join(&info.prefix));
     Ok(format!("run {} is down ({} leftover shared-memory files removed)", d.display(), removed))
 }

@@ -2,8 +2,8 @@
 
 use clap::{Parser, Subcommand};
 use mdb_experiment::Mode;
-use mdb_orchestrator::children::Launch;
-use mdb_orchestrator::{down, status, up, UpOptions};
+use mdb_orchestrator::children::{available_cpus, Launch};
+use mdb_orchestrator::{down, status, up, Error, Life, UpOptions};
 use mdb_wire::Role;
 use mdb_wire::Task;
 use std::path::PathBuf;
@@ -135,14 +135,15 @@ enum Command {
     },
 }
 
-fn parse_binaries(specs: &[String]) -> Result<Vec<(Role, PathBuf)>, String> {
+fn parse_binaries(specs: &[String]) -> Result<Vec<(Role, PathBuf)>, Error> {
     specs
         .iter()
         .map(|s| {
-            let (role, path) = s.split_once('=').ok_or_else(|| format!("--role-binary {s}: expected ROLE=PATH"))?;
-            let role: Role = role.parse().map_err(|e| format!("--role-binary {s}: {e}"))?;
+            let usage = |what: String| Error::Usage(format!("--role-binary {s}: {what}"));
+            let (role, path) = s.split_once('=').ok_or_else(|| usage("expected ROLE=PATH".into()))?;
+            let role: Role = role.parse().map_err(|e: mdb_wire::UnknownName| usage(e.to_string()))?;
             if role == Role::Orchestrator {
-                return Err(format!("--role-binary {s}: the orchestrator is this program"));
+                return Err(usage("the orchestrator is this program".into()));
             }
             Ok((role, PathBuf::from(path)))
         })
@@ -150,32 +151,41 @@ fn parse_binaries(specs: &[String]) -> Result<Vec<(Role, PathBuf)>, String> {
 }
 
 /// What `up` prints at the end: the headline and the CPU table of the run.
-fn summary_text(s: &serde_json::Value) -> String {
-    let genes: Vec<String> = s["final_strategy"]
-        .as_array()
-        .map(|g| g.iter().map(|v| v.as_f64().map_or("?".into(), |v| format!("{v:.2}"))).collect())
-        .unwrap_or_default();
-    let class = s["final_gait_class"].as_str().map_or(String::new(), |c| format!(", gait {c}"));
+fn summary_text(life: &Life) -> String {
+    let s = &life.summary;
+    let genes: Vec<String> = s.final_strategy.iter().map(|v| format!("{v:.2}")).collect();
+    let class = s.final_gait_class.as_ref().map_or(String::new(), |c| format!(", gait {c}"));
     let mut out = format!(
         "done: {} iterations in {} s, final efficiency {:.3} (median of the last 20), final strategy [{}]{class}\n",
-        s["iterations"],
-        s["wall_seconds"],
-        s["final_efficiency"].as_f64().unwrap_or(f64::NAN),
+        s.iterations,
+        s.wall_seconds,
+        s.final_efficiency,
         genes.join(", ")
     );
-    if let Some(p) = s["processes"].as_object().filter(|p| !p.is_empty()) {
-        let wall = s["wall_seconds"].as_f64().unwrap_or(0.0).max(1e-9);
-        out += &format!("{:<17} {:>12} {:>16} {:>8}\n", "process", "CPU seconds", "share of 2 cores", "peak MB");
-        for (role, v) in p {
-            let cpu = v["cpu_seconds"].as_f64().unwrap_or(0.0);
-            let mb = v["rss_mb"].as_f64().map_or("-".into(), |m| format!("{m:.1}"));
-            out += &format!("{role:<17} {cpu:>12.2} {:>15.1}% {mb:>8}\n", 100.0 * cpu / (2.0 * wall));
+    if !s.processes.is_empty() {
+        let cores = available_cpus();
+        let wall = s.wall_seconds.max(1e-9);
+        out += &format!(
+            "{:<17} {:>12} {:>16} {:>8}\n",
+            "process",
+            "CPU seconds",
+            format!("share of {cores} cores"),
+            "peak MB"
+        );
+        for (role, v) in &s.processes {
+            let mb = v.peak_rss_mb.map_or("-".into(), |m| format!("{m:.1}"));
+            out += &format!(
+                "{role:<17} {:>12.2} {:>15.1}% {mb:>8}\n",
+                v.cpu_seconds,
+                100.0 * v.cpu_seconds / (cores as f64 * wall)
+            );
         }
     }
-    if let Some(r) = s["report"].as_str() {
-        out += &format!("report: {r}\n");
+    match &life.report {
+        Ok(r) => out += &format!("report: {}\n", r.display()),
+        Err(e) => out += &format!("report: not drawn: {e}\n"),
     }
-    out + &format!("results in {}", s["run_dir"].as_str().unwrap_or("?"))
+    out + &format!("results in {}", s.run_dir)
 }
 
 fn main() -> ExitCode {
@@ -185,9 +195,20 @@ fn main() -> ExitCode {
             parse_binaries(&role_binaries)
                 .and_then(|binaries| {
                     let launch = Launch { cpus, binaries };
-                    up(&UpOptions { task, mode, iterations, seed, config, run_dir, in_process, launch, resume })
+                    up(&UpOptions {
+                        task,
+                        mode,
+                        iterations,
+                        seed,
+                        config,
+                        run_dir,
+                        in_process,
+                        launch,
+                        resume,
+                        quiet: false,
+                    })
                 })
-                .map(|s| summary_text(&s))
+                .map(|life| summary_text(&life))
         }
         Command::Chaos { kills, iterations, seed, chaos_seed, config, run_dir } => {
             let run_dir =
@@ -208,7 +229,6 @@ fn main() -> ExitCode {
                     let name = task.map_or("walk", |t| t.name());
                     let dir = dir
                         .unwrap_or_else(|| PathBuf::from("runs").join(format!("sweep-{name}-{}", std::process::id())));
-                    let task = task.map(|t| t.name().to_string());
                     mdb_orchestrator::sweep::sweep(&mdb_orchestrator::sweep::SweepOptions {
                         seeds,
                         modes,

@@ -1,21 +1,16 @@
-//! The run directory: plain files a researcher opens in pandas.
-//!
-//! | file | content |
-//! |---|---|
-//! | `config.toml` | the effective experiment |
-//! | `run.json` | transport, prefix, orchestrator pid, start time (for `status` and `down`) |
-//! | `iterations.csv` | one row per iteration (see [`Row`]) |
-//! | `trajectory.csv` | iteration, time, x, y, heading of every episode |
-//! | `timings.csv` | wall-clock timings per iteration (kept out of `iterations.csv`, which is deterministic) |
-//! | `processes.csv` | CPU and memory samples per process |
-//! | `events.jsonl` | starts, stops, restarts, warnings |
-//! | `status.json` | the live state of every role, rewritten every second |
-//! | `summary.json` | the headline numbers, written at the end |
-//! | `logs/ROLE.log` | what each child printed |
+//! The recorder: writes a run directory as the cycle goes (the files and their types are
+//! [`crate::files`]); `config.toml` is the effective experiment, `logs/ROLE.log` what each
+//! child printed.
 
+use crate::error::Error;
+use crate::files::{
+    write_json, EventLine, IterationRow, LiveStatus, ProcessRow, ProcessTotal, RunEvent, RunFileError, RunInfo,
+    Summary, TimingRow, TrajectoryRow,
+};
 use mdb_experiment::Config;
-use mdb_wire::messages::{ActionPerceptionPair, CurrentModel, CurrentStrategy, EpisodeReport};
-use serde_json::{json, Value};
+use mdb_wire::messages::{ActionPerceptionPair, ConeEvent, CurrentModel, CurrentStrategy, EpisodeReport};
+use mdb_wire::Task;
+use std::collections::BTreeMap;
 use std::fs::{File, OpenOptions};
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
@@ -50,6 +45,8 @@ pub struct Recorder {
     processes: BufWriter<File>,
     events: BufWriter<File>,
     started: Instant,
+    /// When the last row was written.
+    last_row: f64,
     /// Efficiency and strategy genes of every iteration written so far.
     pub efficiencies: Vec<f32>,
     pub last_genes: Vec<f32>,
@@ -57,72 +54,36 @@ pub struct Recorder {
     pub rows: u64,
 }
 
-fn create(dir: &Path, name: &str) -> Result<BufWriter<File>, String> {
-    let p = dir.join(name);
-    File::create(&p).map(BufWriter::new).map_err(|e| format!("cannot create {}: {e}", p.display()))
+fn io<'a>(path: &'a Path, action: &'static str) -> impl FnOnce(std::io::Error) -> Error + 'a {
+    move |source| Error::RunFile(RunFileError::Io { path: path.to_path_buf(), action, source })
 }
 
-/// `f32` as the shortest text that reads back to the same bits (deterministic across runs).
-fn f(v: f32) -> String {
-    format!("{v}")
+fn create(dir: &Path, name: &str) -> Result<BufWriter<File>, Error> {
+    let p = dir.join(name);
+    File::create(&p).map(BufWriter::new).map_err(io(&p, "create"))
 }
 
 impl Recorder {
     /// Creates the run directory `dir` (which must not hold a run already) and its files.
-    pub fn create(dir: &Path, cfg: &Config, run_info: &Value) -> Result<Self, String> {
+    pub fn create(dir: &Path, cfg: &Config, info: &RunInfo) -> Result<Self, Error> {
         if dir.join("iterations.csv").exists() {
-            return Err(format!("{} already holds a run; choose another --run-dir", dir.display()));
+            return Err(Error::Usage(format!("{} already holds a run; choose another --run-dir", dir.display())));
         }
-        std::fs::create_dir_all(dir.join("logs"))
-            .map_err(|e| format!("cannot create run directory {}: {e}", dir.display()))?;
-        std::fs::write(dir.join("config.toml"), cfg.to_toml())
-            .map_err(|e| format!("cannot write {}: {e}", dir.join("config.toml").display()))?;
-        std::fs::write(dir.join("run.json"), serde_json::to_string_pretty(run_info).unwrap_or_default())
-            .map_err(|e| format!("cannot write {}: {e}", dir.join("run.json").display()))?;
+        std::fs::create_dir_all(dir.join("logs")).map_err(io(dir, "create the run directory"))?;
+        let config = dir.join("config.toml");
+        std::fs::write(&config, cfg.to_toml()).map_err(io(&config, "write"))?;
+        write_json(&dir.join("run.json"), info)?;
         let mut iterations = create(dir, "iterations.csv")?;
-        let mut header = vec![
-            "iteration",
-            "efficiency",
-            "world_model_mse",
-            "internal_model_mse",
-            "predicted_internal_state",
-            "internal_state",
-        ]
-        .into_iter()
-        .map(String::from)
-        .collect::<Vec<_>>();
-        header.extend(cfg.task.gene_names().iter().map(|s| s.to_string()));
-        header.extend(cfg.task.sensed_names().iter().map(|s| format!("{s}_before")));
-        header.extend(cfg.task.sensed_names().iter().map(|s| format!("{s}_after")));
-        header.extend(
-            [
-                "stale",
-                "distance_to_cone",
-                "cone_x",
-                "cone_y",
-                "cone_event",
-                "max_tilt_deg",
-                "world_model_generation",
-                "internal_model_generation",
-            ]
-            .iter()
-            .map(|s| s.to_string()),
-        );
-        let w = |e: std::io::Error| format!("cannot write to {}: {e}", dir.display());
-        writeln!(iterations, "{}", header.join(",")).map_err(w)?;
+        let p = dir.join("iterations.csv");
+        writeln!(iterations, "{}", IterationRow::header(cfg.task).join(",")).map_err(io(&p, "write"))?;
         let mut trajectory = create(dir, "trajectory.csv")?;
-        writeln!(trajectory, "iteration,time,x,y,heading").map_err(w)?;
+        writeln!(trajectory, "{}", TrajectoryRow::HEADER).map_err(io(&p, "write"))?;
         let mut timings = create(dir, "timings.csv")?;
-        writeln!(timings, "iteration,wall_seconds,physics_seconds").map_err(w)?;
+        writeln!(timings, "{}", TimingRow::HEADER).map_err(io(&p, "write"))?;
         let mut processes = create(dir, "processes.csv")?;
-        writeln!(processes, "time_s,role,pid,start_ticks,cpu_seconds,cpu_percent,rss_mb").map_err(w)?;
-        let events = BufWriter::new(
-            OpenOptions::new()
-                .create(true)
-                .append(true)
-                .open(dir.join("events.jsonl"))
-                .map_err(|e| format!("cannot create events.jsonl: {e}"))?,
-        );
+        writeln!(processes, "{}", ProcessRow::HEADER).map_err(io(&p, "write"))?;
+        let ev = dir.join("events.jsonl");
+        let events = BufWriter::new(OpenOptions::new().create(true).append(true).open(&ev).map_err(io(&ev, "create"))?);
         Ok(Self {
             dir: dir.to_path_buf(),
             cfg: cfg.clone(),
@@ -132,6 +93,7 @@ impl Recorder {
             processes,
             events,
             started: Instant::now(),
+            last_row: 0.0,
             efficiencies: Vec::new(),
             last_genes: Vec::new(),
             last_world_mse: f32::NAN,
@@ -141,39 +103,16 @@ impl Recorder {
 
     /// Reopens the run directory `dir` of an interrupted run to go on recording it: the files
     /// are appended to, and what the summary needs is read back from `iterations.csv`.
-    pub fn resume(dir: &Path, cfg: &Config, run_info: &Value) -> Result<Self, String> {
+    pub fn resume(dir: &Path, cfg: &Config, info: &RunInfo) -> Result<Self, Error> {
         let csv = dir.join("iterations.csv");
-        let text = std::fs::read_to_string(&csv).map_err(|e| format!("cannot resume {}: {e}", csv.display()))?;
-        let mut lines = text.lines();
-        let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
-        let genes: Vec<usize> =
-            cfg.task.gene_names().iter().filter_map(|g| header.iter().position(|h| h == g)).collect();
-        if header.get(1) != Some(&"efficiency") || genes.len() != cfg.task.n_genes() {
-            return Err(format!("{} is not the record of a {} run", csv.display(), cfg.task.name()));
+        let (task, rows) = crate::files::read_iterations(&csv)?;
+        if task != cfg.task {
+            return Err(Error::Usage(format!("{} is not the record of a {} run", csv.display(), cfg.task.name())));
         }
-        let mse_col = header.iter().position(|h| *h == "world_model_mse");
-        let (mut efficiencies, mut last_genes, mut last_world_mse, mut rows) = (Vec::new(), Vec::new(), f32::NAN, 0u64);
-        for (n, line) in lines.enumerate() {
-            let cols: Vec<&str> = line.split(',').collect();
-            let num = |i: usize| cols.get(i).and_then(|v| v.parse::<f32>().ok());
-            if cols.first().and_then(|v| v.parse::<u64>().ok()) != Some(n as u64 + 1) {
-                return Err(format!("{} line {}: iterations must run 1, 2, 3, ...", csv.display(), n + 2));
-            }
-            efficiencies.push(num(1).unwrap_or(f32::NAN));
-            last_genes = genes.iter().map(|&i| num(i).unwrap_or(f32::NAN)).collect();
-            last_world_mse = mse_col.and_then(num).unwrap_or(f32::NAN);
-            rows += 1;
-        }
-        std::fs::write(dir.join("run.json"), serde_json::to_string_pretty(run_info).unwrap_or_default())
-            .map_err(|e| format!("cannot write {}: {e}", dir.join("run.json").display()))?;
-        let append = |name: &str| -> Result<BufWriter<File>, String> {
+        write_json(&dir.join("run.json"), info)?;
+        let append = |name: &str| -> Result<BufWriter<File>, Error> {
             let p = dir.join(name);
-            OpenOptions::new()
-                .create(true)
-                .append(true)
-                .open(&p)
-                .map(BufWriter::new)
-                .map_err(|e| format!("cannot open {}: {e}", p.display()))
+            OpenOptions::new().create(true).append(true).open(&p).map(BufWriter::new).map_err(io(&p, "open"))
         };
         Ok(Self {
             dir: dir.to_path_buf(),
@@ -184,10 +123,11 @@ impl Recorder {
             processes: append("processes.csv")?,
             events: append("events.jsonl")?,
             started: Instant::now(),
-            efficiencies,
-            last_genes,
-            last_world_mse,
-            rows,
+            last_row: 0.0,
+            efficiencies: rows.iter().map(|r| r.efficiency).collect(),
+            last_genes: rows.last().map(|r| r.genes.clone()).unwrap_or_default(),
+            last_world_mse: rows.last().map_or(f32::NAN, |r| r.world_model_mse),
+            rows: rows.len() as u64,
         })
     }
 
@@ -196,56 +136,59 @@ impl Recorder {
     }
 
     /// Appends one event to `events.jsonl` (and flushes: events matter most when things break).
-    pub fn event(&mut self, kind: &str, mut detail: Value) {
-        if let Value::Object(m) = &mut detail {
-            m.insert("t".into(), json!((self.elapsed() * 1000.0).round() / 1000.0));
-            let unix = std::time::SystemTime::now()
-                .duration_since(std::time::UNIX_EPOCH)
-                .map(|d| d.as_secs_f64())
-                .unwrap_or(0.0);
-            m.insert("unix".into(), json!(unix));
-            m.insert("event".into(), json!(kind));
+    pub fn event(&mut self, event: RunEvent) {
+        let unix =
+            std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs_f64()).unwrap_or(0.0);
+        let line = EventLine { t: (self.elapsed() * 1000.0).round() / 1000.0, unix, event };
+        if let Ok(text) = serde_json::to_string(&line) {
+            let _ = writeln!(self.events, "{text}");
+            let _ = self.events.flush();
         }
-        let _ = writeln!(self.events, "{detail}");
-        let _ = self.events.flush();
     }
 
     /// Writes a complete row of iteration `k`.
-    pub fn row(&mut self, k: u64, r: &Row) -> Result<(), String> {
+    pub fn row(&mut self, k: u64, r: &Row) -> Result<(), Error> {
         let (Some(p), Some(ep), Some(s)) = (&r.pair, &r.episode, &r.strategy) else {
-            return Err(format!("iteration {k} is incomplete"));
+            return Err(Error::Internal(format!("iteration {k} is incomplete")));
         };
         // A baseline has no models: their columns are NaN and generation 0.
         let (wm_mse, wm_gen) = r.world.as_ref().map_or((f32::NAN, 0), |m| (m.mse, m.generation));
         let (im_mse, im_gen) = r.internal.as_ref().map_or((f32::NAN, 0), |m| (m.mse, m.generation));
-        let mut cols = vec![
-            k.to_string(),
-            f(ep.efficiency),
-            f(wm_mse),
-            f(im_mse),
-            f(s.predicted_internal_state),
-            f(p.internal_state),
-        ];
-        cols.extend(p.genes().iter().map(|g| f(*g)));
-        cols.extend(p.before().iter().map(|g| f(*g)));
-        cols.extend(p.after().iter().map(|g| f(*g)));
-        cols.extend([
-            p.stale.to_string(),
-            f(ep.distance_to_cone),
-            f(ep.cone_x),
-            f(ep.cone_y),
-            ["none", "reached", "lost"][ep.cone_event.min(2) as usize].to_string(),
-            f(ep.max_tilt_deg),
-            wm_gen.to_string(),
-            im_gen.to_string(),
-        ]);
-        let w = |e: std::io::Error| format!("cannot write to {}: {e}", self.dir.display());
-        writeln!(self.iterations, "{}", cols.join(",")).map_err(w)?;
+        let row = IterationRow {
+            iteration: k,
+            efficiency: ep.efficiency,
+            world_model_mse: wm_mse,
+            internal_model_mse: im_mse,
+            predicted_internal_state: s.predicted_internal_state,
+            internal_state: p.internal_state,
+            genes: p.genes().to_vec(),
+            before: p.before().to_vec(),
+            after: p.after().to_vec(),
+            stale: p.stale == 1,
+            distance_to_cone: ep.distance_to_cone,
+            cone_x: ep.cone_x,
+            cone_y: ep.cone_y,
+            cone_event: ep.event().unwrap_or(ConeEvent::None),
+            max_tilt_deg: ep.max_tilt_deg,
+            world_model_generation: wm_gen,
+            internal_model_generation: im_gen,
+        };
+        let path = self.dir.join("iterations.csv");
+        writeln!(self.iterations, "{}", row.to_line()).map_err(io(&path, "write"))?;
         for t in ep.trajectory() {
-            writeln!(self.trajectory, "{k},{},{},{},{}", f(t[0]), f(t[1]), f(t[2]), f(t[3])).map_err(w)?;
+            let t = TrajectoryRow { iteration: k, time: t[0], x: t[1], y: t[2], heading: t[3] };
+            writeln!(self.trajectory, "{}", t.to_line()).map_err(io(&path, "write"))?;
         }
-        writeln!(self.timings, "{k},{:.4},{:.5}", self.elapsed(), ep.physics_seconds).map_err(w)?;
-        self.iterations.flush().map_err(w)?;
+        let elapsed = self.elapsed();
+        let timing = TimingRow {
+            iteration: k,
+            elapsed_seconds: elapsed,
+            wall_seconds: elapsed - self.last_row,
+            physics_seconds: ep.physics_seconds as f64,
+        };
+        self.last_row = elapsed;
+        writeln!(self.timings, "{}", timing.to_line()).map_err(io(&path, "write"))?;
+        self.iterations.flush().map_err(io(&path, "write"))?;
         self.efficiencies.push(ep.efficiency);
         self.last_genes = p.genes().to_vec();
         self.last_world_mse = wm_mse;
@@ -254,104 +197,59 @@ impl Recorder {
     }
 
     pub fn process_sample(&mut self, role: &str, s: &crate::procs::Sample, cpu_percent: f64) {
-        let _ = writeln!(
-            self.processes,
-            "{:.2},{role},{},{},{:.3},{:.1},{:.2}",
-            self.elapsed(),
-            s.pid,
-            s.start_ticks,
-            s.cpu_seconds,
+        let row = ProcessRow {
+            time_s: self.elapsed(),
+            role: role.to_string(),
+            pid: s.pid,
+            start_ticks: s.start_ticks,
+            cpu_seconds: s.cpu_seconds,
             cpu_percent,
-            s.rss_mb
-        );
+            rss_mb: s.rss_mb,
+        };
+        let _ = writeln!(self.processes, "{}", row.to_line());
     }
 
-    pub fn write_status(&self, status: &Value) {
-        let tmp = self.dir.join("status.json.tmp");
-        if std::fs::write(&tmp, serde_json::to_string_pretty(status).unwrap_or_default()).is_ok() {
-            let _ = std::fs::rename(&tmp, self.dir.join("status.json"));
-        }
+    /// Rewrites `status.json` (a failure to is not worth stopping a life for: it is said on
+    /// the next write that works).
+    pub fn write_status(&self, status: &LiveStatus) {
+        let _ = write_json(&self.dir.join("status.json"), status);
     }
 
-    /// The first iteration after which the median efficiency of every sliding window of 20
-    /// stays ≥ 0.9 (issue #5's headline), if any.
-    pub fn settled_at(&self, threshold: f32, window: usize) -> Option<u64> {
-        settled_at(&self.efficiencies, threshold, window)
-    }
-
-    pub fn finish(&mut self, extra: Value) -> Result<Value, String> {
+    /// Writes `summary.json` and returns it.
+    pub fn finish(
+        &mut self,
+        transport: &str,
+        interrupted: bool,
+        processes: BTreeMap<String, ProcessTotal>,
+    ) -> Result<Summary, Error> {
         let _ = self.iterations.flush();
         let _ = self.trajectory.flush();
         let _ = self.timings.flush();
         let _ = self.processes.flush();
         let n = self.efficiencies.len();
-        let tail = &self.efficiencies[n.saturating_sub(20)..];
-        let mut sorted = tail.to_vec();
-        sorted.sort_by(f32::total_cmp);
-        let final_eff = sorted.get(sorted.len() / 2).copied().unwrap_or(f32::NAN);
+        let tail: Vec<f64> = self.efficiencies[n.saturating_sub(20)..].iter().map(|&e| e as f64).collect();
         let gait_class = match (self.cfg.task, <[f32; 6]>::try_from(self.last_genes.as_slice())) {
-            (mdb_wire::Task::Walk, Ok(p)) => json!(mdb_environment::gait::classify(&p, 0.5)),
-            _ => Value::Null,
+            (Task::Walk, Ok(p)) => Some(mdb_environment::gait::classify(&p, 0.5)),
+            _ => None,
         };
-        let mut summary = json!({
-            "task": self.cfg.task.name(),
-            "seed": self.cfg.seed,
-            "iterations": self.rows,
-            "final_efficiency": final_eff,
-            "final_efficiency_note": "median over the last 20 iterations",
-            "last_efficiency": self.efficiencies.last(),
-            "final_strategy": self.last_genes,
-            "final_gait_class": gait_class,
-            "efficiency_settled_at": self.settled_at(0.9, 20),
-            "final_world_model_mse": self.last_world_mse,
-            "wall_seconds": (self.elapsed() * 100.0).round() / 100.0,
-            "run_dir": self.dir.display().to_string(),
-        });
-        if let (Value::Object(s), Value::Object(e)) = (&mut summary, extra) {
-            s.extend(e);
-        }
-        std::fs::write(self.dir.join("summary.json"), serde_json::to_string_pretty(&summary).unwrap_or_default())
-            .map_err(|e| format!("cannot write summary.json: {e}"))?;
+        let effs: Vec<f64> = self.efficiencies.iter().map(|&e| e as f64).collect();
+        let summary = Summary {
+            task: self.cfg.task,
+            seed: self.cfg.seed,
+            iterations: self.rows,
+            final_efficiency: mdb_experiment::stats::median(&tail),
+            last_efficiency: self.efficiencies.last().map(|&e| e as f64),
+            final_strategy: self.last_genes.clone(),
+            final_gait_class: gait_class,
+            efficiency_settled_at: crate::adapt::settled_at(&effs, 0.9, 20),
+            final_world_model_mse: self.last_world_mse as f64,
+            wall_seconds: (self.elapsed() * 100.0).round() / 100.0,
+            run_dir: self.dir.display().to_string(),
+            transport: transport.to_string(),
+            interrupted,
+            processes,
+        };
+        write_json(&self.dir.join("summary.json"), &summary)?;
         Ok(summary)
-    }
-}
-
-/// The first iteration i (1-based) such that the median of every window of `window`
-/// efficiencies starting at or after i is ≥ `threshold`.
-pub fn settled_at(eff: &[f32], threshold: f32, window: usize) -> Option<u64> {
-    if eff.len() < window || window == 0 {
-        return None;
-    }
-    let medians: Vec<f32> = eff
-        .windows(window)
-        .map(|w| {
-            let mut s = w.to_vec();
-            s.sort_by(f32::total_cmp);
-            s[s.len() / 2]
-        })
-        .collect();
-    let mut first = None;
-    for (i, m) in medians.iter().enumerate().rev() {
-        if *m >= threshold {
-            first = Some(i as u64 + 1);
-        } else {
-            break;
-        }
-    }
-    first
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn settled_is_the_start_of_the_last_good_stretch() {
-        let mut e = vec![0.2f32; 30];
-        e.extend(vec![0.95f32; 40]);
-        assert_eq!(settled_at(&e, 0.9, 20), Some(21));
-        e.push(0.1);
-        assert_eq!(settled_at(&e, 0.9, 20), Some(21), "one bad iteration does not move the median");
-        assert_eq!(settled_at(&[0.1; 50], 0.9, 20), None);
     }
 }

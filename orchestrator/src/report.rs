@@ -8,43 +8,23 @@
 //! Fig. 8 (world-model MSE of predicted distance and angle), Figs. 9/10 (top-view paths of
 //! consecutive early and late iterations, with the cones). Both: CPU share per process.
 
-use crate::adapt::{adaptation, best_so_far, first_reaching};
-use crate::record::settled_at;
+use crate::adapt::{adaptation, best_so_far, first_reaching, settled_at};
+use crate::error::Error;
+use crate::files::{read_iterations, read_json, read_processes, read_trajectory, ConeWindow, Headline, Summary};
 use mdb_environment::gait::classify;
 use mdb_experiment::config::{Config, Mode};
 use mdb_experiment::events::LEGS;
+use mdb_experiment::stats::sliding_median;
+use mdb_wire::messages::ConeEvent;
+use mdb_wire::Task;
 use plotters::prelude::*;
-use serde_json::{json, Value};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::Path;
 
-/// A CSV file as columns of text.
-pub struct Table {
-    pub header: Vec<String>,
-    pub rows: Vec<Vec<String>>,
-}
-
-impl Table {
-    pub fn read(path: &Path) -> Result<Self, String> {
-        let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
-        let mut lines = text.lines();
-        let header =
-            lines.next().ok_or_else(|| format!("{} is empty", path.display()))?.split(',').map(String::from).collect();
-        Ok(Self { header, rows: lines.map(|l| l.split(',').map(String::from).collect()).collect() })
-    }
-    pub fn col(&self, name: &str) -> Option<usize> {
-        self.header.iter().position(|h| h == name)
-    }
-    /// A numeric column (non-numbers become NaN).
-    pub fn num(&self, name: &str) -> Result<Vec<f64>, String> {
-        let i = self.col(name).ok_or_else(|| format!("no column `{name}`"))?;
-        Ok(self.rows.iter().map(|r| r.get(i).and_then(|v| v.parse().ok()).unwrap_or(f64::NAN)).collect())
-    }
-    pub fn text(&self, name: &str) -> Vec<String> {
-        let i = self.col(name);
-        self.rows.iter().map(|r| i.and_then(|i| r.get(i).cloned()).unwrap_or_default()).collect()
-    }
+/// A figure error for `path`.
+fn fig(path: &Path) -> impl Fn(String) -> Error + '_ {
+    move |problem| Error::Figure { path: path.to_path_buf(), problem }
 }
 
 fn err(e: impl std::fmt::Display) -> String {
@@ -73,9 +53,10 @@ fn fonts() -> std::sync::Arc<resvg::usvg::fontdb::Database> {
 }
 
 /// Renders the SVG file `svg` to a PNG beside it (same name, `.png`).
-pub fn png_beside(svg: &Path) -> Result<(), String> {
+pub fn png_beside(svg: &Path) -> Result<(), Error> {
     let png = svg.with_extension("png");
-    let fail = |e: String| format!("cannot render {} to {}: {e}", svg.display(), png.display());
+    let fail =
+        |e: String| Error::Figure { path: png.clone(), problem: format!("cannot render {}: {e}", svg.display()) };
     let data = std::fs::read(svg).map_err(|e| fail(e.to_string()))?;
     let opt = resvg::usvg::Options { fontdb: fonts(), ..Default::default() };
     let tree = resvg::usvg::Tree::from_data(&data, &opt).map_err(|e| fail(e.to_string()))?;
@@ -91,8 +72,13 @@ pub fn png_beside(svg: &Path) -> Result<(), String> {
 pub type Series<'a> = (&'a str, Vec<(f64, f64)>, RGBColor);
 
 /// A line chart of several series over the iterations.
-pub fn line_chart(path: &Path, title: &str, y_label: &str, series: &[Series], log_y: bool) -> Result<(), String> {
+pub fn line_chart(path: &Path, title: &str, y_label: &str, series: &[Series], log_y: bool) -> Result<(), Error> {
     line_chart_marked(path, title, y_label, series, log_y, &[])
+}
+
+/// A line chart over wall-clock seconds (the CPU share).
+fn line_chart_seconds(path: &Path, title: &str, y_label: &str, series: &[Series]) -> Result<(), Error> {
+    chart(path, title, "time since the start (s)", y_label, series, false, &[]).map_err(fig(path))
 }
 
 /// The scheduled events of an experiment as marks for [`line_chart_marked`].
@@ -104,6 +90,18 @@ pub fn event_marks(cfg: &Config) -> Vec<(f64, String)> {
 pub fn line_chart_marked(
     path: &Path,
     title: &str,
+    y_label: &str,
+    series: &[Series],
+    log_y: bool,
+    marks: &[(f64, String)],
+) -> Result<(), Error> {
+    chart(path, title, "iteration", y_label, series, log_y, marks).map_err(fig(path))
+}
+
+fn chart(
+    path: &Path,
+    title: &str,
+    x_label: &str,
     y_label: &str,
     series: &[Series],
     log_y: bool,
@@ -128,7 +126,7 @@ pub fn line_chart_marked(
         let (y0, y1) = (lo * 0.8, hi * 1.25);
         let mut c = chart.build_cartesian_2d(0f64..x_max, (y0..y1).log_scale()).map_err(err)?;
         c.configure_mesh()
-            .x_desc("iteration")
+            .x_desc(x_label)
             .y_desc(y_label)
             .y_label_formatter(&|v| format!("{v:.0e}"))
             .draw()
@@ -145,7 +143,7 @@ pub fn line_chart_marked(
     } else {
         let pad = 0.05 * (hi - lo);
         let mut c = chart.build_cartesian_2d(0f64..x_max, (lo - pad)..(hi + pad)).map_err(err)?;
-        c.configure_mesh().x_desc("iteration").y_desc(y_label).draw().map_err(err)?;
+        c.configure_mesh().x_desc(x_label).y_desc(y_label).draw().map_err(err)?;
         draw_marks(&mut c, marks, (lo - pad, hi + pad), hi)?;
         for (name, s, color) in series {
             let data: Vec<(f64, f64)> = s.iter().copied().filter(|p| p.1.is_finite()).collect();
@@ -210,12 +208,14 @@ fn phase_diagram(path: &Path, title: &str, phases: &[f64; 6]) -> Result<(), Stri
     root.present().map_err(err)
 }
 
-/// Figs. 9/10: top view of the robot's paths in consecutive iterations, with the cones.
-fn paths(
+/// Figs. 9/10 (and the walk's paths): top view of the robot's paths in the iterations `its`,
+/// each with its cone. The legend stands beside the plot, not on it, and a cone is labelled
+/// only where something happened to it (reached, lost).
+pub(crate) fn paths(
     path: &Path,
     title: &str,
     traj: &BTreeMap<u64, Vec<(f64, f64)>>,
-    cones: &BTreeMap<u64, (f64, f64, String)>,
+    cones: &BTreeMap<u64, (f64, f64, ConeEvent)>,
     its: &[u64],
 ) -> Result<(), String> {
     let mut pts: Vec<(f64, f64)> = its.iter().filter_map(|k| traj.get(k)).flatten().copied().collect();
@@ -229,9 +229,10 @@ fn paths(
         });
     let span = (x1 - x0).max(y1 - y0).max(0.5) * 0.6 + 0.1;
     let (cx, cy) = ((x0 + x1) / 2.0, (y0 + y1) / 2.0);
-    let root = SVGBackend::new(path, (640, 640)).into_drawing_area();
+    let root = SVGBackend::new(path, (860, 640)).into_drawing_area();
     root.fill(&WHITE).map_err(err)?;
-    let mut c = ChartBuilder::on(&root)
+    let (plot, side) = root.split_horizontally(640);
+    let mut c = ChartBuilder::on(&plot)
         .caption(title, ("sans-serif", 18))
         .margin(12)
         .x_label_area_size(36)
@@ -243,18 +244,30 @@ fn paths(
     for (n, k) in its.iter().enumerate() {
         let color = palette[n % palette.len()];
         if let Some(t) = traj.get(k) {
-            c.draw_series(LineSeries::new(t.clone(), color.stroke_width(2)))
-                .map_err(err)?
-                .label(format!("iteration {k}"))
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color));
+            c.draw_series(LineSeries::new(t.clone(), color.stroke_width(2))).map_err(err)?;
         }
         if let Some((x, y, ev)) = cones.get(k) {
             c.draw_series(std::iter::once(TriangleMarker::new((*x, *y), 8, color.filled()))).map_err(err)?;
-            c.draw_series(std::iter::once(Text::new(format!("{k} {ev}"), (*x, *y), ("sans-serif", 11))))
-                .map_err(err)?;
+            if *ev != ConeEvent::None {
+                let label = Text::new(format!(" {k} {}", ev.name()), (*x, *y), ("sans-serif", 12));
+                c.draw_series(std::iter::once(label)).map_err(err)?;
+            }
         }
     }
-    c.configure_series_labels().border_style(BLACK).background_style(WHITE).draw().map_err(err)?;
+    side.draw(&Text::new("iteration (cone ▲)", (8, 44), ("sans-serif", 14))).map_err(err)?;
+    for (n, k) in its.iter().enumerate() {
+        let color = palette[n % palette.len()];
+        let y = 70 + 22 * n as i32;
+        side.draw(&PathElement::new(vec![(8, y), (36, y)], color.stroke_width(3))).map_err(err)?;
+        let ev = cones.get(k).map_or(String::new(), |c| {
+            if c.2 == ConeEvent::None {
+                String::new()
+            } else {
+                format!(", {}", c.2.name())
+            }
+        });
+        side.draw(&Text::new(format!("{k}{ev}"), (44, y - 7), ("sans-serif", 13))).map_err(err)?;
+    }
     root.present().map_err(err)
 }
 
@@ -262,34 +275,26 @@ fn at(v: &[f64], k: usize) -> Option<f64> {
     v.get(k.checked_sub(1)?).copied().filter(|x| x.is_finite())
 }
 
-/// Draws the figures and writes `report.md`; returns the headline numbers.
-pub fn report(dir: &Path) -> Result<Value, String> {
-    let it = Table::read(&dir.join("iterations.csv"))?;
-    if it.rows.is_empty() {
-        return Err(format!("{} has no iterations", dir.join("iterations.csv").display()));
+/// Draws the figures and writes `report.md`; returns the headline numbers (also in
+/// `report.json`).
+pub fn report(dir: &Path) -> Result<Headline, Error> {
+    let (task, rows) = read_iterations(&dir.join("iterations.csv"))?;
+    if rows.is_empty() {
+        return Err(Error::Usage(format!("{} has no iterations", dir.join("iterations.csv").display())));
     }
-    let summary: Value = std::fs::read_to_string(dir.join("summary.json"))
-        .ok()
-        .and_then(|t| serde_json::from_str(&t).ok())
-        .unwrap_or(json!({}));
+    let summary: Option<Summary> = read_json(&dir.join("summary.json")).ok();
     let figs = dir.join("figures");
-    std::fs::create_dir_all(&figs).map_err(|e| format!("cannot create {}: {e}", figs.display()))?;
-    let iters = it.num("iteration")?;
-    let eff = it.num("efficiency")?;
-    let mse = it.num("world_model_mse")?;
-    let walk = it.col("phase_L1").is_some();
+    std::fs::create_dir_all(&figs).map_err(|e| Error::Figure { path: figs.clone(), problem: e.to_string() })?;
+    let iters: Vec<f64> = rows.iter().map(|r| r.iteration as f64).collect();
+    let eff: Vec<f64> = rows.iter().map(|r| r.efficiency as f64).collect();
+    let mse: Vec<f64> = rows.iter().map(|r| r.world_model_mse as f64).collect();
+    let walk = task == Task::Walk;
     let xy = |v: &[f64]| iters.iter().copied().zip(v.iter().copied()).collect::<Vec<_>>();
-    let sliding: Vec<f64> = (0..eff.len())
-        .map(|i| {
-            let mut w: Vec<f64> = eff[i.saturating_sub(19)..=i].to_vec();
-            w.sort_by(f64::total_cmp);
-            w[w.len() / 2]
-        })
-        .collect();
+    let sliding = sliding_median(&eff, 20);
     let mut md = String::new();
     let mut figures = Vec::new();
-    let n = it.rows.len();
-    let settled = settled_at(&eff.iter().map(|&e| e as f32).collect::<Vec<_>>(), 0.9, 20);
+    let n = rows.len();
+    let settled = settled_at(&eff, 0.9, 20);
     // The run's own experiment: its mode and scheduled events.
     let cfg = mdb_node::files::load_config(&dir.join("config.toml")).ok();
     let mode = cfg.as_ref().map_or(Mode::Mdb, |c| c.mode);
@@ -301,14 +306,15 @@ pub fn report(dir: &Path) -> Result<Value, String> {
         .filter_map(|e| adaptation(&eff, e.at, &e.label(), None))
         .collect();
     let has_models = mse.iter().any(|m| m.is_finite());
-    let mut headline = json!({
-        "iterations": n,
-        "mode": mode.name(),
-        "efficiency_settled_at": settled,
-        "first_reached_0_9": first_reaching(&eff, 0.9),
-        "world_model_mse_at": { "50": at(&mse, 50), "100": at(&mse, 100), "180": at(&mse, 180), "300": at(&mse, 300) },
-        "adaptation": adaptations,
-    });
+    let mut headline = Headline {
+        iterations: n as u64,
+        mode: mode.name().into(),
+        efficiency_settled_at: settled,
+        first_reached_0_9: first_reaching(&eff, 0.9),
+        world_model_mse_at: [50, 100, 180, 300].iter().map(|&k| (k.to_string(), at(&mse, k))).collect(),
+        adaptation: adaptations.clone(),
+        ..Headline::default()
+    };
     let mut eff_series: Vec<Series> =
         vec![("per iteration", xy(&eff), RGBColor(150, 150, 220)), ("median of 20", xy(&sliding), RED)];
     if mode != Mode::Mdb {
@@ -326,96 +332,79 @@ pub fn report(dir: &Path) -> Result<Value, String> {
         figures.push("fig5_efficiency");
     }
     if has_models {
-        let (fig, title, unit) = if walk {
+        let (name, title, unit) = if walk {
             ("fig4_world_model_mse", "Fig. 4 — world-model MSE on the short-term memory", "MSE (m²)")
         } else {
             ("fig8_world_model_mse", "Fig. 8 — world-model MSE (distance and angle)", "MSE")
         };
         let series = [("world model", xy(&mse), BLUE)];
-        line_chart_marked(&figs.join(format!("{fig}.svg")), title, unit, &series, true, &marks)?;
-        figures.push(fig);
+        line_chart_marked(&figs.join(format!("{name}.svg")), title, unit, &series, true, &marks)?;
+        figures.push(name);
     }
     if walk {
-        let phase = |row: usize| -> [f64; 6] {
-            std::array::from_fn(|l| {
-                it.rows[row]
-                    .get(it.col(&format!("phase_{}", LEGS[l])).unwrap_or(0))
-                    .and_then(|v| v.parse().ok())
-                    .unwrap_or(0.0)
-            })
-        };
+        let phase =
+            |row: usize| -> [f64; 6] { std::array::from_fn(|l| rows[row].genes.get(l).map_or(0.0, |&g| g as f64)) };
         let early = 6.min(n);
-        phase_diagram(
-            &figs.join("fig6_phases_early.svg"),
-            &format!("Fig. 6 — phases at iteration {early}"),
-            &phase(early - 1),
-        )?;
+        let path = figs.join("fig6_phases_early.svg");
+        phase_diagram(&path, &format!("Fig. 6 — phases at iteration {early}"), &phase(early - 1))
+            .map_err(fig(&path))?;
         let final_phases = phase(n - 1);
-        phase_diagram(
-            &figs.join("fig7_phases_final.svg"),
-            &format!("Fig. 7 — phases at iteration {n}"),
-            &final_phases,
-        )?;
-        let class = classify(&final_phases.map(|p| p as f32), 0.5);
-        headline["final_gait_class"] = json!(class);
-        headline["final_phases"] = json!(final_phases);
+        let path = figs.join("fig7_phases_final.svg");
+        phase_diagram(&path, &format!("Fig. 7 — phases at iteration {n}"), &final_phases).map_err(fig(&path))?;
+        headline.final_gait_class = Some(classify(&final_phases.map(|p| p as f32), 0.5));
+        headline.final_phases = Some(final_phases);
         figures.extend(["fig6_phases_early", "fig7_phases_final"]);
     } else {
-        let tr = Table::read(&dir.join("trajectory.csv"))?;
-        let (ti, tx, ty) = (tr.num("iteration")?, tr.num("x")?, tr.num("y")?);
         let mut traj: BTreeMap<u64, Vec<(f64, f64)>> = BTreeMap::new();
-        for i in 0..ti.len() {
-            traj.entry(ti[i] as u64).or_default().push((tx[i], ty[i]));
+        for t in read_trajectory(&dir.join("trajectory.csv"))? {
+            traj.entry(t.iteration).or_default().push((t.x as f64, t.y as f64));
         }
-        let (cx, cy, ev) = (it.num("cone_x")?, it.num("cone_y")?, it.text("cone_event"));
-        let cones: BTreeMap<u64, (f64, f64, String)> =
-            (0..n).map(|i| (iters[i] as u64, (cx[i], cy[i], ev[i].clone()))).collect();
+        let cones: BTreeMap<u64, (f64, f64, ConeEvent)> =
+            rows.iter().map(|r| (r.iteration, (r.cone_x as f64, r.cone_y as f64, r.cone_event))).collect();
         let early: Vec<u64> = (53..=64).filter(|k| (*k as usize) <= n).collect();
         let early = if early.is_empty() { (1..=5.min(n as u64)).collect() } else { early };
         let late: Vec<u64> = ((n as u64).saturating_sub(11).max(1)..=n as u64).collect();
-        paths(
-            &figs.join("fig9_paths_early.svg"),
-            &format!("Fig. 9 — paths, iterations {}-{}", early[0], early[early.len() - 1]),
-            &traj,
-            &cones,
-            &early,
-        )?;
-        paths(
-            &figs.join("fig10_paths_late.svg"),
-            &format!("Fig. 10 — paths, iterations {}-{}", late[0], late[late.len() - 1]),
-            &traj,
-            &cones,
-            &late,
-        )?;
-        let mut per100 = Vec::new();
-        for start in (0..n).step_by(100) {
-            let w = &ev[start..(start + 100).min(n)];
-            let (r, l) = (w.iter().filter(|e| *e == "reached").count(), w.iter().filter(|e| *e == "lost").count());
-            per100.push(json!({ "from": start + 1, "to": (start + 100).min(n), "reached": r, "lost": l }));
+        for (name, title, its) in [("fig9_paths_early", "Fig. 9", &early), ("fig10_paths_late", "Fig. 10", &late)] {
+            let path = figs.join(format!("{name}.svg"));
+            let title = format!("{title} — paths, iterations {}-{}", its[0], its[its.len() - 1]);
+            paths(&path, &title, &traj, &cones, its).map_err(fig(&path))?;
         }
+        let ev: Vec<ConeEvent> = rows.iter().map(|r| r.cone_event).collect();
+        let count = |w: &[ConeEvent], e: ConeEvent| w.iter().filter(|x| **x == e).count() as u64;
+        let per100 = (0..n)
+            .step_by(100)
+            .map(|start| {
+                let w = &ev[start..(start + 100).min(n)];
+                ConeWindow {
+                    from: start as u64 + 1,
+                    to: (start + 100).min(n) as u64,
+                    reached: count(w, ConeEvent::Reached),
+                    lost: count(w, ConeEvent::Lost),
+                }
+            })
+            .collect();
         let after = if n > 400 { &ev[400..] } else { &ev[n / 2..] };
-        let (r, l) = (after.iter().filter(|e| *e == "reached").count(), after.iter().filter(|e| *e == "lost").count());
-        headline["cones_per_100_iterations"] = json!(per100);
-        headline["late_cones_reached_share"] = json!(if r + l > 0 { Some(r as f64 / (r + l) as f64) } else { None });
+        let (r, l) = (count(after, ConeEvent::Reached), count(after, ConeEvent::Lost));
+        headline.cones_per_100_iterations = Some(per100);
+        headline.late_cones_reached_share = (r + l > 0).then(|| r as f64 / (r + l) as f64);
         figures.extend(["fig9_paths_early", "fig10_paths_late"]);
     }
+    let cores = crate::children::available_cpus();
     // CPU share per process over the run.
-    if let Ok(p) = Table::read(&dir.join("processes.csv")) {
-        let (t, cpu, roles) = (p.num("time_s")?, p.num("cpu_percent")?, p.text("role"));
+    if let Ok(p) = read_processes(&dir.join("processes.csv")) {
         let mut by: BTreeMap<String, Vec<(f64, f64)>> = BTreeMap::new();
-        for i in 0..t.len() {
-            by.entry(roles[i].clone()).or_default().push((t[i], cpu[i] / 2.0));
+        for r in &p {
+            by.entry(r.role.clone()).or_default().push((r.time_s, r.cpu_percent / cores as f64));
         }
         let colors = [BLUE, RED, GREEN, MAGENTA];
         let series: Vec<Series> =
             by.iter().enumerate().map(|(i, (r, v))| (r.as_str(), v.clone(), colors[i % 4])).collect();
         if !series.is_empty()
-            && line_chart(
+            && line_chart_seconds(
                 &figs.join("cpu_share.svg"),
-                "CPU share of the 2 cores per process (x: seconds)",
-                "% of 2 cores",
+                &format!("CPU share of the {cores} cores per process"),
+                &format!("% of {cores} cores"),
                 &series,
-                false,
             )
             .is_ok()
         {
@@ -423,15 +412,14 @@ pub fn report(dir: &Path) -> Result<Value, String> {
         }
     }
     let _ = writeln!(md, "# Run report: {}\n", dir.display());
+    let (seed, wall, transport) = summary.as_ref().map_or(("?".into(), "?".into(), "?".into()), |s| {
+        (s.seed.to_string(), s.wall_seconds.to_string(), s.transport.clone())
+    });
     let _ = writeln!(
         md,
-        "task **{}**, mode **{}**, seed {}, {} iterations, {} s wall, transport {}\n",
-        summary["task"].as_str().unwrap_or(if walk { "walk" } else { "turn" }),
+        "task **{}**, mode **{}**, seed {seed}, {n} iterations, {wall} s wall, transport {transport}\n",
+        task.name(),
         mode.name(),
-        summary["seed"],
-        n,
-        summary["wall_seconds"],
-        summary["transport"]
     );
     let _ = writeln!(md, "| headline | value |\n|---|---|");
     let _ = writeln!(
@@ -442,7 +430,7 @@ pub fn report(dir: &Path) -> Result<Value, String> {
     let _ = writeln!(
         md,
         "| first iteration whose episode reaches efficiency 0.9 | {} |",
-        first_reaching(&eff, 0.9).map_or("never".into(), |s| s.to_string())
+        headline.first_reached_0_9.map_or("never".into(), |s| s.to_string())
     );
     for a in &adaptations {
         let _ = writeln!(
@@ -456,33 +444,31 @@ pub fn report(dir: &Path) -> Result<Value, String> {
             a.recovered_after.map_or("never".into(), |r| format!("{r} iterations"))
         );
     }
-    for k in ["50", "100", "180", "300"] {
-        if let Some(v) = headline["world_model_mse_at"][k].as_f64() {
+    for (k, v) in &headline.world_model_mse_at {
+        if let Some(v) = v {
             let _ = writeln!(md, "| world-model MSE at iteration {k} | {v:.3e} |");
         }
     }
-    if let Some(c) = headline["final_gait_class"].as_str() {
+    if let Some(c) = &headline.final_gait_class {
         let _ = writeln!(md, "| final gait class | {c} |");
     }
-    if let Some(arr) = headline["cones_per_100_iterations"].as_array() {
-        for w in arr {
+    for w in headline.cones_per_100_iterations.iter().flatten() {
+        let _ = writeln!(md, "| cones reached / lost, iterations {}-{} | {} / {} |", w.from, w.to, w.reached, w.lost);
+    }
+    if let Some(s) = headline.late_cones_reached_share {
+        let _ = writeln!(md, "| share of cones reached (not lost) late in the life | {:.0} % |", s * 100.0);
+    }
+    if let Some(s) = summary.as_ref().filter(|s| !s.processes.is_empty()) {
+        let wall = s.wall_seconds.max(1e-9);
+        let _ = writeln!(md, "\n| process | CPU seconds | share of the {cores} cores | peak MB |\n|---|---|---|---|");
+        for (role, v) in &s.processes {
+            let peak = v.peak_rss_mb.map_or("-".to_string(), |m| format!("{m:.1}"));
             let _ = writeln!(
                 md,
-                "| cones reached / lost, iterations {}-{} | {} / {} |",
-                w["from"], w["to"], w["reached"], w["lost"]
+                "| {role} | {:.2} | {:.1} % | {peak} |",
+                v.cpu_seconds,
+                100.0 * v.cpu_seconds / (cores as f64 * wall)
             );
-        }
-        if let Some(s) = headline["late_cones_reached_share"].as_f64() {
-            let _ = writeln!(md, "| share of cones reached (not lost) late in the life | {:.0} % |", s * 100.0);
-        }
-    }
-    if let Some(p) = summary["processes"].as_object().filter(|p| !p.is_empty()) {
-        let wall = summary["wall_seconds"].as_f64().unwrap_or(0.0).max(1e-9);
-        let _ = writeln!(md, "\n| process | CPU seconds | share of the 2 cores | peak MB |\n|---|---|---|---|");
-        for (role, v) in p {
-            let cpu = v["cpu_seconds"].as_f64().unwrap_or(f64::NAN);
-            let peak = v["peak_rss_mb"].as_f64().map_or("-".to_string(), |m| format!("{m:.1}"));
-            let _ = writeln!(md, "| {role} | {cpu:.2} | {:.1} % | {peak} |", 100.0 * cpu / (2.0 * wall));
         }
     }
     let _ = writeln!(md);
@@ -490,9 +476,8 @@ pub fn report(dir: &Path) -> Result<Value, String> {
         png_beside(&figs.join(format!("{f}.svg")))?;
         let _ = writeln!(md, "![{f}](figures/{f}.svg)\n([PNG](figures/{f}.png))\n");
     }
-    std::fs::write(dir.join("report.md"), md)
-        .map_err(|e| format!("cannot write {}: {e}", dir.join("report.md").display()))?;
-    std::fs::write(dir.join("report.json"), serde_json::to_string_pretty(&headline).unwrap_or_default())
-        .map_err(|e| format!("cannot write {}: {e}", dir.join("report.json").display()))?;
+    let p = dir.join("report.md");
+    std::fs::write(&p, md).map_err(|source| crate::files::RunFileError::Io { path: p, action: "write", source })?;
+    crate::files::write_json(&dir.join("report.json"), &headline)?;
     Ok(headline)
 }

@@ -2,15 +2,19 @@
 //! as median with interquartile band, the iteration each seed settled at, the final gait
 //! class per seed, and `sweep.md` beside the paper's numbers.
 
-use crate::adapt::{adaptation, best_so_far, first_reaching, Adaptation};
-use crate::record::settled_at;
-use crate::report::{event_marks, line_chart_marked, png_beside, Table};
+use crate::adapt::{adaptation, best_so_far, first_reaching, settled_at, Adaptation};
+use crate::error::Error;
+use crate::files::{read_iterations, read_json, Summary};
+use crate::report::{event_marks, line_chart_marked, png_beside};
+use crate::UpOptions;
 use mdb_experiment::config::{Config, Mode};
+use mdb_experiment::stats::{median, quantile, sliding_median};
+use mdb_wire::Task;
 use plotters::style::RGBColor;
-use serde_json::{json, Value};
+use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
-use std::path::PathBuf;
-use std::process::{Command, Stdio};
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
 
 #[derive(Debug, Clone)]
 pub struct SweepOptions {
@@ -18,7 +22,7 @@ pub struct SweepOptions {
     /// Modes to compare (`dir/MODE/seed-S` each, and `modes.md`); empty: the experiment's
     /// own mode, in `dir/seed-S`.
     pub modes: Vec<Mode>,
-    pub task: Option<String>,
+    pub task: Option<Task>,
     pub config: Option<PathBuf>,
     pub iterations: Option<u64>,
     pub jobs: usize,
@@ -27,8 +31,8 @@ pub struct SweepOptions {
 }
 
 /// Parses `1..10` (inclusive), `3` or `1,4,9`.
-pub fn parse_seeds(s: &str) -> Result<Vec<u64>, String> {
-    let bad = || format!("--seeds {s}: expected A..B, N or a comma list");
+pub fn parse_seeds(s: &str) -> Result<Vec<u64>, Error> {
+    let bad = || Error::Usage(format!("--seeds {s}: expected A..B, N or a comma list"));
     if let Some((a, b)) = s.split_once("..") {
         let (a, b): (u64, u64) = (a.trim().parse().map_err(|_| bad())?, b.trim().parse().map_err(|_| bad())?);
         if b < a || b - a > 10_000 {
@@ -39,25 +43,81 @@ pub fn parse_seeds(s: &str) -> Result<Vec<u64>, String> {
     s.split(',').map(|x| x.trim().parse().map_err(|_| bad())).collect()
 }
 
-fn quantile(v: &mut [f64], q: f64) -> f64 {
-    v.sort_by(f64::total_cmp);
-    if v.is_empty() {
-        return f64::NAN;
-    }
-    v[((v.len() - 1) as f64 * q).round() as usize]
-}
-
 /// Parses `mdb,model-free,random`.
-pub fn parse_modes(s: &str) -> Result<Vec<Mode>, String> {
-    s.split(',').map(|m| m.trim().parse().map_err(|e| format!("--modes: {e}"))).collect()
+pub fn parse_modes(s: &str) -> Result<Vec<Mode>, Error> {
+    s.split(',')
+        .map(|m| m.trim().parse().map_err(|e: mdb_wire::UnknownName| Error::Usage(format!("--modes: {e}"))))
+        .collect()
 }
 
-pub fn sweep(o: &SweepOptions) -> Result<String, String> {
+/// What the sweep keeps of each life (`sweep.json`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SeedResult {
+    pub seed: u64,
+    pub settled_at: Option<u64>,
+    pub final_efficiency: f64,
+    pub final_gait_class: Option<String>,
+    pub late_cones_reached_share: Option<f64>,
+    pub mse_180: Option<f64>,
+    pub wall_seconds: f64,
+}
+
+/// `sweep.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SweepRecord {
+    pub task: Task,
+    pub seeds: Vec<SeedResult>,
+    pub adaptation: Vec<(u64, Adaptation)>,
+}
+
+/// Whether `dir` holds a life that ran to its planned end (kept when a sweep is run again).
+fn finished(dir: &Path) -> bool {
+    let summary: Option<Summary> = read_json(&dir.join("summary.json")).ok();
+    let planned = mdb_node::files::load_config(&dir.join("config.toml")).ok().map(|c| c.iterations);
+    summary.is_some_and(|s| !s.interrupted && Some(s.iterations) == planned)
+}
+
+/// Runs `lives` (mode, seed, directory), `jobs` at a time, each `up` on a thread of this
+/// process; returns the (mode, seed) of those that failed.
+fn run_lives(o: &SweepOptions, lives: &[(Option<Mode>, u64, PathBuf)]) -> Vec<(Option<Mode>, u64)> {
+    let queue = Mutex::new(lives.iter().filter(|l| !finished(&l.2)));
+    let failures = Mutex::new(Vec::new());
+    std::thread::scope(|scope| {
+        for _ in 0..o.jobs.clamp(1, 64) {
+            scope.spawn(|| loop {
+                let next = queue.lock().ok().and_then(|mut q| q.next());
+                let Some((mode, seed, dir)) = next else { break };
+                let up = UpOptions {
+                    task: o.task,
+                    mode: *mode,
+                    iterations: o.iterations,
+                    seed: Some(*seed),
+                    config: o.config.clone(),
+                    run_dir: Some(dir.clone()),
+                    in_process: o.in_process,
+                    quiet: true,
+                    ..UpOptions::default()
+                };
+                if crate::up(&up).is_err() {
+                    if let Ok(mut f) = failures.lock() {
+                        f.push((*mode, *seed));
+                    }
+                }
+            });
+        }
+    });
+    failures.into_inner().unwrap_or_default()
+}
+
+pub fn sweep(o: &SweepOptions) -> Result<String, Error> {
     if o.seeds.is_empty() {
-        return Err("--seeds: no seeds".into());
+        return Err(Error::Usage("--seeds: no seeds".into()));
     }
-    std::fs::create_dir_all(&o.dir).map_err(|e| format!("cannot create {}: {e}", o.dir.display()))?;
-    let me = std::env::current_exe().map_err(|e| format!("cannot locate the orchestrator: {e}"))?;
+    std::fs::create_dir_all(&o.dir).map_err(|source| crate::files::RunFileError::Io {
+        path: o.dir.clone(),
+        action: "create",
+        source,
+    })?;
     let modes: Vec<Option<Mode>> =
         if o.modes.is_empty() { vec![None] } else { o.modes.iter().copied().map(Some).collect() };
     let mode_dir = |m: Option<Mode>| m.map_or(o.dir.clone(), |m| o.dir.join(m.name()));
@@ -66,47 +126,7 @@ pub fn sweep(o: &SweepOptions) -> Result<String, String> {
         .flat_map(|&m| o.seeds.iter().map(move |&s| (m, s)))
         .map(|(m, s)| (m, s, mode_dir(m).join(format!("seed-{s}"))))
         .collect();
-    let jobs = o.jobs.clamp(1, 16);
-    let mut failures = Vec::new();
-    // A life already finished in the directory (an interrupted sweep run again) is kept.
-    let finished = |dir: &PathBuf| {
-        let summary =
-            std::fs::read_to_string(dir.join("summary.json")).ok().and_then(|t| serde_json::from_str::<Value>(&t).ok());
-        let planned = mdb_node::files::load_config(&dir.join("config.toml")).ok().map(|c| c.iterations);
-        summary.is_some_and(|s| s["interrupted"] == false && s["iterations"].as_u64() == planned)
-    };
-    let todo: Vec<_> = lives.iter().filter(|l| !finished(&l.2)).collect();
-    for chunk in todo.chunks(jobs) {
-        let children: Vec<_> = chunk
-            .iter()
-            .map(|(mode, seed, dir)| {
-                let mut cmd = Command::new(&me);
-                cmd.args(["up", "--seed", &seed.to_string(), "--run-dir"]).arg(dir);
-                if let Some(m) = mode {
-                    cmd.args(["--mode", m.name()]);
-                }
-                if let Some(t) = &o.task {
-                    cmd.args(["--task", t]);
-                }
-                if let Some(c) = &o.config {
-                    cmd.arg("--config").arg(c);
-                }
-                if let Some(n) = o.iterations {
-                    cmd.args(["--iterations", &n.to_string()]);
-                }
-                if o.in_process {
-                    cmd.arg("--in-process");
-                }
-                ((*mode, *seed), cmd.stdout(Stdio::null()).stderr(Stdio::null()).spawn())
-            })
-            .collect();
-        for (id, child) in children {
-            match child.map(|mut c| c.wait()) {
-                Ok(Ok(st)) if st.success() => {}
-                _ => failures.push(id),
-            }
-        }
-    }
+    let failures = run_lives(o, &lives);
     let mut out = String::new();
     let mut per_mode = Vec::new();
     for &m in &modes {
@@ -128,7 +148,7 @@ pub fn sweep(o: &SweepOptions) -> Result<String, String> {
 /// The modes against real iterations: `modes.md`, `modes_efficiency.svg`, `modes_applied.svg`.
 /// `per_mode`: each mode's efficiency per iteration, one curve per seed.
 /// `cfg`: the experiment of the lives (their scheduled events are marked and measured).
-fn compare_modes(o: &SweepOptions, per_mode: &[(Mode, Vec<Vec<f64>>)], cfg: Option<&Config>) -> Result<String, String> {
+fn compare_modes(o: &SweepOptions, per_mode: &[(Mode, Vec<Vec<f64>>)], cfg: Option<&Config>) -> Result<String, Error> {
     let palette = [RGBColor(200, 30, 30), RGBColor(30, 60, 200), RGBColor(120, 120, 120), RGBColor(30, 150, 60)];
     let mut series = Vec::new();
     let mut applied = Vec::new();
@@ -139,26 +159,25 @@ fn compare_modes(o: &SweepOptions, per_mode: &[(Mode, Vec<Vec<f64>>)], cfg: Opti
     let mut medians = Vec::new();
     for (i, (mode, effs)) in per_mode.iter().enumerate() {
         let firsts: Vec<Option<u64>> = effs.iter().map(|e| first_reaching(e, 0.9)).collect();
-        let settled: Vec<Option<u64>> =
-            effs.iter().map(|e| settled_at(&e.iter().map(|&x| x as f32).collect::<Vec<_>>(), 0.9, 20)).collect();
+        let settled: Vec<Option<u64>> = effs.iter().map(|e| settled_at(e, 0.9, 20)).collect();
         let bests: Vec<Vec<f64>> = effs.iter().map(|e| best_so_far(e)).collect();
         let n = bests.iter().map(Vec::len).max().unwrap_or(0);
         series.push((mode.name(), across_seeds(&bests, 0.5), palette[i % palette.len()]));
         // What the robot did: the sliding median of 20 of its episodes, median over seeds.
         applied.push((mode.name(), across_seeds(&sliding_medians(effs), 0.5), palette[i % palette.len()]));
-        let mut life_medians: Vec<f64> = effs.iter().map(|e| quantile(&mut e.clone(), 0.5)).collect();
+        let life_medians: Vec<f64> = effs.iter().map(|e| median(e)).collect();
         // Seeds that never got there count as beyond the life (the median is then a bound).
         let beyond =
             |v: &[Option<u64>]| -> Vec<f64> { v.iter().map(|x| x.map_or(f64::INFINITY, |x| x as f64)).collect() };
         let med = |v: &[Option<u64>]| {
-            let m = quantile(&mut beyond(v), 0.5);
+            let m = median(&beyond(v));
             if m.is_finite() {
                 format!("{m:.0}")
             } else {
                 format!("> {n}")
             }
         };
-        let mut best_final: Vec<f64> = bests.iter().filter_map(|b| b.last().copied()).collect();
+        let best_final: Vec<f64> = bests.iter().filter_map(|b| b.last().copied()).collect();
         let _ = writeln!(
             md,
             "| {} | {} | {} of {} | {} | {} | {:.3} | {:.3} |",
@@ -168,10 +187,10 @@ fn compare_modes(o: &SweepOptions, per_mode: &[(Mode, Vec<Vec<f64>>)], cfg: Opti
             firsts.len(),
             firsts.iter().map(|f| f.map_or("-".into(), |x| x.to_string())).collect::<Vec<_>>().join(" "),
             med(&settled),
-            quantile(&mut best_final, 0.5),
-            quantile(&mut life_medians, 0.5)
+            median(&best_final),
+            median(&life_medians)
         );
-        medians.push((mode.name(), quantile(&mut beyond(&firsts), 0.5)));
+        medians.push((mode.name(), median(&beyond(&firsts))));
     }
     if let (Some(mdb), Some(mf)) = (medians.iter().find(|m| m.0 == "mdb"), medians.iter().find(|m| m.0 == "model-free"))
     {
@@ -214,11 +233,16 @@ fn compare_modes(o: &SweepOptions, per_mode: &[(Mode, Vec<Vec<f64>>)], cfg: Opti
         &marks,
     )?;
     let _ = writeln!(md, "\n![modes](modes_efficiency.svg)\n\n![applied](modes_applied.svg)");
-    std::fs::write(o.dir.join("modes.md"), &md).map_err(|e| format!("cannot write modes.md: {e}"))?;
+    write_text(&o.dir.join("modes.md"), &md)?;
     for f in ["modes_efficiency", "modes_applied"] {
         png_beside(&o.dir.join(format!("{f}.svg")))?;
     }
     Ok(md)
+}
+
+fn write_text(path: &Path, text: &str) -> Result<(), Error> {
+    std::fs::write(path, text)
+        .map_err(|source| crate::files::RunFileError::Io { path: path.to_path_buf(), action: "write", source }.into())
 }
 
 /// Quantile `q` over seeds, iteration by iteration (a seed shorter than the others drops out).
@@ -226,43 +250,43 @@ fn across_seeds(curves: &[Vec<f64>], q: f64) -> Vec<(f64, f64)> {
     let n = curves.iter().map(Vec::len).max().unwrap_or(0);
     (0..n)
         .map(|k| {
-            let mut v: Vec<f64> = curves.iter().filter_map(|c| c.get(k).copied()).filter(|x| x.is_finite()).collect();
-            ((k + 1) as f64, quantile(&mut v, q))
+            let v: Vec<f64> = curves.iter().filter_map(|c| c.get(k).copied()).filter(|x| x.is_finite()).collect();
+            ((k + 1) as f64, quantile(&v, q))
         })
         .collect()
 }
 
 /// Each curve as the median of its last 20 values.
 fn sliding_medians(curves: &[Vec<f64>]) -> Vec<Vec<f64>> {
-    curves
-        .iter()
-        .map(|c| (0..c.len()).map(|k| quantile(&mut c[k.saturating_sub(19)..=k].to_vec(), 0.5)).collect())
-        .collect()
+    curves.iter().map(|c| sliding_median(c, 20)).collect()
 }
 
 /// The damaged robot's best efficiency at each scheduled event, from the landscape (200
 /// random and the 37 structured gaits), cached in `dir/landscape.json` for the sweep's modes.
-fn damaged_optima(dir: &std::path::Path, cfg: &Config) -> Vec<Option<f64>> {
+fn damaged_optima(dir: &Path, cfg: &Config) -> Vec<Option<f64>> {
+    /// `landscape.json`: the changed robot's best per event, for the events it was made for.
+    #[derive(Serialize, Deserialize)]
+    struct Optima {
+        events: Vec<String>,
+        optima: Vec<Option<f64>>,
+    }
     let cache = dir.join("landscape.json");
     let key: Vec<String> = cfg.events.iter().map(|e| format!("{} at {}", e.label(), e.at)).collect();
-    let cached = std::fs::read_to_string(&cache).ok().and_then(|t| serde_json::from_str::<Value>(&t).ok());
-    if let Some(c) = cached.filter(|c| c["events"] == json!(key)) {
-        if let Ok(v) = serde_json::from_value::<Vec<Option<f64>>>(c["optima"].clone()) {
-            return v;
-        }
+    if let Some(c) = read_json::<Optima>(&cache).ok().filter(|c| c.events == key) {
+        return c.optima;
     }
     let v: Vec<Option<f64>> = cfg
         .events
         .iter()
         .map(|e| {
-            (cfg.task == mdb_wire::Task::Walk && e.kind.changes_world()).then(|| {
+            (cfg.task == Task::Walk && e.kind.changes_world()).then(|| {
                 let sets = mdb_environment::landscape::phase_sets(200, 1);
                 let all = mdb_environment::landscape::evaluate(cfg, e.at, &sets, 2);
                 all.iter().map(|s| s.efficiency as f64).fold(f64::NEG_INFINITY, f64::max)
             })
         })
         .collect();
-    let _ = std::fs::write(&cache, json!({ "events": key, "optima": v }).to_string());
+    let _ = crate::files::write_json(&cache, &Optima { events: key, optima: v.clone() });
     v
 }
 
@@ -272,7 +296,7 @@ const RECOVERY_LIMIT: u64 = 20;
 /// The adaptation of each seed's curve to each scheduled change of the world, against the
 /// changed robot's best from the landscape.
 fn adaptations<'a>(
-    dir: &std::path::Path,
+    dir: &Path,
     cfg: &'a Config,
     seeds: &[u64],
     curves: &[Vec<f64>],
@@ -292,8 +316,8 @@ fn adaptations<'a>(
 /// "recovered within 20 iterations in 5 of 10 seeds; median 24 iterations"
 fn recovery(v: &[(u64, Adaptation)]) -> String {
     let ok = v.iter().filter(|(_, a)| a.recovered_after.is_some_and(|x| x <= RECOVERY_LIMIT)).count();
-    let mut after: Vec<f64> = v.iter().map(|(_, a)| a.recovered_after.map_or(f64::INFINITY, |x| x as f64)).collect();
-    let med = quantile(&mut after, 0.5);
+    let after: Vec<f64> = v.iter().map(|(_, a)| a.recovered_after.map_or(f64::INFINITY, |x| x as f64)).collect();
+    let med = median(&after);
     format!(
         "recovered within {RECOVERY_LIMIT} iterations in {ok} of {} seeds; median {}",
         v.len(),
@@ -303,33 +327,30 @@ fn recovery(v: &[(u64, Adaptation)]) -> String {
 
 fn aggregate(
     o: &SweepOptions,
-    out_dir: &std::path::Path,
+    out_dir: &Path,
     dirs: &[PathBuf],
     failures: &[u64],
-) -> Result<(String, Vec<Vec<f64>>), String> {
+) -> Result<(String, Vec<Vec<f64>>), Error> {
     let mut per_seed = Vec::new();
     let mut curves: Vec<Vec<f64>> = Vec::new();
     let mut mses: Vec<Vec<f64>> = Vec::new();
-    let mut task = String::new();
+    let mut task = o.task.unwrap_or(Task::Walk);
     for (seed, dir) in o.seeds.iter().zip(dirs) {
-        let Ok(t) = Table::read(&dir.join("iterations.csv")) else { continue };
+        let Ok((t, rows)) = read_iterations(&dir.join("iterations.csv")) else { continue };
+        task = t;
         let head = crate::report::report(dir)?;
-        let s: Value = std::fs::read_to_string(dir.join("summary.json"))
-            .ok()
-            .and_then(|x| serde_json::from_str(&x).ok())
-            .unwrap_or(json!({}));
-        task = s["task"].as_str().unwrap_or("").to_string();
-        curves.push(t.num("efficiency")?);
-        mses.push(t.num("world_model_mse")?);
-        per_seed.push(json!({
-            "seed": seed,
-            "settled_at": head["efficiency_settled_at"],
-            "final_efficiency": s["final_efficiency"],
-            "final_gait_class": head["final_gait_class"],
-            "late_cones_reached_share": head["late_cones_reached_share"],
-            "mse_180": head["world_model_mse_at"]["180"],
-            "wall_seconds": s["wall_seconds"],
-        }));
+        let s: Option<Summary> = read_json(&dir.join("summary.json")).ok();
+        curves.push(rows.iter().map(|r| r.efficiency as f64).collect());
+        mses.push(rows.iter().map(|r| r.world_model_mse as f64).collect());
+        per_seed.push(SeedResult {
+            seed: *seed,
+            settled_at: head.efficiency_settled_at,
+            final_efficiency: s.as_ref().map_or(f64::NAN, |s| s.final_efficiency),
+            final_gait_class: head.final_gait_class.clone(),
+            late_cones_reached_share: head.late_cones_reached_share,
+            mse_180: head.world_model_mse_at.get("180").copied().flatten(),
+            wall_seconds: s.as_ref().map_or(f64::NAN, |s| s.wall_seconds),
+        });
     }
     let sm = sliding_medians(&curves);
     let (blue, grey) = (RGBColor(30, 60, 200), RGBColor(150, 150, 200));
@@ -363,28 +384,26 @@ fn aggregate(
             &marks,
         )?;
     }
-    let settled: Vec<f64> = per_seed.iter().filter_map(|s| s["settled_at"].as_f64()).collect();
-    let tripods = per_seed.iter().filter(|s| s["final_gait_class"] == "tripod").count();
-    let mut md = format!("# Sweep: task {task}, seeds {:?}\n\n", o.seeds);
+    let settled: Vec<f64> = per_seed.iter().filter_map(|s| s.settled_at.map(|x| x as f64)).collect();
+    let tripods = per_seed.iter().filter(|s| s.final_gait_class.as_deref() == Some("tripod")).count();
+    let mut md = format!("# Sweep: task {}, seeds {:?}\n\n", task.name(), o.seeds);
     let _ = writeln!(md, "| seed | settled at (eff. ≥ 0.9) | final efficiency | final gait | late cones reached | MSE at 180 | wall s |\n|---|---|---|---|---|---|---|");
     for s in &per_seed {
-        let f = |v: &Value, p: usize| v.as_f64().map_or("-".into(), |x| format!("{x:.p$}"));
         let _ = writeln!(
             md,
-            "| {} | {} | {} | {} | {} | {} | {} |",
-            s["seed"],
-            s["settled_at"].as_u64().map_or("never".into(), |v| v.to_string()),
-            f(&s["final_efficiency"], 3),
-            s["final_gait_class"].as_str().unwrap_or("-"),
-            s["late_cones_reached_share"].as_f64().map_or("-".into(), |v| format!("{:.0} %", v * 100.0)),
-            s["mse_180"].as_f64().map_or("-".into(), |v| format!("{v:.1e}")),
-            f(&s["wall_seconds"], 1),
+            "| {} | {} | {:.3} | {} | {} | {} | {:.1} |",
+            s.seed,
+            s.settled_at.map_or("never".into(), |v| v.to_string()),
+            s.final_efficiency,
+            s.final_gait_class.as_deref().unwrap_or("-"),
+            s.late_cones_reached_share.map_or("-".into(), |v| format!("{:.0} %", v * 100.0)),
+            s.mse_180.map_or("-".into(), |v| format!("{v:.1e}")),
+            s.wall_seconds,
         );
     }
-    let mut st = settled.clone();
-    let med_settled = if st.is_empty() { "never".into() } else { format!("{:.0}", quantile(&mut st, 0.5)) };
+    let med_settled = if settled.is_empty() { "never".into() } else { format!("{:.0}", median(&settled)) };
     let _ = writeln!(md, "\n| | ours | paper |\n|---|---|---|");
-    if task == "walk" {
+    if task == Task::Walk {
         let _ = writeln!(
             md,
             "| seeds whose final gait is a tripod | {tripods} of {} | the tripod, at iteration 300 (one robot) |",
@@ -396,22 +415,17 @@ fn aggregate(
             settled.len(),
             per_seed.len()
         );
+        let m: Vec<f64> = per_seed.iter().filter_map(|s| s.mse_180).collect();
+        let q = median(&m);
+        let mse = if q.is_finite() { format!("{q:.1e}") } else { "- (no world model)".into() };
         let _ =
-            writeln!(md, "| world-model error small | median MSE at 180: {} | \"very small about iteration 180\" |", {
-                let mut m: Vec<f64> = per_seed.iter().filter_map(|s| s["mse_180"].as_f64()).collect();
-                let q = quantile(&mut m, 0.5);
-                if q.is_finite() {
-                    format!("{q:.1e}")
-                } else {
-                    "- (no world model)".into()
-                }
-            });
+            writeln!(md, "| world-model error small | median MSE at 180: {mse} | \"very small about iteration 180\" |");
     } else {
-        let mut sh: Vec<f64> = per_seed.iter().filter_map(|s| s["late_cones_reached_share"].as_f64()).collect();
+        let sh: Vec<f64> = per_seed.iter().filter_map(|s| s.late_cones_reached_share).collect();
         let _ = writeln!(
             md,
             "| share of cones reached (not lost) after iteration 400, median | {:.0} % | consistent by ~420 |",
-            100.0 * quantile(&mut sh, 0.5)
+            100.0 * median(&sh)
         );
     }
     let mut recoveries = Vec::new();
@@ -433,7 +447,7 @@ fn aggregate(
                 a.target,
                 a.recovered_after.map_or("never".into(), |r| r.to_string())
             );
-            recoveries.push(json!({ "seed": seed, "adaptation": a }));
+            recoveries.push((*seed, a.clone()));
         }
         for (e, v) in &per_event {
             let _ = writeln!(md, "\n**{} at {}: {}.**", e.label(), e.at, recovery(v));
@@ -446,17 +460,15 @@ fn aggregate(
     if has_models {
         let _ = writeln!(md, "\n![world-model MSE](world_model_mse.svg)");
     }
-    std::fs::write(out_dir.join("sweep.md"), &md).map_err(|e| format!("cannot write sweep.md: {e}"))?;
+    write_text(&out_dir.join("sweep.md"), &md)?;
     png_beside(&out_dir.join("efficiency.svg"))?;
     if has_models {
         png_beside(&out_dir.join("world_model_mse.svg"))?;
     }
-    std::fs::write(
-        out_dir.join("sweep.json"),
-        serde_json::to_string_pretty(&json!({ "task": task, "seeds": per_seed, "adaptation": recoveries }))
-            .unwrap_or_default(),
-    )
-    .map_err(|e| format!("cannot write sweep.json: {e}"))?;
+    crate::files::write_json(
+        &out_dir.join("sweep.json"),
+        &SweepRecord { task, seeds: per_seed, adaptation: recoveries },
+    )?;
     Ok((md + &format!("\nsweep in {}", out_dir.display()), curves))
 }
 

@@ -15,19 +15,19 @@ fn life(task: Task, iterations: u64, name: &str) -> PathBuf {
         in_process: true,
         ..Default::default()
     };
-    let summary = up(&o).expect("the life runs");
-    assert_eq!(summary["iterations"], iterations);
-    assert!(summary["report"].is_string(), "up draws the report: {summary}");
+    let life = up(&o).expect("the life runs");
+    assert_eq!(life.summary.iterations, iterations);
+    assert_eq!(life.report.as_ref().ok(), Some(&dir.join("report.md")), "up draws the report");
     dir
 }
 
-fn assert_figure(dir: &std::path::Path, name: &str) {
+/// The figure `name` holds at least `min` drawn `element`s (`polyline` for a curve or a path,
+/// `rect` for a gait diagram's stance bars beside its one background rectangle).
+fn assert_figure(dir: &std::path::Path, name: &str, element: &str, min: usize) {
     let p = dir.join("figures").join(format!("{name}.svg"));
     let svg = std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
-    assert!(
-        svg.len() > 2000 && svg.contains("<svg") && svg.contains("polyline") || svg.contains("<rect"),
-        "{name} looks empty"
-    );
+    let n = svg.matches(&format!("<{element}")).count();
+    assert!(svg.starts_with("<svg") && n >= min, "{name}: {n} <{element}> elements, expected at least {min}");
     let png = std::fs::read(dir.join("figures").join(format!("{name}.png"))).expect("a PNG beside the SVG");
     assert!(png.starts_with(b"\x89PNG") && png.len() > 5000, "{name}.png looks empty ({} bytes)", png.len());
     let md = std::fs::read_to_string(dir.join("report.md")).unwrap();
@@ -38,31 +38,36 @@ fn assert_figure(dir: &std::path::Path, name: &str) {
 #[test]
 fn a_walk_report_has_figures_4_to_7_and_its_headline_numbers() {
     let dir = life(Task::Walk, 30, "walk");
-    for f in ["fig4_world_model_mse", "fig5_efficiency", "fig6_phases_early", "fig7_phases_final"] {
-        assert_figure(&dir, f);
+    for f in ["fig4_world_model_mse", "fig5_efficiency"] {
+        assert_figure(&dir, f, "polyline", 1);
+    }
+    for f in ["fig6_phases_early", "fig7_phases_final"] {
+        // A background and a stance bar (or two, where it wraps) per leg.
+        assert_figure(&dir, f, "rect", 7);
     }
     let h = mdb_orchestrator::report::report(&dir).unwrap();
-    assert!(h["world_model_mse_at"]["50"].is_null(), "no iteration 50 in a 30-iteration life");
-    assert!(h["final_gait_class"].as_str().is_some_and(|c| !c.is_empty()));
-    assert_eq!(h["final_phases"].as_array().map(Vec::len), Some(6));
+    assert_eq!(h.world_model_mse_at.get("50"), Some(&None), "no iteration 50 in a 30-iteration life");
+    assert!(!h.world_model_mse_at.contains_key("10") && h.world_model_mse_at["180"].is_none());
+    assert!(h.final_gait_class.as_deref().is_some_and(|c| !c.is_empty()));
+    assert!(h.final_phases.is_some());
     let md = std::fs::read_to_string(dir.join("report.md")).unwrap();
     assert!(md.contains("final gait class"));
-    assert!(md.contains("share of the 2 cores"), "the CPU table is in the report");
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    assert!(md.contains(&format!("share of the {cores} cores")), "the CPU table is in the report");
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
 #[test]
 fn a_turn_report_has_figures_8_to_10_and_counts_cones() {
     let dir = life(Task::Turn, 60, "turn");
-    for f in ["fig8_world_model_mse", "fig9_paths_early", "fig10_paths_late"] {
-        assert_figure(&dir, f);
+    assert_figure(&dir, "fig8_world_model_mse", "polyline", 1);
+    for f in ["fig9_paths_early", "fig10_paths_late"] {
+        // One path per iteration shown (the legend's samples are single lines).
+        assert_figure(&dir, f, "polyline", 5);
     }
     let h = mdb_orchestrator::report::report(&dir).unwrap();
-    let windows = h["cones_per_100_iterations"].as_array().unwrap();
+    let windows = h.cones_per_100_iterations.unwrap();
     assert_eq!(windows.len(), 1);
-    assert!(
-        windows[0]["reached"].as_u64().unwrap() + windows[0]["lost"].as_u64().unwrap() > 0,
-        "60 bouts move some cone"
-    );
+    assert!(windows[0].reached + windows[0].lost > 0, "60 bouts move some cone");
     std::fs::remove_dir_all(&dir).unwrap();
 }

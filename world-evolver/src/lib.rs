@@ -110,12 +110,14 @@ mod tests {
             checkpoint::append_pair(&log, &StoredPair::from(p)).unwrap();
         }
         let mut again = WorldEvolver::new(&cfg).unwrap();
-        assert!(mdb_node::learner::resume(&mut again, &dir, Role::WorldEvolver).unwrap());
+        assert!(mdb_node::learner::restore(&mut again, &dir, Role::WorldEvolver).unwrap());
+        let published = mdb_node::learner::catch_up(&mut again, &dir, u64::MAX).unwrap();
+        assert_eq!(published, expected[3..5], "every caught-up model is published");
         assert_eq!(again.current(), expected[4], "resumed + caught up = never interrupted");
         let ck = checkpoint::path(&dir, Role::WorldEvolver);
         let bytes = std::fs::read(&ck).unwrap();
         std::fs::write(&ck, &bytes[..bytes.len() / 2]).unwrap();
-        let err = mdb_node::learner::resume(&mut WorldEvolver::new(&cfg).unwrap(), &dir, Role::WorldEvolver)
+        let err = mdb_node::learner::restore(&mut WorldEvolver::new(&cfg).unwrap(), &dir, Role::WorldEvolver)
             .unwrap_err()
             .to_string();
         assert!(err.contains("world-evolver.ckpt") && err.contains("truncated"), "{err}");

@@ -338,18 +338,6 @@ fn bootstrap_seed(seed: u64, m: usize) -> u64 {
     seed ^ (m as u64).wrapping_mul(0x6a09_e667_f3bc_c909)
 }
 
-impl ModelEvolver {
-    /// Learns the logged pairs after the current iteration, up to and including `until`
-    /// (what happened while this evolver was down: the node layer reads the log).
-    pub fn learn_logged<'a>(&mut self, pairs: impl IntoIterator<Item = &'a StoredPair>, until: u64) {
-        for p in pairs {
-            if p.iteration > self.iteration() && p.iteration <= until {
-                self.learn(&p.to_message());
-            }
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -424,8 +412,9 @@ mod tests {
         assert_ne!(draws[..200], other[..], "each member resamples differently");
     }
 
-    /// Learn 3 pairs, keep the state, "die"; pairs 4 and 5 are logged meanwhile; restore the
-    /// state, learn the logged pairs, go on: the same models as a life never interrupted.
+    /// Learn 3 pairs, keep the state, "die"; restore the state, learn pairs 4 and 5 (the
+    /// node layer reads them from the pair log), go on: the same models as a life never
+    /// interrupted.
     fn resumes_exactly(bootstrap: usize) {
         let mut cfg = Config::paper(Task::Walk);
         cfg.world_model.bootstrap = bootstrap;
@@ -456,10 +445,11 @@ mod tests {
             first.learn(p);
         }
         let saved = first.state().clone();
-        let log: Vec<StoredPair> = pairs[..5].iter().map(StoredPair::from).collect();
         let mut again = make();
         again.restore(saved).unwrap();
-        again.learn_logged(&log, u64::MAX);
+        for p in &pairs[3..5] {
+            again.learn(p);
+        }
         assert_eq!(again.iteration(), 5);
         assert_eq!(again.current(), expected[4], "resumed + caught up = never interrupted");
         assert_eq!(again.learn(&pairs[5]), expected[5]);

@@ -234,6 +234,16 @@ pub struct TimeoutConfig {
     pub peer_seconds: f32,
     /// How long the orchestrator waits for the children to be ready.
     pub startup_seconds: f32,
+    /// The watchdog (systemd's `WatchdogSec`): a role that says nothing for this long, or
+    /// whose progress stands still this long while a peer waits on it, is declared hung,
+    /// killed and restarted (which counts toward the intensity limit). Longer than any one
+    /// piece of work of a role (an episode at its real-time pace included).
+    #[serde(default = "default_watchdog")]
+    pub watchdog_seconds: f32,
+}
+
+fn default_watchdog() -> f32 {
+    20.0
 }
 
 /// What the orchestrator does when a role's process ends (Erlang/OTP's restart types).
@@ -246,6 +256,16 @@ pub enum RestartPolicy {
     Transient,
     /// Never restarted.
     Temporary,
+}
+
+impl RestartPolicy {
+    pub fn name(self) -> &'static str {
+        match self {
+            RestartPolicy::Permanent => "permanent",
+            RestartPolicy::Transient => "transient",
+            RestartPolicy::Temporary => "temporary",
+        }
+    }
 }
 
 /// Supervision of the roles by the orchestrator.
@@ -435,7 +455,7 @@ impl Config {
             },
             sensor: SensorConfig { distance_noise: 0.0, angle_noise: 0.0 },
             physics: PhysicsConfig { steps_per_second: 60, solver_iterations: 1, friction: 1.0 },
-            timeouts: TimeoutConfig { peer_seconds: 10.0, startup_seconds: 30.0 },
+            timeouts: TimeoutConfig { peer_seconds: 10.0, startup_seconds: 30.0, watchdog_seconds: default_watchdog() },
             supervision: SupervisionConfig {
                 restart: RestartPolicy::Permanent,
                 roles: Default::default(),
@@ -554,6 +574,7 @@ impl Config {
         c.real("physics.friction", self.physics.friction, 0.0, 10.0);
         c.real("timeouts.peer_seconds", self.timeouts.peer_seconds, 0.01, 3600.0);
         c.real("timeouts.startup_seconds", self.timeouts.startup_seconds, 0.1, 3600.0);
+        c.real("timeouts.watchdog_seconds", self.timeouts.watchdog_seconds, 0.5, 86_400.0);
         let sv = &self.supervision;
         for name in sv.roles.keys() {
             if !Role::CHILDREN.iter().any(|r| r.name() == name) {

@@ -23,8 +23,6 @@ pub trait Learner {
     const CHECKPOINT: &'static str;
     /// A new pair: the next current model (Sec. 3).
     fn learn(&mut self, pair: &ActionPerceptionPair) -> CurrentModel;
-    /// Learns the logged pairs after the current iteration, up to and including `until`.
-    fn learn_logged(&mut self, pairs: &[StoredPair], until: u64);
     fn current(&self) -> CurrentModel;
     /// The iteration of the last pair learnt.
     fn iteration(&self) -> u64;
@@ -45,9 +43,6 @@ macro_rules! learner_newtype {
             fn learn(&mut self, pair: &$crate::wire::ActionPerceptionPair) -> $crate::wire::CurrentModel {
                 self.0.learn(pair)
             }
-            fn learn_logged(&mut self, pairs: &[$crate::wire::StoredPair], until: u64) {
-                self.0.learn_logged(pairs, until)
-            }
             fn current(&self) -> $crate::wire::CurrentModel {
                 self.0.current()
             }
@@ -67,20 +62,28 @@ macro_rules! learner_newtype {
     };
 }
 
-/// Restores the role's checkpoint in `run_dir`, if there is one, then learns every pair of
-/// the run's pair log it has not seen (what happened while it was down). A checkpoint that
-/// cannot be read is an error, and is left as it is. Returns whether a checkpoint was found.
-pub fn resume<L: Learner>(learner: &mut L, run_dir: &Path, role: Role) -> Result<bool, RoleError> {
-    let path = checkpoint::path(run_dir, role);
-    let restored = match checkpoint::load::<L::State>(&path, L::CHECKPOINT)? {
+/// Restores the role's checkpoint in `run_dir`, if there is one (a checkpoint that cannot be
+/// read is an error, and is left as it is). Returns whether one was found.
+pub fn restore<L: Learner>(learner: &mut L, run_dir: &Path, role: Role) -> Result<bool, RoleError> {
+    match checkpoint::load::<L::State>(&checkpoint::path(run_dir, role), L::CHECKPOINT)? {
         Some(state) => {
             learner.restore(state)?;
-            true
+            Ok(true)
         }
-        None => false,
-    };
-    learner.learn_logged(&checkpoint::read_pairs(&checkpoint::pairs_log(run_dir))?, u64::MAX);
-    Ok(restored)
+        None => Ok(false),
+    }
+}
+
+/// Learns every pair of the run's pair log after the learner's iteration, up to and including
+/// `until` (what happened while this role was down), and returns the model of each.
+pub fn catch_up<L: Learner>(learner: &mut L, run_dir: &Path, until: u64) -> Result<Vec<CurrentModel>, RoleError> {
+    let pairs: Vec<StoredPair> = checkpoint::read_pairs(&checkpoint::pairs_log(run_dir))?;
+    let from = learner.iteration();
+    Ok(pairs
+        .iter()
+        .filter(|p| p.iteration > from && p.iteration <= until)
+        .map(|p| learner.learn(&p.to_message()))
+        .collect())
 }
 
 /// Saves the learner's state as the role's checkpoint.
@@ -100,7 +103,7 @@ pub fn serve<S: Service, L: Learner>(
     if let Some(dir) = run_dir {
         let ckpts = dir.join("checkpoints");
         std::fs::create_dir_all(&ckpts).map_err(|source| RoleError::Io { path: ckpts, action: "create", source })?;
-        resume(&mut learner, dir, role)?;
+        restore(&mut learner, dir, role)?;
     }
     let mut pairs = shell.ep.subscriber(&topics::PAIRS)?;
     let out = shell.ep.publisher(topic)?;
@@ -117,6 +120,14 @@ pub fn serve<S: Service, L: Learner>(
             }
             started = true;
             since = Instant::now();
+            // Restarted: what happened while this role was down, each model published (the
+            // records need the model of every iteration), then the current one.
+            if let Some(dir) = run_dir {
+                for m in catch_up(&mut learner, dir, u64::MAX)? {
+                    out.send(&m)?;
+                }
+                save(&learner, dir, role)?;
+            }
             out.send(&learner.current())?;
         }
         if shell.take_resync() {
@@ -128,9 +139,11 @@ pub fn serve<S: Service, L: Learner>(
             }
             shell.report(RoleState::Working, p.iteration, learner.generation(), 0, pairs.invalid())?;
             if p.iteration > learner.iteration() + 1 {
-                // Pairs were missed (this role was down): learn them from the log first.
+                // Pairs were missed (this role was down or stopped): learn them from the log first.
                 if let Some(dir) = run_dir {
-                    learner.learn_logged(&checkpoint::read_pairs(&checkpoint::pairs_log(dir))?, p.iteration - 1);
+                    for m in catch_up(&mut learner, dir, p.iteration - 1)? {
+                        out.send(&m)?;
+                    }
                 }
             }
             let m = learner.learn(&p);

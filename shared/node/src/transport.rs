@@ -212,7 +212,9 @@ impl<S: Service> Endpoint<S> {
         match r {
             Ok(_) if notified => Ok(Wake::Event),
             Ok(_) => Ok(Wake::Timeout),
-            Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => Ok(Wake::Terminate),
+            // A signal that is not a termination (SIGCONT after SIGSTOP, SIGCHLD, …) only cut
+            // the wait short: the role goes on (termination was checked above).
+            Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => Ok(Wake::Timeout),
             Err(e) => Err(TE::iox(format!("{} inbox wait failed", self.role.name()), e)),
         }
     }
