@@ -143,20 +143,43 @@ pub fn classify(phases: &[f32; 6], tolerance: f32) -> String {
     }
 }
 
+/// Phases that do not parse: what was given, and what is wrong with it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PhasesError {
+    pub input: String,
+    pub problem: String,
+}
+
+impl std::fmt::Display for PhasesError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let names: Vec<&str> = NAMED_GAITS.iter().map(|g| g.name).collect();
+        write!(
+            f,
+            "`{}`: {}; give six comma-separated phases in radians (L1 L2 L3 R1 R2 R3) or a gait name: {}",
+            self.input,
+            self.problem,
+            names.join(", ")
+        )
+    }
+}
+
+impl std::error::Error for PhasesError {}
+
 /// Parses `tripod` (or any named gait) or six comma-separated radians.
-pub fn parse_phases(s: &str) -> Result<[f32; 6], String> {
+pub fn parse_phases(s: &str) -> Result<[f32; 6], PhasesError> {
     if let Some(g) = named(s) {
         return Ok(g.phases);
     }
+    let fail = |problem: String| PhasesError { input: s.to_string(), problem };
     let v: Vec<f32> = s
         .split(',')
-        .map(|x| x.trim().parse::<f32>().map_err(|e| format!("`{x}` is not a number: {e}")))
+        .map(|x| x.trim().parse::<f32>().map_err(|_| fail(format!("`{}` is neither a gait nor a number", x.trim()))))
         .collect::<Result<_, _>>()?;
     if v.len() != 6 {
-        return Err(format!("needs six phases (L1 L2 L3 R1 R2 R3) or a gait name, got {} values", v.len()));
+        return Err(fail(format!("{} values, not six", v.len())));
     }
     if let Some(i) = v.iter().position(|x| !x.is_finite()) {
-        return Err(format!("phase {} (leg {}) is not finite", i + 1, crate::robot::LEG_NAMES[i]));
+        return Err(fail(format!("phase {} (leg {}) is not finite", i + 1, crate::robot::LEG_NAMES[i])));
     }
     let mut out = [0.0; 6];
     out.copy_from_slice(&v);
@@ -212,8 +235,10 @@ mod tests {
     fn phases_parse_or_name_the_problem() {
         assert_eq!(parse_phases("tripod").unwrap(), NAMED_GAITS[0].phases);
         assert_eq!(parse_phases("0,1,2,3,4,5").unwrap(), [0.0, 1.0, 2.0, 3.0, 4.0, 5.0]);
-        assert!(parse_phases("0,1,2").unwrap_err().contains("six"));
-        assert!(parse_phases("0,1,2,3,4,NaN").unwrap_err().contains("R3"));
-        assert!(parse_phases("0,1,x,3,4,5").unwrap_err().contains("`x`"));
+        assert!(parse_phases("0,1,2").unwrap_err().to_string().contains("not six"));
+        assert!(parse_phases("0,1,2,3,4,NaN").unwrap_err().to_string().contains("R3"));
+        assert!(parse_phases("0,1,x,3,4,5").unwrap_err().to_string().contains("`x`"));
+        let e = parse_phases("foo").unwrap_err().to_string();
+        assert!(e.contains("`foo`") && e.contains("tripod, ripple, wave"), "the gait names are listed: {e}");
     }
 }

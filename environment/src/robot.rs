@@ -79,12 +79,12 @@ impl RobotSpec {
     pub fn total_mass(&self) -> f32 {
         self.body_mass + 6.0 * (self.coxa_mass + self.leg_mass)
     }
-    /// Where leg `i` (0..6, order [`LEG_NAMES`]) is attached, in the body frame, and which
-    /// side it is on (+1 left, −1 right).
     /// This robot as changed by `c`: damaged legs, and the ground friction if it changed.
     pub fn changed(&self, c: &Conditions) -> Self {
         Self { legs: c.legs, friction: c.friction.unwrap_or(self.friction), ..self.clone() }
     }
+    /// Where leg `i` (0..6, order [`LEG_NAMES`]) is attached, in the body frame, and which
+    /// side it is on (+1 left, −1 right).
     pub fn hip(&self, leg: usize) -> (Vector, f32) {
         let side = if leg < 3 { 1.0 } else { -1.0 };
         (Vector::new(self.hip_x[leg % 3], side * self.body_half[1], 0.0), side)

@@ -55,6 +55,8 @@ struct Ended {
     done: u64,
     interrupted: bool,
     samples: HashMap<Role, procs::Sample>,
+    /// The roles as the last status saw them.
+    roles: Vec<RoleStatus>,
 }
 
 struct Progress {
@@ -180,9 +182,12 @@ impl<S: Service> Cycle<S> {
         rec.event(RunEvent::Stopped { iterations: done, interrupted });
         let summary = rec.finish(transport, interrupted || result.is_err(), totals)?;
         let state = if done >= cfg.iterations { RunState::Finished } else { RunState::Interrupted };
+        let roles = result.as_ref().map_or(Vec::new(), |e| e.roles.clone());
+        let none = HashMap::new();
         rec.write_status(&LiveStatus {
             state,
-            ..Self::status(&at, rec, &[], &HashMap::new(), &HashMap::new(), &HashMap::new(), done)
+            roles,
+            ..Self::status(&at, rec, &[], &none, &HashMap::new(), &HashMap::new(), done)
         });
         result?;
         if interrupted {
@@ -204,7 +209,7 @@ impl<S: Service> Cycle<S> {
         let children = cfg.mode.roles();
         while statuses.len() < children.len() {
             if ep.wait(TICK)? == Wake::Terminate {
-                return Ok(Ended { done: rec.rows, interrupted: true, samples: HashMap::new() });
+                return Ok(Ended { done: rec.rows, interrupted: true, samples: HashMap::new(), roles: Vec::new() });
             }
             for s in statuses_in.drain()? {
                 if let Some(r) = s.role() {
@@ -283,7 +288,10 @@ impl<S: Service> Cycle<S> {
                     rows.entry(m.iteration).or_default().internal = Some(m);
                 }
             }
-            while rows.get(&next_row).is_some_and(|r| r.complete(cfg.mode.uses_models())) {
+            let members = sup.members(&statuses);
+            let awaited = |role| cfg.mode.uses_models() && !members.iter().any(|m| m.role == role && m.gone);
+            let (world, internal) = (awaited(Role::WorldEvolver), awaited(Role::InternalEvolver));
+            while rows.get(&next_row).is_some_and(|r| r.complete(world, internal)) {
                 if let Some(r) = rows.remove(&next_row) {
                     rec.row(next_row, &r)?;
                     let eff = r.episode.as_ref().map_or(f32::NAN, |e| e.efficiency);
@@ -294,14 +302,16 @@ impl<S: Service> Cycle<S> {
             }
             // The watchdog: a role silent (a stopped process sends no heartbeat) or standing
             // still while a peer waits on it is hung: killed, so that it is restarted.
-            let members = sup.members(&statuses);
             let suspects: Vec<&Member> = members.iter().filter(|m| m.running && !hung.contains_key(&m.role)).collect();
             for m in suspects {
                 let Some(w) = watch.get(&m.role) else { continue };
+                // Standing still counts only for a role that waits on nobody itself: one that
+                // waits on a hung peer is blocked, not hung.
                 let awaited = statuses.values().any(|s| s.waiting_on & m.role.bit() != 0);
+                let blocked = w.last.is_some_and(|s| s.waiting_on != 0);
                 let silent = w.heard.elapsed();
                 let still = w.progressed.elapsed();
-                if silent > watchdog || (awaited && still > watchdog) {
+                if silent > watchdog || (awaited && !blocked && still > watchdog) {
                     let iteration = w.last.map_or(0, |s| s.iteration);
                     rec.event(RunEvent::Hung {
                         role: m.role.name().into(),
@@ -330,7 +340,8 @@ impl<S: Service> Cycle<S> {
         // One last sample, so that a short run has its CPU in processes.csv too.
         let members = sup.members(&statuses);
         sample(rec, &members, &mut prev, &mut cpu, last_sample.elapsed().as_secs_f64());
-        Ok(Ended { done: next_row - 1, interrupted, samples: prev })
+        let roles = Self::status(at, rec, &members, &statuses, &cpu, &prev, next_row - 1).roles;
+        Ok(Ended { done: next_row - 1, interrupted, samples: prev, roles })
     }
 
     #[allow(clippy::too_many_arguments)]

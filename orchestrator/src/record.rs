@@ -27,12 +27,15 @@ pub struct Row {
 }
 
 impl Row {
-    /// Whether every message of the iteration is in (the baselines send no models).
-    pub fn complete(&self, models: bool) -> bool {
+    /// Whether every message of the iteration that is awaited is in: the models only from
+    /// the model evolvers that run (the baselines have none, and a role its policy let end
+    /// sends no more).
+    pub fn complete(&self, world: bool, internal: bool) -> bool {
         self.pair.is_some()
             && self.episode.is_some()
             && self.strategy.is_some()
-            && (!models || (self.world.is_some() && self.internal.is_some()))
+            && (!world || self.world.is_some())
+            && (!internal || self.internal.is_some())
     }
 }
 

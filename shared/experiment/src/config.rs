@@ -574,7 +574,8 @@ impl Config {
         c.real("physics.friction", self.physics.friction, 0.0, 10.0);
         c.real("timeouts.peer_seconds", self.timeouts.peer_seconds, 0.01, 3600.0);
         c.real("timeouts.startup_seconds", self.timeouts.startup_seconds, 0.1, 3600.0);
-        c.real("timeouts.watchdog_seconds", self.timeouts.watchdog_seconds, 0.5, 86_400.0);
+        // Roles say they are alive every second (and wake at least every half second).
+        c.real("timeouts.watchdog_seconds", self.timeouts.watchdog_seconds, 3.0, 86_400.0);
         let sv = &self.supervision;
         for name in sv.roles.keys() {
             if !Role::CHILDREN.iter().any(|r| r.name() == name) {

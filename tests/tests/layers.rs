@@ -1,0 +1,118 @@
+//! The layering of ARCHITECTURE.md, checked against the real crate graph (`cargo metadata`)
+//! and the sources: each layer of `shared/` depends only downward, the environment never
+//! sees a network, the evolvers never see rapier, and nothing below the node layer does I/O.
+
+use serde_json::Value;
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::Path;
+
+/// Every package's direct (normal, non-dev) dependencies, by package name.
+fn graph() -> BTreeMap<String, BTreeSet<String>> {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("the workspace");
+    let rustc = std::process::Command::new("rustc").arg("-vV").output().expect("rustc runs");
+    let host = String::from_utf8_lossy(&rustc.stdout)
+        .lines()
+        .find_map(|l| l.strip_prefix("host: ").map(str::to_string))
+        .expect("rustc names its host");
+    let out = std::process::Command::new(env!("CARGO"))
+        .args(["metadata", "--format-version", "1", "--offline", "--filter-platform", &host])
+        .current_dir(root)
+        .output()
+        .expect("cargo metadata runs");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let meta: Value = serde_json::from_slice(&out.stdout).expect("cargo metadata prints JSON");
+    let names: BTreeMap<&str, &str> = meta["packages"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| (p["id"].as_str().unwrap(), p["name"].as_str().unwrap()))
+        .collect();
+    meta["resolve"]["nodes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|n| {
+            let deps = n["deps"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .filter(|d| d["dep_kinds"].as_array().unwrap().iter().any(|k| k["kind"].is_null()))
+                .map(|d| names[d["pkg"].as_str().unwrap()].to_string())
+                .collect();
+            (names[n["id"].as_str().unwrap()].to_string(), deps)
+        })
+        .collect()
+}
+
+/// Everything `package` depends on, transitively.
+fn closure(g: &BTreeMap<String, BTreeSet<String>>, package: &str) -> BTreeSet<String> {
+    let mut seen = BTreeSet::new();
+    let mut todo = vec![package.to_string()];
+    while let Some(p) = todo.pop() {
+        for d in g.get(&p).into_iter().flatten() {
+            if seen.insert(d.clone()) {
+                todo.push(d.clone());
+            }
+        }
+    }
+    seen
+}
+
+#[test]
+fn each_layer_depends_only_downward_and_the_roles_only_on_what_they_need() {
+    let g = graph();
+    let ours = |p: &str| -> BTreeSet<String> { g[p].iter().filter(|d| d.starts_with("mdb-")).cloned().collect() };
+    let set = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<BTreeSet<_>>();
+    assert_eq!(ours("mdb-wire"), set(&[]));
+    assert_eq!(ours("mdb-experiment"), set(&["mdb-wire"]));
+    assert_eq!(ours("mdb-core"), set(&["mdb-wire", "mdb-experiment"]));
+    assert_eq!(ours("mdb-node"), set(&["mdb-wire", "mdb-experiment"]));
+    // The wire has no transport code: only iceoryx2's derive and its marker trait.
+    assert!(!closure(&g, "mdb-wire").contains("iceoryx2"), "{:?}", closure(&g, "mdb-wire"));
+    // (Not libc: `cargo metadata` unifies features over the workspace, so rand's getrandom
+    // shows up there; the sources are checked for I/O below.)
+    for below_node in ["mdb-wire", "mdb-experiment", "mdb-core"] {
+        let c = closure(&g, below_node);
+        for io in ["iceoryx2", "bincode", "clap", "rapier3d", "plotters"] {
+            assert!(!c.contains(io), "{below_node} depends on {io}");
+        }
+    }
+    let env = closure(&g, "mdb-environment");
+    assert!(!env.contains("mdb-core"), "the environment never sees a network (nor the GA)");
+    for evolver in ["mdb-world-evolver", "mdb-internal-evolver", "mdb-strategy-evolver"] {
+        let c = closure(&g, evolver);
+        assert!(!c.contains("rapier3d") && !c.contains("mdb-environment"), "{evolver} never sees rapier");
+    }
+}
+
+#[test]
+fn nothing_below_the_node_layer_does_io() {
+    let shared = Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("the workspace").join("shared");
+    let forbidden = [
+        "std::fs",
+        "std::net",
+        "std::process",
+        "std::io::",
+        "std::env",
+        "std::thread",
+        "Instant::now",
+        "SystemTime",
+        "println!",
+        "eprintln!",
+        "File::",
+    ];
+    let mut checked = 0;
+    for layer in ["wire", "experiment", "core"] {
+        for entry in std::fs::read_dir(shared.join(layer).join("src")).unwrap() {
+            let path = entry.unwrap().path();
+            let text = std::fs::read_to_string(&path).unwrap();
+            // The library's code, not its unit tests.
+            let code = text.split("#[cfg(test)]").next().unwrap_or_default();
+            for word in forbidden {
+                assert!(!code.contains(word), "{} uses {word}: I/O belongs to mdb-node", path.display());
+            }
+            checked += 1;
+        }
+    }
+    assert!(checked >= 12, "the layers' sources were found ({checked} files)");
+}
