@@ -23,6 +23,7 @@ fn episode(c: &mut Criterion) {
                 run_episode(&RobotSpec::default(), &physics, Pose2::default(), &gait, cfg.walk.episode_seconds, |_| {
                     false
                 })
+                .expect("sane physics")
             })
         });
     }

@@ -21,7 +21,7 @@
 use crate::efficiency::efficiency;
 use crate::gait::{Gait, NAMED_GAITS};
 use crate::robot::Pose2;
-use crate::sim::run_episode;
+use crate::sim::{run_episode, Diverged};
 use crate::tasks::World;
 use mdb_experiment::Config;
 use rand::{Rng, SeedableRng};
@@ -45,13 +45,13 @@ pub struct Sample {
 
 /// Scores one phase set on the walk task of `cfg`, in the world of iteration `at` (which
 /// the scheduled events may have changed: a damaged robot's landscape).
-pub fn score(cfg: &Config, at: u64, phases: [f32; 6], kind: &str) -> Sample {
+pub fn score(cfg: &Config, at: u64, phases: [f32; 6], kind: &str) -> Result<Sample, Diverged> {
     let world = World::of(cfg, at);
     let gait = Gait::new(&cfg.gait, phases);
-    let ep = run_episode(&world.spec, &cfg.physics, Pose2::default(), &gait, cfg.walk.episode_seconds, |_| false);
+    let ep = run_episode(&world.spec, &cfg.physics, Pose2::default(), &gait, cfg.walk.episode_seconds, |_| false)?;
     let cone = [world.cone_distance, 0.0];
     let e = ep.end;
-    Sample {
+    Ok(Sample {
         kind: kind.to_string(),
         phases,
         distance_to_cone: ((cone[0] - e.x).powi(2) + (cone[1] - e.y).powi(2)).sqrt(),
@@ -60,7 +60,7 @@ pub fn score(cfg: &Config, at: u64, phases: [f32; 6], kind: &str) -> Sample {
         lateral: e.y,
         heading_change_deg: e.heading.to_degrees(),
         max_tilt_deg: ep.max_tilt_deg,
-    }
+    })
 }
 
 /// The phase sets of a landscape: the named gaits, the 32 gaits with every leg at 0 or π
@@ -81,16 +81,28 @@ pub fn phase_sets(n: usize, seed: u64) -> Vec<(String, [f32; 6])> {
     sets
 }
 
-/// Scores every set, on `jobs` threads; the result keeps the order of `sets`.
-pub fn evaluate(cfg: &Config, at: u64, sets: &[(String, [f32; 6])], jobs: usize) -> Vec<Sample> {
+/// Scores every set, on `jobs` threads; the result keeps the order of `sets`. A gait whose
+/// physics diverged is an error that names it.
+pub fn evaluate(cfg: &Config, at: u64, sets: &[(String, [f32; 6])], jobs: usize) -> Result<Vec<Sample>, Diverged> {
     let jobs = jobs.clamp(1, 64);
     let chunk = sets.len().div_ceil(jobs).max(1);
+    let scored = |part: &[(String, [f32; 6])]| -> Result<Vec<Sample>, Diverged> {
+        part.iter()
+            .map(|(k, p)| {
+                score(cfg, at, *p, k).map_err(|e| Diverged { what: format!("gait {k} {p:.3?}: {}", e.what), ..e })
+            })
+            .collect()
+    };
     std::thread::scope(|s| {
-        let handles: Vec<_> = sets
-            .chunks(chunk)
-            .map(|part| s.spawn(move || part.iter().map(|(k, p)| score(cfg, at, *p, k)).collect::<Vec<_>>()))
-            .collect();
-        handles.into_iter().flat_map(|h| h.join().unwrap_or_default()).collect()
+        let handles: Vec<_> = sets.chunks(chunk).map(|part| s.spawn(move || scored(part))).collect();
+        let mut out = Vec::with_capacity(sets.len());
+        for h in handles {
+            match h.join() {
+                Ok(r) => out.extend(r?),
+                Err(_) => return Err(Diverged { at_seconds: 0.0, what: "a landscape thread panicked".into() }),
+            }
+        }
+        Ok(out)
     })
 }
 

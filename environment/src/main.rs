@@ -6,6 +6,7 @@ use mdb_environment::gait::{classify, parse_phases, Gait};
 use mdb_environment::landscape;
 use mdb_environment::robot::{Pose2, RobotSpec};
 use mdb_environment::sim::run_episode;
+use mdb_experiment::config::{JointDrive, PhysicsConfig};
 use mdb_experiment::Config;
 use mdb_wire::Task;
 use std::path::PathBuf;
@@ -32,10 +33,11 @@ enum Command {
 }
 
 #[derive(clap::Args)]
+#[command(allow_negative_numbers = true)]
 struct TryGait {
-    /// Task whose gait and episode length to use.
-    #[arg(long, default_value = "walk")]
-    task: Task,
+    /// Task whose gait and episode length to use [default: the config's task, else walk].
+    #[arg(long)]
+    task: Option<Task>,
     /// Six phases in radians (L1 L2 L3 R1 R2 R3), or a gait name: tripod, ripple, wave, pace, pronk.
     #[arg(long, default_value = "tripod", allow_hyphen_values = true)]
     phases: String,
@@ -60,15 +62,18 @@ struct TryGait {
 }
 
 #[derive(clap::Args)]
+#[command(allow_negative_numbers = true)]
 struct Landscape {
     /// Random phase sets to evaluate (besides the named and the 32 binary gaits).
     #[arg(long, default_value_t = 500)]
     samples: usize,
+    /// Seed of the random phase sets.
     #[arg(long, default_value_t = 1)]
     seed: u64,
-    /// Threads.
-    #[arg(long, default_value_t = 2)]
-    jobs: usize,
+    /// Threads [default: the CPUs this process may use].
+    #[arg(long)]
+    jobs: Option<usize>,
+    /// Experiment file whose robot, gait and events to score (default: the paper's walk).
     #[arg(long)]
     config: Option<PathBuf>,
     /// Score the robot as it is in this iteration of the config's life: after the events
@@ -81,6 +86,7 @@ struct Landscape {
 }
 
 #[derive(clap::Args)]
+#[command(allow_negative_numbers = true)]
 struct Bench {
     /// Timed repeats of each measurement; medians are reported.
     #[arg(long, default_value_t = 9)]
@@ -88,17 +94,12 @@ struct Bench {
     /// A Python with `mujoco` installed, to measure the peer in the same run.
     #[arg(long)]
     peer_python: Option<PathBuf>,
-    /// The peer script.
-    #[arg(long, default_value = "../shared/peers/mujoco_hexapod.py")]
+    /// The peer script (the repository's own MuJoCo model of the robot).
+    #[arg(long, default_value = "peers/mujoco_hexapod.py")]
     peer_script: PathBuf,
     /// Physics step of the peer (MuJoCo needs about 1/480 s to agree with rapier).
     #[arg(long, default_value_t = 480)]
     peer_hz: u32,
-}
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
 }
 
 fn bench(a: Bench) -> Result<(), String> {
@@ -109,34 +110,46 @@ fn bench(a: Bench) -> Result<(), String> {
     let gait = Gait::new(&cfg.gait, mdb_environment::gait::NAMED_GAITS[0].phases);
     let secs = cfg.walk.episode_seconds;
     let mut rows = Vec::new();
-    for (hz, it) in [(cfg.physics.steps_per_second, cfg.physics.solver_iterations), (240, 4), (480, 4)] {
-        let mut physics = cfg.physics.clone();
-        physics.steps_per_second = hz;
-        physics.solver_iterations = it;
+    let (springs, motors) = (JointDrive::Springs, JointDrive::Motors);
+    let steps = [
+        (cfg.physics.steps_per_second, cfg.physics.solver_iterations, cfg.physics.joints),
+        (60, 1, motors),
+        (240, 4, springs),
+        (480, 4, springs),
+    ];
+    for (hz, it, joints) in steps {
+        let physics = PhysicsConfig { steps_per_second: hz, solver_iterations: it, joints, ..cfg.physics.clone() };
         let mut walls = Vec::new();
         let mut x = 0.0;
         for _ in 0..a.repeats {
             let t0 = Instant::now();
-            let ep = run_episode(&RobotSpec::default(), &physics, Pose2::default(), &gait, secs, |_| false);
+            let ep = run_episode(&RobotSpec::of(&physics), &physics, Pose2::default(), &gait, secs, |_| false)
+                .map_err(|e| format!("{hz} Hz: {e}"))?;
             walls.push(t0.elapsed().as_secs_f64());
             x = ep.end.x;
         }
-        rows.push((format!("rapier3d {hz} Hz, {it} solver it."), median(walls), x));
+        let drive = if joints == motors { "motors" } else { "springs" };
+        rows.push((format!("rapier3d {hz} Hz, {it} it., {drive}"), mdb_experiment::stats::median(&walls), x));
     }
     if let Some(py) = &a.peer_python {
+        if !a.peer_script.is_file() {
+            return Err(format!(
+                "--peer-script {}: no such file (run from the repository root, or pass the path of peers/mujoco_hexapod.py)",
+                a.peer_script.display()
+            ));
+        }
+        let g = &cfg.gait;
+        let swing = match g.swing {
+            mdb_experiment::config::SwingShape::Sine => "sine",
+            mdb_experiment::config::SwingShape::Triangle => "triangle",
+        };
+        let phases: Vec<String> = mdb_environment::gait::NAMED_GAITS[0].phases.iter().map(|p| p.to_string()).collect();
+        // The same gait as the rapier rows: the walk experiment's frequency, amplitudes, lift, swing shape.
         let out = std::process::Command::new(py)
             .arg(&a.peer_script)
-            .args([
-                "--phases",
-                "0,3.14159265,0,3.14159265,0,3.14159265",
-                "--freq",
-                "0.5",
-                "--amp-left",
-                "0.4",
-                "--amp-right",
-                "0.4",
-            ])
-            .args(["--lift", "0.5", "--swing", "triangle", "--seconds", "13", "--json"])
+            .args(["--phases", &phases.join(","), "--freq", &g.frequency.to_string()])
+            .args(["--amp-left", &g.amplitude.to_string(), "--amp-right", &g.amplitude.to_string()])
+            .args(["--lift", &g.lift.to_string(), "--swing", swing, "--seconds", &secs.to_string(), "--json"])
             .arg("--hz")
             .arg(a.peer_hz.to_string())
             .arg("--repeats")
@@ -155,7 +168,7 @@ fn bench(a: Bench) -> Result<(), String> {
             v["final_x"].as_f64().unwrap_or(f64::NAN) as f32,
         ));
     }
-    let reference = rows[2].2;
+    let reference = rows[3].2;
     println!("walk episode, tripod, 13 simulated s, median of {} repeats", a.repeats);
     println!("{:<36} {:>10} {:>14} {:>10} {:>12}", "engine", "wall ms", "sim s / wall s", "final x m", "vs 480 Hz");
     for (name, wall, x) in &rows {
@@ -167,34 +180,47 @@ fn bench(a: Bench) -> Result<(), String> {
             100.0 * (x - reference) / reference
         );
     }
-    if rows.len() == 4 {
+    if rows.len() == 5 {
+        // Equal accuracy: each engine at its coarsest step within 2.5 % of its own 480 Hz
+        // distance (MuJoCo walks 3.6 % short at 240 Hz: docs/physics.md).
         println!(
-            "rapier3d ({} Hz) is {:.1}x faster than the MuJoCo peer at {} Hz",
+            "rapier3d at its configured {} Hz is {:.1}x faster than the MuJoCo peer at {} Hz, each within 2.5 % of its 480 Hz distance",
             cfg.physics.steps_per_second,
-            rows[3].1 / rows[0].1,
-            a.peer_hz
+            rows[4].1 / rows[0].1,
+            a.peer_hz,
         );
     }
     Ok(())
 }
 
-fn load(task: Task, path: &Option<PathBuf>) -> Result<Config, String> {
+/// The experiment: the file's, or the paper's for `task` (walk when none is given); a task
+/// that contradicts the file's is refused.
+fn load(task: Option<Task>, path: &Option<PathBuf>) -> Result<Config, String> {
     match path {
-        Some(p) => mdb_node::files::load_config(p).map_err(|e| e.to_string()),
-        None => Ok(Config::paper(task)),
+        Some(p) => {
+            let cfg = mdb_node::files::load_config(p).map_err(|e| e.to_string())?;
+            match task {
+                Some(t) if t != cfg.task => {
+                    Err(format!("--task {} contradicts task = \"{}\" in {}", t.name(), cfg.task.name(), p.display()))
+                }
+                _ => Ok(cfg),
+            }
+        }
+        None => Ok(Config::paper(task.unwrap_or(Task::Walk))),
     }
 }
 
 fn try_gait(a: TryGait) -> Result<(), String> {
     let mut cfg = load(a.task, &a.config)?;
-    let phases = match a.task {
+    let task = cfg.task;
+    let phases = match task {
         Task::Walk => parse_phases(&a.phases).map_err(|e| format!("--phases: {e}"))?,
         Task::Turn => cfg.turn.phases,
     };
     if !a.turn.is_finite() || !(-2.0..=2.0).contains(&a.turn) {
         return Err(format!("--turn: {} is outside [-2, 2]", a.turn));
     }
-    let seconds = a.seconds.unwrap_or(match a.task {
+    let seconds = a.seconds.unwrap_or(match task {
         Task::Walk => cfg.walk.episode_seconds,
         Task::Turn => cfg.turn.bout_seconds,
     });
@@ -209,16 +235,17 @@ fn try_gait(a: TryGait) -> Result<(), String> {
     }
     cfg.validate().map_err(|e| format!("--hz/--solver-iterations: {e}"))?;
     let gait = Gait::new(&cfg.gait, phases).with_turn(a.turn);
-    let spec = RobotSpec { friction: cfg.physics.friction, ..RobotSpec::default() };
+    let spec = RobotSpec::of(&cfg.physics);
     let t0 = Instant::now();
-    let ep = run_episode(&spec, &cfg.physics, Pose2::default(), &gait, seconds, |_| false);
+    let ep =
+        run_episode(&spec, &cfg.physics, Pose2::default(), &gait, seconds, |_| false).map_err(|e| e.to_string())?;
     let wall = t0.elapsed().as_secs_f64();
     let cone = [cfg.walk.cone_distance, 0.0];
     let e = ep.end;
     let dist = ((cone[0] - e.x).powi(2) + (cone[1] - e.y).powi(2)).sqrt();
     let eff = efficiency(&ep.path(), cone, cfg.walk.cone_distance);
     let out = serde_json::json!({
-        "task": a.task.name(),
+        "task": task.name(),
         "phases": phases,
         "gait_class": classify(&phases, 0.5),
         "turn": a.turn,
@@ -258,13 +285,28 @@ fn run_landscape(a: Landscape) -> Result<(), String> {
     if a.samples == 0 {
         return Err("--samples: must be at least 1".into());
     }
-    let cfg = load(Task::Walk, &a.config)?;
+    let cfg = load(None, &a.config)?;
+    if cfg.task != Task::Walk {
+        return Err(format!(
+            "--config: the landscape scores walk gaits; this experiment's task is {}",
+            cfg.task.name()
+        ));
+    }
     if a.at < 1 || a.at > cfg.iterations {
         return Err(format!("--at: {} is not an iteration of the life (1..={})", a.at, cfg.iterations));
     }
+    let jobs = a.jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    if jobs == 0 {
+        return Err("--jobs: must be at least 1".into());
+    }
+    // Refused before the work, not after it.
+    let json = match &a.json {
+        Some(p) => Some((p, std::fs::File::create(p).map_err(|e| format!("--json {}: {e}", p.display()))?)),
+        None => None,
+    };
     let sets = landscape::phase_sets(a.samples, a.seed);
     let t0 = Instant::now();
-    let all = landscape::evaluate(&cfg, a.at, &sets, a.jobs);
+    let all = landscape::evaluate(&cfg, a.at, &sets, jobs).map_err(|e| e.to_string())?;
     let changes: Vec<String> =
         cfg.events.iter().filter(|e| e.at <= a.at && e.kind.changes_world()).map(|e| e.label()).collect();
     if !changes.is_empty() {
@@ -277,7 +319,7 @@ fn run_landscape(a: Landscape) -> Result<(), String> {
         random.len(),
         all.len() - random.len(),
         wall,
-        a.jobs
+        jobs
     );
     for (name, f) in [
         ("distance to cone (m)", (|s: &landscape::Sample| s.distance_to_cone) as fn(&landscape::Sample) -> f32),
@@ -322,14 +364,16 @@ fn run_landscape(a: Landscape) -> Result<(), String> {
         );
     }
     println!("  (* = among the five best by distance)");
-    if let Some(p) = a.json {
+    if let Some((p, mut f)) = json {
+        use std::io::Write;
         let text = serde_json::to_string(&all).map_err(|e| e.to_string())?;
-        std::fs::write(&p, text).map_err(|e| format!("--json {}: {e}", p.display()))?;
+        f.write_all(text.as_bytes()).map_err(|e| format!("--json {}: {e}", p.display()))?;
     }
     Ok(())
 }
 
 fn main() -> ExitCode {
+    mdb_node::shell::quiet_broken_pipe();
     iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
     let cli = Cli::parse();
     let r = match cli.command {

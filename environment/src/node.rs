@@ -136,9 +136,13 @@ pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Re
         shell.report(RoleState::Working, next, 0, 0, invalid)?;
         let t0 = Instant::now();
         let ep = &shell.ep;
-        let Some(o) =
-            env.apply_unless(strategy.genes(), &mut || ep.termination_requested() || mdb_node::shell::orphaned())
-        else {
+        let episode =
+            env.apply_unless(strategy.genes(), &mut || ep.termination_requested() || mdb_node::shell::orphaned());
+        // A diverged episode is never a pair: the role stops, naming it (its restart would try
+        // the same episode again, so the intensity limit ends the run with this message).
+        let episode =
+            episode.map_err(|e| RoleError::core(format!("iteration {next}, strategy {:?}", strategy.genes()), e))?;
+        let Some(o) = episode else {
             break; // told to stop mid-episode: the checkpoint still says the last finished iteration
         };
         let physics = t0.elapsed().as_secs_f32();

@@ -13,9 +13,18 @@
 //! lets the body sag is charged for it by friction.
 //!
 //! The robot is one multibody with the body as its dynamic root: rapier's impulse joints let
-//! these light links sag and creep, multibody joints do not (measured, see NOTES.md). Motors
-//! are force-based, so the gains are physical (N·m/rad, N·m·s/rad).
+//! these light links sag and creep, multibody joints do not (measured, docs/physics.md).
+//!
+//! **Each joint is a PD position controller** (kp = 15 N·m/rad, kd = 0.3 N·m·s/rad, at most
+//! 2 N·m). At full strength it is integrated *implicitly*, as a joint spring of stiffness kp
+//! whose rest angle is the target, with joint damping kd (rapier's multibody springs): stable
+//! at a coarse step, and no velocity constraint to solve per joint. The 2 N·m limit never
+//! binds while walking (measured: the tripod, ripple, wave and two random gaits end at the same
+//! bits with a 100 N·m limit), so the spring is the same controller. A weakened leg
+//! (`weak-motor`) is what the limit is for: its joints are force-based motors with the same
+//! gains and a reduced limit, which saturate.
 
+use mdb_experiment::config::{JointDrive, PhysicsConfig};
 use mdb_experiment::events::{Conditions, LegCondition};
 use rapier3d::prelude::*;
 
@@ -44,6 +53,8 @@ pub struct RobotSpec {
     pub max_torque: f32,
     /// Damage per leg (order [`LEG_NAMES`]): intact by default.
     pub legs: [LegCondition; 6],
+    /// How the joints' PD controllers are integrated.
+    pub joints: JointDrive,
 }
 
 impl Default for RobotSpec {
@@ -63,11 +74,20 @@ impl Default for RobotSpec {
             kd: 0.3,
             max_torque: 2.0,
             legs: [LegCondition::default(); 6],
+            joints: JointDrive::Springs,
         }
     }
 }
 
 impl RobotSpec {
+    /// The robot as an experiment's physics makes it: its ground friction and joint drive.
+    pub fn of(physics: &PhysicsConfig) -> Self {
+        Self { friction: physics.friction, joints: physics.joints, ..Self::default() }
+    }
+    /// Whether leg `i`'s joints are saturating motors rather than implicit springs.
+    pub fn motors(&self, i: usize) -> bool {
+        self.joints == JointDrive::Motors || self.legs[i].torque < 1.0
+    }
     /// Height of the body centre when standing on straight legs, with 2 mm of clearance.
     pub fn standing_height(&self) -> f32 {
         self.leg_down + self.foot_radius + 0.002
@@ -106,7 +126,17 @@ pub struct Leg {
     pub leg: RigidBodyHandle,
     pub swing: MultibodyJointHandle,
     pub lift: MultibodyJointHandle,
+    /// Its joints are saturating motors (a weakened leg), not implicit springs.
+    pub motors: bool,
 }
+
+/// A revolute multibody joint's one coordinate: AngX of its frame, whatever axis it was built
+/// with (rapier maps the axis onto X), in the 6-DoF spatial layout of `set_spring`.
+const ANG_X: usize = 3;
+
+/// The damping rapier gives every free angular joint coordinate by default; the joints keep
+/// it on top of the controller's kd, as the force-based motors had it.
+const DEFAULT_JOINT_DAMPING: f32 = 0.1;
 
 /// The robot in a world: the body and its six legs.
 #[derive(Debug, Clone)]
@@ -128,35 +158,44 @@ fn ghost() -> InteractionGroups {
     InteractionGroups::new(Group::NONE, Group::NONE, InteractionTestMode::And)
 }
 
-/// A world with gravity along −Z and a flat ground of the given friction.
+/// A world with gravity along −Z and a flat ground without end (a half-space: a robot that
+/// walks for an hour does not walk off it) of the given friction.
 pub fn ground_world(dt: f32, solver_iterations: usize, friction: f32) -> PhysicsWorld {
     let mut world = PhysicsWorld::new();
     world.gravity = Vector::new(0.0, 0.0, -9.81);
     world.integration_parameters.dt = dt;
     world.integration_parameters.num_solver_iterations = solver_iterations;
-    let ground = ColliderBuilder::cuboid(50.0, 50.0, 0.5)
-        .translation(Vector::new(0.0, 0.0, -0.5))
+    let ground = ColliderBuilder::halfspace(rapier3d::na::Unit::new_unchecked(Vector::Z))
         .friction(friction)
         .collision_groups(InteractionGroups::new(GROUND, ROBOT, InteractionTestMode::And));
     world.insert_collider(ground, None);
     world
 }
 
-/// A joint of leg `leg`: a PD position motor; a locked leg's joint is also limited to its
+/// A joint of leg `leg`, a PD position controller (a saturating motor on a weakened leg, else
+/// an implicit spring set in [`Hexapod::build`]); a locked leg's joint is also limited to its
 /// neutral angle, so it cannot move whatever the load.
-fn motor(axis: Vector, anchor: Vector, spec: &RobotSpec, leg: usize) -> RevoluteJointBuilder {
+fn joint(axis: Vector, anchor: Vector, spec: &RobotSpec, leg: usize) -> RevoluteJointBuilder {
     let c = spec.legs[leg];
-    let j = RevoluteJointBuilder::new(axis)
-        .local_anchor1(anchor)
-        .local_anchor2(Vector::ZERO)
-        .motor_model(MotorModel::ForceBased)
-        .motor_position(0.0, spec.kp, spec.kd)
-        .motor_max_force(spec.max_torque * c.torque);
+    let mut j = RevoluteJointBuilder::new(axis).local_anchor1(anchor).local_anchor2(Vector::ZERO);
+    if spec.motors(leg) {
+        j = j
+            .motor_model(MotorModel::ForceBased)
+            .motor_position(0.0, spec.kp, spec.kd)
+            .motor_max_force(spec.max_torque * c.torque);
+    }
     if c.locked {
         j.limits([0.0, 0.0])
     } else {
         j
     }
+}
+
+/// A point mass `m` (kg) at `at` in a body's frame, as the small ball it stands for (1 cm):
+/// the coxa and the leg have mass where no collider is.
+fn point_mass(at: Vector, m: f32) -> MassProperties {
+    let i = 0.4 * m * 0.01 * 0.01;
+    MassProperties::new(at, m, Vector::new(i, i, i))
 }
 
 impl Hexapod {
@@ -185,33 +224,27 @@ impl Hexapod {
                 RigidBodyBuilder::dynamic()
                     .translation(hip_world)
                     .rotation(Vector::new(0.0, 0.0, pose.heading))
+                    .additional_mass_properties(point_mass(
+                        Vector::new(0.0, side * spec.coxa_length / 2.0, 0.0),
+                        spec.coxa_mass,
+                    ))
                     .can_sleep(false),
-            );
-            world.insert_collider(
-                ColliderBuilder::ball(0.01)
-                    .translation(Vector::new(0.0, side * spec.coxa_length / 2.0, 0.0))
-                    .mass(spec.coxa_mass)
-                    .collision_groups(ghost()),
-                Some(coxa),
             );
             // Swing about −Z on the left, +Z on the right: positive swing moves the foot forward.
             let swing = world
                 .multibody_joints
-                .insert(body, coxa, motor(Vector::new(0.0, 0.0, -side), hip, spec, i), true)
+                .insert(body, coxa, joint(Vector::new(0.0, 0.0, -side), hip, spec, i), true)
                 .expect("a new body and a new coxa always form a valid chain");
             let knee = Vector::new(0.0, side * spec.coxa_length, 0.0);
             let leg = world.insert_body(
                 RigidBodyBuilder::dynamic()
                     .translation(hip_world + rot * knee)
                     .rotation(Vector::new(0.0, 0.0, pose.heading))
+                    .additional_mass_properties(point_mass(
+                        Vector::new(0.0, side * spec.leg_out / 2.0, -spec.leg_down / 2.0),
+                        spec.leg_mass,
+                    ))
                     .can_sleep(false),
-            );
-            world.insert_collider(
-                ColliderBuilder::ball(0.01)
-                    .translation(Vector::new(0.0, side * spec.leg_out / 2.0, -spec.leg_down / 2.0))
-                    .mass(spec.leg_mass)
-                    .collision_groups(ghost()),
-                Some(leg),
             );
             world.insert_collider(
                 ColliderBuilder::ball(spec.foot_radius)
@@ -225,21 +258,38 @@ impl Hexapod {
             // Lift about +X on the left, −X on the right: positive lift raises the foot.
             let lift = world
                 .multibody_joints
-                .insert(coxa, leg, motor(Vector::new(side, 0.0, 0.0), knee, spec, i), true)
+                .insert(coxa, leg, joint(Vector::new(side, 0.0, 0.0), knee, spec, i), true)
                 .expect("a new coxa and a new leg always form a valid chain");
-            Leg { coxa, leg, swing, lift }
+            Leg { coxa, leg, swing, lift, motors: spec.motors(i) }
         });
-        Self { body, legs, spec: spec.clone() }
+        let robot = Self { body, legs, spec: spec.clone() };
+        // The springs' damping, once every link is in (the damping vector grows with them).
+        for leg in robot.legs.iter().filter(|l| !l.motors) {
+            for j in [leg.swing, leg.lift] {
+                if let Some((mb, link)) = world.multibody_joints.get_mut(j) {
+                    if let Some(dof) = mb.link(link).map(|l| l.assembly_id()) {
+                        mb.damping_mut()[dof] = spec.kd + DEFAULT_JOINT_DAMPING;
+                    }
+                }
+            }
+        }
+        robot.set_targets(world, &[(0.0, 0.0); 6]);
+        robot
     }
 
     /// Sets the motor targets of every leg: `(swing, lift)` in rad. A locked leg holds 0.
     pub fn set_targets(&self, world: &mut PhysicsWorld, targets: &[(f32, f32); 6]) {
+        let (kp, kd) = (self.spec.kp, self.spec.kd);
         for ((leg, &(swing, lift)), c) in self.legs.iter().zip(targets).zip(&self.spec.legs) {
             let (swing, lift) = if c.locked { (0.0, 0.0) } else { (swing, lift) };
             for (joint, target) in [(leg.swing, swing), (leg.lift, lift)] {
                 if let Some((mb, link)) = world.multibody_joints.get_mut(joint) {
                     if let Some(l) = mb.link_mut(link) {
-                        l.joint.data.set_motor_position(JointAxis::AngX, target, self.spec.kp, self.spec.kd);
+                        if leg.motors {
+                            l.joint.data.set_motor_position(JointAxis::AngX, target, kp, kd);
+                        } else {
+                            l.joint.set_spring(ANG_X, kp, target);
+                        }
                     }
                 }
             }

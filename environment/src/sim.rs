@@ -8,6 +8,45 @@ use mdb_experiment::config::PhysicsConfig;
 /// Samples per simulated second kept in a trajectory.
 pub const TRAJECTORY_HZ: f32 = 10.0;
 
+/// Physics that left the plausible during an episode: rapier quarantined a body (its state
+/// went non-finite), or the body's state is not finite, fell through the ground, or flew off.
+/// Such an episode is an error, never a result: no pair is made of it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Diverged {
+    /// Simulated seconds into the episode.
+    pub at_seconds: f32,
+    pub what: String,
+}
+
+impl std::fmt::Display for Diverged {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "the physics diverged {:.2} s into the episode: {} (a step too coarse for this robot? physics.steps_per_second)",
+            self.at_seconds, self.what
+        )
+    }
+}
+
+impl std::error::Error for Diverged {}
+
+/// The body is where a walking robot can be: finite, above the ground, below 2 m.
+fn check(world: &rapier3d::prelude::PhysicsWorld, robot: &Hexapod, t: f32) -> Result<(), Diverged> {
+    let fail = |what: String| Err(Diverged { at_seconds: t, what });
+    if !world.quarantine().is_empty() {
+        return fail(format!("rapier quarantined {} non-finite bodies", world.quarantine().bodies().len()));
+    }
+    let p = robot.pose(world);
+    let h = robot.height(world);
+    if !(p.x.is_finite() && p.y.is_finite() && p.heading.is_finite() && h.is_finite()) {
+        return fail(format!("the body's pose is not finite ({}, {}, {h}, heading {})", p.x, p.y, p.heading));
+    }
+    if !(-0.05..2.0).contains(&h) {
+        return fail(format!("the body's centre is {h:.3} m above the ground"));
+    }
+    Ok(())
+}
+
 #[derive(Debug, Clone, PartialEq)]
 pub struct Episode {
     /// (t, x, y, heading) at [`TRAJECTORY_HZ`], first sample at t = 0, last at the end.
@@ -26,7 +65,7 @@ impl Episode {
 }
 
 /// Runs `gait` from `start` for `seconds`, or until `stop(pose)` says so (checked at every
-/// trajectory sample).
+/// trajectory sample); an error if the physics diverges (checked every step).
 pub fn run_episode(
     spec: &RobotSpec,
     physics: &PhysicsConfig,
@@ -34,7 +73,7 @@ pub fn run_episode(
     gait: &Gait,
     seconds: f32,
     mut stop: impl FnMut(Pose2) -> bool,
-) -> Episode {
+) -> Result<Episode, Diverged> {
     let dt = 1.0 / physics.steps_per_second as f32;
     let mut world = ground_world(dt, physics.solver_iterations as usize, spec.friction);
     let robot = Hexapod::build(&mut world, spec, start);
@@ -53,6 +92,7 @@ pub fn run_episode(
         let t = k as f32 * dt;
         robot.set_targets(&mut world, &gait.targets(t));
         world.step();
+        check(&world, &robot, t)?;
         max_tilt = max_tilt.max(robot.tilt_deg(&world));
         min_height = min_height.min(robot.height(&world));
         if k % every == 0 || k == steps {
@@ -72,11 +112,11 @@ pub fn run_episode(
         }
     }
     let last = *trajectory.last().unwrap_or(&[0.0, start.x, start.y, start.heading]);
-    Episode {
+    Ok(Episode {
         end: Pose2 { x: last[1], y: last[2], heading: last[3] },
         trajectory,
         max_tilt_deg: max_tilt,
         min_height,
         seconds: ran as f32 * dt,
-    }
+    })
 }

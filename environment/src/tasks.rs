@@ -31,7 +31,7 @@
 use crate::efficiency::efficiency;
 use crate::gait::{wrap_pi, Gait};
 use crate::robot::{Pose2, RobotSpec};
-use crate::sim::{run_episode, Episode};
+use crate::sim::{run_episode, Diverged, Episode};
 use mdb_experiment::events::Conditions;
 use mdb_experiment::Config;
 use mdb_wire::messages::ConeEvent;
@@ -80,7 +80,7 @@ pub struct World {
 impl World {
     pub fn of(cfg: &Config, k: u64) -> Self {
         let c = Conditions::at(&cfg.events, k);
-        let intact = RobotSpec { friction: cfg.physics.friction, ..RobotSpec::default() };
+        let intact = RobotSpec::of(&cfg.physics);
         Self { spec: intact.changed(&c), cone_distance: c.cone_distance.unwrap_or(cfg.walk.cone_distance) }
     }
 }
@@ -195,17 +195,19 @@ impl Environment {
 
     /// Applies a strategy for one episode (walk) or bout (turn). Genes: six phases (walk) or
     /// the amplitude of turn (turn); the caller has validated their count and finiteness.
-    pub fn apply(&mut self, genes: &[f32]) -> Outcome {
-        match self.apply_unless(genes, &mut || false) {
-            Some(o) => o,
-            None => unreachable!("an episode that is never aborted always ends"),
-        }
+    /// An episode whose physics diverged is an error, and changes nothing.
+    pub fn apply(&mut self, genes: &[f32]) -> Result<Outcome, Diverged> {
+        self.apply_unless(genes, &mut || false).map(|o| o.expect("an episode that is never aborted always ends"))
     }
 
     /// [`Environment::apply`], abandoned (returning `None`, the state unchanged) as soon as
     /// `abort()` says so; it is asked every trajectory sample (0.1 simulated s), so a long
     /// episode does not keep a process alive that was told to stop.
-    pub fn apply_unless(&mut self, genes: &[f32], abort: &mut dyn FnMut() -> bool) -> Option<Outcome> {
+    pub fn apply_unless(
+        &mut self,
+        genes: &[f32],
+        abort: &mut dyn FnMut() -> bool,
+    ) -> Result<Option<Outcome>, Diverged> {
         let cone = self.state.cone;
         let start = self.pose();
         let mut aborted = false;
@@ -226,7 +228,7 @@ impl Environment {
                         &gait,
                         self.cfg.walk.episode_seconds,
                         |_| check(),
-                    ),
+                    )?,
                     self.world.cone_distance,
                 )
             }
@@ -239,12 +241,12 @@ impl Environment {
                     run_episode(&self.world.spec, &self.cfg.physics, start, &gait, self.cfg.turn.bout_seconds, |p| {
                         let (dx, dy) = (cone[0] - p.x, cone[1] - p.y);
                         check() || (dx * dx + dy * dy).sqrt() < reach
-                    });
+                    })?;
                 (ep, (d0 - reach).min(self.bout_reach()).max(0.05))
             }
         };
         if aborted {
-            return None;
+            return Ok(None);
         }
         let before = std::mem::take(&mut self.before);
         let eff = efficiency(&episode.path(), cone, norm);
@@ -276,7 +278,7 @@ impl Environment {
             self.state.cone = [self.world.cone_distance, 0.0];
         }
         self.before = self.sense(self.pose());
-        Some(Outcome {
+        Ok(Some(Outcome {
             before,
             after,
             internal_state,
@@ -285,7 +287,7 @@ impl Environment {
             cone,
             cone_event,
             episode,
-        })
+        }))
     }
 }
 
@@ -304,7 +306,7 @@ mod tests {
         let cfg = Config::paper(Task::Walk);
         let mut env = Environment::new(&cfg);
         assert_eq!(env.perception(), &[1.0]);
-        let o = env.apply(&crate::gait::NAMED_GAITS[0].phases);
+        let o = env.apply(&crate::gait::NAMED_GAITS[0].phases).unwrap();
         assert_eq!(o.before, vec![1.0]);
         assert!((o.internal_state - o.after[0]).abs() < 1e-6, "walk: I is the distance");
         assert_eq!(env.perception(), &[1.0], "the robot is back at the start");
@@ -320,9 +322,9 @@ mod tests {
             Event { at: 3, kind: EventKind::ConeDistance, leg: None, value: Some(1.5) },
         ];
         let mut env = Environment::new(&cfg);
-        let intact = env.apply(&tripod);
+        let intact = env.apply(&tripod).unwrap();
         let saved = env.state().clone();
-        let locked = env.apply(&tripod);
+        let locked = env.apply(&tripod).unwrap();
         assert!(env.world().spec.legs[1].locked);
         assert!(
             locked.distance_to_cone > intact.distance_to_cone + 0.05,
@@ -331,9 +333,13 @@ mod tests {
             intact.distance_to_cone
         );
         assert_eq!(env.perception(), &[1.5], "iteration 3 senses the moved cone");
-        let moved = env.apply(&tripod);
+        let moved = env.apply(&tripod).unwrap();
         assert_eq!(moved.cone, [1.5, 0.0]);
-        assert_eq!(Environment::restore(&cfg, saved).apply(&tripod), locked, "a restored environment is damaged too");
+        assert_eq!(
+            Environment::restore(&cfg, saved).apply(&tripod).unwrap(),
+            locked,
+            "a restored environment is damaged too"
+        );
     }
 
     #[test]
@@ -343,9 +349,9 @@ mod tests {
         let walk = |kind, value| {
             let mut cfg = Config::paper(Task::Walk);
             cfg.events = vec![Event { at: 1, kind, leg: Some("R2".into()), value }];
-            Environment::new(&cfg).apply(&tripod)
+            Environment::new(&cfg).apply(&tripod).unwrap()
         };
-        let intact = Environment::new(&Config::paper(Task::Walk)).apply(&tripod);
+        let intact = Environment::new(&Config::paper(Task::Walk)).apply(&tripod).unwrap();
         let removed = walk(EventKind::RemoveLeg, None);
         let weak = walk(EventKind::WeakMotor, Some(0.05));
         for (name, o) in [("removed", &removed), ("weak", &weak)] {
@@ -360,14 +366,14 @@ mod tests {
         // Lost: walk straight away from a cone placed behind the robot.
         let mut env = Environment::new(&cfg);
         env.state.cone = [-0.9, 0.0];
-        let lost = env.apply(&[0.0]);
+        let lost = env.apply(&[0.0]).unwrap();
         assert_eq!(lost.cone_event, ConeEvent::Lost);
         assert_ne!(env.state().cone, [-0.9, 0.0]);
         assert_eq!(env.state().lost, 1);
         // Reached: a cone just ahead.
         let mut env = Environment::new(&cfg);
         env.state.cone = [0.25, 0.0];
-        let reached = env.apply(&[0.0]);
+        let reached = env.apply(&[0.0]).unwrap();
         assert_eq!(reached.cone_event, ConeEvent::Reached);
         assert!(reached.episode.seconds < cfg.turn.bout_seconds, "the bout ends at the cone");
         let p = env.state().pose;
@@ -382,12 +388,12 @@ mod tests {
         let cfg = turn_cfg();
         let mut env = Environment::new(&cfg);
         env.state.cone = [0.9, 0.3];
-        env.apply(&[0.3]);
+        env.apply(&[0.3]).unwrap();
         let mid = env.state().clone();
         assert!(mid.pose[0] > 0.1, "the robot moved and stays where it stopped: {:?}", mid.pose);
-        let a = env.apply(&[-0.2]);
+        let a = env.apply(&[-0.2]).unwrap();
         let mut again = Environment::restore(&cfg, mid);
-        let b = again.apply(&[-0.2]);
+        let b = again.apply(&[-0.2]).unwrap();
         assert_eq!(a, b, "a restored environment does exactly what the original did");
     }
 }

@@ -11,7 +11,7 @@ use mdb_wire::Task;
 
 fn walk(gait: &Gait, seconds: f32) -> mdb_environment::sim::Episode {
     let cfg = Config::paper(Task::Walk);
-    run_episode(&RobotSpec::default(), &cfg.physics, Pose2::default(), gait, seconds, |_| false)
+    run_episode(&RobotSpec::default(), &cfg.physics, Pose2::default(), gait, seconds, |_| false).expect("sane physics")
 }
 
 #[test]
@@ -31,9 +31,9 @@ fn random_gaits_are_clearly_worse_than_the_tripod() {
     let cfg = Config::paper(Task::Walk);
     let sets: Vec<_> = phase_sets(20, 7).into_iter().filter(|(k, _)| k == "random").collect();
     assert_eq!(sets.len(), 20);
-    let samples = evaluate(&cfg, 1, &sets, 2);
+    let samples = evaluate(&cfg, 1, &sets, 2).unwrap();
     let mean = samples.iter().map(|s| s.efficiency).sum::<f32>() / 20.0;
-    let tripod = evaluate(&cfg, 1, &[("tripod".into(), NAMED_GAITS[0].phases)], 1)[0].efficiency;
+    let tripod = evaluate(&cfg, 1, &[("tripod".into(), NAMED_GAITS[0].phases)], 1).unwrap()[0].efficiency;
     assert!(mean < tripod - 0.2, "random mean {mean} vs tripod {tripod}");
 }
 
@@ -55,4 +55,24 @@ fn identical_inputs_give_identical_outputs() {
     let cfg = Config::paper(Task::Walk);
     let g = Gait::new(&cfg.gait, [0.3, 2.0, 4.1, 1.0, 5.5, 3.3]);
     assert_eq!(walk(&g, 5.0), walk(&g, 5.0));
+}
+
+/// Physics that goes non-finite is an error, never a result (here a joint stiffness of NaN:
+/// rapier quarantines the bodies it makes non-finite, and the episode says when).
+#[test]
+fn a_diverging_episode_is_an_error_that_says_when() {
+    let cfg = Config::paper(Task::Walk);
+    let spec = RobotSpec { kp: f32::NAN, ..RobotSpec::default() };
+    let g = Gait::new(&cfg.gait, NAMED_GAITS[0].phases);
+    let e = run_episode(&spec, &cfg.physics, Pose2::default(), &g, 13.0, |_| false).unwrap_err();
+    assert!(e.to_string().contains("diverged") && e.at_seconds < 13.0, "{e}");
+}
+
+/// The ground has no edge: an hour of the wave gait at the default step ends on the ground,
+/// kilometres away (a 100 m ground plane once let it fall off and was taken for divergence).
+#[test]
+fn an_hour_of_walking_stays_on_the_ground() {
+    let cfg = Config::paper(Task::Walk);
+    let ep = walk(&Gait::new(&cfg.gait, NAMED_GAITS[2].phases), 3600.0);
+    assert!(ep.min_height > 0.05 && ep.end.x.abs() + ep.end.y.abs() > 100.0, "{:?} {}", ep.end, ep.min_height);
 }

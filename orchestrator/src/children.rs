@@ -32,15 +32,15 @@ pub fn binary(role: Role) -> Result<PathBuf, SupervisionError> {
     Ok(p)
 }
 
-/// How a reaped child ended, with what it used.
+/// How a reaped child ended, with the CPU time it used.
 struct Ended {
     status: std::process::ExitStatus,
     cpu_seconds: f64,
-    peak_rss_mb: f64,
 }
 
-/// Reaps child `pid` if it has ended (`wait4`, which also gives its rusage: exact CPU time and
-/// peak memory). Reaping at once matters: a zombie keeps iceoryx2 thinking its node is alive.
+/// Reaps child `pid` if it has ended (`wait4`, which also gives its rusage: its exact CPU
+/// time; not its peak memory, whose `ru_maxrss` counts the parent's pages shared between fork
+/// and exec). Reaping at once matters: a zombie keeps iceoryx2 thinking its node is alive.
 fn reap(pid: u32, block: bool) -> Option<Ended> {
     use std::os::unix::process::ExitStatusExt;
     let mut status = 0;
@@ -55,7 +55,6 @@ fn reap(pid: u32, block: bool) -> Option<Ended> {
     Some(Ended {
         status: std::process::ExitStatus::from_raw(status),
         cpu_seconds: secs(usage.ru_utime) + secs(usage.ru_stime),
-        peak_rss_mb: usage.ru_maxrss as f64 / 1024.0,
     })
 }
 
@@ -220,7 +219,6 @@ impl Processes {
         let role = kid.role.name();
         kid.child = None;
         kid.used.cpu_seconds += e.cpu_seconds;
-        kid.used.peak_rss_mb = Some(kid.used.peak_rss_mb.map_or(e.peak_rss_mb, |p| p.max(e.peak_rss_mb)));
         rec.event(RunEvent::Exit { role: role.into(), pid: Some(kid.pid), status: e.status.to_string() });
         // What the dead process left in shared memory goes before its successor comes.
         let cleaned = cleanup_dead_nodes::<ipc::Service>(&self.prefix);
@@ -329,19 +327,12 @@ impl Supervisor for Processes {
                     });
                     match reap(k.pid, true) {
                         Some(e) => break e,
-                        None => {
-                            break Ended {
-                                status: std::process::ExitStatus::default(),
-                                cpu_seconds: 0.0,
-                                peak_rss_mb: 0.0,
-                            }
-                        }
+                        None => break Ended { status: std::process::ExitStatus::default(), cpu_seconds: 0.0 },
                     }
                 }
                 std::thread::sleep(Duration::from_millis(20));
             };
             k.used.cpu_seconds += ended.cpu_seconds;
-            k.used.peak_rss_mb = Some(k.used.peak_rss_mb.map_or(ended.peak_rss_mb, |p| p.max(ended.peak_rss_mb)));
         }
         self.kids.iter().map(|k| (k.role.name().to_string(), k.used)).collect()
     }

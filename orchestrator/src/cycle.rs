@@ -55,6 +55,8 @@ struct Ended {
     done: u64,
     interrupted: bool,
     samples: HashMap<Role, procs::Sample>,
+    /// The highest resident memory (VmHWM) sampled of each role's processes, MB.
+    peaks: HashMap<Role, f64>,
     /// The roles as the last status saw them.
     roles: Vec<RoleStatus>,
 }
@@ -171,12 +173,15 @@ impl<S: Service> Cycle<S> {
             Ok(e) => (e.done, e.interrupted),
             Err(_) => (rec.rows, false),
         };
-        // Roles without rusage (threads): their last /proc sample is their total.
         if let Ok(e) = &result {
             for (role, s) in &e.samples {
-                totals
+                // Roles without rusage (threads): their last /proc sample is their CPU total.
+                let t = totals
                     .entry(role.name().to_string())
                     .or_insert(ProcessTotal { cpu_seconds: s.cpu_seconds, peak_rss_mb: None });
+                // The peak is the highest VmHWM sampled: a child's ru_maxrss also counts the
+                // orchestrator's pages it shared between fork and exec.
+                t.peak_rss_mb = e.peaks.get(role).copied();
             }
         }
         rec.event(RunEvent::Stopped { iterations: done, interrupted });
@@ -209,7 +214,13 @@ impl<S: Service> Cycle<S> {
         let children = cfg.mode.roles();
         while statuses.len() < children.len() {
             if ep.wait(TICK)? == Wake::Terminate {
-                return Ok(Ended { done: rec.rows, interrupted: true, samples: HashMap::new(), roles: Vec::new() });
+                return Ok(Ended {
+                    done: rec.rows,
+                    interrupted: true,
+                    samples: HashMap::new(),
+                    peaks: HashMap::new(),
+                    roles: Vec::new(),
+                });
             }
             for s in statuses_in.drain()? {
                 if let Some(r) = s.role() {
@@ -242,6 +253,7 @@ impl<S: Service> Cycle<S> {
         let mut last_sample = Instant::now() - Duration::from_secs(2);
         let mut prev: HashMap<Role, procs::Sample> = HashMap::new();
         let mut cpu: HashMap<Role, f64> = HashMap::new();
+        let mut peaks: HashMap<Role, f64> = HashMap::new();
         let mut watch: HashMap<Role, Watch> = children.iter().map(|r| (*r, Watch::new())).collect();
         let mut hung: HashMap<Role, u32> = HashMap::new();
         let watchdog = Duration::from_secs_f32(cfg.timeouts.watchdog_seconds);
@@ -326,7 +338,7 @@ impl<S: Service> Cycle<S> {
             if last_sample.elapsed() >= Duration::from_secs(1) {
                 let wall = last_sample.elapsed().as_secs_f64();
                 last_sample = Instant::now();
-                sample(rec, &members, &mut prev, &mut cpu, wall);
+                sample(rec, &members, &mut prev, &mut cpu, &mut peaks, wall);
                 rec.write_status(&Self::status(at, rec, &members, &statuses, &cpu, &prev, next_row - 1));
                 for (r, w) in watch.iter_mut() {
                     // A role that is not running (restarting) is not silent.
@@ -339,9 +351,9 @@ impl<S: Service> Cycle<S> {
         }
         // One last sample, so that a short run has its CPU in processes.csv too.
         let members = sup.members(&statuses);
-        sample(rec, &members, &mut prev, &mut cpu, last_sample.elapsed().as_secs_f64());
+        sample(rec, &members, &mut prev, &mut cpu, &mut peaks, last_sample.elapsed().as_secs_f64());
         let roles = Self::status(at, rec, &members, &statuses, &cpu, &prev, next_row - 1).roles;
-        Ok(Ended { done: next_row - 1, interrupted, samples: prev, roles })
+        Ok(Ended { done: next_row - 1, interrupted, samples: prev, peaks, roles })
     }
 
     #[allow(clippy::too_many_arguments)]
@@ -401,10 +413,15 @@ fn sample(
     members: &[Member],
     prev: &mut HashMap<Role, procs::Sample>,
     cpu: &mut HashMap<Role, f64>,
+    peaks: &mut HashMap<Role, f64>,
     wall: f64,
 ) {
     for m in members.iter().filter(|m| m.running) {
         if let Some(s) = procs::sample(m.pid, m.tid) {
+            if s.peak_rss_mb.is_finite() {
+                let p = peaks.entry(m.role).or_insert(0.0);
+                *p = p.max(s.peak_rss_mb);
+            }
             if let Some(p) = prev.get(&m.role).and_then(|p| procs::cpu_percent(p, &s, wall)) {
                 cpu.insert(m.role, p);
                 rec.process_sample(m.role.name(), &s, p);

@@ -279,11 +279,15 @@ fn damaged_optima(dir: &Path, cfg: &Config) -> Vec<Option<f64>> {
         .events
         .iter()
         .map(|e| {
-            (cfg.task == Task::Walk && e.kind.changes_world()).then(|| {
-                let sets = mdb_environment::landscape::phase_sets(200, 1);
-                let all = mdb_environment::landscape::evaluate(cfg, e.at, &sets, 2);
-                all.iter().map(|s| s.efficiency as f64).fold(f64::NEG_INFINITY, f64::max)
-            })
+            // A landscape whose physics diverged has no known optimum (the measure then
+            // uses the level before the event alone).
+            (cfg.task == Task::Walk && e.kind.changes_world())
+                .then(|| {
+                    let sets = mdb_environment::landscape::phase_sets(200, 1);
+                    let all = mdb_environment::landscape::evaluate(cfg, e.at, &sets, 2).ok()?;
+                    Some(all.iter().map(|s| s.efficiency as f64).fold(f64::NEG_INFINITY, f64::max))
+                })
+                .flatten()
         })
         .collect();
     let _ = crate::files::write_json(&cache, &Optima { events: key, optima: v.clone() });

@@ -224,6 +224,22 @@ pub struct PhysicsConfig {
     pub solver_iterations: u32,
     /// Coulomb friction of feet and ground.
     pub friction: f32,
+    /// How the joints' PD controllers are integrated (see `environment::robot`).
+    #[serde(default)]
+    pub joints: JointDrive,
+}
+
+/// How the joints' PD controllers are integrated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum JointDrive {
+    /// Implicit joint springs (a weakened leg's joints stay saturating motors): stable at a
+    /// coarse step; the default.
+    #[default]
+    Springs,
+    /// Force-based motors on every joint, solved as velocity constraints (the model before
+    /// 2026-12-15, at 60 Hz).
+    Motors,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -454,7 +470,12 @@ impl Config {
                 phases: [0.0, PI, 0.0, PI, 0.0, PI],
             },
             sensor: SensorConfig { distance_noise: 0.0, angle_noise: 0.0 },
-            physics: PhysicsConfig { steps_per_second: 60, solver_iterations: 1, friction: 1.0 },
+            physics: PhysicsConfig {
+                steps_per_second: 30,
+                solver_iterations: 1,
+                friction: 1.0,
+                joints: JointDrive::Springs,
+            },
             timeouts: TimeoutConfig { peer_seconds: 10.0, startup_seconds: 30.0, watchdog_seconds: default_watchdog() },
             supervision: SupervisionConfig {
                 restart: RestartPolicy::Permanent,

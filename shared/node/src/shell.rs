@@ -175,6 +175,13 @@ pub fn role_main(
     }
 }
 
+/// Makes a closed standard output end the program quietly, as Unix tools do (`| head`), instead
+/// of a panic in `println!`: the default action of SIGPIPE, which Rust's runtime ignores.
+pub fn quiet_broken_pipe() {
+    // SAFETY: restoring a signal's default disposition has no preconditions.
+    unsafe { libc::signal(libc::SIGPIPE, libc::SIG_DFL) };
+}
+
 static PARENT: std::sync::OnceLock<u32> = std::sync::OnceLock::new();
 
 /// Makes this process receive SIGTERM when its parent (the orchestrator) dies, even by
