@@ -159,36 +159,9 @@ impl BatchEvaluator {
             self.a.resize(cap, 0.0);
             self.b.resize(cap, 0.0);
         }
-        let last = topo.layers.len() - 2;
-        let mut w = weights;
-        let (mut src, mut dst) = (&mut self.a, &mut self.b);
-        for (l, pair) in topo.layers.windows(2).enumerate() {
-            let (n_in, n_out) = (pair[0], pair[1]);
-            let x: &[f32] = if l == 0 { &inputs[..n_in * st] } else { &src[..n_in * st] };
-            for j in 0..n_out {
-                let (neuron, rest) = w.split_at(n_in + 1);
-                w = rest;
-                let (bias, wj) = (neuron[0], &neuron[1..]);
-                for (blk, out) in dst[j * st..(j + 1) * st].chunks_exact_mut(LANES).enumerate() {
-                    // One block of samples: the accumulators live in registers across inputs.
-                    let mut acc = [bias; LANES];
-                    for (i, &wi) in wj.iter().enumerate() {
-                        let xi = &x[i * st + blk * LANES..][..LANES];
-                        for k in 0..LANES {
-                            acc[k] += wi * xi[k];
-                        }
-                    }
-                    if l != last {
-                        for a in &mut acc {
-                            *a = tanh(*a);
-                        }
-                    }
-                    out.copy_from_slice(&acc);
-                }
-            }
-            std::mem::swap(&mut src, &mut dst);
-        }
-        &src[..topo.outputs() * st]
+        let in_a = forward_layers_dispatch(&topo.layers, weights, inputs, st, &mut self.a, &mut self.b);
+        let out = if in_a { &self.a } else { &self.b };
+        &out[..topo.outputs() * st]
     }
 
     /// Mean squared error of the network over the dataset, averaged over samples and outputs.
@@ -208,6 +181,75 @@ impl BatchEvaluator {
         }
         sum / (n * data.n_targets) as f32
     }
+}
+
+/// The layers of a forward pass over `st`-strided samples (see [`BatchEvaluator::forward`]);
+/// returns whether the output ended in `a` (else in `b`).
+#[inline(always)]
+fn forward_layers(layers: &[usize], weights: &[f32], inputs: &[f32], st: usize, a: &mut [f32], b: &mut [f32]) -> bool {
+    let last = layers.len() - 2;
+    let mut w = weights;
+    let (mut src, mut dst) = (a, b);
+    for (l, pair) in layers.windows(2).enumerate() {
+        let (n_in, n_out) = (pair[0], pair[1]);
+        for j in 0..n_out {
+            let (neuron, rest) = w.split_at(n_in + 1);
+            w = rest;
+            let (bias, wj) = (neuron[0], &neuron[1..]);
+            let x: &[f32] = if l == 0 { &inputs[..n_in * st] } else { &src[..n_in * st] };
+            for (blk, out) in dst[j * st..(j + 1) * st].chunks_exact_mut(LANES).enumerate() {
+                // One block of samples: the accumulators live in registers across inputs.
+                let mut acc = [bias; LANES];
+                for (i, &wi) in wj.iter().enumerate() {
+                    let xi = &x[i * st + blk * LANES..][..LANES];
+                    for k in 0..LANES {
+                        acc[k] += wi * xi[k];
+                    }
+                }
+                if l != last {
+                    for a in &mut acc {
+                        *a = tanh(*a);
+                    }
+                }
+                out.copy_from_slice(&acc);
+            }
+        }
+        std::mem::swap(&mut src, &mut dst);
+    }
+    // The first layer writes into `b`, the next into `a`, and so on.
+    (layers.len() - 1) % 2 == 0
+}
+
+/// [`forward_layers`] compiled for AVX2 where the CPU has it: the same operations in the same
+/// order, eight lanes at once instead of four (no fused multiply-add: the bits are the same
+/// as the baseline build's on every machine).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn forward_layers_avx2(
+    layers: &[usize],
+    weights: &[f32],
+    inputs: &[f32],
+    st: usize,
+    a: &mut [f32],
+    b: &mut [f32],
+) -> bool {
+    forward_layers(layers, weights, inputs, st, a, b)
+}
+
+fn forward_layers_dispatch(
+    layers: &[usize],
+    weights: &[f32],
+    inputs: &[f32],
+    st: usize,
+    a: &mut [f32],
+    b: &mut [f32],
+) -> bool {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2, checked just above.
+        return unsafe { forward_layers_avx2(layers, weights, inputs, st, a, b) };
+    }
+    forward_layers(layers, weights, inputs, st, a, b)
 }
 
 #[cfg(test)]
