@@ -217,7 +217,7 @@ fn forward_layers(layers: &[usize], weights: &[f32], inputs: &[f32], st: usize, 
         std::mem::swap(&mut src, &mut dst);
     }
     // The first layer writes into `b`, the next into `a`, and so on.
-    (layers.len() - 1) % 2 == 0
+    (layers.len() - 1).is_multiple_of(2)
 }
 
 /// [`forward_layers`] compiled for AVX2 where the CPU has it: the same operations in the same
