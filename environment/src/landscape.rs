@@ -41,6 +41,9 @@ pub struct Sample {
     pub lateral: f32,
     pub heading_change_deg: f32,
     pub max_tilt_deg: f32,
+    /// The internal state of the experiment's task (walk: the distance; walk-tilt: the
+    /// distance and the tilt as `tasks::TILT_COST` weighs them), minimised.
+    pub internal_state: f32,
 }
 
 /// Scores one phase set on the walk task of `cfg`, in the world of iteration `at` (which
@@ -51,10 +54,15 @@ pub fn score(cfg: &Config, at: u64, phases: [f32; 6], kind: &str) -> Result<Samp
     let ep = run_episode(&world.spec, &cfg.physics, Pose2::default(), &gait, cfg.walk.episode_seconds, |_| false)?;
     let cone = [world.cone_distance, 0.0];
     let e = ep.end;
+    let d = ((cone[0] - e.x).powi(2) + (cone[1] - e.y).powi(2)).sqrt();
     Ok(Sample {
         kind: kind.to_string(),
         phases,
-        distance_to_cone: ((cone[0] - e.x).powi(2) + (cone[1] - e.y).powi(2)).sqrt(),
+        distance_to_cone: d,
+        internal_state: match cfg.task {
+            mdb_wire::Task::WalkTilt => d + crate::tasks::TILT_COST * ep.max_tilt_deg,
+            _ => d,
+        },
         efficiency: efficiency(&ep.path(), cone, world.cone_distance),
         forward: e.x,
         lateral: e.y,
@@ -134,6 +142,11 @@ pub fn spread(values: &[f32]) -> Spread {
 /// Where `sample` ranks among `all` (1 = best) by distance to the cone (lower is better).
 pub fn rank_by_distance(all: &[Sample], sample: &Sample) -> usize {
     1 + all.iter().filter(|s| s.distance_to_cone < sample.distance_to_cone).count()
+}
+
+/// Where `sample` ranks among `all` (1 = best) by the task's internal state (lower is better).
+pub fn rank_by_internal_state(all: &[Sample], sample: &Sample) -> usize {
+    1 + all.iter().filter(|s| s.internal_state < sample.internal_state).count()
 }
 
 /// Where `sample` ranks among `all` (1 = best) by efficiency (higher is better).

@@ -214,14 +214,14 @@ fn try_gait(a: TryGait) -> Result<(), String> {
     let mut cfg = load(a.task, &a.config)?;
     let task = cfg.task;
     let phases = match task {
-        Task::Walk => parse_phases(&a.phases).map_err(|e| format!("--phases: {e}"))?,
+        Task::Walk | Task::WalkTilt => parse_phases(&a.phases).map_err(|e| format!("--phases: {e}"))?,
         Task::Turn => cfg.turn.phases,
     };
     if !a.turn.is_finite() || !(-2.0..=2.0).contains(&a.turn) {
         return Err(format!("--turn: {} is outside [-2, 2]", a.turn));
     }
     let seconds = a.seconds.unwrap_or(match task {
-        Task::Walk => cfg.walk.episode_seconds,
+        Task::Walk | Task::WalkTilt => cfg.walk.episode_seconds,
         Task::Turn => cfg.turn.bout_seconds,
     });
     if !seconds.is_finite() || seconds <= 0.0 || seconds > 3600.0 {
@@ -286,7 +286,7 @@ fn run_landscape(a: Landscape) -> Result<(), String> {
         return Err("--samples: must be at least 1".into());
     }
     let cfg = load(None, &a.config)?;
-    if cfg.task != Task::Walk {
+    if !cfg.task.walks() {
         return Err(format!(
             "--config: the landscape scores walk gaits; this experiment's task is {}",
             cfg.task.name()
@@ -335,7 +335,7 @@ fn run_landscape(a: Landscape) -> Result<(), String> {
         );
     }
     println!(
-        "  {:<8} {:>9} {:>7} {:>8} {:>8} {:>8} {:>7}  rank(dist) rank(eff) of {}",
+        "  {:<8} {:>9} {:>7} {:>8} {:>8} {:>8} {:>7} {:>8}  rank(dist) rank(eff) rank(I) of {}",
         "gait",
         "dist",
         "eff",
@@ -343,27 +343,30 @@ fn run_landscape(a: Landscape) -> Result<(), String> {
         "lat",
         "head°",
         "tilt°",
+        "I",
         all.len()
     );
     let mut best: Vec<&landscape::Sample> = all.iter().collect();
-    best.sort_by(|a, b| a.distance_to_cone.total_cmp(&b.distance_to_cone));
+    best.sort_by(|a, b| a.internal_state.total_cmp(&b.internal_state));
     let named: Vec<&landscape::Sample> = all.iter().filter(|s| s.kind != "random" && s.kind != "binary").collect();
     for s in named.iter().copied().chain(best.iter().take(5).copied()) {
         let label = if s.kind == "random" || s.kind == "binary" { format!("{}*", s.kind) } else { s.kind.clone() };
         println!(
-            "  {label:<8} {:9.4} {:7.3} {:8.3} {:8.3} {:8.1} {:7.1}  {:>10} {:>9}   {}",
+            "  {label:<8} {:9.4} {:7.3} {:8.3} {:8.3} {:8.1} {:7.1} {:8.4}  {:>10} {:>9} {:>7}   {}",
             s.distance_to_cone,
             s.efficiency,
             s.forward,
             s.lateral,
             s.heading_change_deg,
             s.max_tilt_deg,
+            s.internal_state,
             landscape::rank_by_distance(&all, s),
             landscape::rank_by_efficiency(&all, s),
+            landscape::rank_by_internal_state(&all, s),
             if named.iter().any(|n| std::ptr::eq(*n, s)) { String::new() } else { format!("phases {:.2?}", s.phases) }
         );
     }
-    println!("  (* = among the five best by distance)");
+    println!("  (* = among the five best by the task's internal state I; walk: I = distance)");
     if let Some((p, mut f)) = json {
         use std::io::Write;
         let text = serde_json::to_string(&all).map_err(|e| e.to_string())?;

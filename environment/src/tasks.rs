@@ -41,6 +41,12 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use std::f32::consts::PI;
 
+/// Walk-tilt's internal state is `distance + TILT_COST × peak tilt` (m, with the tilt in
+/// degrees): a robot that cares about staying level values a degree of rocking like 5 mm of
+/// distance still to go. The gaits that tie with the tripod by distance rock 9–15° (they pay
+/// 4.5–7.5 cm); the tripod tilts about 1° (0.5 cm). Minimised, like the walk's distance.
+pub const TILT_COST: f32 = 0.005;
+
 /// What an environment must remember to resume exactly where it was.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct EnvironmentState {
@@ -112,7 +118,7 @@ impl Environment {
         if cfg.task == Task::Turn {
             env.place_cone();
         }
-        env.before = env.sense(env.pose());
+        env.before = env.sense(env.pose(), 0.0);
         env
     }
 
@@ -121,7 +127,7 @@ impl Environment {
         let mut env = Self::new(cfg);
         env.state = state;
         env.world = World::of(cfg, env.state.iteration + 1);
-        env.before = env.sense(env.pose());
+        env.before = env.sense(env.pose(), 0.0);
         env
     }
 
@@ -158,8 +164,9 @@ impl Environment {
         ((dx * dx + dy * dy).sqrt(), wrap_pi(dy.atan2(dx) - p.heading))
     }
 
-    /// The virtual sensor at pose `p`: distance (and angle for turn), with noise.
-    fn sense(&mut self, p: Pose2) -> Vec<f32> {
+    /// The virtual sensor at pose `p`: distance (and angle for turn), with noise; walk-tilt's
+    /// inclinometer gives `tilt`, the peak tilt of the body over the episode (deg).
+    fn sense(&mut self, p: Pose2, tilt: f32) -> Vec<f32> {
         let (d, a) = self.geometry(p);
         let d = (d + self.gaussian(self.cfg.sensor.distance_noise)).max(0.0);
         match self.cfg.task {
@@ -168,6 +175,7 @@ impl Environment {
                 let a = wrap_pi(a + self.gaussian(self.cfg.sensor.angle_noise));
                 vec![d, a]
             }
+            Task::WalkTilt => vec![d, tilt],
         }
     }
 
@@ -175,6 +183,7 @@ impl Environment {
         match self.cfg.task {
             Task::Walk => sensed[0],
             Task::Turn => 1.0 - sensed[0] / self.cfg.turn.lose_radius - sensed[1].abs() / PI,
+            Task::WalkTilt => sensed[0] + TILT_COST * sensed[1],
         }
     }
 
@@ -216,7 +225,7 @@ impl Environment {
             aborted
         };
         let (episode, norm) = match self.cfg.task {
-            Task::Walk => {
+            Task::Walk | Task::WalkTilt => {
                 let mut phases = [0.0; 6];
                 phases.iter_mut().zip(genes).for_each(|(p, g)| *p = *g);
                 let gait = Gait::new(&self.cfg.gait, phases);
@@ -252,12 +261,12 @@ impl Environment {
         let eff = efficiency(&episode.path(), cone, norm);
         let end = episode.end;
         self.state.pose = match self.cfg.task {
-            Task::Walk => [0.0, 0.0, 0.0],
+            Task::Walk | Task::WalkTilt => [0.0, 0.0, 0.0],
             Task::Turn => [end.x, end.y, end.heading],
         };
         let (true_d, _) = self.geometry(end);
         // Sense at the end of the episode, from where the robot stopped.
-        let after = self.sense(end);
+        let after = self.sense(end, episode.max_tilt_deg);
         let internal_state = self.internal_state(&after);
         let mut cone_event = ConeEvent::None;
         if self.cfg.task == Task::Turn {
@@ -274,10 +283,10 @@ impl Environment {
         }
         self.state.iteration += 1;
         self.world = World::of(&self.cfg, self.state.iteration + 1);
-        if self.cfg.task == Task::Walk {
+        if self.cfg.task.walks() {
             self.state.cone = [self.world.cone_distance, 0.0];
         }
-        self.before = self.sense(self.pose());
+        self.before = self.sense(self.pose(), 0.0);
         Ok(Some(Outcome {
             before,
             after,
@@ -310,6 +319,25 @@ mod tests {
         assert_eq!(o.before, vec![1.0]);
         assert!((o.internal_state - o.after[0]).abs() < 1e-6, "walk: I is the distance");
         assert_eq!(env.perception(), &[1.0], "the robot is back at the start");
+    }
+
+    /// Walk-tilt senses the peak tilt after an episode (0 standing before it) and weighs it:
+    /// the tripod, level, beats a binary gait that gets as close by rocking.
+    #[test]
+    fn walk_tilt_senses_the_peak_tilt_and_prefers_the_level_gait() {
+        let cfg = Config::paper(Task::WalkTilt);
+        let mut env = Environment::new(&cfg);
+        assert_eq!(env.perception(), &[1.0, 0.0]);
+        let tripod = env.apply(&crate::gait::NAMED_GAITS[0].phases).unwrap();
+        let rocking = env.apply(&[0.0, 0.0, PI, PI, PI, 0.0]).unwrap();
+        for o in [&tripod, &rocking] {
+            assert!((o.after[1] - o.episode.max_tilt_deg).abs() < 1e-6, "sensed tilt {:?}", o.after);
+            assert!((o.internal_state - (o.after[0] + TILT_COST * o.after[1])).abs() < 1e-6);
+        }
+        assert!(rocking.distance_to_cone < 0.1 && tripod.distance_to_cone < 0.1);
+        assert!(rocking.after[1] > 3.0 * tripod.after[1], "tilt {} vs {}", rocking.after[1], tripod.after[1]);
+        assert!(tripod.internal_state < rocking.internal_state);
+        assert_eq!(env.perception(), &[1.0, 0.0], "back at the start, standing");
     }
 
     #[test]

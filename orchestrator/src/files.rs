@@ -468,7 +468,11 @@ impl IterationRow {
 /// `iterations.csv`: its task (from the header) and its rows, checked to run 1, 2, 3, …
 pub fn read_iterations(path: &Path) -> Result<(Task, Vec<IterationRow>), RunFileError> {
     let csv = Csv::read(path)?;
-    let task = if csv.header.iter().any(|h| h == "phase_L1") { Task::Walk } else { Task::Turn };
+    let task = match (csv.header.iter().any(|h| h == "phase_L1"), csv.header.iter().any(|h| h == "tilt_deg_after")) {
+        (true, true) => Task::WalkTilt,
+        (true, false) => Task::Walk,
+        _ => Task::Turn,
+    };
     csv.expect_header(&IterationRow::header(task))?;
     let (g, s) = (task.n_genes(), task.n_sensed());
     let mut rows = Vec::with_capacity(csv.rows.len());

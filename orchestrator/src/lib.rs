@@ -13,6 +13,7 @@ pub mod bench;
 pub mod chaos;
 pub mod children;
 pub mod cycle;
+pub mod diagnose;
 pub mod error;
 pub mod files;
 pub mod procs;
@@ -181,6 +182,12 @@ pub fn up(o: &UpOptions) -> Result<Life, Error> {
         }
     };
     // Refused before anything is made of the run directory.
+    if !mdb_strategy_evolver::direct::supports(cfg.mode) {
+        return Err(Error::Usage(format!(
+            "mode {}: this build has no Bayesian optimisation; build it with `cargo build --release --workspace --features mdb-strategy-evolver/bo`",
+            cfg.mode.name()
+        )));
+    }
     if let Some(cpus) = &o.launch.cpus {
         let n = children::available_cpus();
         if let Some(bad) = cpus.iter().find(|c| **c >= n) {

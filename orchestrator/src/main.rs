@@ -116,6 +116,14 @@ enum Command {
         #[arg(long)]
         prefix: String,
     },
+    /// Where a life stalls: replay it from its pair log and measure the models, the memory and the search.
+    Diagnose {
+        /// The run directory (a walk life of the mechanism).
+        run_dir: PathBuf,
+        /// Measure every K iterations.
+        #[arg(long, default_value_t = 10)]
+        every: u64,
+    },
     /// Draw the paper's figures of a run (RUN_DIR/figures/*.svg) and write RUN_DIR/report.md.
     Report {
         /// The run directory.
@@ -248,6 +256,16 @@ fn main() -> ExitCode {
         Command::BenchEcho { prefix } => {
             mdb_node::shell::die_with_parent();
             mdb_orchestrator::bench::echo(&prefix).map(|_| String::new())
+        }
+        Command::Diagnose { run_dir, every } => {
+            let o = mdb_orchestrator::diagnose::DiagnoseOptions { run_dir: run_dir.clone(), every, probe_cache: None };
+            mdb_orchestrator::diagnose::diagnose(&o).map(|rows| {
+                format!(
+                    "{}\nin {}",
+                    mdb_orchestrator::diagnose::table(&rows, every.max(25)),
+                    run_dir.join("diagnose").display()
+                )
+            })
         }
         Command::Report { run_dir } => mdb_orchestrator::report::report(&run_dir).map(|h| {
             format!(

@@ -9,7 +9,6 @@ use crate::files::{
 };
 use mdb_experiment::Config;
 use mdb_wire::messages::{ActionPerceptionPair, ConeEvent, CurrentModel, CurrentStrategy, EpisodeReport};
-use mdb_wire::Task;
 use std::collections::BTreeMap;
 use std::fs::{File, OpenOptions};
 use std::io::{BufWriter, Write};
@@ -231,8 +230,8 @@ impl Recorder {
         let _ = self.processes.flush();
         let n = self.efficiencies.len();
         let tail: Vec<f64> = self.efficiencies[n.saturating_sub(20)..].iter().map(|&e| e as f64).collect();
-        let gait_class = match (self.cfg.task, <[f32; 6]>::try_from(self.last_genes.as_slice())) {
-            (Task::Walk, Ok(p)) => Some(mdb_environment::gait::classify(&p, 0.5)),
+        let gait_class = match <[f32; 6]>::try_from(self.last_genes.as_slice()) {
+            Ok(p) if self.cfg.task.walks() => Some(mdb_environment::gait::classify(&p, 0.5)),
             _ => None,
         };
         let effs: Vec<f64> = self.efficiencies.iter().map(|&e| e as f64).collect();

@@ -16,7 +16,6 @@ use mdb_experiment::config::{Config, Mode};
 use mdb_experiment::events::LEGS;
 use mdb_experiment::stats::sliding_median;
 use mdb_wire::messages::ConeEvent;
-use mdb_wire::Task;
 use plotters::prelude::*;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -288,7 +287,7 @@ pub fn report(dir: &Path) -> Result<Headline, Error> {
     let iters: Vec<f64> = rows.iter().map(|r| r.iteration as f64).collect();
     let eff: Vec<f64> = rows.iter().map(|r| r.efficiency as f64).collect();
     let mse: Vec<f64> = rows.iter().map(|r| r.world_model_mse as f64).collect();
-    let walk = task == Task::Walk;
+    let walk = task.walks();
     let xy = |v: &[f64]| iters.iter().copied().zip(v.iter().copied()).collect::<Vec<_>>();
     let sliding = sliding_median(&eff, 20);
     let mut md = String::new();

@@ -281,7 +281,7 @@ fn damaged_optima(dir: &Path, cfg: &Config) -> Vec<Option<f64>> {
         .map(|e| {
             // A landscape whose physics diverged has no known optimum (the measure then
             // uses the level before the event alone).
-            (cfg.task == Task::Walk && e.kind.changes_world())
+            (cfg.task.walks() && e.kind.changes_world())
                 .then(|| {
                     let sets = mdb_environment::landscape::phase_sets(200, 1);
                     let all = mdb_environment::landscape::evaluate(cfg, e.at, &sets, 2).ok()?;
@@ -407,7 +407,7 @@ fn aggregate(
     }
     let med_settled = if settled.is_empty() { "never".into() } else { format!("{:.0}", median(&settled)) };
     let _ = writeln!(md, "\n| | ours | paper |\n|---|---|---|");
-    if task == Task::Walk {
+    if task.walks() {
         let _ = writeln!(
             md,
             "| seeds whose final gait is a tripod | {tripods} of {} | the tripod, at iteration 300 (one robot) |",

@@ -224,7 +224,7 @@ impl StrategyEvolver {
         let mut evaluate = |pop: &mut Population| -> Result<(), VenvError> {
             let mut result = Ok(());
             pop.evaluate_batch(|genes, fit| match venv.predict(perception, genes, n) {
-                Ok(_) if optimism > 0.0 => {
+                Ok(_) if optimism != 0.0 => {
                     let (mean, spread) = venv.last_prediction();
                     fit.iter_mut().zip(mean.iter().zip(spread)).for_each(|(f, (i, sd))| *f = sign * i + optimism * sd)
                 }
@@ -242,7 +242,7 @@ impl StrategyEvolver {
         let best = pop.best();
         let genes = pop.individual(best).to_vec();
         let predicted =
-            if optimism > 0.0 { self.venv.predict(perception, &genes, 1)?[0] } else { sign * pop.fitness(best) };
+            if optimism != 0.0 { self.venv.predict(perception, &genes, 1)?[0] } else { sign * pop.fitness(best) };
         Ok((genes, predicted))
     }
 
@@ -307,6 +307,25 @@ mod tests {
         assert!(st.predicted_internal_state.abs() < 1e-6, "sent with the mean, {}", st.predicted_internal_state);
         let (_, spread) = s.venv.last_prediction();
         assert!(spread[0] > 0.2, "the chosen strategy is one they disagree on: {}", spread[0]);
+    }
+
+    /// The same two members: pessimism keeps to where they agree (phase L1 = π, encoded 0),
+    /// and with `optimism_surprise` the weight moves from pessimism to optimism as the last
+    /// surprise grows.
+    #[test]
+    fn pessimism_keeps_to_where_the_members_agree_until_they_are_wrong() {
+        let mut cfg = Config::paper(Task::Walk);
+        cfg.world_model.bootstrap = 2;
+        cfg.strategy.pessimism = 1.0;
+        let (a, b) = ([0.0, 0.0, 0.3, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, -0.3, 0.0, 0.0, 0.0, 0.0, 0.0]);
+        let both: Vec<f32> = a.iter().chain(&b).copied().collect();
+        let mut s = with_world(&cfg, &CurrentModel::ensemble(ModelKind::World, 0, &[7, 1], &both, 2, 0.0, 0));
+        let l1 = s.propose(1, &[1.0]).unwrap().genes()[0];
+        assert!((l1 - std::f32::consts::PI).abs() < 0.3, "phase L1 where the members agree (π), got {l1}");
+        cfg.strategy.optimism = 2.0;
+        cfg.strategy.optimism_surprise = 0.1;
+        let weight = |surprise| options::optimism(&cfg.strategy, surprise);
+        assert_eq!((weight(0.0), weight(0.05), weight(0.1), weight(1.0)), (-1.0, 0.5, 2.0, 2.0));
     }
 
     #[test]

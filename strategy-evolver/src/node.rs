@@ -18,6 +18,9 @@ const CHECKPOINT: &str = "strategy-evolver";
 
 /// Joins the run `prefix` as the strategy evolver and serves strategies until shut down.
 pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Result<(), RoleError> {
+    if !crate::direct::supports(cfg.mode) {
+        return Err(RoleError::Usage(format!("mode {}: built without the `bo` feature", cfg.mode.name())));
+    }
     let mut shell = Shell::<S>::open(Role::StrategyEvolver, prefix)?;
     let mut perceptions = shell.ep.subscriber(&topics::PERCEPTION)?;
     let mut worlds = shell.ep.subscriber(&topics::WORLD_MODEL)?;

@@ -1,9 +1,10 @@
 //! What the mechanism may do beyond the paper, all off by default (`[strategy]` of the
 //! experiment file; each measured in the README):
 //!
-//! * **optimism** (`optimism`, `optimism_surprise`): with a world model of several members
-//!   (`world_model.bootstrap`), a strategy is scored toward the objective by `optimism` × the
-//!   members' disagreement, the optimism scaled by the last surprise; sent with their mean;
+//! * **optimism** (`optimism`, `optimism_surprise`, `pessimism`): with a world model of several
+//!   members (`world_model.bootstrap`), a strategy is scored toward the objective by
+//!   `optimism` × the members' disagreement, the optimism scaled by the last surprise, and
+//!   away from it by `pessimism` as far as the models were right; sent with their mean;
 //! * **exploration on surprise** (`explore_sigma`): the strategy sent is the models' best moved
 //!   by a Gaussian in proportion to how wrong the models were about the last one;
 //! * **fallback on surprise** (`fallback_surprise`, walk only): after a surprise above the
@@ -20,11 +21,17 @@ use serde::{Deserialize, Serialize};
 
 use crate::SavedStrategy;
 
-/// The optimism a strategy is scored with, given the last surprise.
+/// The optimism a strategy is scored with, given the last surprise: `optimism` scaled by
+/// how surprised the models were (`optimism_surprise`), and, as far as they were not,
+/// `pessimism` the other way (explore where the models were wrong, exploit where they were
+/// right).
 pub fn optimism(params: &StrategyConfig, surprise: f32) -> f32 {
     match params.optimism_surprise {
-        s if s > 0.0 => params.optimism * (surprise / s).min(1.0),
-        _ => params.optimism,
+        s if s > 0.0 => {
+            let u = (surprise / s).min(1.0);
+            params.optimism * u - params.pessimism * (1.0 - u)
+        }
+        _ => params.optimism - params.pessimism,
     }
 }
 

@@ -295,7 +295,8 @@ fn down_stops_a_running_run_cleanly_and_it_can_be_resumed() {
 /// evolvers), and says in every iteration the best internal state it has met before.
 #[test]
 fn each_baseline_mode_runs_without_models_and_keeps_its_best_real_result() {
-    for mode in ["model-free", "random", "hill-climb"] {
+    let bo: &[&str] = if cfg!(feature = "bo") { &["bo"] } else { &[] };
+    for &mode in ["model-free", "random", "hill-climb", "cmaes"].iter().chain(bo) {
         let run = scratch(&format!("mode-{mode}"));
         assert_ok(&up(&run, &["--iterations", "12", "--seed", "4", "--mode", mode]));
         let started: Vec<String> = events(&run)
@@ -319,6 +320,19 @@ fn each_baseline_mode_runs_without_models_and_keeps_its_best_real_result() {
         assert!(md.contains(&format!("mode **{mode}**")) && md.contains("reaches efficiency 0.9"), "{mode} report");
         let _ = std::fs::remove_dir_all(&run);
     }
+}
+
+/// A build without the `bo` feature refuses `--mode bo` before it makes a run directory,
+/// and says how to get it.
+#[cfg(not(feature = "bo"))]
+#[test]
+fn a_build_without_bo_refuses_it_and_says_which_feature() {
+    let run = scratch("mode-bo-missing");
+    let out = up(&run, &["--iterations", "12", "--mode", "bo"]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("bo") && err.contains("--features"), "{err}");
+    assert!(!run.exists(), "no run directory for a run that cannot start");
 }
 
 /// The model-free GA is the same life in-process and over ipc, and after a SIGKILL of its
@@ -364,6 +378,35 @@ fn the_optimistic_bootstrap_mechanism_is_unchanged_by_kills() {
     for d in [a, c] {
         let _ = std::fs::remove_dir_all(&d);
     }
+}
+
+/// The walk with an inclinometer (`experiments/walk-tilt.toml`) runs its five processes: the
+/// tilt is sensed and recorded, the internal model is evolved and predicts the internal state,
+/// and the report reads the file back.
+#[test]
+fn the_walk_with_tilt_records_and_learns_its_internal_state() {
+    let run = scratch("walk-tilt");
+    let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("../experiments/walk-tilt.toml");
+    assert_ok(&up(&run, &["--iterations", "12", "--seed", "2", "--config", file.to_str().unwrap()]));
+    let (h, rows) = csv(&run.join("iterations.csv"));
+    assert_eq!(rows.len(), 12);
+    let num = |name| -> Vec<f32> { column(&h, &rows, name).iter().map(|v| v.parse().unwrap()).collect() };
+    let (d, tilt, i) = (num("distance_after"), num("tilt_deg_after"), num("internal_state"));
+    assert!(tilt.iter().all(|t| (0.0..90.0).contains(t)) && tilt.iter().any(|t| *t > 0.5), "{tilt:?}");
+    for k in 0..12 {
+        assert!((i[k] - d[k] - 0.005 * tilt[k]).abs() < 1e-4, "iteration {}: I = d + 0.005 tilt", k + 1);
+    }
+    assert!(num("internal_model_mse").iter().skip(1).all(|m| m.is_finite()), "the internal model is evolved");
+    let started: Vec<String> = events(&run)
+        .iter()
+        .filter(|e| e["event"] == "start")
+        .filter_map(|e| e["role"].as_str().map(String::from))
+        .collect();
+    assert_eq!(started.len(), 4, "{started:?}");
+    assert!(started.iter().any(|r| r == "internal-evolver"), "{started:?}");
+    let md = std::fs::read_to_string(run.join("report.md")).unwrap();
+    assert!(md.contains("walk-tilt"), "{md}");
+    let _ = std::fs::remove_dir_all(&run);
 }
 
 /// A leg locked at an iteration, and the models' memories emptied then: the report marks both

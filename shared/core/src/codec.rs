@@ -6,10 +6,18 @@ use mdb_wire::Task;
 use serde::{Deserialize, Serialize};
 use std::f32::consts::PI;
 
-/// Scales sensed values into network units (distance in m, angle in units of π).
+/// Degrees of tilt that make one network unit.
+const TILT_UNIT_DEG: f32 = 30.0;
+
+/// Scales sensed values into network units (distance in m, angle in units of π, tilt in
+/// units of 30°).
 pub fn encode_sensed(task: Task, sensed: &[f32], out: &mut [f32]) {
     for (i, (o, s)) in out.iter_mut().zip(sensed).enumerate() {
-        *o = if task == Task::Turn && i == 1 { s / PI } else { *s };
+        *o = match (task, i) {
+            (Task::Turn, 1) => s / PI,
+            (Task::WalkTilt, 1) => s / TILT_UNIT_DEG,
+            _ => *s,
+        };
     }
 }
 
@@ -18,7 +26,7 @@ pub fn encode_sensed(task: Task, sensed: &[f32], out: &mut [f32]) {
 pub fn encode_genes(task: Task, genes: &[f32], out: &mut [f32]) {
     for (o, g) in out.iter_mut().zip(genes) {
         *o = match task {
-            Task::Walk => g / PI - 1.0,
+            Task::Walk | Task::WalkTilt => g / PI - 1.0,
             Task::Turn => *g,
         };
     }

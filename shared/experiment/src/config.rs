@@ -154,6 +154,12 @@ pub struct StrategyConfig {
     /// has surprised it and exploits when its models are right.
     #[serde(default)]
     pub optimism_surprise: f32,
+    /// Beyond the paper (0 = off): pessimism where the models do not know, as far as the last
+    /// strategy did not surprise them (with `optimism_surprise`; always, without): a strategy
+    /// is scored away from the objective by `pessimism` × the members' disagreement, so the
+    /// robot keeps to what its models agree on (a lower confidence bound).
+    #[serde(default)]
+    pub pessimism: f32,
 }
 
 fn default_fallback_window() -> usize {
@@ -335,6 +341,11 @@ mdb_wire::codes! {
         Random = 2 => "random",
         /// A (1+1) hill climber: a Gaussian mutation of the best strategy so far, kept if better.
         HillClimb = 3 => "hill-climb",
+        /// CMA-ES (the `cmaes` crate) over the real episodes.
+        Cmaes = 4 => "cmaes",
+        /// Bayesian optimisation: efficient global optimisation with a Gaussian-process
+        /// surrogate and expected improvement (the `egobox-ego` crate) over the real episodes.
+        Bo = 5 => "bo",
     }
 }
 
@@ -419,13 +430,14 @@ impl Config {
         let (wm_pop, im_kind) = match task {
             Task::Walk => (700, InternalKind::Identity),
             Task::Turn => (600, InternalKind::Network),
+            Task::WalkTilt => (700, InternalKind::Network),
         };
         Self {
             task,
             mode: Mode::Mdb,
             seed: 1,
             iterations: match task {
-                Task::Walk => 300,
+                Task::Walk | Task::WalkTilt => 300,
                 Task::Turn => 500,
             },
             stm_capacity: 40,
@@ -443,7 +455,7 @@ impl Config {
                 tournament: 2,
                 elite: 2,
                 crossover_kind: match task {
-                    Task::Walk => Crossover::Uniform,
+                    Task::Walk | Task::WalkTilt => Crossover::Uniform,
                     Task::Turn => Crossover::Blend,
                 },
                 generations: 20,
@@ -452,6 +464,7 @@ impl Config {
                 fallback_window: default_fallback_window(),
                 optimism: 0.0,
                 optimism_surprise: 0.0,
+                pessimism: 0.0,
             },
             gait: GaitConfig {
                 frequency: 0.5,
@@ -546,7 +559,7 @@ impl Config {
         c.real("strategy.explore_sigma", s.explore_sigma, 0.0, 1.0);
         c.real("strategy.fallback_surprise", s.fallback_surprise, 0.0, 100.0);
         c.int("strategy.fallback_window", s.fallback_window as u64, 1, 10_000);
-        if s.fallback_surprise > 0.0 && self.task != Task::Walk {
+        if s.fallback_surprise > 0.0 && !self.task.walks() {
             c.fail(
                 "strategy.fallback_surprise",
                 s.fallback_surprise.to_string(),
@@ -555,21 +568,23 @@ impl Config {
             );
         }
         c.real("strategy.optimism", s.optimism, 0.0, 100.0);
+        c.real("strategy.pessimism", s.pessimism, 0.0, 100.0);
         c.real("strategy.optimism_surprise", s.optimism_surprise, 0.0, 100.0);
         let wm = &self.world_model;
-        if s.optimism > 0.0 && wm.bootstrap < 2 && wm.ensemble < 2 {
-            c.fail(
-                "strategy.optimism",
-                s.optimism.to_string(),
-                "0 unless world_model.bootstrap (or ensemble) > 1: one network has no spread to be optimistic about"
-                    .into(),
-            );
+        for (field, value) in [("strategy.optimism", s.optimism), ("strategy.pessimism", s.pessimism)] {
+            if value > 0.0 && wm.bootstrap < 2 && wm.ensemble < 2 {
+                c.fail(
+                    field,
+                    value.to_string(),
+                    "0 unless world_model.bootstrap (or ensemble) > 1: one network has no spread to weigh".into(),
+                );
+            }
         }
-        if s.optimism_surprise > 0.0 && s.optimism == 0.0 {
+        if s.optimism_surprise > 0.0 && s.optimism == 0.0 && s.pessimism == 0.0 {
             c.fail(
                 "strategy.optimism_surprise",
                 s.optimism_surprise.to_string(),
-                "0 unless strategy.optimism > 0 (it scales the optimism)".into(),
+                "0 unless strategy.optimism or strategy.pessimism > 0 (it switches between them)".into(),
             );
         }
         let g = &self.gait;
@@ -623,7 +638,7 @@ impl Config {
             );
         }
         for (i, ev) in self.events.iter().enumerate() {
-            if let Err((field, value, allowed)) = ev.check(i, self.iterations, self.task == Task::Walk) {
+            if let Err((field, value, allowed)) = ev.check(i, self.iterations, self.task.walks()) {
                 c.fail(&field, value, allowed);
             } else if !ev.kind.changes_world() && !self.mode.uses_models() {
                 c.fail(
@@ -815,7 +830,10 @@ mod tests {
         assert_eq!(c.clear_memory_at(), vec![150]);
         for (text, field, says) in [
             ("[strategy]\noptimism = 1.0\n", "strategy.optimism", "bootstrap"),
-            ("[strategy]\noptimism_surprise = 0.1\n", "strategy.optimism_surprise", "optimism > 0"),
+            ("[strategy]\noptimism_surprise = 0.1\n", "strategy.optimism_surprise", "pessimism > 0"),
+            ("[strategy]\npessimism = 0.5\n", "strategy.pessimism", "bootstrap"),
+            ("[world_model]\nbootstrap = 5\n[strategy]\npessimism = -1\n", "strategy.pessimism", "0..=100"),
+            ("task = \"walk-tilt\"\n[strategy]\nexplore_sigma = 2\n", "strategy.explore_sigma", "0..=1"),
             ("[world_model]\nbootstrap = 3\nensemble = 2\n", "world_model.bootstrap", "ensemble"),
             ("[world_model]\nbootstrap = 10\n", "world_model.bootstrap", "at most 8 networks of 57"),
             ("[world_model]\nbootstrap = 0\n", "world_model.bootstrap", "1..=64"),
@@ -823,8 +841,13 @@ mod tests {
             let e = Config::from_toml_str(text, None).unwrap_err();
             assert!(e.field == field && e.to_string().contains(says), "{text}: {e}");
         }
-        let ok = "[world_model]\nbootstrap = 5\n[strategy]\noptimism = 1.0\noptimism_surprise = 0.1\n";
-        assert_eq!(Config::from_toml_str(ok, None).unwrap().world_model.bootstrap, 5);
+        let ok = "[world_model]\nbootstrap = 5\n[strategy]\noptimism = 1.0\noptimism_surprise = 0.1\npessimism = 0.5\n";
+        assert_eq!(Config::from_toml_str(ok, None).unwrap().strategy.pessimism, 0.5);
+        let tilt = Config::from_toml_str("task = \"walk-tilt\"\n", None).unwrap();
+        assert_eq!(
+            (tilt.task, tilt.internal_model.kind, tilt.iterations),
+            (Task::WalkTilt, InternalKind::Network, 300)
+        );
         let e = Config::from_toml_str(&format!("mode = \"random\"\n{clear}"), None).unwrap_err();
         assert!(e.field == "events[0].kind" && e.to_string().contains("no models"), "{e}");
     }

@@ -18,6 +18,11 @@ crate::codes! {
         /// ±1 that side swings in reverse, turning on the spot at ±2).
         /// Internal state: maximal at minimal distance and angle.
         Turn = 1 => "turn",
+        /// Beyond the paper: the walk of Sec. 4.2 with an inclinometer (Hermes II has them,
+        /// Sec. 4.1). Sensed: the distance to the cone (m) and the body's peak tilt during the
+        /// episode (deg; 0 before it, standing). Genes: the six phases. Internal state: a fixed
+        /// function of both that the internal model learns (`environment::tasks`), minimised.
+        WalkTilt = 2 => "walk-tilt",
     }
 }
 
@@ -67,39 +72,39 @@ impl GeneRange {
 }
 
 impl Task {
+    /// Whether the task is a walk to the cone 1 m ahead whose strategy is the six phases
+    /// (the walk, with or without the inclinometer).
+    pub fn walks(self) -> bool {
+        matches!(self, Task::Walk | Task::WalkTilt)
+    }
     pub fn n_sensed(self) -> usize {
-        match self {
-            Task::Walk => 1,
-            Task::Turn => 2,
-        }
+        self.sensed_names().len()
     }
     pub fn n_genes(self) -> usize {
-        match self {
-            Task::Walk => 6,
-            Task::Turn => 1,
-        }
+        self.gene_names().len()
     }
     pub fn sensed_names(self) -> &'static [&'static str] {
         match self {
             Task::Walk => &["distance"],
             Task::Turn => &["distance", "angle"],
+            Task::WalkTilt => &["distance", "tilt_deg"],
         }
     }
     pub fn gene_names(self) -> &'static [&'static str] {
         match self {
-            Task::Walk => &["phase_L1", "phase_L2", "phase_L3", "phase_R1", "phase_R2", "phase_R3"],
+            Task::Walk | Task::WalkTilt => &["phase_L1", "phase_L2", "phase_L3", "phase_R1", "phase_R2", "phase_R3"],
             Task::Turn => &["turn"],
         }
     }
     pub fn gene_range(self) -> GeneRange {
         match self {
-            Task::Walk => GeneRange::circular(0.0, TAU),
+            Task::Walk | Task::WalkTilt => GeneRange::circular(0.0, TAU),
             Task::Turn => GeneRange::clamped(-2.0, 2.0),
         }
     }
     pub fn objective(self) -> Objective {
         match self {
-            Task::Walk => Objective::Minimise,
+            Task::Walk | Task::WalkTilt => Objective::Minimise,
             Task::Turn => Objective::Maximise,
         }
     }
@@ -112,7 +117,8 @@ mod tests {
     #[test]
     fn tasks_parse_and_circular_genes_wrap_and_clamped_genes_clamp() {
         assert_eq!("turn".parse::<Task>(), Ok(Task::Turn));
-        assert!("crawl".parse::<Task>().unwrap_err().to_string().contains("walk or turn"));
+        assert!("crawl".parse::<Task>().unwrap_err().to_string().contains("walk, turn or walk-tilt"));
+        assert_eq!((Task::WalkTilt.n_sensed(), Task::WalkTilt.n_genes()), (2, 6));
         let c = GeneRange::circular(0.0, 10.0);
         assert!((c.confine(12.5) - 2.5).abs() < 1e-6);
         assert!((c.confine(-1.0) - 9.0).abs() < 1e-6);

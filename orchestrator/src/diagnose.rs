@@ -1,0 +1,346 @@
+//! `orchestrator diagnose RUN_DIR`: where a life stalls — model, memory or search.
+//!
+//! The life is replayed in this process from its pair log and its seed: the same evolvers'
+//! cores are fed the same pairs in the same order, so they pass through the very states they
+//! had (each replayed strategy is checked, bit for bit, against the one the robot applied).
+//! Every `every` iterations the replay measures:
+//!
+//! * **model**: how well the current world model (with the internal model) ranks gaits it has
+//!   never tried — its Spearman correlation with the true outcome over a fixed probe set (200
+//!   random phase sets, the 32 gaits with every leg at 0 or π, the named gaits; each scored
+//!   once by a real episode, cached per robot in `RUN_DIR/diagnose/probes.json`) — and the
+//!   gaits it has (the short-term memory's own pairs);
+//! * **memory**: how diverse the short-term memory is (mean distance between its gaits, after
+//!   the common phase shift that aligns them, rad);
+//! * **search**: how diverse the strategy memory is (the same over the 120 strategies), the
+//!   best true outcome seen so far, and how wrong the models were about the strategy chosen.
+//!
+//! Written to `RUN_DIR/diagnose/diagnose.csv` and drawn in `diagnose.svg`/`.png`.
+
+use crate::error::Error;
+use crate::files::{read_iterations, RunFileError};
+use crate::report::{line_chart, png_beside};
+use mdb_core::{Codec, VirtualEnvironment};
+use mdb_environment::gait::phase_distance;
+use mdb_environment::landscape::{evaluate, phase_sets};
+use mdb_experiment::config::{Config, Mode};
+use mdb_internal_evolver::InternalEvolver;
+use mdb_node::learner::Learner;
+use mdb_strategy_evolver::StrategyEvolver;
+use mdb_wire::StoredPair;
+use mdb_world_evolver::WorldEvolver;
+use plotters::style::RGBColor;
+use serde::{Deserialize, Serialize};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// One measurement of the replayed life.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DiagnoseRow {
+    pub iteration: u64,
+    /// Spearman correlation of the models' predicted internal state with the true one over the
+    /// probe set (1: the model ranks unseen gaits as the world does).
+    pub probe_rank_correlation: f64,
+    /// The same over the short-term memory's own pairs.
+    pub stm_rank_correlation: f64,
+    /// Mean distance between the short-term memory's gaits (rad, after the aligning shift).
+    pub stm_diversity: f64,
+    /// Mean distance between the strategy memory's gaits (rad).
+    pub population_diversity: f64,
+    /// The best efficiency of any episode so far.
+    pub best_efficiency_so_far: f64,
+    /// |predicted − real| internal state of the strategy applied in this iteration.
+    pub chosen_error: f64,
+    /// The internal state the models predict for the best probe and for the true best probe.
+    pub probe_predicted_best: f64,
+    pub probe_true_best: f64,
+}
+
+impl DiagnoseRow {
+    pub const HEADER: &'static str = "iteration,probe_rank_correlation,stm_rank_correlation,stm_diversity,population_diversity,best_efficiency_so_far,chosen_error,probe_predicted_best,probe_true_best";
+    fn to_line(&self) -> String {
+        format!(
+            "{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4}",
+            self.iteration,
+            self.probe_rank_correlation,
+            self.stm_rank_correlation,
+            self.stm_diversity,
+            self.population_diversity,
+            self.best_efficiency_so_far,
+            self.chosen_error,
+            self.probe_predicted_best,
+            self.probe_true_best
+        )
+    }
+}
+
+/// Spearman's rank correlation (ties get the mean rank); NaN for fewer than 3 values.
+pub fn spearman(a: &[f64], b: &[f64]) -> f64 {
+    fn ranks(v: &[f64]) -> Vec<f64> {
+        let mut idx: Vec<usize> = (0..v.len()).collect();
+        idx.sort_by(|&i, &j| v[i].total_cmp(&v[j]));
+        let mut r = vec![0.0; v.len()];
+        let mut k = 0;
+        while k < idx.len() {
+            let mut e = k;
+            while e + 1 < idx.len() && v[idx[e + 1]] == v[idx[k]] {
+                e += 1;
+            }
+            for &i in &idx[k..=e] {
+                r[i] = (k + e) as f64 / 2.0;
+            }
+            k = e + 1;
+        }
+        r
+    }
+    if a.len() < 3 || a.len() != b.len() {
+        return f64::NAN;
+    }
+    let (ra, rb) = (ranks(a), ranks(b));
+    let n = a.len() as f64;
+    let (ma, mb) = (ra.iter().sum::<f64>() / n, rb.iter().sum::<f64>() / n);
+    let cov: f64 = ra.iter().zip(&rb).map(|(x, y)| (x - ma) * (y - mb)).sum();
+    let (va, vb): (f64, f64) = (ra.iter().map(|x| (x - ma).powi(2)).sum(), rb.iter().map(|y| (y - mb).powi(2)).sum());
+    if va == 0.0 || vb == 0.0 {
+        return 0.0;
+    }
+    cov / (va * vb).sqrt()
+}
+
+/// The mean distance between the gaits of a set (rad; see [`phase_distance`]).
+fn diversity<'a>(gaits: impl Iterator<Item = &'a [f32]>) -> f64 {
+    let g: Vec<[f32; 6]> = gaits.filter_map(|x| <[f32; 6]>::try_from(x).ok()).collect();
+    let (mut sum, mut n) = (0.0, 0usize);
+    for i in 0..g.len() {
+        for j in i + 1..g.len() {
+            sum += phase_distance(&g[i], &g[j]) as f64;
+            n += 1;
+        }
+    }
+    if n == 0 {
+        0.0
+    } else {
+        sum / n as f64
+    }
+}
+
+/// The probe set of a run's robot and its true outcomes (internal state: distance to the
+/// cone), cached in `dir/probes.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Probes {
+    /// What the cache was made for: the experiment's robot, gait and episode.
+    pub key: String,
+    pub phases: Vec<[f32; 6]>,
+    pub internal_state: Vec<f32>,
+}
+
+/// The part of an experiment that decides a probe's true outcome.
+fn probe_key(cfg: &Config) -> String {
+    format!("{:?} {:?} {:?} {:?} {:?}", cfg.task, cfg.gait, cfg.walk, cfg.physics, cfg.sensor)
+}
+
+/// The probes of `cfg`'s robot (the world of its first iteration), from `cache` when it was
+/// made for the same robot, else measured and cached there.
+pub fn probes(cfg: &Config, cache: &Path) -> Result<Probes, Error> {
+    let key = probe_key(cfg);
+    if let Ok(p) = crate::files::read_json::<Probes>(cache) {
+        if p.key == key {
+            return Ok(p);
+        }
+    }
+    let sets: Vec<(String, [f32; 6])> = phase_sets(200, 7);
+    let jobs = crate::children::available_cpus();
+    let samples = evaluate(cfg, 1, &sets, jobs).map_err(|e| Error::Usage(format!("the probe set: {e}")))?;
+    let internal_state = samples.iter().map(|s| s.internal_state).collect();
+    let p = Probes { key, phases: sets.into_iter().map(|s| s.1).collect(), internal_state };
+    if let Some(dir) = cache.parent() {
+        std::fs::create_dir_all(dir).map_err(|source| RunFileError::Io {
+            path: dir.to_path_buf(),
+            action: "create",
+            source,
+        })?;
+    }
+    crate::files::write_json(cache, &p)?;
+    Ok(p)
+}
+
+/// What `diagnose` was asked for.
+#[derive(Debug, Clone)]
+pub struct DiagnoseOptions {
+    pub run_dir: PathBuf,
+    pub every: u64,
+    /// Where the probes' true outcomes are cached (default: `RUN_DIR/diagnose/probes.json`;
+    /// a sweep shares one for all its lives).
+    pub probe_cache: Option<PathBuf>,
+}
+
+/// Replays the life and measures it; returns the rows (also written, and drawn).
+pub fn diagnose(o: &DiagnoseOptions) -> Result<Vec<DiagnoseRow>, Error> {
+    if o.every == 0 {
+        return Err(Error::Usage("--every: must be at least 1".into()));
+    }
+    let dir = &o.run_dir;
+    let cfg = mdb_node::files::load_config(&dir.join("config.toml"))?;
+    if !cfg.task.walks() || cfg.mode != Mode::Mdb {
+        return Err(Error::Usage(format!(
+            "diagnose replays the mechanism's walk: this run is task {}, mode {}",
+            cfg.task.name(),
+            cfg.mode.name()
+        )));
+    }
+    let pairs: Vec<StoredPair> = mdb_node::checkpoint::read_pairs(&mdb_node::checkpoint::pairs_log(dir))
+        .map_err(|e| Error::Usage(format!("{e}")))?;
+    let (_, rows) = read_iterations(&dir.join("iterations.csv"))?;
+    let out_dir = dir.join("diagnose");
+    let probes = probes(&cfg, &o.probe_cache.clone().unwrap_or_else(|| out_dir.join("probes.json")))?;
+    let model = |e: mdb_core::ModelError| Error::Internal(format!("the replayed models: {e}"));
+    let mut world = WorldEvolver::new(&cfg).map_err(model)?;
+    let mut internal = InternalEvolver::new(&cfg).map_err(model)?;
+    let mut strategy = StrategyEvolver::new(&cfg);
+    let mut venv = VirtualEnvironment::new(Codec::of(&cfg));
+    let flat: Vec<f32> = probes.phases.iter().flatten().copied().collect();
+    let true_best = probes.internal_state.iter().copied().fold(f32::INFINITY, f32::min) as f64;
+    let mut best_eff = f64::NEG_INFINITY;
+    let mut out = Vec::new();
+    let venv_err = |e: mdb_core::VenvError| Error::Internal(format!("the replayed virtual environment: {e}"));
+    for (i, p) in pairs.iter().enumerate() {
+        let k = p.iteration;
+        if k != i as u64 + 1 {
+            return Err(Error::Usage(format!("pairs.log: pair {} is iteration {k}", i + 1)));
+        }
+        let (w, m) = (world.current(), internal.current());
+        strategy.set_model(&w).map_err(venv_err)?;
+        strategy.set_model(&m).map_err(venv_err)?;
+        let s = strategy.propose(k, &p.before).map_err(|e| Error::Internal(format!("replayed strategy {k}: {e}")))?;
+        let stale = rows.get(i).is_some_and(|r| r.stale);
+        if !stale && s.genes() != p.genes.as_slice() {
+            return Err(Error::Internal(format!(
+                "the replay is not the life: strategy {k} is {:?}, the robot applied {:?} (another build?)",
+                s.genes(),
+                p.genes
+            )));
+        }
+        best_eff = best_eff.max(rows.get(i).map_or(f64::NAN, |r| r.efficiency as f64));
+        if k % o.every == 0 || k == pairs.len() as u64 {
+            venv.set_model(&w).map_err(venv_err)?;
+            venv.set_model(&m).map_err(venv_err)?;
+            let predicted: Vec<f64> = venv
+                .predict(&p.before, &flat, probes.phases.len())
+                .map_err(venv_err)?
+                .iter()
+                .map(|&x| x as f64)
+                .collect();
+            let truth: Vec<f64> = probes.internal_state.iter().map(|&x| x as f64).collect();
+            let stm: Vec<&StoredPair> = world.0.state().stm.iter().collect();
+            let stm_genes: Vec<f32> = stm.iter().flat_map(|q| q.genes.iter().copied()).collect();
+            let stm_pred: Vec<f64> = if stm.is_empty() {
+                Vec::new()
+            } else {
+                venv.predict(&p.before, &stm_genes, stm.len()).map_err(venv_err)?.iter().map(|&x| x as f64).collect()
+            };
+            let stm_true: Vec<f64> = stm.iter().map(|q| q.internal_state as f64).collect();
+            let pop = &strategy.state().population;
+            let best_probe =
+                (0..predicted.len()).min_by(|&a, &b| predicted[a].total_cmp(&predicted[b])).unwrap_or_default();
+            out.push(DiagnoseRow {
+                iteration: k,
+                probe_rank_correlation: spearman(&predicted, &truth),
+                stm_rank_correlation: spearman(&stm_pred, &stm_true),
+                stm_diversity: diversity(stm.iter().map(|q| q.genes.as_slice())),
+                population_diversity: diversity((0..pop.len()).map(|j| pop.individual(j))),
+                best_efficiency_so_far: best_eff,
+                chosen_error: (s.predicted_internal_state - p.internal_state).abs() as f64,
+                probe_predicted_best: truth[best_probe],
+                probe_true_best: true_best,
+            });
+        }
+        let msg = p.to_message_stale(stale);
+        world.learn(&msg);
+        internal.learn(&msg);
+        if strategy.observes_pairs() {
+            strategy.observe(p, stale);
+        }
+    }
+    write(&out_dir, &out)?;
+    Ok(out)
+}
+
+fn write(out_dir: &Path, rows: &[DiagnoseRow]) -> Result<(), Error> {
+    std::fs::create_dir_all(out_dir).map_err(|source| RunFileError::Io {
+        path: out_dir.to_path_buf(),
+        action: "create",
+        source,
+    })?;
+    let text: Vec<String> =
+        std::iter::once(DiagnoseRow::HEADER.to_string()).chain(rows.iter().map(|r| r.to_line())).collect();
+    let csv = out_dir.join("diagnose.csv");
+    std::fs::write(&csv, text.join("\n") + "\n").map_err(|source| RunFileError::Io {
+        path: csv,
+        action: "write",
+        source,
+    })?;
+    draw(&out_dir.join("diagnose.svg"), "Where the life stalls", &[rows.to_vec()])
+}
+
+/// The diagnostic figure: each measure over the iterations (median over lives when several).
+pub fn draw(path: &Path, title: &str, lives: &[Vec<DiagnoseRow>]) -> Result<(), Error> {
+    let med = |f: fn(&DiagnoseRow) -> f64| -> Vec<(f64, f64)> {
+        let n = lives.iter().map(Vec::len).max().unwrap_or(0);
+        (0..n)
+            .filter_map(|i| {
+                let it = lives.iter().find_map(|l| l.get(i))?.iteration as f64;
+                let v: Vec<f64> = lives.iter().filter_map(|l| l.get(i)).map(f).collect();
+                Some((it, mdb_experiment::stats::median(&v)))
+            })
+            .collect()
+    };
+    let series = [
+        ("model: rank correlation on unseen probes", med(|r| r.probe_rank_correlation), RGBColor(30, 60, 200)),
+        ("model: rank correlation on its memory", med(|r| r.stm_rank_correlation), RGBColor(120, 160, 240)),
+        ("memory: STM diversity (rad / π)", med(|r| r.stm_diversity / std::f64::consts::PI), RGBColor(30, 150, 60)),
+        (
+            "search: strategy diversity (rad / π)",
+            med(|r| r.population_diversity / std::f64::consts::PI),
+            RGBColor(200, 120, 30),
+        ),
+        ("search: best efficiency so far", med(|r| r.best_efficiency_so_far), RGBColor(0, 0, 0)),
+        ("search: |predicted − real| of the chosen (m)", med(|r| r.chosen_error), RGBColor(200, 30, 30)),
+    ];
+    let n = if lives.len() > 1 { format!(" (median of {} lives)", lives.len()) } else { String::new() };
+    line_chart(path, &format!("{title}{n}"), "measure", &series, false)?;
+    png_beside(path)
+}
+
+/// A short table of the rows every `step` iterations, for people.
+pub fn table(rows: &[DiagnoseRow], step: u64) -> String {
+    let mut t = String::from(
+        "| iteration | rank corr. probes | rank corr. STM | STM diversity (rad) | strategy diversity (rad) | best eff. so far | |pred − real| of the chosen |\n|---|---|---|---|---|---|---|\n",
+    );
+    for r in rows.iter().filter(|r| r.iteration % step == 0) {
+        let _ = writeln!(
+            t,
+            "| {} | {:.2} | {:.2} | {:.2} | {:.2} | {:.3} | {:.3} |",
+            r.iteration,
+            r.probe_rank_correlation,
+            r.stm_rank_correlation,
+            r.stm_diversity,
+            r.population_diversity,
+            r.best_efficiency_so_far,
+            r.chosen_error
+        );
+    }
+    t
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn spearman_ranks_and_ties() {
+        assert!((spearman(&[1.0, 2.0, 3.0, 4.0], &[10.0, 20.0, 30.0, 40.0]) - 1.0).abs() < 1e-12);
+        assert!((spearman(&[1.0, 2.0, 3.0, 4.0], &[4.0, 3.0, 2.0, 1.0]) + 1.0).abs() < 1e-12);
+        assert!((spearman(&[1.0, 2.0, 3.0], &[1.0, 1.0, 2.0]) - 0.866).abs() < 1e-3, "ties share a rank");
+        assert!(spearman(&[1.0, 2.0], &[1.0, 2.0]).is_nan());
+    }
+}
