@@ -51,7 +51,7 @@ pub struct DiagnoseRow {
     pub best_efficiency_so_far: f64,
     /// |predicted − real| internal state of the strategy applied in this iteration.
     pub chosen_error: f64,
-    /// The internal state the models predict for the best probe and for the true best probe.
+    /// The true internal state of the probe the models rank best, and of the best probe.
     pub probe_predicted_best: f64,
     pub probe_true_best: f64,
 }
@@ -124,8 +124,8 @@ fn diversity<'a>(gaits: impl Iterator<Item = &'a [f32]>) -> f64 {
     }
 }
 
-/// The probe set of a run's robot and its true outcomes (internal state: distance to the
-/// cone), cached in `dir/probes.json`.
+/// The probe set of a run's robot and its true outcomes (the task's internal state), cached
+/// in `dir/probes.json`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Probes {
     /// What the cache was made for: the experiment's robot, gait and episode.
@@ -311,12 +311,38 @@ pub fn draw(path: &Path, title: &str, lives: &[Vec<DiagnoseRow>]) -> Result<(), 
     png_beside(path)
 }
 
+/// The median over `lives` of each measure, every `step` iterations, as a table.
+pub fn median_table(lives: &[Vec<DiagnoseRow>], step: u64) -> String {
+    let n = lives.iter().map(Vec::len).max().unwrap_or(0);
+    let rows: Vec<DiagnoseRow> = (0..n)
+        .filter_map(|i| {
+            let at: Vec<&DiagnoseRow> = lives.iter().filter_map(|l| l.get(i)).collect();
+            let med = |f: fn(&DiagnoseRow) -> f64| {
+                mdb_experiment::stats::median(&at.iter().map(|r| f(r)).collect::<Vec<_>>())
+            };
+            Some(DiagnoseRow {
+                iteration: at.first()?.iteration,
+                probe_rank_correlation: med(|r| r.probe_rank_correlation),
+                stm_rank_correlation: med(|r| r.stm_rank_correlation),
+                stm_diversity: med(|r| r.stm_diversity),
+                population_diversity: med(|r| r.population_diversity),
+                best_efficiency_so_far: med(|r| r.best_efficiency_so_far),
+                chosen_error: med(|r| r.chosen_error),
+                probe_predicted_best: med(|r| r.probe_predicted_best),
+                probe_true_best: med(|r| r.probe_true_best),
+            })
+        })
+        .collect();
+    table(&rows, step)
+}
+
 /// A short table of the rows every `step` iterations, for people.
 pub fn table(rows: &[DiagnoseRow], step: u64) -> String {
     let mut t = String::from(
         "| iteration | rank corr. probes | rank corr. STM | STM diversity (rad) | strategy diversity (rad) | best eff. so far | |pred − real| of the chosen |\n|---|---|---|---|---|---|---|\n",
     );
-    for r in rows.iter().filter(|r| r.iteration % step == 0) {
+    let last = rows.last().map(|r| r.iteration);
+    for r in rows.iter().filter(|r| r.iteration % step == 0 || Some(r.iteration) == last) {
         let _ = writeln!(
             t,
             "| {} | {:.2} | {:.2} | {:.2} | {:.2} | {:.3} | {:.3} |",

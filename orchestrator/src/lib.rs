@@ -16,6 +16,7 @@ pub mod cycle;
 pub mod diagnose;
 pub mod error;
 pub mod files;
+pub mod peer;
 pub mod procs;
 pub mod record;
 pub mod report;

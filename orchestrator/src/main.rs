@@ -97,6 +97,17 @@ enum Command {
         /// Aggregate directory (default: runs/sweep-<task>-<pid>).
         #[arg(long)]
         dir: Option<PathBuf>,
+        /// Replay each life of the mechanism with `diagnose` every K iterations and draw the
+        /// median over lives (walk).
+        #[arg(long, value_name = "K")]
+        diagnose: Option<u64>,
+        /// A Python with `mujoco` (pip install -r peers/requirements.txt): walk each life's
+        /// final gait in the MuJoCo peer (walk).
+        #[arg(long)]
+        peer_python: Option<PathBuf>,
+        /// The peer script.
+        #[arg(long, default_value = "peers/mujoco_hexapod.py")]
+        peer_script: PathBuf,
     },
     /// Measure a whole life and its parts: ipc vs in-process wall, CPU per iteration, latency, memory.
     Bench {
@@ -230,7 +241,19 @@ fn main() -> ExitCode {
                 run_dir,
             })
         }
-        Command::Sweep { seeds, modes, task, config, iterations, jobs, in_process, dir } => {
+        Command::Sweep {
+            seeds,
+            modes,
+            task,
+            config,
+            iterations,
+            jobs,
+            in_process,
+            dir,
+            diagnose,
+            peer_python,
+            peer_script,
+        } => {
             let modes = modes.as_deref().map_or(Ok(Vec::new()), mdb_orchestrator::sweep::parse_modes);
             mdb_orchestrator::sweep::parse_seeds(&seeds).and_then(|seeds| modes.map(|m| (seeds, m))).and_then(
                 |(seeds, modes)| {
@@ -246,6 +269,8 @@ fn main() -> ExitCode {
                         jobs,
                         in_process,
                         dir,
+                        diagnose,
+                        peer: peer_python.map(|python| mdb_orchestrator::peer::Peer { python, script: peer_script }),
                     })
                 },
             )

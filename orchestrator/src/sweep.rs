@@ -3,6 +3,7 @@
 //! class per seed, and `sweep.md` beside the paper's numbers.
 
 use crate::adapt::{adaptation, best_so_far, first_reaching, settled_at, Adaptation};
+use crate::diagnose::{DiagnoseOptions, DiagnoseRow};
 use crate::error::Error;
 use crate::files::{read_iterations, read_json, Summary};
 use crate::report::{event_marks, line_chart_marked, png_beside};
@@ -28,6 +29,11 @@ pub struct SweepOptions {
     pub jobs: usize,
     pub in_process: bool,
     pub dir: PathBuf,
+    /// Replay every life of the mechanism (walk) with `diagnose` every K iterations, and draw
+    /// the median over lives (`diagnose.svg`).
+    pub diagnose: Option<u64>,
+    /// Walk every life's final gait in the MuJoCo peer (walk).
+    pub peer: Option<crate::peer::Peer>,
 }
 
 /// Parses `1..10` (inclusive), `3` or `1,4,9`.
@@ -60,6 +66,12 @@ pub struct SeedResult {
     pub late_cones_reached_share: Option<f64>,
     pub mse_180: Option<f64>,
     pub wall_seconds: f64,
+    /// The strategy of the last iteration.
+    #[serde(default)]
+    pub final_strategy: Vec<f32>,
+    /// The final gait in the MuJoCo peer (`--peer-python`).
+    #[serde(default)]
+    pub peer: Option<crate::peer::PeerWalk>,
 }
 
 /// `sweep.json`.
@@ -113,6 +125,12 @@ pub fn sweep(o: &SweepOptions) -> Result<String, Error> {
     if o.seeds.is_empty() {
         return Err(Error::Usage("--seeds: no seeds".into()));
     }
+    if o.diagnose == Some(0) {
+        return Err(Error::Usage("--diagnose: must be at least 1 (measure every K iterations)".into()));
+    }
+    if let Some(p) = o.peer.as_ref().filter(|p| !p.script.is_file()) {
+        return Err(Error::Usage(format!("--peer-script {}: no such file", p.script.display())));
+    }
     std::fs::create_dir_all(&o.dir).map_err(|source| crate::files::RunFileError::Io {
         path: o.dir.clone(),
         action: "create",
@@ -149,7 +167,14 @@ pub fn sweep(o: &SweepOptions) -> Result<String, Error> {
 /// `per_mode`: each mode's efficiency per iteration, one curve per seed.
 /// `cfg`: the experiment of the lives (their scheduled events are marked and measured).
 fn compare_modes(o: &SweepOptions, per_mode: &[(Mode, Vec<Vec<f64>>)], cfg: Option<&Config>) -> Result<String, Error> {
-    let palette = [RGBColor(200, 30, 30), RGBColor(30, 60, 200), RGBColor(120, 120, 120), RGBColor(30, 150, 60)];
+    let palette = [
+        RGBColor(200, 30, 30),
+        RGBColor(30, 60, 200),
+        RGBColor(120, 120, 120),
+        RGBColor(30, 150, 60),
+        RGBColor(200, 120, 30),
+        RGBColor(140, 40, 160),
+    ];
     let mut series = Vec::new();
     let mut applied = Vec::new();
     let mut md = format!(
@@ -169,14 +194,7 @@ fn compare_modes(o: &SweepOptions, per_mode: &[(Mode, Vec<Vec<f64>>)], cfg: Opti
         // Seeds that never got there count as beyond the life (the median is then a bound).
         let beyond =
             |v: &[Option<u64>]| -> Vec<f64> { v.iter().map(|x| x.map_or(f64::INFINITY, |x| x as f64)).collect() };
-        let med = |v: &[Option<u64>]| {
-            let m = median(&beyond(v));
-            if m.is_finite() {
-                format!("{m:.0}")
-            } else {
-                format!("> {n}")
-            }
-        };
+        let med = |v: &[Option<u64>]| finite_or_beyond(median(&beyond(v)), n);
         let best_final: Vec<f64> = bests.iter().filter_map(|b| b.last().copied()).collect();
         let _ = writeln!(
             md,
@@ -192,17 +210,32 @@ fn compare_modes(o: &SweepOptions, per_mode: &[(Mode, Vec<Vec<f64>>)], cfg: Opti
         );
         medians.push((mode.name(), median(&beyond(&firsts))));
     }
-    if let (Some(mdb), Some(mf)) = (medians.iter().find(|m| m.0 == "mdb"), medians.iter().find(|m| m.0 == "model-free"))
-    {
-        let _ = writeln!(
-            md,
-            "\nmodel-free / mdb real iterations to 0.9 (medians): {}",
-            if mdb.1.is_finite() && mf.1.is_finite() {
-                format!("{:.2}", mf.1 / mdb.1)
-            } else {
-                "undefined (a median is beyond the life)".into()
+    if let Some(mdb) = medians.iter().find(|m| m.0 == "mdb") {
+        let others: Vec<&(&str, f64)> = medians.iter().filter(|m| m.0 != "mdb").collect();
+        if !others.is_empty() {
+            let _ = writeln!(
+                md,
+                "\nReal iterations to a first 0.9, medians, against the mechanism's ({}):\n\n| mode | its median | its / mdb's | issue 13's target |\n|---|---|---|---|",
+                finite_or_beyond(mdb.1, n_iterations(per_mode))
+            );
+            for (name, theirs) in others {
+                let ratio = if mdb.1.is_finite() && theirs.is_finite() {
+                    format!("{:.2}", theirs / mdb.1)
+                } else {
+                    "undefined (a median is beyond the life)".into()
+                };
+                let target = match *name {
+                    "model-free" => "≥ 3 (MDB at most ⅓ of the model-free GA's)",
+                    "cmaes" => "≥ 1 (MDB no more than CMA-ES's)",
+                    _ => "-",
+                };
+                let _ = writeln!(
+                    md,
+                    "| {name} | {} | {ratio} | {target} |",
+                    finite_or_beyond(*theirs, n_iterations(per_mode))
+                );
             }
-        );
+        }
     }
     if let Some(cfg) = cfg.filter(|c| c.events.iter().any(|e| e.kind.changes_world())) {
         let _ = writeln!(
@@ -354,8 +387,22 @@ fn aggregate(
             late_cones_reached_share: head.late_cones_reached_share,
             mse_180: head.world_model_mse_at.get("180").copied().flatten(),
             wall_seconds: s.as_ref().map_or(f64::NAN, |s| s.wall_seconds),
+            final_strategy: s.as_ref().map(|s| s.final_strategy.clone()).unwrap_or_default(),
+            peer: None,
         });
     }
+    let cfg = dirs.iter().find_map(|d| mdb_node::files::load_config(&d.join("config.toml")).ok());
+    if let (Some(peer), Some(cfg)) = (&o.peer, cfg.as_ref().filter(|c| c.task.walks())) {
+        let gaits: Vec<[f32; 6]> =
+            per_seed.iter().map(|s| <[f32; 6]>::try_from(s.final_strategy.as_slice()).unwrap_or([0.0; 6])).collect();
+        let walks = crate::peer::walk(peer, cfg, &gaits, out_dir)?;
+        crate::peer::clean(out_dir)?;
+        per_seed.iter_mut().zip(walks.into_iter().skip(1)).for_each(|(s, w)| s.peer = Some(w));
+    }
+    let diagnosed = match (o.diagnose, cfg.as_ref()) {
+        (Some(every), Some(c)) if c.task.walks() && c.mode == Mode::Mdb => diagnose_lives(o, out_dir, dirs, every)?,
+        _ => Vec::new(),
+    };
     let sm = sliding_medians(&curves);
     let (blue, grey) = (RGBColor(30, 60, 200), RGBColor(150, 150, 200));
     // Median and interquartile band over seeds.
@@ -366,7 +413,6 @@ fn aggregate(
             ("q3", across_seeds(c, 0.75), grey),
         ]
     };
-    let cfg = dirs.iter().find_map(|d| mdb_node::files::load_config(&d.join("config.toml")).ok());
     let marks = cfg.as_ref().map(event_marks).unwrap_or_default();
     line_chart_marked(
         &out_dir.join("efficiency.svg"),
@@ -391,17 +437,24 @@ fn aggregate(
     let settled: Vec<f64> = per_seed.iter().filter_map(|s| s.settled_at.map(|x| x as f64)).collect();
     let tripods = per_seed.iter().filter(|s| s.final_gait_class.as_deref() == Some("tripod")).count();
     let mut md = format!("# Sweep: task {}, seeds {:?}\n\n", task.name(), o.seeds);
-    let _ = writeln!(md, "| seed | settled at (eff. ≥ 0.9) | final efficiency | final gait | late cones reached | MSE at 180 | wall s |\n|---|---|---|---|---|---|---|");
+    let _ = writeln!(md, "| seed | settled at (eff. ≥ 0.9) | final efficiency | final gait | late cones reached | MSE at 180 | in the MuJoCo peer: forward (share of its tripod), lateral | wall s |\n|---|---|---|---|---|---|---|---|");
     for s in &per_seed {
         let _ = writeln!(
             md,
-            "| {} | {} | {:.3} | {} | {} | {} | {:.1} |",
+            "| {} | {} | {:.3} | {} | {} | {} | {} | {:.1} |",
             s.seed,
             s.settled_at.map_or("never".into(), |v| v.to_string()),
             s.final_efficiency,
             s.final_gait_class.as_deref().unwrap_or("-"),
             s.late_cones_reached_share.map_or("-".into(), |v| format!("{:.0} %", v * 100.0)),
             s.mse_180.map_or("-".into(), |v| format!("{v:.1e}")),
+            s.peer.map_or("-".into(), |p| format!(
+                "{:.3} m ({:.0} %), {:+.3} m{}",
+                p.forward,
+                100.0 * p.share_of_tripod,
+                p.lateral,
+                if p.walks() { "" } else { " ✗" }
+            )),
             s.wall_seconds,
         );
     }
@@ -421,9 +474,24 @@ fn aggregate(
         );
         let m: Vec<f64> = per_seed.iter().filter_map(|s| s.mse_180).collect();
         let q = median(&m);
-        let mse = if q.is_finite() { format!("{q:.1e}") } else { "- (no world model)".into() };
+        let mse = match (q.is_finite(), has_models) {
+            (true, _) => format!("{q:.1e}"),
+            (false, true) => "- (lives shorter than 180)".into(),
+            (false, false) => "- (no world model)".into(),
+        };
         let _ =
             writeln!(md, "| world-model error small | median MSE at 180: {mse} | \"very small about iteration 180\" |");
+        let peered: Vec<&crate::peer::PeerWalk> = per_seed.iter().filter_map(|s| s.peer.as_ref()).collect();
+        if !peered.is_empty() {
+            let _ = writeln!(
+                md,
+                "| final gaits that walk in the MuJoCo peer (≥ {:.0} % of its tripod's distance, < {} m lateral) | {} of {} | (no second engine) |",
+                100.0 * crate::peer::SHARE_OF_TRIPOD,
+                crate::peer::MAX_LATERAL_M,
+                peered.iter().filter(|p| p.walks()).count(),
+                peered.len()
+            );
+        }
     } else {
         let sh: Vec<f64> = per_seed.iter().filter_map(|s| s.late_cones_reached_share).collect();
         let _ = writeln!(
@@ -464,6 +532,14 @@ fn aggregate(
     if has_models {
         let _ = writeln!(md, "\n![world-model MSE](world_model_mse.svg)");
     }
+    if !diagnosed.is_empty() {
+        let _ = writeln!(
+            md,
+            "\n## Where the lives stall (`diagnose`, median over {} lives)\n\n{}\n![diagnose](diagnose.svg)",
+            diagnosed.len(),
+            crate::diagnose::median_table(&diagnosed, o.diagnose.map_or(50, |k| (50 / k).max(1) * k))
+        );
+    }
     write_text(&out_dir.join("sweep.md"), &md)?;
     png_beside(&out_dir.join("efficiency.svg"))?;
     if has_models {
@@ -474,6 +550,40 @@ fn aggregate(
         &SweepRecord { task, seeds: per_seed, adaptation: recoveries },
     )?;
     Ok((md + &format!("\nsweep in {}", out_dir.display()), curves))
+}
+
+/// The longest life of the modes' curves.
+fn n_iterations(per_mode: &[(Mode, Vec<Vec<f64>>)]) -> usize {
+    per_mode.iter().flat_map(|m| m.1.iter().map(Vec::len)).max().unwrap_or(0)
+}
+
+/// A median of iterations, or "> n" when it lies beyond the life.
+fn finite_or_beyond(v: f64, n: usize) -> String {
+    if v.is_finite() {
+        format!("{v:.0}")
+    } else {
+        format!("> {n}")
+    }
+}
+
+/// `diagnose` on every life in `dirs` (one probe set for all, cached in `out_dir`), and the
+/// median figure `out_dir/diagnose.svg`.
+fn diagnose_lives(
+    o: &SweepOptions,
+    out_dir: &Path,
+    dirs: &[PathBuf],
+    every: u64,
+) -> Result<Vec<Vec<DiagnoseRow>>, Error> {
+    let mut lives = Vec::new();
+    for dir in dirs.iter().filter(|d| d.join("pairs.log").is_file()) {
+        let d = DiagnoseOptions { run_dir: dir.clone(), every, probe_cache: Some(out_dir.join("probes.json")) };
+        lives.push(crate::diagnose::diagnose(&d)?);
+    }
+    if !lives.is_empty() {
+        let title = format!("Where the lives stall: seeds {:?}", o.seeds);
+        crate::diagnose::draw(&out_dir.join("diagnose.svg"), &title, &lives)?;
+    }
+    Ok(lives)
 }
 
 #[cfg(test)]

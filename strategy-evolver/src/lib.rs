@@ -185,7 +185,8 @@ impl StrategyEvolver {
     }
 
     /// Evolves the strategy memory against the current models and returns the best strategy
-    /// for `iteration`, starting from `perception` (a baseline: its next real trial).
+    /// for `iteration`, starting from `perception` (a baseline: its next real trial), and
+    /// remembers it.
     pub fn propose(&mut self, iteration: u64, perception: &[f32]) -> Result<CurrentStrategy, StrategyError> {
         if let Some(d) = &mut self.state.direct {
             let genes = direct::propose(
@@ -197,7 +198,9 @@ impl StrategyEvolver {
                 iteration,
             );
             self.state.iteration = iteration;
-            return Ok(CurrentStrategy::new(iteration, &genes, direct::best_internal_state(self.task, d), 0, 0));
+            let s = CurrentStrategy::new(iteration, &genes, direct::best_internal_state(self.task, d), 0, 0);
+            self.remember(&s);
+            return Ok(s);
         }
         let surprise = self.state.explore.as_ref().map_or(0.0, |x| x.surprise(&self.state.last, iteration));
         let optimism = options::optimism(&self.params, surprise);
@@ -210,7 +213,9 @@ impl StrategyEvolver {
         }
         self.state.iteration = iteration;
         let (w, i) = self.model_iterations();
-        Ok(CurrentStrategy::new(iteration, &genes, predicted, w.unwrap_or(0), i.unwrap_or(0)))
+        let s = CurrentStrategy::new(iteration, &genes, predicted, w.unwrap_or(0), i.unwrap_or(0));
+        self.remember(&s);
+        Ok(s)
     }
 
     /// Sec. 3: the strategy memory evolves in the virtual environment; the fittest individual
@@ -246,7 +251,7 @@ impl StrategyEvolver {
         Ok((genes, predicted))
     }
 
-    /// Keeps `s` among the last two strategies, before `s` is saved and sent.
+    /// Keeps `s` among the last two strategies (what a surprise is measured against).
     fn remember(&mut self, s: &CurrentStrategy) {
         self.state.last.push(SavedStrategy::of(s));
         if self.state.last.len() > 2 {
@@ -336,7 +341,6 @@ mod tests {
         let (mut calm, mut plain) = (make(&cfg), make(&Config::paper(Task::Walk)));
         let first = calm.propose(1, &[1.0]).unwrap();
         assert_eq!(first, plain.propose(1, &[1.0]).unwrap(), "nothing seen yet: no exploration");
-        calm.state.last.push(SavedStrategy::of(&first));
         let outcome = |real: f32| StoredPair {
             iteration: 1,
             before: vec![1.0],
@@ -346,7 +350,6 @@ mod tests {
         };
         let mut surprised = make(&cfg);
         surprised.propose(1, &[1.0]).unwrap();
-        surprised.state.last.push(SavedStrategy::of(&first));
         calm.observe(&outcome(first.predicted_internal_state), false);
         surprised.observe(&outcome(first.predicted_internal_state + 0.4), false);
         let (a, b) = (calm.propose(2, &[1.0]).unwrap(), surprised.propose(2, &[1.0]).unwrap());
@@ -373,7 +376,6 @@ mod tests {
         s.observe(&pair(1, &good, 0.1), false);
         let first = s.propose(2, &[1.0]).unwrap();
         assert!(first.genes()[0] > 5.5, "no surprise known yet: the models' best");
-        s.state.last.push(SavedStrategy::of(&first));
         s.observe(&pair(2, first.genes(), first.predicted_internal_state + 0.5), false);
         let next = s.propose(3, &[1.0]).unwrap();
         let off: f32 = next.genes().iter().zip(&good).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);

@@ -105,7 +105,6 @@ pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Re
                 let p = *p;
                 shell.report(RoleState::Working, k, generation(&core), 0, invalid)?;
                 let s = core.propose(k, p.sensed()).map_err(|e| RoleError::core(format!("strategy {k}"), e))?;
-                core.remember(&s);
                 if let Some(path) = &ckpt {
                     checkpoint::save(path, CHECKPOINT, core.state())?;
                 }

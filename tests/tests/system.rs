@@ -486,3 +486,63 @@ fn a_sweep_over_modes_runs_in_one_command_and_keeps_finished_lives() {
     assert_eq!(std::fs::metadata(&life).unwrap().modified().unwrap(), before, "a finished life is kept");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `sweep --diagnose K --peer-python`: every life of the mechanism is replayed by `diagnose`
+/// (which checks each replayed strategy against the applied one, so a replay of another seed
+/// is refused), the medians are drawn and tabled; every final gait is walked in the peer.
+/// The peer here is a stand-in (`/bin/sh` and a script that checks it is asked for a batch at
+/// 480 Hz and answers fixed episodes) so the verdicts are known: one gait at 90 % of the
+/// tripod and 5 cm off the line walks, one at 50 % does not.
+#[test]
+fn a_sweep_diagnoses_its_lives_and_walks_their_final_gaits_in_the_peer() {
+    let dir = scratch("sweep-diagnose");
+    std::fs::create_dir_all(&dir).unwrap();
+    let peer = dir.join("peer.sh");
+    let answer = r#"[{"final_x": 1.0, "final_y": 0.0, "max_tilt_deg": 1.0},
+{"final_x": 0.9, "final_y": 0.05, "max_tilt_deg": 2.0},
+{"final_x": 0.5, "final_y": 0.01, "max_tilt_deg": 9.0}]"#;
+    let script = format!(
+        "case \"$*\" in *--batch*--hz\\ 480*) test -s \"$2\" && echo '{answer}';; *) echo \"bad args: $*\" >&2; exit 2;; esac\n"
+    );
+    std::fs::write(&peer, script).unwrap();
+    let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("../experiments/walk-optimism.toml");
+    let agg = dir.join("agg");
+    let out = Command::new(bin("orchestrator"))
+        .args(["sweep", "--seeds", "1..2", "--iterations", "30", "--diagnose", "10", "--in-process"])
+        .args(["--peer-python", "/bin/sh", "--peer-script"])
+        .arg(&peer)
+        .arg("--config")
+        .arg(&file)
+        .arg("--dir")
+        .arg(&agg)
+        .output()
+        .expect("orchestrator sweep runs");
+    assert_ok(&out);
+    for seed in [1, 2] {
+        let life = agg.join(format!("seed-{seed}"));
+        let (h, rows) = csv(&life.join("diagnose/diagnose.csv"));
+        assert_eq!(column(&h, &rows, "iteration"), ["10", "20", "30"], "seed {seed}");
+        let (ih, irows) = csv(&life.join("iterations.csv"));
+        let eff: Vec<f64> = column(&ih, &irows, "efficiency").iter().map(|v| v.parse().unwrap()).collect();
+        for (r, at) in column(&h, &rows, "best_efficiency_so_far").iter().zip([10, 20, 30]) {
+            let best = eff[..at].iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            assert!((r.parse::<f64>().unwrap() - best).abs() < 1e-3, "seed {seed}, iteration {at}");
+        }
+        for c in column(&h, &rows, "probe_rank_correlation") {
+            assert!((-1.0..=1.0).contains(&c.parse::<f64>().unwrap()), "seed {seed}: {c}");
+        }
+    }
+    let md = std::fs::read_to_string(agg.join("sweep.md")).unwrap();
+    assert!(md.contains("Where the lives stall") && md.contains("| 30 |"), "{md}");
+    assert!(md.contains("0.900 m (90 %), +0.050 m |") && md.contains("0.500 m (50 %), +0.010 m ✗"), "{md}");
+    assert!(md.contains("MuJoCo peer (≥ 80 % of its tripod's distance, < 0.15 m lateral) | 1 of 2"), "{md}");
+    assert!(std::fs::read(agg.join("diagnose.png")).unwrap().starts_with(b"\x89PNG"));
+    // A replay that is not the life (another seed) is refused, and says so.
+    let life = agg.join("seed-1");
+    let cfg = std::fs::read_to_string(life.join("config.toml")).unwrap().replace("seed = 1\n", "seed = 5\n");
+    std::fs::write(life.join("config.toml"), cfg).unwrap();
+    let out = Command::new(bin("orchestrator")).arg("diagnose").arg(&life).output().unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("the replay is not the life"), "{out:?}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
