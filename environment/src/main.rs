@@ -182,7 +182,7 @@ fn bench(a: Bench) -> Result<(), String> {
     }
     if rows.len() == 5 {
         // Equal accuracy: each engine at its coarsest step within 2.5 % of its own 480 Hz
-        // distance (MuJoCo walks 3.6 % short at 240 Hz: docs/physics.md).
+        // distance (MuJoCo walks 3.6 % short at 240 Hz: docs/measured.md).
         println!(
             "rapier3d at its configured {} Hz is {:.1}x faster than the MuJoCo peer at {} Hz, each within 2.5 % of its 480 Hz distance",
             cfg.physics.steps_per_second,

@@ -13,7 +13,7 @@
 //! lets the body sag is charged for it by friction.
 //!
 //! The robot is one multibody with the body as its dynamic root: rapier's impulse joints let
-//! these light links sag and creep, multibody joints do not (measured, docs/physics.md).
+//! these light links sag and creep, multibody joints do not (measured, docs/measured.md).
 //!
 //! **Each joint is a PD position controller** (kp = 15 N·m/rad, kd = 0.3 N·m·s/rad, at most
 //! 2 N·m). At full strength it is integrated *implicitly*, as a joint spring of stiffness kp

@@ -12,6 +12,7 @@ pub mod adapt;
 pub mod bench;
 pub mod chaos;
 pub mod children;
+pub mod compare;
 pub mod cycle;
 pub mod diagnose;
 pub mod error;

@@ -23,17 +23,19 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Start every role, run the cycle for N iterations, record the run. Defaults: the paper's walk experiment.
+    #[command(allow_negative_numbers = true)]
     Up {
-        /// walk (Sec. 4.2) or turn (Sec. 4.3).
+        /// walk (Sec. 4.2), turn (Sec. 4.3) or walk-tilt (beyond the paper) [default: the file's, else walk].
         #[arg(long)]
         task: Option<Task>,
-        /// How strategies are found: mdb (the paper), or a baseline: model-free, random, hill-climb.
+        /// How strategies are found: mdb (the paper), or a baseline: model-free, random, hill-climb, cmaes,
+        /// bo (a build with `--features mdb-strategy-evolver/bo`) [default: the file's, else mdb].
         #[arg(long)]
         mode: Option<Mode>,
         /// Iterations of the cycle (default: the experiment's; walk 300, turn 500).
         #[arg(long)]
         iterations: Option<u64>,
-        /// The seed that determines the whole run.
+        /// The seed that determines the whole run [default: the file's, else 1].
         #[arg(long)]
         seed: Option<u64>,
         /// Experiment file (TOML); values not in it are the paper's.
@@ -56,10 +58,12 @@ enum Command {
         resume: Option<PathBuf>,
     },
     /// A life with roles killed by SIGKILL at random moments, beside an undisturbed one.
+    #[command(allow_negative_numbers = true)]
     Chaos {
         /// SIGKILLs during the life.
         #[arg(long, default_value_t = 12)]
         kills: usize,
+        /// Iterations of each life.
         #[arg(long, default_value_t = 300)]
         iterations: u64,
         /// Seed of both lives.
@@ -68,6 +72,7 @@ enum Command {
         /// Seed of the kill schedule.
         #[arg(long, default_value_t = 1)]
         chaos_seed: u64,
+        /// Experiment file of both lives (default: the paper's walk).
         #[arg(long)]
         config: Option<PathBuf>,
         /// Directory for both lives (default: runs/chaos-<pid>).
@@ -75,6 +80,7 @@ enum Command {
         run_dir: Option<PathBuf>,
     },
     /// One life per seed and the aggregate: curves over seeds, settled iterations, gait classes, sweep.md.
+    #[command(allow_negative_numbers = true)]
     Sweep {
         /// Seeds: `1..10`, `3` or `1,4,9`.
         #[arg(long, default_value = "1..10")]
@@ -82,14 +88,17 @@ enum Command {
         /// Compare modes, e.g. `mdb,model-free,random,hill-climb` (one directory each, and modes.md).
         #[arg(long)]
         modes: Option<String>,
+        /// The task of every life (as `up --task`).
         #[arg(long)]
         task: Option<Task>,
+        /// Experiment file of every life (as `up --config`).
         #[arg(long)]
         config: Option<PathBuf>,
+        /// Iterations of every life (default: the experiment's).
         #[arg(long)]
         iterations: Option<u64>,
-        /// Lives at a time (this machine has 2 cores).
-        #[arg(long, default_value_t = 2)]
+        /// Lives at a time (the default: the CPUs this process may use).
+        #[arg(long, default_value_t = available_cpus())]
         jobs: usize,
         /// Run each life in-process (same results, a little less overhead).
         #[arg(long)]
@@ -110,14 +119,18 @@ enum Command {
         peer_script: PathBuf,
     },
     /// Measure a whole life and its parts: ipc vs in-process wall, CPU per iteration, latency, memory.
+    #[command(allow_negative_numbers = true)]
     Bench {
+        /// Lives per transport (the medians are reported).
         #[arg(long, default_value_t = 3)]
         repeats: usize,
+        /// Iterations of each life.
         #[arg(long, default_value_t = 300)]
         iterations: u64,
         /// Round trips for the latency measurement.
         #[arg(long, default_value_t = 10_000)]
         messages: usize,
+        /// Where the lives are recorded.
         #[arg(long, default_value = "runs/bench")]
         dir: PathBuf,
     },
@@ -128,12 +141,22 @@ enum Command {
         prefix: String,
     },
     /// Where a life stalls: replay it from its pair log and measure the models, the memory and the search.
+    #[command(allow_negative_numbers = true)]
     Diagnose {
         /// The run directory (a walk life of the mechanism).
         run_dir: PathBuf,
         /// Measure every K iterations.
         #[arg(long, default_value_t = 10)]
         every: u64,
+    },
+    /// Overlay the efficiency and world-model MSE curves of runs, with a table of their numbers.
+    Compare {
+        /// Two or more run directories.
+        #[arg(required = true, num_args = 2..)]
+        runs: Vec<PathBuf>,
+        /// Where the figures and compare.md go.
+        #[arg(long, default_value = "runs/compare")]
+        out: PathBuf,
     },
     /// Draw the paper's figures of a run (RUN_DIR/figures/*.svg) and write RUN_DIR/report.md.
     Report {
@@ -208,6 +231,7 @@ fn summary_text(life: &Life) -> String {
 }
 
 fn main() -> ExitCode {
+    mdb_node::shell::quiet_broken_pipe();
     iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
     let r = match Cli::parse().command {
         Command::Up { task, mode, iterations, seed, config, run_dir, in_process, cpus, role_binaries, resume } => {
@@ -291,6 +315,9 @@ fn main() -> ExitCode {
                     run_dir.join("diagnose").display()
                 )
             })
+        }
+        Command::Compare { runs, out } => {
+            mdb_orchestrator::compare::compare(&mdb_orchestrator::compare::CompareOptions { runs, out })
         }
         Command::Report { run_dir } => mdb_orchestrator::report::report(&run_dir).map(|h| {
             format!(

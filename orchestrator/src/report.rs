@@ -270,6 +270,20 @@ pub(crate) fn paths(
     root.present().map_err(err)
 }
 
+/// Each iteration's path (x, y) from `trajectory.csv`.
+fn trajectories(dir: &Path) -> Result<BTreeMap<u64, Vec<(f64, f64)>>, Error> {
+    let mut traj: BTreeMap<u64, Vec<(f64, f64)>> = BTreeMap::new();
+    for t in read_trajectory(&dir.join("trajectory.csv"))? {
+        traj.entry(t.iteration).or_default().push((t.x as f64, t.y as f64));
+    }
+    Ok(traj)
+}
+
+/// Each iteration's cone and what happened to it.
+fn cones_of(rows: &[crate::files::IterationRow]) -> BTreeMap<u64, (f64, f64, ConeEvent)> {
+    rows.iter().map(|r| (r.iteration, (r.cone_x as f64, r.cone_y as f64, r.cone_event))).collect()
+}
+
 fn at(v: &[f64], k: usize) -> Option<f64> {
     v.get(k.checked_sub(1)?).copied().filter(|x| x.is_finite())
 }
@@ -353,13 +367,16 @@ pub fn report(dir: &Path) -> Result<Headline, Error> {
         headline.final_gait_class = Some(classify(&final_phases.map(|p| p as f32), 0.5));
         headline.final_phases = Some(final_phases);
         figures.extend(["fig6_phases_early", "fig7_phases_final"]);
+        // The walk's paths, as Figs. 9/10 show the turn's: the first and the last three.
+        let (traj, cones) = (trajectories(dir)?, cones_of(&rows));
+        let mut its: Vec<u64> = (1..=3.min(n as u64)).collect();
+        its.extend((n as u64).saturating_sub(2).max(4)..=n as u64);
+        let path = figs.join("walk_paths.svg");
+        let title = format!("Paths toward the cone: iterations {its:?}");
+        paths(&path, &title, &traj, &cones, &its).map_err(fig(&path))?;
+        figures.push("walk_paths");
     } else {
-        let mut traj: BTreeMap<u64, Vec<(f64, f64)>> = BTreeMap::new();
-        for t in read_trajectory(&dir.join("trajectory.csv"))? {
-            traj.entry(t.iteration).or_default().push((t.x as f64, t.y as f64));
-        }
-        let cones: BTreeMap<u64, (f64, f64, ConeEvent)> =
-            rows.iter().map(|r| (r.iteration, (r.cone_x as f64, r.cone_y as f64, r.cone_event))).collect();
+        let (traj, cones) = (trajectories(dir)?, cones_of(&rows));
         let early: Vec<u64> = (53..=64).filter(|k| (*k as usize) <= n).collect();
         let early = if early.is_empty() { (1..=5.min(n as u64)).collect() } else { early };
         let late: Vec<u64> = ((n as u64).saturating_sub(11).max(1)..=n as u64).collect();

@@ -15,9 +15,28 @@ fn orch(args: &[&str]) -> (bool, String, String) {
 
 #[test]
 fn every_command_has_help() {
-    for c in [vec!["--help"], vec!["up", "--help"], vec!["status", "--help"], vec!["down", "--help"]] {
+    let commands = ["up", "status", "down", "sweep", "chaos", "bench", "diagnose", "report", "compare"];
+    for c in std::iter::once(vec!["--help"]).chain(commands.iter().map(|c| vec![*c, "--help"])) {
         let (ok, out, _) = orch(&c);
         assert!(ok && out.contains("Usage"), "{c:?}");
+        // Every option says what it is: no line of the options list is a bare flag.
+        for line in out.lines().filter(|l| l.trim_start().starts_with("--")) {
+            let flag_and_value = line.trim_start().split("  ").next().unwrap_or_default();
+            assert!(line.trim_start().len() > flag_and_value.len() + 2, "{c:?}: `{line}` has no description");
+        }
+    }
+    let (_, up, _) = orch(&["up", "--help"]);
+    for default in ["else walk]", "else mdb]", "else 1]"] {
+        assert!(up.contains(default), "up --help shows its default {default}");
+    }
+}
+
+/// A negative number after a flag is read as that flag's value, and refused as a value.
+#[test]
+fn a_negative_number_is_a_bad_value_not_an_unknown_argument() {
+    for args in [["up", "--iterations", "-3"], ["sweep", "--iterations", "-3"], ["chaos", "--kills", "-3"]] {
+        let (ok, _, err) = orch(&args);
+        assert!(!ok && err.contains("invalid value '-3'") && err.contains(args[1]), "{args:?}: {err}");
     }
 }
 

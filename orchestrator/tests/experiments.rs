@@ -5,10 +5,14 @@ use mdb_wire::Task;
 use std::path::Path;
 
 #[test]
-fn the_walk_file_is_the_default_and_the_turn_file_is_the_papers_turn() {
+fn the_walk_files_are_the_default_and_the_paper_and_the_turn_file_is_the_papers_turn() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../experiments");
     let walk = mdb_node::files::load_config(&root.join("walk.toml")).unwrap();
     assert_eq!(walk, Config::paper(Task::Walk), "experiments/walk.toml is what `orchestrator up` runs");
+    let paper = mdb_node::files::load_config(&root.join("walk-2002.toml")).unwrap();
+    assert_eq!(paper, Config::paper(Task::Walk), "experiments/walk-2002.toml is the paper's mechanism");
+    let tilt = mdb_node::files::load_config(&root.join("walk-tilt.toml")).unwrap();
+    assert_eq!(tilt, Config::paper(Task::WalkTilt), "walk-tilt.toml is the walk with the inclinometer, nothing else");
     let turn = mdb_node::files::load_config(&root.join("turn.toml")).unwrap();
     assert_eq!(turn, Config::paper(Task::Turn));
 }

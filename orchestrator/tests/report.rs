@@ -36,7 +36,7 @@ fn assert_figure(dir: &std::path::Path, name: &str, element: &str, min: usize) {
 }
 
 #[test]
-fn a_walk_report_has_figures_4_to_7_and_its_headline_numbers() {
+fn a_walk_report_has_figures_4_to_7_its_paths_and_its_headline_numbers() {
     let dir = life(Task::Walk, 30, "walk");
     for f in ["fig4_world_model_mse", "fig5_efficiency"] {
         assert_figure(&dir, f, "polyline", 1);
@@ -45,6 +45,8 @@ fn a_walk_report_has_figures_4_to_7_and_its_headline_numbers() {
         // A background and a stance bar (or two, where it wraps) per leg.
         assert_figure(&dir, f, "rect", 7);
     }
+    // The paths of iterations 1-3 and 28-30, and their six legend samples.
+    assert_figure(&dir, "walk_paths", "polyline", 12);
     let h = mdb_orchestrator::report::report(&dir).unwrap();
     assert_eq!(h.world_model_mse_at.get("50"), Some(&None), "no iteration 50 in a 30-iteration life");
     assert!(!h.world_model_mse_at.contains_key("10") && h.world_model_mse_at["180"].is_none());
@@ -70,4 +72,37 @@ fn a_turn_report_has_figures_8_to_10_and_counts_cones() {
     assert_eq!(windows.len(), 1);
     assert!(windows[0].reached + windows[0].lost > 0, "60 bouts move some cone");
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// `compare` overlays runs: one row and one curve per run, and a run without a world model
+/// has no MSE curve.
+#[test]
+fn compare_overlays_runs_and_tables_their_numbers() {
+    let a = life(Task::Walk, 25, "compare-a");
+    let b = std::env::temp_dir().join(format!("mdb-report-compare-b-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&b);
+    let o = UpOptions {
+        mode: Some(mdb_experiment::Mode::HillClimb),
+        iterations: Some(25),
+        run_dir: Some(b.clone()),
+        in_process: true,
+        ..Default::default()
+    };
+    up(&o).expect("the baseline runs");
+    let out = a.join("compare");
+    let o = mdb_orchestrator::compare::CompareOptions { runs: vec![a.clone(), b.clone()], out: out.clone() };
+    let md = mdb_orchestrator::compare::compare(&o).unwrap();
+    let names = [a.file_name().unwrap().to_string_lossy(), b.file_name().unwrap().to_string_lossy()];
+    for n in &names {
+        assert!(md.contains(&format!("| {n} | walk | 25 |")), "{md}");
+    }
+    let svg = std::fs::read_to_string(out.join("compare_efficiency.svg")).unwrap();
+    assert!(names.iter().all(|n| svg.contains(n.as_ref())), "both runs in the legend");
+    let mse = std::fs::read_to_string(out.join("compare_mse.svg")).unwrap();
+    assert!(mse.contains(names[0].as_ref()) && !mse.contains(names[1].as_ref()), "hill-climb has no world model");
+    let one = mdb_orchestrator::compare::CompareOptions { runs: vec![a.clone()], out };
+    assert!(mdb_orchestrator::compare::compare(&one).is_err(), "one run is nothing to compare");
+    for d in [a, b] {
+        std::fs::remove_dir_all(&d).unwrap();
+    }
 }

@@ -546,3 +546,19 @@ fn a_sweep_diagnoses_its_lives_and_walks_their_final_gaits_in_the_peer() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("the replay is not the life"), "{out:?}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `experiments/walk-2002.toml`, the paper's mechanism, lives the same life as `orchestrator
+/// up` with no file, byte for byte.
+#[test]
+fn the_papers_mechanism_file_lives_the_default_life() {
+    let (a, b) = (scratch("paper-file"), scratch("paper-default"));
+    let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("../experiments/walk-2002.toml");
+    assert_ok(&up(&a, &["--iterations", "15", "--config", file.to_str().unwrap(), "--in-process"]));
+    assert_ok(&up(&b, &["--iterations", "15", "--in-process"]));
+    for f in ["iterations.csv", "trajectory.csv"] {
+        assert!(std::fs::read(a.join(f)).unwrap() == std::fs::read(b.join(f)).unwrap(), "{f} differs");
+    }
+    for d in [a, b] {
+        let _ = std::fs::remove_dir_all(&d);
+    }
+}
