@@ -7,12 +7,14 @@
 //! * [`sim`]: one episode of physics;
 //! * [`tasks`]: walk and turn as an [`tasks::Environment`] the mechanism acts on;
 //! * [`efficiency`]: the efficiency of Sec. 4.2 (reporting only);
+//! * [`film`]: pictures of the robot (filmstrips, animations) from filmed episodes;
 //! * [`landscape`]: how the walk task scores many gaits;
 //! * [`node`]: the process shell that joins the iceoryx2 cycle.
 //!
 //! This crate never sees a neural network.
 
 pub mod efficiency;
+pub mod film;
 pub mod gait;
 pub mod landscape;
 pub mod node;

@@ -59,6 +59,12 @@ struct TryGait {
     /// Print one JSON object.
     #[arg(long)]
     json: bool,
+    /// Write an animated SVG of the episode (opens in any browser).
+    #[arg(long, value_name = "FILE")]
+    animate: Option<PathBuf>,
+    /// Write a filmstrip (SVG) of one gait cycle, side and top views, from the 4th second.
+    #[arg(long, value_name = "FILE")]
+    filmstrip: Option<PathBuf>,
 }
 
 #[derive(clap::Args)]
@@ -236,11 +242,37 @@ fn try_gait(a: TryGait) -> Result<(), String> {
     cfg.validate().map_err(|e| format!("--hz/--solver-iterations: {e}"))?;
     let gait = Gait::new(&cfg.gait, phases).with_turn(a.turn);
     let spec = RobotSpec::of(&cfg.physics);
+    // The picture files are made before the episode, so a bad path fails at once.
+    let create = |flag: &str, p: &Option<PathBuf>| -> Result<Option<(PathBuf, std::fs::File)>, String> {
+        p.as_ref()
+            .map(|p| {
+                std::fs::File::create(p).map(|f| (p.clone(), f)).map_err(|e| format!("{flag} {}: {e}", p.display()))
+            })
+            .transpose()
+    };
+    let (animate, strip) = (create("--animate", &a.animate)?, create("--filmstrip", &a.filmstrip)?);
     let t0 = Instant::now();
-    let ep =
-        run_episode(&spec, &cfg.physics, Pose2::default(), &gait, seconds, |_| false).map_err(|e| e.to_string())?;
+    let (ep, frames) = if animate.is_some() || strip.is_some() {
+        mdb_environment::sim::film_episode(&spec, &cfg.physics, Pose2::default(), &gait, seconds, |_| false)
+    } else {
+        run_episode(&spec, &cfg.physics, Pose2::default(), &gait, seconds, |_| false).map(|e| (e, Vec::new()))
+    }
+    .map_err(|e| e.to_string())?;
     let wall = t0.elapsed().as_secs_f64();
+    let title = format!("{} ({}), {seconds} s", classify(&phases, 0.5), task.name());
+    let write = |file: Option<(PathBuf, std::fs::File)>, svg: &dyn Fn() -> String| -> Result<(), String> {
+        use std::io::Write;
+        match file {
+            Some((p, mut f)) => f.write_all(svg().as_bytes()).map_err(|e| format!("{}: {e}", p.display())),
+            None => Ok(()),
+        }
+    };
     let cone = [cfg.walk.cone_distance, 0.0];
+    write(animate, &|| mdb_environment::film::animation(&title, &frames, cone))?;
+    write(strip, &|| {
+        let pick = mdb_environment::film::one_cycle(&frames, cfg.gait.frequency, 4.0_f32.min(seconds / 2.0), 10);
+        mdb_environment::film::filmstrip(&title, &frames, &pick)
+    })?;
     let e = ep.end;
     let dist = ((cone[0] - e.x).powi(2) + (cone[1] - e.y).powi(2)).sqrt();
     let eff = efficiency(&ep.path(), cone, cfg.walk.cone_distance);

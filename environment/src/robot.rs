@@ -315,7 +315,33 @@ impl Hexapod {
     pub fn height(&self, world: &PhysicsWorld) -> f32 {
         world.bodies[self.body].translation().z
     }
+
+    /// Where the robot's parts are at time `t`, for pictures (see [`crate::sim::Frame`]).
+    pub fn frame(&self, world: &PhysicsWorld, t: f32) -> crate::sim::Frame {
+        let at = |h: RigidBodyHandle, local: Vector| -> [f32; 3] {
+            let b = &world.bodies[h];
+            let p = b.translation() + *b.rotation() * local;
+            [p.x, p.y, p.z]
+        };
+        let [hx, hy, hz] = self.spec.body_half;
+        let body = std::array::from_fn(|i| {
+            let sign = |bit: usize| if i & (1 << bit) == 0 { -1.0 } else { 1.0 };
+            at(self.body, Vector::new(sign(0) * hx, sign(1) * hy, sign(2) * hz))
+        });
+        let legs = std::array::from_fn(|i| {
+            let (hip, side) = self.spec.hip(i);
+            let foot = Vector::new(0.0, side * self.spec.leg_out, -self.spec.leg_down);
+            [at(self.body, hip), at(self.legs[i].leg, Vector::ZERO), at(self.legs[i].leg, foot)]
+        });
+        let on_ground = std::array::from_fn(|i: usize| {
+            !self.spec.legs[i].removed && legs[i][2][2] - self.spec.foot_radius < FOOT_CONTACT_M
+        });
+        crate::sim::Frame { t, body, legs, on_ground }
+    }
 }
+
+/// A foot whose sphere is this close to the ground (m) is drawn as on it.
+const FOOT_CONTACT_M: f32 = 0.003;
 
 #[cfg(test)]
 mod tests {

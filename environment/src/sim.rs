@@ -64,6 +64,17 @@ impl Episode {
     }
 }
 
+/// The robot at one moment, for pictures: the body box's eight corners and, per leg (order
+/// [`crate::robot::LEG_NAMES`]), its hip, knee (the end of the coxa) and foot centre, in world
+/// coordinates (m), and whether the foot is on the ground (its sphere within 3 mm of it).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Frame {
+    pub t: f32,
+    pub body: [[f32; 3]; 8],
+    pub legs: [[[f32; 3]; 3]; 6],
+    pub on_ground: [bool; 6],
+}
+
 /// Runs `gait` from `start` for `seconds`, or until `stop(pose)` says so (checked at every
 /// trajectory sample); an error if the physics diverges (checked every step).
 pub fn run_episode(
@@ -72,7 +83,34 @@ pub fn run_episode(
     start: Pose2,
     gait: &Gait,
     seconds: f32,
+    stop: impl FnMut(Pose2) -> bool,
+) -> Result<Episode, Diverged> {
+    run(spec, physics, start, gait, seconds, stop, None)
+}
+
+/// [`run_episode`], and a [`Frame`] of the robot at every trajectory sample (10 per simulated
+/// second). Recording reads the world and changes nothing: the episode is the same.
+pub fn film_episode(
+    spec: &RobotSpec,
+    physics: &PhysicsConfig,
+    start: Pose2,
+    gait: &Gait,
+    seconds: f32,
+    stop: impl FnMut(Pose2) -> bool,
+) -> Result<(Episode, Vec<Frame>), Diverged> {
+    let mut frames = Vec::new();
+    let ep = run(spec, physics, start, gait, seconds, stop, Some(&mut frames))?;
+    Ok((ep, frames))
+}
+
+fn run(
+    spec: &RobotSpec,
+    physics: &PhysicsConfig,
+    start: Pose2,
+    gait: &Gait,
+    seconds: f32,
     mut stop: impl FnMut(Pose2) -> bool,
+    mut film: Option<&mut Vec<Frame>>,
 ) -> Result<Episode, Diverged> {
     let dt = 1.0 / physics.steps_per_second as f32;
     let mut world = ground_world(dt, physics.solver_iterations as usize, spec.friction);
@@ -84,6 +122,9 @@ pub fn run_episode(
         [t, p.x, p.y, p.heading]
     };
     let mut trajectory = vec![sample(&world, 0.0)];
+    if let Some(f) = film.as_deref_mut() {
+        f.push(robot.frame(&world, 0.0));
+    }
     let (mut max_tilt, mut min_height) = (0.0f32, f32::INFINITY);
     let mut heading_turns = 0.0f32;
     let mut last_heading = start.heading;
@@ -105,6 +146,9 @@ pub fn run_episode(
             s[3] = start.heading + heading_turns;
             let pose = Pose2 { x: s[1], y: s[2], heading: s[3] };
             trajectory.push(s);
+            if let Some(f) = film.as_deref_mut() {
+                f.push(robot.frame(&world, t));
+            }
             if stop(pose) {
                 ran = k;
                 break;

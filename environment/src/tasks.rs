@@ -31,7 +31,7 @@
 use crate::efficiency::efficiency;
 use crate::gait::{wrap_pi, Gait};
 use crate::robot::{Pose2, RobotSpec};
-use crate::sim::{run_episode, Diverged, Episode};
+use crate::sim::{film_episode, run_episode, Diverged, Episode, Frame};
 use mdb_experiment::events::Conditions;
 use mdb_experiment::Config;
 use mdb_wire::messages::ConeEvent;
@@ -89,6 +89,44 @@ impl World {
         let intact = RobotSpec::of(&cfg.physics);
         Self { spec: intact.changed(&c), cone_distance: c.cone_distance.unwrap_or(cfg.walk.cone_distance) }
     }
+}
+
+/// What an iteration runs for the strategy `genes` (validated by the caller): the gait, for how
+/// long, and whether it ends early at the cone (a turn bout).
+fn plan(cfg: &Config, genes: &[f32]) -> (Gait, f32, bool) {
+    match cfg.task {
+        Task::Walk | Task::WalkTilt => {
+            let mut phases = [0.0; 6];
+            phases.iter_mut().zip(genes).for_each(|(p, g)| *p = *g);
+            (Gait::new(&cfg.gait, phases), cfg.walk.episode_seconds, false)
+        }
+        Task::Turn => {
+            let turn = genes.first().copied().unwrap_or(0.0).clamp(-2.0, 2.0);
+            (Gait::new(&cfg.gait, cfg.turn.phases).with_turn(turn), cfg.turn.bout_seconds, true)
+        }
+    }
+}
+
+/// Whether the robot at `p` has reached the cone.
+fn at_cone(p: Pose2, cone: [f32; 2], reach: f32) -> bool {
+    let (dx, dy) = (cone[0] - p.x, cone[1] - p.y);
+    (dx * dx + dy * dy).sqrt() < reach
+}
+
+/// The episode of iteration `k` of a life under `cfg` (its world: the robot as changed by the
+/// events up to `k`), from `start` with the cone at `cone`, for the strategy `genes`, filmed:
+/// the physics, gait and stop of [`Environment::apply`], so the same episode, bit for bit.
+pub fn film_iteration(
+    cfg: &Config,
+    k: u64,
+    start: Pose2,
+    cone: [f32; 2],
+    genes: &[f32],
+) -> Result<(Episode, Vec<Frame>), Diverged> {
+    let world = World::of(cfg, k);
+    let (gait, seconds, stops_at_cone) = plan(cfg, genes);
+    let reach = cfg.turn.reach_radius;
+    film_episode(&world.spec, &cfg.physics, start, &gait, seconds, |p| stops_at_cone && at_cone(p, cone, reach))
 }
 
 /// The environment of Fig. 1: robot, cone, sensor and the internal state.
@@ -224,35 +262,14 @@ impl Environment {
             aborted = aborted || abort();
             aborted
         };
-        let (episode, norm) = match self.cfg.task {
-            Task::Walk | Task::WalkTilt => {
-                let mut phases = [0.0; 6];
-                phases.iter_mut().zip(genes).for_each(|(p, g)| *p = *g);
-                let gait = Gait::new(&self.cfg.gait, phases);
-                (
-                    run_episode(
-                        &self.world.spec,
-                        &self.cfg.physics,
-                        start,
-                        &gait,
-                        self.cfg.walk.episode_seconds,
-                        |_| check(),
-                    )?,
-                    self.world.cone_distance,
-                )
-            }
-            Task::Turn => {
-                let gait = Gait::new(&self.cfg.gait, self.cfg.turn.phases)
-                    .with_turn(genes.first().copied().unwrap_or(0.0).clamp(-2.0, 2.0));
-                let reach = self.cfg.turn.reach_radius;
-                let (d0, _) = self.geometry(start);
-                let ep =
-                    run_episode(&self.world.spec, &self.cfg.physics, start, &gait, self.cfg.turn.bout_seconds, |p| {
-                        let (dx, dy) = (cone[0] - p.x, cone[1] - p.y);
-                        check() || (dx * dx + dy * dy).sqrt() < reach
-                    })?;
-                (ep, (d0 - reach).min(self.bout_reach()).max(0.05))
-            }
+        let (gait, seconds, stops_at_cone) = plan(&self.cfg, genes);
+        let reach = self.cfg.turn.reach_radius;
+        let episode = run_episode(&self.world.spec, &self.cfg.physics, start, &gait, seconds, |p| {
+            check() || (stops_at_cone && at_cone(p, cone, reach))
+        })?;
+        let norm = match self.cfg.task {
+            Task::Walk | Task::WalkTilt => self.world.cone_distance,
+            Task::Turn => (self.geometry(start).0 - reach).min(self.bout_reach()).max(0.05),
         };
         if aborted {
             return Ok(None);

@@ -43,3 +43,32 @@ fn bad_arguments_fail_and_name_the_argument() {
         assert!(err.contains(needle), "{args:?}: message `{err}` does not name {needle}");
     }
 }
+
+/// `try-gait --animate/--filmstrip` draw the episode; a path that cannot be written is named
+/// before any physics runs.
+#[test]
+fn try_gait_films_the_episode() {
+    let dir = std::env::temp_dir().join(format!("mdb-env-film-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (anim, strip) = (dir.join("a.svg"), dir.join("s.svg"));
+    let (ok, _, err) = env(&[
+        "try-gait",
+        "--phases",
+        "tripod",
+        "--seconds",
+        "3",
+        "--animate",
+        anim.to_str().unwrap(),
+        "--filmstrip",
+        strip.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    let a = std::fs::read_to_string(&anim).unwrap();
+    assert!(a.starts_with("<svg") && a.contains("<animate ") && a.contains("tripod"));
+    let s = std::fs::read_to_string(&strip).unwrap();
+    // From 1.5 s (half of a 3 s episode), one 2 s cycle would need 3.5 s: the frames that exist.
+    assert_eq!(s.matches("<circle").count(), 8 * 6 * 2, "eight moments, six feet, two views");
+    let (ok, _, err) = env(&["try-gait", "--animate", "/nonexistent-dir/a.svg"]);
+    assert!(!ok && err.contains("--animate /nonexistent-dir/a.svg"), "{err}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

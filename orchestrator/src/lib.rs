@@ -20,6 +20,7 @@ pub mod files;
 pub mod peer;
 pub mod procs;
 pub mod record;
+pub mod replay;
 pub mod report;
 pub mod sweep;
 

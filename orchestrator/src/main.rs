@@ -158,6 +158,21 @@ enum Command {
         #[arg(long, default_value = "runs/compare")]
         out: PathBuf,
     },
+    /// Re-run any episode of a run exactly (checked against the record) and film it.
+    #[command(allow_negative_numbers = true)]
+    Replay {
+        /// The run directory.
+        run_dir: PathBuf,
+        /// The iteration to replay.
+        #[arg(long)]
+        iteration: u64,
+        /// Write an animated SVG of the episode (opens in any browser).
+        #[arg(long, value_name = "FILE")]
+        animate: Option<PathBuf>,
+        /// Write a filmstrip (SVG) of one gait cycle, side and top views.
+        #[arg(long, value_name = "FILE")]
+        filmstrip: Option<PathBuf>,
+    },
     /// Draw the paper's figures of a run (RUN_DIR/figures/*.svg) and write RUN_DIR/report.md.
     Report {
         /// The run directory.
@@ -318,6 +333,14 @@ fn main() -> ExitCode {
         }
         Command::Compare { runs, out } => {
             mdb_orchestrator::compare::compare(&mdb_orchestrator::compare::CompareOptions { runs, out })
+        }
+        Command::Replay { run_dir, iteration, animate, filmstrip } => {
+            mdb_orchestrator::replay::replay_to_files(&mdb_orchestrator::replay::ReplayOptions {
+                run_dir,
+                iteration,
+                animate,
+                filmstrip,
+            })
         }
         Command::Report { run_dir } => mdb_orchestrator::report::report(&run_dir).map(|h| {
             format!(

@@ -270,6 +270,24 @@ pub(crate) fn paths(
     root.present().map_err(err)
 }
 
+/// Replays the first, an early (the walk's Fig. 6 iteration) and the last episode and draws
+/// `filmstrip_early`, `filmstrip_final` (static) and `animation_first`, `animation_last`;
+/// returns the names of the filmstrips and of the animations.
+fn film(dir: &Path, figs: &Path, walk: bool, n: u64) -> Result<(Vec<&'static str>, Vec<&'static str>), Error> {
+    let write = |name: &str, svg: String| {
+        let p = figs.join(format!("{name}.svg"));
+        std::fs::write(&p, svg).map_err(|source| crate::files::RunFileError::Io { path: p, action: "write", source })
+    };
+    let (first, last) = (crate::replay::replay(dir, 1)?, crate::replay::replay(dir, n)?);
+    write("animation_first", first.animation())?;
+    write("animation_last", last.animation())?;
+    let early = if walk { 6.min(n) } else { 1 };
+    let early_film = if early == 1 { first } else { crate::replay::replay(dir, early)? };
+    write("filmstrip_early", early_film.filmstrip())?;
+    write("filmstrip_final", last.filmstrip())?;
+    Ok((vec!["filmstrip_early", "filmstrip_final"], vec!["animation_first", "animation_last"]))
+}
+
 /// Each iteration's path (x, y) from `trajectory.csv`.
 fn trajectories(dir: &Path) -> Result<BTreeMap<u64, Vec<(f64, f64)>>, Error> {
     let mut traj: BTreeMap<u64, Vec<(f64, f64)>> = BTreeMap::new();
@@ -488,9 +506,21 @@ pub fn report(dir: &Path) -> Result<Headline, Error> {
         }
     }
     let _ = writeln!(md);
+    // The robot itself (the paper's Figs. 2 and 7): filmstrips beside the phase diagrams, and
+    // the first and last episodes animated, each replayed exactly from the record.
+    let films = film(dir, &figs, walk, n as u64);
+    if let Err(e) = &films {
+        let _ = writeln!(md, "The robot could not be filmed: {e}\n");
+    }
+    let (strips, animations) = films.unwrap_or_default();
+    let at = figures.iter().position(|f| *f == "fig7_phases_final").map_or(figures.len(), |i| i + 1);
+    figures.splice(at..at, strips);
     for f in &figures {
         png_beside(&figs.join(format!("{f}.svg")))?;
         let _ = writeln!(md, "![{f}](figures/{f}.svg)\n([PNG](figures/{f}.png))\n");
+    }
+    for f in &animations {
+        let _ = writeln!(md, "![{f}](figures/{f}.svg) (animated SVG: open it in a browser)\n");
     }
     let p = dir.join("report.md");
     std::fs::write(&p, md).map_err(|source| crate::files::RunFileError::Io { path: p, action: "write", source })?;

@@ -15,7 +15,7 @@ fn orch(args: &[&str]) -> (bool, String, String) {
 
 #[test]
 fn every_command_has_help() {
-    let commands = ["up", "status", "down", "sweep", "chaos", "bench", "diagnose", "report", "compare"];
+    let commands = ["up", "status", "down", "sweep", "chaos", "bench", "diagnose", "report", "compare", "replay"];
     for c in std::iter::once(vec!["--help"]).chain(commands.iter().map(|c| vec![*c, "--help"])) {
         let (ok, out, _) = orch(&c);
         assert!(ok && out.contains("Usage"), "{c:?}");

@@ -35,6 +35,21 @@ fn assert_figure(dir: &std::path::Path, name: &str, element: &str, min: usize) {
     assert!(md.contains(&format!("figures/{name}.png")), "report.md links {name}.png");
 }
 
+/// The robot is filmed: two filmstrips of ten moments (six feet in two views each, each a
+/// filled dot or a ring) and two animations of every frame of the first and last episodes.
+fn assert_films(dir: &std::path::Path) {
+    for f in ["filmstrip_early", "filmstrip_final"] {
+        assert_figure(dir, f, "circle", 10 * 6 * 2);
+    }
+    let md = std::fs::read_to_string(dir.join("report.md")).unwrap();
+    for f in ["animation_first", "animation_last"] {
+        let svg = std::fs::read_to_string(dir.join("figures").join(format!("{f}.svg"))).unwrap();
+        assert!(svg.matches("<animate ").count() >= 30, "{f} animates the body, the legs and the feet");
+        assert!(md.contains(&format!("figures/{f}.svg")), "report.md links {f}");
+    }
+    assert!(!md.contains("could not be filmed"), "{md}");
+}
+
 #[test]
 fn a_walk_report_has_figures_4_to_7_its_paths_and_its_headline_numbers() {
     let dir = life(Task::Walk, 30, "walk");
@@ -47,6 +62,7 @@ fn a_walk_report_has_figures_4_to_7_its_paths_and_its_headline_numbers() {
     }
     // The paths of iterations 1-3 and 28-30, and their six legend samples.
     assert_figure(&dir, "walk_paths", "polyline", 12);
+    assert_films(&dir);
     let h = mdb_orchestrator::report::report(&dir).unwrap();
     assert_eq!(h.world_model_mse_at.get("50"), Some(&None), "no iteration 50 in a 30-iteration life");
     assert!(!h.world_model_mse_at.contains_key("10") && h.world_model_mse_at["180"].is_none());
@@ -67,6 +83,10 @@ fn a_turn_report_has_figures_8_to_10_and_counts_cones() {
         // One path per iteration shown (the legend's samples are single lines).
         assert_figure(&dir, f, "polyline", 5);
     }
+    // A bout starts where the last one ended: replays carry the pose over, exactly.
+    assert_films(&dir);
+    let r = mdb_orchestrator::replay::replay(&dir, 37).expect("bout 37 replays exactly");
+    assert!(r.frames[0].legs[0][0][0] != 0.0 || r.frames[0].legs[0][0][1] != 0.0, "not from the origin");
     let h = mdb_orchestrator::report::report(&dir).unwrap();
     let windows = h.cones_per_100_iterations.unwrap();
     assert_eq!(windows.len(), 1);
@@ -105,4 +125,23 @@ fn compare_overlays_runs_and_tables_their_numbers() {
     for d in [a, b] {
         std::fs::remove_dir_all(&d).unwrap();
     }
+}
+
+/// `replay` refuses an episode the record does not support: an iteration the run does not
+/// have, and a trajectory that is not the one the strategy produces.
+#[test]
+fn a_replay_checks_itself_against_the_record() {
+    let dir = life(Task::Walk, 8, "replay");
+    let r = mdb_orchestrator::replay::replay(&dir, 8).expect("the last episode replays");
+    assert_eq!(r.frames.len(), 131, "13 s at 10 frames a second and the start");
+    assert!(mdb_orchestrator::replay::replay(&dir, 9).is_err() && mdb_orchestrator::replay::replay(&dir, 0).is_err());
+    let t = dir.join("trajectory.csv");
+    let text = std::fs::read_to_string(&t).unwrap();
+    let last = text.lines().last().unwrap().to_string();
+    let mut fields: Vec<String> = last.split(',').map(String::from).collect();
+    fields[2] = format!("{}", fields[2].parse::<f32>().unwrap() + 0.001);
+    std::fs::write(&t, text.replace(&last, &fields.join(","))).unwrap();
+    let e = mdb_orchestrator::replay::replay(&dir, 8).err().expect("a changed record is not replayed");
+    assert!(e.to_string().contains("not the recorded episode"), "{e}");
+    std::fs::remove_dir_all(&dir).unwrap();
 }
