@@ -8,7 +8,7 @@
 
 use crate::tasks::{Environment, EnvironmentState, Outcome};
 use iceoryx2::prelude::Service;
-use mdb_experiment::Config;
+use mdb_experiment::{Config, Cycle};
 use mdb_node::checkpoint;
 use mdb_node::Wake;
 use mdb_node::{RoleError, RunArgs, Shell};
@@ -37,6 +37,7 @@ pub fn report(iteration: u64, o: &Outcome, physics_seconds: f32) -> EpisodeRepor
     let step = traj.len().div_ceil(MAX_TRAJECTORY).max(1);
     let mut r = EpisodeReport {
         iteration,
+        strategy_generation: 0,
         efficiency: o.efficiency,
         distance_to_cone: o.distance_to_cone,
         cone_x: o.cone[0],
@@ -54,8 +55,12 @@ pub fn report(iteration: u64, o: &Outcome, physics_seconds: f32) -> EpisodeRepor
     r
 }
 
-/// Joins the run `prefix` as the environment and acts until shut down.
+/// Joins the run `prefix` as the environment and acts until shut down. Lock-step: episode k
+/// applies strategy k. Concurrent: episodes run back to back, each with the newest strategy
+/// at its start (stale when no new one came since the last episode), paced to
+/// `realtime` × the simulated time if set.
 pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Result<(), RoleError> {
+    let concurrent = cfg.cycle == Cycle::Concurrent;
     let mut shell = Shell::<S>::open(Role::Environment, prefix)?;
     let mut strategies = shell.ep.subscriber(&topics::STRATEGY)?;
     let perception_out = shell.ep.publisher(&topics::PERCEPTION)?;
@@ -83,9 +88,13 @@ pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Re
     let mut rejected = 0u64;
     let mut started = false;
     let mut since = Instant::now();
+    // The strategy the last episode applied (concurrent: a repeat of it is stale).
+    let mut applied = last.as_ref().map(|l| l.strategy_generation);
     shell.report(RoleState::Ready, 0, 0, 0, 0)?;
     loop {
-        if shell.wait(timeout)? == Wake::Terminate {
+        let go_on =
+            concurrent && current.is_some() && shell.last_iteration().is_some_and(|l| env.state().iteration < l);
+        if shell.wait(if go_on { Duration::ZERO } else { timeout })? == Wake::Terminate {
             break;
         }
         let Some(last_iteration) = shell.last_iteration() else { continue };
@@ -125,6 +134,7 @@ pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Re
         }
         let stale_ok = since.elapsed() > timeout && current.is_some();
         let (strategy, stale) = match (fresh, current) {
+            (_, Some(s)) if concurrent => (s, applied == Some(s.generation)),
             (Some(s), _) => (s, false),
             (None, Some(s)) if stale_ok => (s, true),
             _ => {
@@ -146,8 +156,17 @@ pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Re
             break; // told to stop mid-episode: the checkpoint still says the last finished iteration
         };
         let physics = t0.elapsed().as_secs_f32();
+        if concurrent && cfg.realtime > 0.0 {
+            // A robot's episode takes its time: the evolvers think meanwhile.
+            let simulated = o.episode.trajectory.last().map_or(0.0, |s| s[0]);
+            let pace = Duration::from_secs_f32(simulated / cfg.realtime);
+            while t0.elapsed() < pace && !ep_stop(&shell) {
+                std::thread::sleep((pace - t0.elapsed()).min(Duration::from_millis(20)));
+            }
+        }
+        applied = Some(strategy.generation);
         let pair = ActionPerceptionPair::new(next, &o.before, strategy.genes(), &o.after, o.internal_state, stale);
-        let episode = report(next, &o, physics);
+        let episode = EpisodeReport { strategy_generation: strategy.generation, ..report(next, &o, physics) };
         // On disk before anyone acts on it: the pair in the log, then the state with this
         // iteration's outputs, which a restarted environment sends again (a kill between the
         // save and the sends must not lose them).
@@ -167,6 +186,11 @@ pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Re
         shell.report(RoleState::Waiting, next, 0, Role::StrategyEvolver.bit(), invalid)?;
     }
     Ok(shell.report(RoleState::Done, env.state().iteration, 0, 0, 0)?)
+}
+
+/// Whether the environment is told to stop (checked while it paces an episode).
+fn ep_stop<S: Service>(shell: &Shell<S>) -> bool {
+    shell.ep.termination_requested() || mdb_node::shell::orphaned()
 }
 
 /// `environment run`.
@@ -192,6 +216,7 @@ struct Saved {
 struct LastIteration {
     pair: StoredPair,
     stale: bool,
+    strategy_generation: u64,
     efficiency: f32,
     distance_to_cone: f32,
     cone: [f32; 2],
@@ -206,6 +231,7 @@ impl LastIteration {
         Self {
             pair: StoredPair::from(pair),
             stale: pair.stale == 1,
+            strategy_generation: r.strategy_generation,
             efficiency: r.efficiency,
             distance_to_cone: r.distance_to_cone,
             cone: [r.cone_x, r.cone_y],
@@ -218,6 +244,7 @@ impl LastIteration {
     fn report(&self) -> EpisodeReport {
         let mut r = EpisodeReport {
             iteration: self.pair.iteration,
+            strategy_generation: self.strategy_generation,
             efficiency: self.efficiency,
             distance_to_cone: self.distance_to_cone,
             cone_x: self.cone[0],

@@ -59,7 +59,16 @@ mdb_node::learner_newtype!(InternalEvolver, ModelEvolverState, "model-evolver", 
 pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Result<(), RoleError> {
     let shell = Shell::<S>::open(Role::InternalEvolver, prefix)?;
     let evolver = InternalEvolver::new(cfg).map_err(|e| RoleError::core("the internal model", e))?;
-    serve(shell, evolver, &topics::INTERNAL_MODEL, Duration::from_secs_f32(cfg.timeouts.peer_seconds), run_dir)
+    let concurrent =
+        (cfg.cycle == mdb_experiment::Cycle::Concurrent).then(|| Duration::from_secs_f32(cfg.publish_seconds));
+    serve(
+        shell,
+        evolver,
+        &topics::INTERNAL_MODEL,
+        Duration::from_secs_f32(cfg.timeouts.peer_seconds),
+        run_dir,
+        concurrent,
+    )
 }
 
 #[cfg(test)]

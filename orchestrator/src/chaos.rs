@@ -1,6 +1,8 @@
-//! `orchestrator chaos`: a whole life with roles killed by SIGKILL at random moments, beside
-//! an undisturbed life of the same seed. Reports every kill, the time from kill to the
-//! restarted process rejoining the cycle, and how the two lives compare.
+//! `orchestrator chaos`: a whole life with roles disturbed at random moments — killed by
+//! SIGKILL, or stopped by SIGSTOP for longer than the watchdog (which must declare them hung,
+//! kill and restart them) — beside an undisturbed life of the same seed. Reports every fault,
+//! the time from the fault to the restarted process rejoining the cycle, and how the two lives
+//! compare.
 
 use crate::error::Error;
 use crate::files::{read_events, read_iterations, read_json, write_json, LiveStatus, RunEvent};
@@ -12,20 +14,66 @@ use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
+/// A way of disturbing a role.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Fault {
+    /// SIGKILL.
+    Kill,
+    /// SIGSTOP, held one second longer than the watchdog, then SIGCONT if the role was not
+    /// replaced meanwhile.
+    Stop,
+}
+
+impl Fault {
+    pub fn name(self) -> &'static str {
+        match self {
+            Fault::Kill => "kill",
+            Fault::Stop => "stop",
+        }
+    }
+}
+
+/// `--faults kill,stop`.
+pub fn parse_faults(s: &str) -> Result<Vec<Fault>, Error> {
+    let mut out = Vec::new();
+    for f in s.split(',').map(str::trim) {
+        let fault = match f {
+            "kill" => Fault::Kill,
+            "stop" => Fault::Stop,
+            other => return Err(Error::Usage(format!("--faults {s}: unknown fault {other:?} (kill, stop)"))),
+        };
+        if !out.contains(&fault) {
+            out.push(fault);
+        }
+    }
+    Ok(out)
+}
+
 #[derive(Debug, Clone)]
 pub struct ChaosOptions {
+    /// Faults during the life.
     pub kills: usize,
+    /// What the faults are, drawn uniformly for each.
+    pub faults: Vec<Fault>,
     pub iterations: u64,
     pub seed: u64,
     pub chaos_seed: u64,
     pub config: Option<PathBuf>,
     pub run_dir: PathBuf,
+    /// Overrides of the experiment's intensity limit and watchdog, for both lives.
+    pub max_restarts: Option<u32>,
+    pub watchdog_seconds: Option<f32>,
 }
 
 /// `chaos.json`: what the disturbed life went through.
 #[derive(Debug, Clone, Serialize)]
 pub struct ChaosReport {
     pub kills: usize,
+    /// Faults by kind.
+    pub by_fault: Vec<(Fault, usize)>,
+    /// Stopped roles the watchdog declared hung.
+    pub hung: usize,
     pub completed: bool,
     pub iterations: usize,
     pub median_rejoin_ms: Option<f64>,
@@ -36,9 +84,10 @@ pub struct ChaosReport {
     pub kills_detail: Vec<Kill>,
 }
 
-/// One SIGKILL of the disturbed life.
+/// One fault of the disturbed life.
 #[derive(Debug, Clone, Serialize)]
 pub struct Kill {
+    pub fault: Fault,
     pub iteration: usize,
     pub role: String,
     pub pid: u32,
@@ -68,6 +117,8 @@ fn life(dir: &Path, o: &ChaosOptions, in_process: bool) -> UpOptions {
         run_dir: Some(dir.to_path_buf()),
         in_process,
         quiet: true,
+        max_restarts: o.max_restarts,
+        watchdog_seconds: o.watchdog_seconds,
         ..UpOptions::default()
     }
 }
@@ -80,8 +131,8 @@ fn efficiencies(dir: &Path) -> Vec<f64> {
 /// Runs the reference life, then the disturbed one; writes `chaos.json` in the disturbed
 /// run's directory and returns a table for people.
 pub fn chaos(o: &ChaosOptions) -> Result<String, Error> {
-    if o.kills == 0 || o.iterations < 20 {
-        return Err(Error::Usage("--kills must be at least 1 and --iterations at least 20".into()));
+    if o.kills == 0 || o.iterations < 20 || o.faults.is_empty() {
+        return Err(Error::Usage("--kills must be at least 1, --iterations at least 20, --faults not empty".into()));
     }
     let calm_dir = o.run_dir.join("undisturbed");
     let chaos_dir = o.run_dir.join("disturbed");
@@ -90,8 +141,21 @@ pub fn chaos(o: &ChaosOptions) -> Result<String, Error> {
             return Err(Error::Usage(format!("{} exists already; choose another --run-dir", d.display())));
         }
     }
-    crate::up(&life(&calm_dir, o, true)).map_err(|e| Error::Life { dir: calm_dir.clone(), source: Box::new(e) })?;
-    // Kill at random iterations (at least 3 apart), each time a random role.
+    let cfg = crate::effective_config(&life(&calm_dir, o, false))?;
+    let calm =
+        crate::up(&life(&calm_dir, o, true)).map_err(|e| Error::Life { dir: calm_dir.clone(), source: Box::new(e) })?;
+    // The intensity limit counts restarts of one role within a window: warn when the faults,
+    // spread over the undisturbed life's duration and the four roles, expect to reach it.
+    let per_window = o.kills as f64 / mdb_wire::Role::CHILDREN.len() as f64 * f64::from(cfg.supervision.window_seconds)
+        / calm.summary.wall_seconds.max(1e-3);
+    if per_window >= 0.5 * f64::from(cfg.supervision.max_restarts) {
+        eprintln!(
+            "chaos: warning: {} faults over a life of about {:.0} s expect {per_window:.1} restarts of a role per              {} s window against an intensity limit of {} (raise it with --max-restarts)",
+            o.kills, calm.summary.wall_seconds, cfg.supervision.window_seconds, cfg.supervision.max_restarts
+        );
+    }
+    let hold = Duration::from_secs_f32(cfg.timeouts.watchdog_seconds + 1.0);
+    // Faults at random iterations (at least 3 apart), each time a random role and kind.
     let mut rng = ChaCha8Rng::seed_from_u64(o.chaos_seed);
     let roles = mdb_wire::Role::CHILDREN;
     let span = o.iterations as usize - 10;
@@ -100,21 +164,37 @@ pub fn chaos(o: &ChaosOptions) -> Result<String, Error> {
     for i in 1..at.len() {
         at[i] = at[i].max(at[i - 1] + 3);
     }
-    let plan: Vec<(usize, &str)> =
-        at.into_iter().map(|k| (k, roles[rng.random_range(0..roles.len())].name())).collect();
+    let plan: Vec<(usize, &str, Fault)> = at
+        .into_iter()
+        .map(|k| (k, roles[rng.random_range(0..roles.len())].name(), o.faults[rng.random_range(0..o.faults.len())]))
+        .collect();
     let disturbed = life(&chaos_dir, o, false);
     let (kills, result) = std::thread::scope(|scope| {
         let child = scope.spawn(|| crate::up(&disturbed));
-        let mut kills: Vec<(usize, String, u32, f64)> = Vec::new();
-        for (k, role) in &plan {
+        let mut kills: Vec<(Fault, usize, String, u32, f64)> = Vec::new();
+        for (k, role, fault) in &plan {
             let t0 = Instant::now();
             while rows(&chaos_dir) < *k && !child.is_finished() && t0.elapsed() < Duration::from_secs(120) {
                 std::thread::sleep(Duration::from_millis(10));
             }
-            if let Some(pid) = pid_of(&chaos_dir, role) {
-                // SAFETY: killing a role process of the run this command started.
-                unsafe { libc::kill(pid as i32, libc::SIGKILL) };
-                kills.push((*k, role.to_string(), pid, unix_now()));
+            let Some(pid) = pid_of(&chaos_dir, role) else { continue };
+            let signal = match fault {
+                Fault::Kill => libc::SIGKILL,
+                Fault::Stop => libc::SIGSTOP,
+            };
+            // SAFETY: signalling a role process of the run this command started.
+            unsafe { libc::kill(pid as i32, signal) };
+            kills.push((*fault, *k, role.to_string(), pid, unix_now()));
+            if *fault == Fault::Stop {
+                let t1 = Instant::now();
+                while t1.elapsed() < hold && !child.is_finished() {
+                    std::thread::sleep(Duration::from_millis(50));
+                }
+                // The watchdog should have replaced it; if it did not, let it go on.
+                if pid_of(&chaos_dir, role) == Some(pid) {
+                    // SAFETY: as above; the pid is still the role's (status.json names it).
+                    unsafe { libc::kill(pid as i32, libc::SIGCONT) };
+                }
             }
         }
         (kills, child.join())
@@ -122,24 +202,37 @@ pub fn chaos(o: &ChaosOptions) -> Result<String, Error> {
     let completed = matches!(result, Ok(Ok(_)));
     let events = read_events(&chaos_dir.join("events.jsonl")).unwrap_or_default();
     let mut detail = Vec::new();
-    let mut table = format!("{:>9}  {:<17} {:>8}  {:>14}\n", "iteration", "role killed", "pid", "rejoined after");
-    for (k, role, pid, t) in &kills {
+    let mut table =
+        format!("{:>9}  {:<5} {:<17} {:>8}  {:>14}\n", "iteration", "fault", "role", "pid", "rejoined after");
+    let mut hung = 0;
+    for (fault, k, role, pid, t) in &kills {
+        if *fault == Fault::Stop && events.iter().any(|e| matches!(&e.event, RunEvent::Hung { pid: p, .. } if p == pid))
+        {
+            hung += 1;
+        }
         let back = events
             .iter()
             .filter(|e| matches!(&e.event, RunEvent::Rejoined { role: r, .. } if r == role) && e.unix > *t)
             .map(|e| (e.unix - t) * 1e3)
             .next();
-        table +=
-            &format!("{k:>9}  {role:<17} {pid:>8}  {:>14}\n", back.map_or("never".into(), |l| format!("{l:.0} ms")));
-        detail.push(Kill { iteration: *k, role: role.clone(), pid: *pid, rejoined_after_ms: back });
+        table += &format!(
+            "{k:>9}  {:<5} {role:<17} {pid:>8}  {:>14}\n",
+            fault.name(),
+            back.map_or("never".into(), |l| format!("{l:.0} ms"))
+        );
+        detail.push(Kill { fault: *fault, iteration: *k, role: role.clone(), pid: *pid, rejoined_after_ms: back });
     }
     let latencies: Vec<f64> = detail.iter().filter_map(|k| k.rejoined_after_ms).collect();
     let (a, b) = (efficiencies(&calm_dir), efficiencies(&chaos_dir));
     let tail = |v: &[f64]| median(&v[v.len().saturating_sub(20)..]);
     let identical =
         std::fs::read(calm_dir.join("iterations.csv")).ok() == std::fs::read(chaos_dir.join("iterations.csv")).ok();
+    let by_fault: Vec<(Fault, usize)> =
+        o.faults.iter().map(|f| (*f, kills.iter().filter(|k| k.0 == *f).count())).collect();
     let report = ChaosReport {
         kills: kills.len(),
+        by_fault: by_fault.clone(),
+        hung,
         completed,
         iterations: b.len(),
         median_rejoin_ms: (!latencies.is_empty()).then(|| median(&latencies)),
@@ -150,11 +243,14 @@ pub fn chaos(o: &ChaosOptions) -> Result<String, Error> {
         kills_detail: detail,
     };
     write_json(&chaos_dir.join("chaos.json"), &report)?;
+    let kinds: Vec<String> = by_fault.iter().map(|(f, n)| format!("{n} {}", f.name())).collect();
     table += &format!(
-        "{} kills; the disturbed life {} with {} of {} iterations; median kill-to-rejoin {}\n\
+        "{} faults ({}; {hung} stopped roles declared hung); the disturbed life {} with {} of {} iterations; \
+         median fault-to-rejoin {}\n\
          final efficiency (median of the last 20): undisturbed {:.4}, disturbed {:.4}; iterations.csv identical: {identical}\n\
          details in {}",
         kills.len(),
+        kinds.join(", "),
         if completed { "completed" } else { "FAILED" },
         b.len(),
         o.iterations,

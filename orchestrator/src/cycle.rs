@@ -3,6 +3,7 @@
 //! (a watchdog kills a hung one so that it is restarted), and shuts them down at the end or on
 //! Ctrl-C / `orchestrator down`.
 
+use crate::concurrent::Versions;
 use crate::error::{Error, SupervisionError};
 use crate::files::{LiveStatus, ProcessTotal, RoleStatus, RunEvent, RunState, Summary};
 use crate::procs;
@@ -258,6 +259,8 @@ impl<S: Service> Cycle<S> {
         let mut hung: HashMap<Role, u32> = HashMap::new();
         let watchdog = Duration::from_secs_f32(cfg.timeouts.watchdog_seconds);
         let mut interrupted = false;
+        let concurrent = cfg.cycle == mdb_experiment::Cycle::Concurrent;
+        let mut versions = Versions::default();
         while next_row <= total {
             if ep.wait(TICK)? == Wake::Terminate {
                 interrupted = true;
@@ -287,24 +290,35 @@ impl<S: Service> Cycle<S> {
             for e in episodes.drain()?.into_iter().filter(|e| e.iteration >= next_row) {
                 rows.entry(e.iteration).or_default().episode = Some(Box::new(e));
             }
-            for s in strategies.drain()?.into_iter().filter(|s| s.iteration >= next_row) {
-                rows.entry(s.iteration).or_default().strategy = Some(s);
-            }
-            for m in worlds.drain()? {
-                if m.iteration > 0 && m.iteration >= next_row {
-                    rows.entry(m.iteration).or_default().world = Some(m);
+            if concurrent {
+                strategies.drain()?.into_iter().for_each(|s| versions.strategy(s));
+                worlds.drain()?.into_iter().chain(internals.drain()?).for_each(|m| versions.model(m));
+                versions.complete(&mut rows, next_row);
+            } else {
+                for s in strategies.drain()?.into_iter().filter(|s| s.iteration >= next_row) {
+                    rows.entry(s.iteration).or_default().strategy = Some(s);
                 }
-            }
-            for m in internals.drain()? {
-                if m.iteration > 0 && m.iteration >= next_row {
-                    rows.entry(m.iteration).or_default().internal = Some(m);
+                for m in worlds.drain()? {
+                    if m.iteration > 0 && m.iteration >= next_row {
+                        rows.entry(m.iteration).or_default().world = Some(m);
+                    }
+                }
+                for m in internals.drain()? {
+                    if m.iteration > 0 && m.iteration >= next_row {
+                        rows.entry(m.iteration).or_default().internal = Some(m);
+                    }
                 }
             }
             let members = sup.members(&statuses);
             let awaited = |role| cfg.mode.uses_models() && !members.iter().any(|m| m.role == role && m.gone);
+            // Concurrent: a row holds whatever models were newest (none before the first).
             let (world, internal) = (awaited(Role::WorldEvolver), awaited(Role::InternalEvolver));
+            let (world, internal) = (world && !concurrent, internal && !concurrent);
             while rows.get(&next_row).is_some_and(|r| r.complete(world, internal)) {
                 if let Some(r) = rows.remove(&next_row) {
+                    if let Some(ep) = r.episode.as_ref().filter(|_| concurrent) {
+                        versions.prune(next_row, ep.strategy_generation);
+                    }
                     rec.row(next_row, &r)?;
                     let eff = r.episode.as_ref().map_or(f32::NAN, |e| e.efficiency);
                     let mse = r.world.as_ref().map_or(f32::NAN, |m| m.mse);

@@ -188,6 +188,11 @@ pub fn diagnose(o: &DiagnoseOptions) -> Result<Vec<DiagnoseRow>, Error> {
             cfg.mode.name()
         )));
     }
+    if cfg.cycle != mdb_experiment::Cycle::LockStep {
+        return Err(Error::Usage(
+            "diagnose replays a lock-step life (a concurrent one depends on the clock and cannot be replayed)".into(),
+        ));
+    }
     let pairs: Vec<StoredPair> = mdb_node::checkpoint::read_pairs(&mdb_node::checkpoint::pairs_log(dir))
         .map_err(|e| Error::Usage(format!("{e}")))?;
     let (_, rows) = read_iterations(&dir.join("iterations.csv"))?;

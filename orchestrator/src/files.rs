@@ -413,7 +413,31 @@ pub struct IterationRow {
     /// Generations the model populations had evolved when they made their models.
     pub world_model_generation: u64,
     pub internal_model_generation: u64,
+    /// The concurrent cycle's columns (absent in lock-step, which keeps its header).
+    pub concurrent: Option<ConcurrentColumns>,
 }
+
+/// What the concurrent cycle adds to a row: which strategy the episode applied, the model
+/// versions (generations) it was evolved on, and the generations each evolver ran during the
+/// episode (counted from the models and strategies sent for it, to within one send).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ConcurrentColumns {
+    pub strategy_generation: u64,
+    pub strategy_world_model_generation: u64,
+    pub strategy_internal_model_generation: u64,
+    pub world_generations: u64,
+    pub internal_generations: u64,
+    pub strategy_generations: u64,
+}
+
+const CONCURRENT: [&str; 6] = [
+    "strategy_generation",
+    "strategy_world_model_generation",
+    "strategy_internal_model_generation",
+    "world_generations",
+    "internal_generations",
+    "strategy_generations",
+];
 
 const FIRST: [&str; 6] =
     ["iteration", "efficiency", "world_model_mse", "internal_model_mse", "predicted_internal_state", "internal_state"];
@@ -439,6 +463,13 @@ impl IterationRow {
         h
     }
 
+    /// The columns of a concurrent life's `iterations.csv`: the task's, then the cycle's.
+    pub fn header_concurrent(task: Task) -> Vec<String> {
+        let mut h = Self::header(task);
+        h.extend(CONCURRENT.iter().map(|s| s.to_string()));
+        h
+    }
+
     pub fn to_line(&self) -> String {
         let mut cols = vec![
             self.iteration.to_string(),
@@ -461,6 +492,19 @@ impl IterationRow {
             self.world_model_generation.to_string(),
             self.internal_model_generation.to_string(),
         ]);
+        if let Some(c) = &self.concurrent {
+            cols.extend(
+                [
+                    c.strategy_generation,
+                    c.strategy_world_model_generation,
+                    c.strategy_internal_model_generation,
+                    c.world_generations,
+                    c.internal_generations,
+                    c.strategy_generations,
+                ]
+                .map(|v| v.to_string()),
+            );
+        }
         cols.join(",")
     }
 }
@@ -473,7 +517,10 @@ pub fn read_iterations(path: &Path) -> Result<(Task, Vec<IterationRow>), RunFile
         (true, false) => Task::Walk,
         _ => Task::Turn,
     };
-    csv.expect_header(&IterationRow::header(task))?;
+    let concurrent = csv.header == IterationRow::header_concurrent(task);
+    if !concurrent {
+        csv.expect_header(&IterationRow::header(task))?;
+    }
     let (g, s) = (task.n_genes(), task.n_sensed());
     let mut rows = Vec::with_capacity(csv.rows.len());
     for r in 0..csv.rows.len() {
@@ -499,6 +546,17 @@ pub fn read_iterations(path: &Path) -> Result<(Task, Vec<IterationRow>), RunFile
             max_tilt_deg: csv.cell(r, l + 5)?,
             world_model_generation: csv.cell(r, l + 6)?,
             internal_model_generation: csv.cell(r, l + 7)?,
+            concurrent: match concurrent {
+                true => Some(ConcurrentColumns {
+                    strategy_generation: csv.cell(r, l + 8)?,
+                    strategy_world_model_generation: csv.cell(r, l + 9)?,
+                    strategy_internal_model_generation: csv.cell(r, l + 10)?,
+                    world_generations: csv.cell(r, l + 11)?,
+                    internal_generations: csv.cell(r, l + 12)?,
+                    strategy_generations: csv.cell(r, l + 13)?,
+                }),
+                false => None,
+            },
         };
         if row.iteration != r as u64 + 1 {
             return Err(csv.bad(r + 2, "iterations must run 1, 2, 3, ..."));
@@ -642,6 +700,7 @@ mod tests {
             max_tilt_deg: 1.5,
             world_model_generation: 10 * k,
             internal_model_generation: 0,
+            concurrent: None,
         }
     }
 
@@ -663,6 +722,23 @@ mod tests {
         std::fs::write(&p, text[..2].join("\n").replace("0.9123", "x")).unwrap();
         let e = read_iterations(&p).unwrap_err().to_string();
         assert!(e.contains("line 2") && e.contains("efficiency"), "{e}");
+        // A concurrent life's rows carry the cycle's columns, and read back with them.
+        let c = ConcurrentColumns {
+            strategy_generation: 120,
+            strategy_world_model_generation: 70,
+            strategy_internal_model_generation: 0,
+            world_generations: 40,
+            internal_generations: 0,
+            strategy_generations: 60,
+        };
+        let rows: Vec<IterationRow> = (1..=2).map(|k| IterationRow { concurrent: Some(c), ..row(k) }).collect();
+        let text: Vec<String> = std::iter::once(IterationRow::header_concurrent(Task::Walk).join(","))
+            .chain(rows.iter().map(|r| r.to_line()))
+            .collect();
+        std::fs::write(&p, text.join("\n") + "\n").unwrap();
+        let (_, back) = read_iterations(&p).unwrap();
+        assert_eq!(back[1].concurrent, Some(c));
+        assert_eq!(back[1].to_line(), rows[1].to_line());
         let t = dir.join("timings.csv");
         let tr = TimingRow { iteration: 1, elapsed_seconds: 2.5, wall_seconds: 0.05, physics_seconds: 0.04 };
         std::fs::write(&t, format!("{}\n{}\n", TimingRow::HEADER, tr.to_line())).unwrap();

@@ -13,6 +13,7 @@ pub mod bench;
 pub mod chaos;
 pub mod children;
 pub mod compare;
+pub mod concurrent;
 pub mod cycle;
 pub mod diagnose;
 pub mod error;
@@ -50,6 +51,13 @@ pub struct UpOptions {
     pub resume: Option<PathBuf>,
     /// No progress line on stderr (lives run by `sweep`, `chaos`, `bench`).
     pub quiet: bool,
+    /// Lock-step or concurrent (`--cycle`), and the concurrent cycle's pace (`--realtime`).
+    pub cycle: Option<mdb_experiment::Cycle>,
+    pub realtime: Option<f32>,
+    /// Overrides `supervision.max_restarts` (`chaos --max-restarts`).
+    pub max_restarts: Option<u32>,
+    /// Overrides `timeouts.watchdog_seconds` (`chaos --watchdog-seconds`).
+    pub watchdog_seconds: Option<f32>,
 }
 
 /// The experiment of a run: the file (or the paper's default), then the command-line overrides.
@@ -76,6 +84,18 @@ pub fn effective_config(o: &UpOptions) -> Result<Config, Error> {
     }
     if let Some(s) = o.seed {
         cfg.seed = s;
+    }
+    if let Some(c) = o.cycle {
+        cfg.cycle = c;
+    }
+    if let Some(r) = o.realtime {
+        cfg.realtime = r;
+    }
+    if let Some(n) = o.max_restarts {
+        cfg.supervision.max_restarts = n;
+    }
+    if let Some(w) = o.watchdog_seconds {
+        cfg.timeouts.watchdog_seconds = w;
     }
     cfg.validate().map_err(|mut e| {
         e.file = o.config.clone();

@@ -56,13 +56,28 @@ enum Command {
         /// Continue the interrupted run in RUN_DIR from its checkpoints (with --iterations: extend it).
         #[arg(long, value_name = "RUN_DIR")]
         resume: Option<PathBuf>,
+        /// lock-step or concurrent (Sec. 3) [default: the file's, else lock-step].
+        #[arg(long)]
+        cycle: Option<mdb_experiment::Cycle>,
+        /// Concurrent: an episode lasts its simulated time / F (1 = the robot's pace).
+        #[arg(long, value_name = "F")]
+        realtime: Option<f32>,
     },
-    /// A life with roles killed by SIGKILL at random moments, beside an undisturbed one.
+    /// A life with roles killed or stopped at random moments, beside an undisturbed one.
     #[command(allow_negative_numbers = true)]
     Chaos {
-        /// SIGKILLs during the life.
+        /// Faults during the life.
         #[arg(long, default_value_t = 12)]
         kills: usize,
+        /// kill (SIGKILL) and/or stop (SIGSTOP past the watchdog).
+        #[arg(long, default_value = "kill")]
+        faults: String,
+        /// Override supervision.max_restarts.
+        #[arg(long, value_name = "N")]
+        max_restarts: Option<u32>,
+        /// Override timeouts.watchdog_seconds (≥ 3).
+        #[arg(long, value_name = "S")]
+        watchdog_seconds: Option<f32>,
         /// Iterations of each life.
         #[arg(long, default_value_t = 300)]
         iterations: u64,
@@ -117,6 +132,12 @@ enum Command {
         /// The peer script.
         #[arg(long, default_value = "peers/mujoco_hexapod.py")]
         peer_script: PathBuf,
+        /// The cycle of every life (as `up --cycle`).
+        #[arg(long)]
+        cycle: Option<mdb_experiment::Cycle>,
+        /// The pace of every concurrent life (as `up --realtime`).
+        #[arg(long, value_name = "F")]
+        realtime: Option<f32>,
     },
     /// Measure a whole life and its parts: ipc vs in-process wall, CPU per iteration, latency, memory.
     #[command(allow_negative_numbers = true)]
@@ -249,35 +270,65 @@ fn main() -> ExitCode {
     mdb_node::shell::quiet_broken_pipe();
     iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
     let r = match Cli::parse().command {
-        Command::Up { task, mode, iterations, seed, config, run_dir, in_process, cpus, role_binaries, resume } => {
-            parse_binaries(&role_binaries)
-                .and_then(|binaries| {
-                    let launch = Launch { cpus, binaries };
-                    up(&UpOptions {
-                        task,
-                        mode,
-                        iterations,
-                        seed,
-                        config,
-                        run_dir,
-                        in_process,
-                        launch,
-                        resume,
-                        quiet: false,
-                    })
+        Command::Up {
+            task,
+            mode,
+            iterations,
+            seed,
+            config,
+            run_dir,
+            in_process,
+            cpus,
+            role_binaries,
+            resume,
+            cycle,
+            realtime,
+        } => parse_binaries(&role_binaries)
+            .and_then(|binaries| {
+                let launch = Launch { cpus, binaries };
+                up(&UpOptions {
+                    task,
+                    mode,
+                    iterations,
+                    seed,
+                    config,
+                    run_dir,
+                    in_process,
+                    launch,
+                    resume,
+                    quiet: false,
+                    cycle,
+                    realtime,
+                    max_restarts: None,
+                    watchdog_seconds: None,
                 })
-                .map(|life| summary_text(&life))
-        }
-        Command::Chaos { kills, iterations, seed, chaos_seed, config, run_dir } => {
+            })
+            .map(|life| summary_text(&life)),
+        Command::Chaos {
+            kills,
+            faults,
+            max_restarts,
+            watchdog_seconds,
+            iterations,
+            seed,
+            chaos_seed,
+            config,
+            run_dir,
+        } => {
             let run_dir =
                 run_dir.unwrap_or_else(|| PathBuf::from("runs").join(format!("chaos-{}", std::process::id())));
-            mdb_orchestrator::chaos::chaos(&mdb_orchestrator::chaos::ChaosOptions {
-                kills,
-                iterations,
-                seed,
-                chaos_seed,
-                config,
-                run_dir,
+            mdb_orchestrator::chaos::parse_faults(&faults).and_then(|faults| {
+                mdb_orchestrator::chaos::chaos(&mdb_orchestrator::chaos::ChaosOptions {
+                    kills,
+                    faults,
+                    iterations,
+                    seed,
+                    chaos_seed,
+                    config,
+                    run_dir,
+                    max_restarts,
+                    watchdog_seconds,
+                })
             })
         }
         Command::Sweep {
@@ -292,6 +343,8 @@ fn main() -> ExitCode {
             diagnose,
             peer_python,
             peer_script,
+            cycle,
+            realtime,
         } => {
             let modes = modes.as_deref().map_or(Ok(Vec::new()), mdb_orchestrator::sweep::parse_modes);
             mdb_orchestrator::sweep::parse_seeds(&seeds).and_then(|seeds| modes.map(|m| (seeds, m))).and_then(
@@ -310,6 +363,8 @@ fn main() -> ExitCode {
                         dir,
                         diagnose,
                         peer: peer_python.map(|python| mdb_orchestrator::peer::Peer { python, script: peer_script }),
+                        cycle,
+                        realtime,
                     })
                 },
             )

@@ -4,10 +4,10 @@
 
 use crate::error::Error;
 use crate::files::{
-    write_json, EventLine, IterationRow, LiveStatus, ProcessRow, ProcessTotal, RunEvent, RunFileError, RunInfo,
-    Summary, TimingRow, TrajectoryRow,
+    write_json, ConcurrentColumns, EventLine, IterationRow, LiveStatus, ProcessRow, ProcessTotal, RunEvent,
+    RunFileError, RunInfo, Summary, TimingRow, TrajectoryRow,
 };
-use mdb_experiment::Config;
+use mdb_experiment::{Config, Cycle};
 use mdb_wire::messages::{ActionPerceptionPair, ConeEvent, CurrentModel, CurrentStrategy, EpisodeReport};
 use std::collections::BTreeMap;
 use std::fs::{File, OpenOptions};
@@ -23,6 +23,8 @@ pub struct Row {
     pub strategy: Option<CurrentStrategy>,
     pub world: Option<CurrentModel>,
     pub internal: Option<CurrentModel>,
+    /// The concurrent cycle's columns.
+    pub concurrent: Option<ConcurrentColumns>,
 }
 
 impl Row {
@@ -77,7 +79,11 @@ impl Recorder {
         write_json(&dir.join("run.json"), info)?;
         let mut iterations = create(dir, "iterations.csv")?;
         let p = dir.join("iterations.csv");
-        writeln!(iterations, "{}", IterationRow::header(cfg.task).join(",")).map_err(io(&p, "write"))?;
+        let header = match cfg.cycle {
+            Cycle::LockStep => IterationRow::header(cfg.task),
+            Cycle::Concurrent => IterationRow::header_concurrent(cfg.task),
+        };
+        writeln!(iterations, "{}", header.join(",")).map_err(io(&p, "write"))?;
         let mut trajectory = create(dir, "trajectory.csv")?;
         writeln!(trajectory, "{}", TrajectoryRow::HEADER).map_err(io(&p, "write"))?;
         let mut timings = create(dir, "timings.csv")?;
@@ -174,6 +180,7 @@ impl Recorder {
             max_tilt_deg: ep.max_tilt_deg,
             world_model_generation: wm_gen,
             internal_model_generation: im_gen,
+            concurrent: r.concurrent,
         };
         let path = self.dir.join("iterations.csv");
         writeln!(self.iterations, "{}", row.to_line()).map_err(io(&path, "write"))?;

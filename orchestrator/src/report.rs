@@ -423,6 +423,26 @@ pub fn report(dir: &Path) -> Result<Headline, Error> {
         headline.late_cones_reached_share = (r + l > 0).then(|| r as f64 / (r + l) as f64);
         figures.extend(["fig9_paths_early", "fig10_paths_late"]);
     }
+    // The concurrent cycle: how much each evolver thought during each episode.
+    let thinking: Vec<_> = rows.iter().filter_map(|r| r.concurrent.map(|c| (r.iteration as f64, c))).collect();
+    if !thinking.is_empty() {
+        let per = |f: fn(&crate::files::ConcurrentColumns) -> u64| -> Vec<(f64, f64)> {
+            thinking.iter().map(|(k, c)| (*k, f(c) as f64)).collect()
+        };
+        let series = [
+            ("world model", per(|c| c.world_generations), BLUE),
+            ("internal model", per(|c| c.internal_generations), GREEN),
+            ("strategy", per(|c| c.strategy_generations), RED),
+        ];
+        line_chart(
+            &figs.join("generations_per_episode.svg"),
+            "Concurrent cycle — generations each evolver ran during each episode",
+            "generations",
+            &series,
+            false,
+        )?;
+        figures.push("generations_per_episode");
+    }
     let cores = crate::children::available_cpus();
     // CPU share per process over the run.
     if let Ok(p) = read_processes(&dir.join("processes.csv")) {
@@ -485,6 +505,16 @@ pub fn report(dir: &Path) -> Result<Headline, Error> {
     }
     if let Some(c) = &headline.final_gait_class {
         let _ = writeln!(md, "| final gait class | {c} |");
+    }
+    let med = |f: fn(&crate::files::ConcurrentColumns) -> u64| {
+        let v: Vec<f64> = rows.iter().filter_map(|r| r.concurrent.as_ref().map(|c| f(c) as f64)).collect();
+        (!v.is_empty()).then(|| mdb_experiment::stats::median(&v))
+    };
+    if let (Some(w), Some(s)) = (med(|c| c.world_generations), med(|c| c.strategy_generations)) {
+        let _ = writeln!(
+            md,
+            "| generations per episode, median: world model / strategy (concurrent cycle) | {w:.0} / {s:.0} |"
+        );
     }
     for w in headline.cones_per_100_iterations.iter().flatten() {
         let _ = writeln!(md, "| cones reached / lost, iterations {}-{} | {} / {} |", w.from, w.to, w.reached, w.lost);

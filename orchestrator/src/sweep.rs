@@ -34,6 +34,9 @@ pub struct SweepOptions {
     pub diagnose: Option<u64>,
     /// Walk every life's final gait in the MuJoCo peer (walk).
     pub peer: Option<crate::peer::Peer>,
+    /// Overrides of every life's cycle and pace (as `up --cycle`, `--realtime`).
+    pub cycle: Option<mdb_experiment::Cycle>,
+    pub realtime: Option<f32>,
 }
 
 /// Parses `1..10` (inclusive), `3` or `1,4,9`.
@@ -108,6 +111,8 @@ fn run_lives(o: &SweepOptions, lives: &[(Option<Mode>, u64, PathBuf)]) -> Vec<(O
                     run_dir: Some(dir.clone()),
                     in_process: o.in_process,
                     quiet: true,
+                    cycle: o.cycle,
+                    realtime: o.realtime,
                     ..UpOptions::default()
                 };
                 if crate::up(&up).is_err() {

@@ -50,3 +50,23 @@ fn the_optimism_files_are_the_walk_and_the_damage_with_bootstrap_and_optimism() 
     assert_eq!(Config { events: Vec::new(), ..damage.clone() }, walk);
     assert_eq!(damage.events, mdb_node::files::load_config(&root.join("damage.toml")).unwrap().events);
 }
+
+#[test]
+fn the_explore_exploit_variants_carry_its_mechanism_unchanged_and_the_concurrent_file_only_its_cycle() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../experiments");
+    let load = |f: &str| mdb_node::files::load_config(&root.join(f)).unwrap();
+    let ee = load("walk-explore-exploit.toml");
+    let tilt = load("walk-tilt-explore-exploit.toml");
+    assert_eq!((&tilt.world_model, &tilt.strategy), (&ee.world_model, &ee.strategy));
+    let paper_tilt = Config::paper(Task::WalkTilt);
+    assert_eq!(
+        Config { world_model: paper_tilt.world_model.clone(), strategy: paper_tilt.strategy.clone(), ..tilt },
+        paper_tilt
+    );
+    let damage = load("damage-explore-exploit.toml");
+    assert_eq!(damage.events, load("damage.toml").events);
+    assert_eq!(Config { events: Vec::new(), ..damage }, ee);
+    let c = load("walk-concurrent.toml");
+    assert_eq!((c.cycle, c.realtime), (mdb_experiment::Cycle::Concurrent, 50.0));
+    assert_eq!(Config { cycle: mdb_experiment::Cycle::LockStep, realtime: 0.0, ..c }, Config::paper(Task::Walk));
+}

@@ -80,6 +80,9 @@ pub struct SavedStrategy {
     pub predicted: f32,
     pub world_model_iteration: u64,
     pub internal_model_iteration: u64,
+    pub world_model_generation: u64,
+    pub internal_model_generation: u64,
+    pub generation: u64,
 }
 
 impl SavedStrategy {
@@ -90,16 +93,24 @@ impl SavedStrategy {
             predicted: s.predicted_internal_state,
             world_model_iteration: s.world_model_iteration,
             internal_model_iteration: s.internal_model_iteration,
+            world_model_generation: s.world_model_generation,
+            internal_model_generation: s.internal_model_generation,
+            generation: s.generation,
         }
     }
-    fn message(&self) -> CurrentStrategy {
-        CurrentStrategy::new(
-            self.iteration,
-            &self.genes,
-            self.predicted,
-            self.world_model_iteration,
-            self.internal_model_iteration,
-        )
+    pub fn message(&self) -> CurrentStrategy {
+        CurrentStrategy {
+            world_model_generation: self.world_model_generation,
+            internal_model_generation: self.internal_model_generation,
+            generation: self.generation,
+            ..CurrentStrategy::new(
+                self.iteration,
+                &self.genes,
+                self.predicted,
+                self.world_model_iteration,
+                self.internal_model_iteration,
+            )
+        }
     }
 }
 
@@ -198,7 +209,10 @@ impl StrategyEvolver {
                 iteration,
             );
             self.state.iteration = iteration;
-            let s = CurrentStrategy::new(iteration, &genes, direct::best_internal_state(self.task, d), 0, 0);
+            let s = CurrentStrategy {
+                generation: self.state.population.generation(),
+                ..CurrentStrategy::new(iteration, &genes, direct::best_internal_state(self.task, d), 0, 0)
+            };
             self.remember(&s);
             return Ok(s);
         }
@@ -213,7 +227,13 @@ impl StrategyEvolver {
         }
         self.state.iteration = iteration;
         let (w, i) = self.model_iterations();
-        let s = CurrentStrategy::new(iteration, &genes, predicted, w.unwrap_or(0), i.unwrap_or(0));
+        let (wg, ig) = self.venv.model_generations();
+        let s = CurrentStrategy {
+            world_model_generation: wg,
+            internal_model_generation: ig,
+            generation: self.state.population.generation(),
+            ..CurrentStrategy::new(iteration, &genes, predicted, w.unwrap_or(0), i.unwrap_or(0))
+        };
         self.remember(&s);
         Ok(s)
     }
@@ -251,8 +271,12 @@ impl StrategyEvolver {
         Ok((genes, predicted))
     }
 
-    /// Keeps `s` among the last two strategies (what a surprise is measured against).
+    /// Keeps `s` among the last two strategies (what a surprise is measured against): one
+    /// per iteration, the newest (the concurrent cycle sends several for one episode).
     fn remember(&mut self, s: &CurrentStrategy) {
+        if self.state.last.last().is_some_and(|l| l.iteration == s.iteration) {
+            self.state.last.pop();
+        }
         self.state.last.push(SavedStrategy::of(s));
         if self.state.last.len() > 2 {
             self.state.last.remove(0);

@@ -5,9 +5,12 @@
 
 use crate::{StrategyEvolver, StrategyEvolverState};
 use iceoryx2::prelude::Service;
-use mdb_experiment::Config;
+use mdb_experiment::{Config, Cycle};
+use mdb_node::transport::{Inlet, Outlet};
 use mdb_node::{checkpoint, RoleError, Shell, Wake};
+use mdb_wire::messages::{CurrentModel, CurrentStrategy};
 use mdb_wire::messages::{Perception, RoleState};
+use mdb_wire::ActionPerceptionPair;
 use mdb_wire::{topics, Role, StoredPair};
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -49,6 +52,11 @@ pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Re
         }
     }
     let timeout = Duration::from_secs_f32(cfg.timeouts.peer_seconds);
+    if cfg.cycle == Cycle::Concurrent {
+        let publish = Duration::from_secs_f32(cfg.publish_seconds);
+        let inlets = Inlets { perceptions, worlds, internals, pairs };
+        return run_concurrent(shell, inlets, out, core, ckpt, (timeout, publish));
+    }
     let mut pending: BTreeMap<u64, Perception> = BTreeMap::new();
     let mut rejected = 0u64;
     let mut waiting_since = Instant::now();
@@ -119,6 +127,106 @@ pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Re
             waiting_since = Instant::now();
         }
         shell.report(state, core.state().iteration, generation(&core), waiting_on, invalid)?;
+    }
+    Ok(shell.report(RoleState::Done, core.state().iteration, generation(&core), 0, 0)?)
+}
+
+/// What the strategy evolver listens to.
+struct Inlets<S: Service> {
+    perceptions: Inlet<S, Perception>,
+    worlds: Inlet<S, CurrentModel>,
+    internals: Inlet<S, CurrentModel>,
+    pairs: Inlet<S, ActionPerceptionPair>,
+}
+
+/// How often the free-running strategy evolver tells its status and saves its checkpoint.
+const CONCURRENT_STATUS: Duration = Duration::from_millis(100);
+const CONCURRENT_SAVE: Duration = Duration::from_millis(500);
+
+/// The concurrent cycle (Sec. 3: "when the agent needs one, provides it"): the strategy
+/// memory evolves without pause against the newest models from the newest perception, and
+/// the best strategy, evolved in steps of `strategy.generations` generations, is sent at most
+/// every `publish_seconds` (at once for a new perception), named for the episode it is meant
+/// for (the newest perception's iteration). It waits (sleeps in its inbox) only until it has
+/// a perception and both models.
+fn run_concurrent<S: Service>(
+    mut shell: Shell<S>,
+    mut inlets: Inlets<S>,
+    out: Outlet<S, CurrentStrategy>,
+    mut core: StrategyEvolver,
+    ckpt: Option<std::path::PathBuf>,
+    (timeout, publish): (Duration, Duration),
+) -> Result<(), RoleError> {
+    let generation = |core: &StrategyEvolver| core.state().population.generation();
+    shell.report(RoleState::Ready, core.state().iteration, generation(&core), 0, 0)?;
+    for last in &core.state().last {
+        out.send(&last.message())?;
+    }
+    let mut newest: Option<Perception> = None;
+    let mut rejected = 0u64;
+    let mut saved = Instant::now();
+    let mut sent = Instant::now();
+    let mut told = Instant::now() - CONCURRENT_STATUS;
+    loop {
+        let (w, i) = core.model_iterations();
+        let ready = newest.is_some() && w.is_some() && i.is_some();
+        if shell.wait(if ready { Duration::ZERO } else { timeout })? == Wake::Terminate {
+            break;
+        }
+        if shell.take_resync() {
+            out.resync()?;
+        }
+        for m in inlets.worlds.drain()?.iter().chain(inlets.internals.drain()?.iter()) {
+            if let Err(err) = core.set_model(m) {
+                rejected += 1;
+                eprintln!("strategy-evolver: dropped a model: {err}");
+            }
+        }
+        let observes = core.observes_pairs();
+        for p in inlets.pairs.drain()?.iter().filter(|_| observes) {
+            core.observe(&StoredPair::from(p), p.stale == 1);
+        }
+        let mut fresh = false;
+        for p in inlets.perceptions.drain()? {
+            if newest.is_none_or(|n| p.iteration >= n.iteration) {
+                fresh |= newest.is_none_or(|n| p.iteration > n.iteration);
+                newest = Some(p);
+            }
+        }
+        let invalid = inlets.perceptions.invalid()
+            + inlets.worlds.invalid()
+            + inlets.internals.invalid()
+            + inlets.pairs.invalid()
+            + rejected
+            + shell.invalid_control();
+        let (w, i) = core.model_iterations();
+        let Some(p) = newest.filter(|_| w.is_some() && i.is_some()) else {
+            let waiting_on = if newest.is_none() { Role::Environment.bit() } else { 0 }
+                | if w.is_none() { Role::WorldEvolver.bit() } else { 0 }
+                | if i.is_none() { Role::InternalEvolver.bit() } else { 0 };
+            shell.report(RoleState::Waiting, core.state().iteration, generation(&core), waiting_on, invalid)?;
+            continue;
+        };
+        let s = core
+            .propose(p.iteration, p.sensed())
+            .map_err(|e| RoleError::core(format!("strategy {}", p.iteration), e))?;
+        if fresh || sent.elapsed() >= publish {
+            out.send(&s)?;
+            sent = Instant::now();
+        }
+        if let Some(path) = &ckpt {
+            if saved.elapsed() >= CONCURRENT_SAVE {
+                checkpoint::save(path, CHECKPOINT, core.state())?;
+                saved = Instant::now();
+            }
+        }
+        if told.elapsed() >= CONCURRENT_STATUS {
+            told = Instant::now();
+            shell.report(RoleState::Working, core.state().iteration, generation(&core), 0, invalid)?;
+        }
+    }
+    if let Some(path) = &ckpt {
+        checkpoint::save(path, CHECKPOINT, core.state())?;
     }
     Ok(shell.report(RoleState::Done, core.state().iteration, generation(&core), 0, 0)?)
 }

@@ -189,6 +189,58 @@ fn chaos_kill_every_role_and_the_life_is_unchanged() {
     let _ = std::fs::remove_dir_all(&chaos);
 }
 
+/// Stop every role in turn with SIGSTOP for longer than the watchdog (issue 16): each is
+/// declared hung, killed and restarted, the run completes with no gap, and the life is the
+/// same as an undisturbed one (the watchdog, 3 s, fires before the strategy's peer timeout,
+/// 10 s, so no stale strategy is applied).
+#[test]
+fn stop_every_role_past_the_watchdog_and_the_life_is_unchanged() {
+    let (calm, stopped) = (scratch("calm-stop"), scratch("stopped"));
+    let cfg = std::env::temp_dir().join(format!("mdb-watchdog-{}.toml", std::process::id()));
+    std::fs::write(&cfg, "task = \"walk\"\n[timeouts]\nwatchdog_seconds = 3.0\n").unwrap();
+    let args = ["--iterations", "200", "--seed", "12", "--config", cfg.to_str().unwrap()];
+    assert_ok(&up(&calm, &args));
+    let mut child = spawn_up(&stopped, &args);
+    let rows_now = || std::fs::read_to_string(stopped.join("iterations.csv")).map_or(0, |t| t.lines().count());
+    let mut paused = Vec::new();
+    for role in ["world-evolver", "environment", "strategy-evolver", "internal-evolver"] {
+        let at = rows_now() + 5;
+        wait_for("the life to progress", || rows_now() > at);
+        let pid = pid_of(&stopped, role).expect("the role's pid");
+        // SAFETY: stopping a child of the run under test.
+        unsafe { libc::kill(pid as i32, libc::SIGSTOP) };
+        let t0 = Instant::now();
+        while pid_of(&stopped, role) == Some(pid) && t0.elapsed() < Duration::from_secs(10) {
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        if pid_of(&stopped, role) == Some(pid) {
+            // SAFETY: the same child, still the role's process: let it go on (the test fails below).
+            unsafe { libc::kill(pid as i32, libc::SIGCONT) };
+        }
+        paused.push((role.to_string(), pid));
+    }
+    assert!(child.wait().unwrap().success(), "the disturbed run completes");
+    let (h, rows) = csv(&stopped.join("iterations.csv"));
+    assert_eq!(
+        column(&h, &rows, "iteration"),
+        (1..=200).map(|i| i.to_string()).collect::<Vec<_>>(),
+        "no gap, no duplicate"
+    );
+    let ev = events(&stopped);
+    for (role, pid) in &paused {
+        assert!(ev.iter().any(|e| e["event"] == "hung" && e["pid"] == *pid), "{role} declared hung: {ev:?}");
+        assert!(ev.iter().any(|e| e["event"] == "restart" && e["role"] == role.as_str()), "restart of {role} logged");
+    }
+    assert_eq!(
+        std::fs::read(calm.join("iterations.csv")).unwrap(),
+        std::fs::read(stopped.join("iterations.csv")).unwrap(),
+        "four stops past the watchdog change nothing in the robot's life"
+    );
+    let _ = std::fs::remove_file(&cfg);
+    let _ = std::fs::remove_dir_all(&calm);
+    let _ = std::fs::remove_dir_all(&stopped);
+}
+
 #[test]
 fn a_role_that_always_crashes_stops_the_run_at_the_intensity_limit() {
     let dir = scratch("crash");
@@ -561,4 +613,89 @@ fn the_papers_mechanism_file_lives_the_default_life() {
     for d in [a, b] {
         let _ = std::fs::remove_dir_all(&d);
     }
+}
+
+/// A concurrent experiment file (issue 19): every evolver runs free, episodes paced to
+/// 13 s / 50 = 0.26 s.
+fn concurrent_config(name: &str) -> std::path::PathBuf {
+    let cfg = std::env::temp_dir().join(format!("mdb-concurrent-{name}-{}.toml", std::process::id()));
+    std::fs::write(&cfg, "task = \"walk\"\ncycle = \"concurrent\"\nrealtime = 50.0\n").unwrap();
+    cfg
+}
+
+fn numbers(h: &[String], rows: &[Vec<String>], name: &str) -> Vec<f64> {
+    column(h, rows, name).iter().map(|v| v.parse().unwrap()).collect()
+}
+
+/// The concurrent cycle over ipc (issue 19): the model versions advance several times within
+/// single episodes, the evolvers' CPU overlaps the environment's, no pair is lost, and the
+/// world evolver's short-term memory holds the last pairs in order.
+#[test]
+fn a_concurrent_life_over_ipc_evolves_while_the_robot_walks() {
+    let dir = scratch("concurrent");
+    let cfg = concurrent_config("life");
+    assert_ok(&up(&dir, &["--iterations", "40", "--seed", "3", "--config", cfg.to_str().unwrap()]));
+    let (h, rows) = csv(&dir.join("iterations.csv"));
+    assert_eq!(column(&h, &rows, "iteration"), (1..=40).map(|i| i.to_string()).collect::<Vec<_>>(), "no gap");
+    // The lock-step cycle evolves 10 world-model generations per episode; free, many more.
+    let world = numbers(&h, &rows, "world_generations");
+    let strategy = numbers(&h, &rows, "strategy_generations");
+    let several = world.iter().skip(2).filter(|g| **g > 20.0).count();
+    assert!(several >= 30, "world-model versions advance several times within episodes: {world:?}");
+    assert!(strategy.iter().skip(1).filter(|g| **g > 20.0).count() >= 30, "{strategy:?}");
+    let versions = numbers(&h, &rows, "strategy_world_model_generation");
+    assert!(versions.windows(2).skip(2).all(|w| w[1] >= w[0]), "strategies use ever newer models: {versions:?}");
+    assert!(versions.last() > versions.get(2), "{versions:?}");
+    // No pair lost: the pair log and the rows agree, in order.
+    let pairs = mdb_node::checkpoint::read_pairs(&mdb_node::checkpoint::pairs_log(&dir)).unwrap();
+    assert_eq!(pairs.iter().map(|p| p.iteration).collect::<Vec<_>>(), (1..=40).collect::<Vec<_>>());
+    for (p, g) in pairs.iter().zip(numbers(&h, &rows, "phase_L1")) {
+        assert!((f64::from(p.genes[0]) - g).abs() < 1e-5, "rows and the pair log agree");
+    }
+    // The short-term memory holds the last 40 pairs in order.
+    let state: mdb_core::model::ModelEvolverState =
+        mdb_node::checkpoint::load(&mdb_node::checkpoint::path(&dir, Role::WorldEvolver), "model-evolver")
+            .unwrap()
+            .expect("the world evolver's checkpoint");
+    assert_eq!(state.stm.iter().map(|p| p.iteration).collect::<Vec<_>>(), (1..=40).collect::<Vec<_>>());
+    // The evolvers work while the environment does: samples where both used CPU.
+    let (ph, prow) = csv(&dir.join("processes.csv"));
+    let mut by_time: std::collections::BTreeMap<&str, Vec<(&str, f64)>> = Default::default();
+    for r in &prow {
+        let cpu: f64 = r[ph.iter().position(|c| c == "cpu_percent").unwrap()].parse().unwrap();
+        by_time.entry(r[0].as_str()).or_default().push((r[1].as_str(), cpu));
+    }
+    let overlapping = by_time
+        .values()
+        .filter(|v| {
+            let busy = |role: &str| v.iter().any(|(r, c)| *r == role && *c > 1.0);
+            busy("environment") && busy("world-evolver") && busy("strategy-evolver")
+        })
+        .count();
+    assert!(overlapping >= 3, "environment and evolvers busy at the same time in {overlapping} samples: {by_time:?}");
+    let _ = std::fs::remove_file(&cfg);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// A concurrent life with one SIGKILL of each evolver completes with no gap (issue 19): the
+/// robot goes on with its last strategy while the strategy evolver is away.
+#[test]
+fn a_concurrent_life_survives_a_sigkill_of_each_evolver() {
+    let dir = scratch("concurrent-kill");
+    let cfg = concurrent_config("kill");
+    let mut child = spawn_up(&dir, &["--iterations", "40", "--seed", "4", "--config", cfg.to_str().unwrap()]);
+    let mut killed = Vec::new();
+    for (i, role) in ["world-evolver", "strategy-evolver", "internal-evolver"].iter().enumerate() {
+        killed.push((role.to_string(), kill_after(&dir, 6 + 10 * i, role)));
+    }
+    assert!(child.wait().unwrap().success(), "the disturbed concurrent run completes");
+    let (h, rows) = csv(&dir.join("iterations.csv"));
+    assert_eq!(column(&h, &rows, "iteration"), (1..=40).map(|i| i.to_string()).collect::<Vec<_>>(), "no gap");
+    let ev = events(&dir);
+    for (role, pid) in &killed {
+        assert!(ev.iter().any(|e| e["event"] == "exit" && e["pid"] == *pid), "exit of {role} logged");
+        assert!(ev.iter().any(|e| e["event"] == "rejoined" && e["role"] == role.as_str()), "{role} rejoined");
+    }
+    let _ = std::fs::remove_file(&cfg);
+    std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -53,7 +53,9 @@ mdb_node::learner_newtype!(WorldEvolver, ModelEvolverState, "model-evolver", "th
 pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Result<(), RoleError> {
     let shell = Shell::<S>::open(Role::WorldEvolver, prefix)?;
     let evolver = WorldEvolver::new(cfg).map_err(|e| RoleError::core("the world model", e))?;
-    serve(shell, evolver, &topics::WORLD_MODEL, Duration::from_secs_f32(cfg.timeouts.peer_seconds), run_dir)
+    let concurrent =
+        (cfg.cycle == mdb_experiment::Cycle::Concurrent).then(|| Duration::from_secs_f32(cfg.publish_seconds));
+    serve(shell, evolver, &topics::WORLD_MODEL, Duration::from_secs_f32(cfg.timeouts.peer_seconds), run_dir, concurrent)
 }
 
 #[cfg(test)]

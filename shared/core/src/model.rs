@@ -238,6 +238,14 @@ impl ModelEvolver {
     pub fn iteration(&self) -> u64 {
         self.state.iteration
     }
+    /// Generations evolved per new pair (0 for the identity).
+    pub fn generations(&self) -> usize {
+        if self.state.population.is_some() {
+            self.generations
+        } else {
+            0
+        }
+    }
     pub fn generation(&self) -> u64 {
         self.state.population.as_ref().map_or(0, |p| p.generation())
     }
@@ -303,21 +311,37 @@ impl ModelEvolver {
     /// Sec. 3: a new pair enters the short-term memory; the population evolves against it;
     /// the best individual becomes the current model of this iteration.
     pub fn learn(&mut self, pair: &ActionPerceptionPair) -> CurrentModel {
+        self.push(pair);
+        self.evolve(self.generations)
+    }
+
+    /// A new pair enters the short-term memory (the concurrent cycle: then [`Self::evolve`]
+    /// as long as no other pair comes).
+    pub fn push(&mut self, pair: &ActionPerceptionPair) {
         self.state.stm.push(pair);
         self.state.iteration = pair.iteration;
         self.rebuild_dataset();
+        if let Some(pop) = self.state.population.as_mut() {
+            pop.invalidate();
+        }
+        for m in &mut self.state.members {
+            m.population.invalidate();
+        }
+    }
+
+    /// Evolves the populations `generations` more against the short-term memory as it is;
+    /// the best individual becomes the current model.
+    pub fn evolve(&mut self, generations: usize) -> CurrentModel {
         let (topo, data, eval) = (&self.topo, &self.data, &mut self.eval);
         match self.state.population.as_mut() {
             Some(pop) => {
-                pop.invalidate();
-                let best = pop.evolve(self.generations, |w| -eval.mse(topo, w, data));
+                let best = pop.evolve(generations, |w| -eval.mse(topo, w, data));
                 self.state.best = best;
                 self.state.mse = -pop.fitness(best);
                 for (m, data) in self.state.members.iter_mut().zip(&self.member_data) {
                     // A resample with no pair yet leaves its member as it is.
                     if !data.is_empty() {
-                        m.population.invalidate();
-                        m.best = m.population.evolve(self.generations, |w| -eval.mse(topo, w, data));
+                        m.best = m.population.evolve(generations, |w| -eval.mse(topo, w, data));
                     }
                 }
             }

@@ -64,8 +64,9 @@ enum Model {
 pub struct VirtualEnvironment {
     task: Task,
     codec: Codec,
-    world: Option<(Model, u64)>,
-    internal: Option<(Model, u64)>,
+    /// The current models with their iteration and generation (version).
+    world: Option<(Model, u64, u64)>,
+    internal: Option<(Model, u64, u64)>,
     eval_w: BatchEvaluator,
     eval_i: BatchEvaluator,
     inputs: Vec<f32>,
@@ -144,8 +145,8 @@ impl VirtualEnvironment {
             None => return Err(VenvError::Unknown),
         };
         match kind {
-            ModelKind::World => self.world = Some((model, m.iteration)),
-            ModelKind::Internal => self.internal = Some((model, m.iteration)),
+            ModelKind::World => self.world = Some((model, m.iteration, m.generation)),
+            ModelKind::Internal => self.internal = Some((model, m.iteration, m.generation)),
         }
         Ok(())
     }
@@ -155,12 +156,17 @@ impl VirtualEnvironment {
         (self.world.as_ref().map(|w| w.1), self.internal.as_ref().map(|i| i.1))
     }
 
+    /// Generations (versions) of the current world and internal models (0 if none).
+    pub fn model_generations(&self) -> (u64, u64) {
+        (self.world.as_ref().map_or(0, |w| w.2), self.internal.as_ref().map_or(0, |i| i.2))
+    }
+
     /// The internal state the current models predict for each of `n` genomes (`genes`
     /// individual-major) applied from `perception`: with a world model of several members,
     /// the mean over them of what the internal model makes of each member's prediction
     /// ([`VirtualEnvironment::spread`] is how much they disagree).
     pub fn predict(&mut self, perception: &[f32], genes: &[f32], n: usize) -> Result<&[f32], VenvError> {
-        let (Some((world, _)), Some((internal, _))) = (&self.world, &self.internal) else {
+        let (Some((world, ..)), Some((internal, ..))) = (&self.world, &self.internal) else {
             return Err(VenvError::NoModels);
         };
         let Model::Network { topo, weights, members } = world else {

@@ -264,6 +264,10 @@ pub struct TimeoutConfig {
     pub watchdog_seconds: f32,
 }
 
+fn default_publish_seconds() -> f32 {
+    0.005
+}
+
 fn default_watchdog() -> f32 {
     20.0
 }
@@ -349,6 +353,22 @@ mdb_wire::codes! {
     }
 }
 
+mdb_wire::codes! {
+    /// How the roles take turns (`--cycle`).
+    #[derive(Default, Serialize, Deserialize)]
+    #[serde(rename_all = "kebab-case")]
+    pub enum Cycle: "cycle" {
+        /// Each role waits for the message it needs: one seed determines the whole life.
+        #[default]
+        LockStep = 0 => "lock-step",
+        /// Sec. 3's concurrent evolutionary processes: the environment runs episodes back to
+        /// back with the newest strategy, the model evolvers evolve without pause on their
+        /// short-term memories, the strategy evolver against the newest models. Not
+        /// deterministic: what each evolver did during an episode depends on the clock.
+        Concurrent = 1 => "concurrent",
+    }
+}
+
 impl Mode {
     /// Whether the mode uses the world and internal models (and so their evolvers).
     pub fn uses_models(self) -> bool {
@@ -371,6 +391,17 @@ pub struct Config {
     /// How strategies are found; `mdb` is the paper.
     #[serde(default)]
     pub mode: Mode,
+    /// Lock-step (reproducible, the default) or concurrent (the paper's Sec. 3).
+    #[serde(default)]
+    pub cycle: Cycle,
+    /// Concurrent cycle: each episode lasts at least its simulated duration / `realtime` in
+    /// wall time (1 = the robot's own pace; 0 = as fast as the physics goes).
+    #[serde(default)]
+    pub realtime: f32,
+    /// Concurrent cycle: an evolver sends its current model or strategy at most this often
+    /// (s); it evolves without pause in between.
+    #[serde(default = "default_publish_seconds")]
+    pub publish_seconds: f32,
     /// One seed determines the whole run (each role derives its own stream from it).
     pub seed: u64,
     pub iterations: u64,
@@ -435,6 +466,9 @@ impl Config {
         Self {
             task,
             mode: Mode::Mdb,
+            cycle: Cycle::LockStep,
+            realtime: 0.0,
+            publish_seconds: default_publish_seconds(),
             seed: 1,
             iterations: match task {
                 Task::Walk | Task::WalkTilt => 300,
@@ -543,6 +577,29 @@ impl Config {
     pub fn validate(&self) -> Result<(), ConfigError> {
         let mut c = Checker::default();
         c.int("iterations", self.iterations, 1, 1_000_000);
+        c.real("realtime", self.realtime, 0.0, 100_000.0);
+        c.real("publish_seconds", self.publish_seconds, 0.0, 60.0);
+        if self.cycle == Cycle::Concurrent && self.strategy.generations == 0 {
+            c.fail(
+                "strategy.generations",
+                "0".into(),
+                "1..=100000 with cycle = \"concurrent\" (each strategy sent is named by its generation)".into(),
+            );
+        }
+        if self.cycle == Cycle::Concurrent && self.mode != Mode::Mdb {
+            c.fail(
+                "cycle",
+                "\"concurrent\"".into(),
+                "\"lock-step\" with a baseline mode: a baseline's next trial needs the last one's outcome".into(),
+            );
+        }
+        if self.realtime > 0.0 && self.cycle != Cycle::Concurrent {
+            c.fail(
+                "realtime",
+                self.realtime.to_string(),
+                "0 with cycle = \"lock-step\" (pacing is for the concurrent cycle)".into(),
+            );
+        }
         c.int("stm_capacity", self.stm_capacity as u64, 1, 100_000);
         c.real("stm_same_action", self.stm_same_action, 0.0, 2.0);
         c.real("stm_contradiction", self.stm_contradiction, 0.0, 100.0);

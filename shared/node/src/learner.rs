@@ -23,6 +23,13 @@ pub trait Learner {
     const CHECKPOINT: &'static str;
     /// A new pair: the next current model (Sec. 3).
     fn learn(&mut self, pair: &ActionPerceptionPair) -> CurrentModel;
+    /// The concurrent cycle: a new pair enters the short-term memory, without evolving.
+    fn push(&mut self, pair: &ActionPerceptionPair);
+    /// The concurrent cycle: `generations` more against the short-term memory as it is.
+    fn evolve(&mut self, generations: usize) -> CurrentModel;
+    /// Generations evolved per pair in the lock-step cycle (what the concurrent one publishes
+    /// after).
+    fn generations(&self) -> usize;
     fn current(&self) -> CurrentModel;
     /// The iteration of the last pair learnt.
     fn iteration(&self) -> u64;
@@ -42,6 +49,15 @@ macro_rules! learner_newtype {
             const CHECKPOINT: &'static str = $kind;
             fn learn(&mut self, pair: &$crate::wire::ActionPerceptionPair) -> $crate::wire::CurrentModel {
                 self.0.learn(pair)
+            }
+            fn push(&mut self, pair: &$crate::wire::ActionPerceptionPair) {
+                self.0.push(pair)
+            }
+            fn evolve(&mut self, generations: usize) -> $crate::wire::CurrentModel {
+                self.0.evolve(generations)
+            }
+            fn generations(&self) -> usize {
+                self.0.generations()
             }
             fn current(&self) -> $crate::wire::CurrentModel {
                 self.0.current()
@@ -91,8 +107,127 @@ pub fn save<L: Learner>(learner: &L, run_dir: &Path, role: Role) -> Result<(), R
     Ok(checkpoint::save(&checkpoint::path(run_dir, role), L::CHECKPOINT, learner.state())?)
 }
 
-/// Serves models on `topic` until shut down.
+/// How often a free-running evolver tells its status and saves its checkpoint (it evolves
+/// thousands of generations a second; each pair is checkpointed at once anyway).
+const CONCURRENT_STATUS: Duration = Duration::from_millis(100);
+const CONCURRENT_SAVE: Duration = Duration::from_millis(500);
+
+/// Serves models on `topic` until shut down: one per pair (lock-step), or, with
+/// `concurrent`, without pause (Sec. 3: "each moment of time selects the best one").
 pub fn serve<S: Service, L: Learner>(
+    shell: Shell<S>,
+    learner: L,
+    topic: &Topic<CurrentModel>,
+    peer_timeout: Duration,
+    run_dir: Option<&Path>,
+    concurrent: Option<Duration>,
+) -> Result<(), RoleError> {
+    match concurrent {
+        Some(publish) if learner.generations() > 0 => {
+            serve_concurrent(shell, learner, topic, peer_timeout, run_dir, publish)
+        }
+        _ => serve_lock_step(shell, learner, topic, peer_timeout, run_dir),
+    }
+}
+
+/// The concurrent cycle: new pairs enter the short-term memory between generations, which
+/// go on in steps of `generations()`; the current model is sent at most every `publish`. A
+/// role waits (sleeps in its inbox) only until the first pair.
+fn serve_concurrent<S: Service, L: Learner>(
+    mut shell: Shell<S>,
+    mut learner: L,
+    topic: &Topic<CurrentModel>,
+    peer_timeout: Duration,
+    run_dir: Option<&Path>,
+    publish: Duration,
+) -> Result<(), RoleError> {
+    let role = shell.ep.role();
+    if let Some(dir) = run_dir {
+        let ckpts = dir.join("checkpoints");
+        std::fs::create_dir_all(&ckpts).map_err(|source| RoleError::Io { path: ckpts, action: "create", source })?;
+        restore(&mut learner, dir, role)?;
+    }
+    let mut pairs = shell.ep.subscriber(&topics::PAIRS)?;
+    let out = shell.ep.publisher(topic)?;
+    shell.report(RoleState::Ready, learner.iteration(), learner.generation(), 0, 0)?;
+    let every = learner.generations();
+    let mut sent = Instant::now();
+    let mut started = false;
+    let mut saved = Instant::now();
+    let mut told = Instant::now() - CONCURRENT_STATUS;
+    loop {
+        let idle = !started || learner.iteration() == 0;
+        if shell.wait(if idle { peer_timeout } else { Duration::ZERO })? == Wake::Terminate {
+            // What arrived before the end goes into the memory that is saved.
+            let last = pairs.drain()?;
+            for p in last {
+                if started && p.iteration == learner.iteration() + 1 {
+                    learner.push(&p);
+                }
+            }
+            break;
+        }
+        if !started {
+            if shell.last_iteration().is_none() {
+                continue;
+            }
+            started = true;
+            if let Some(dir) = run_dir {
+                for m in catch_up(&mut learner, dir, u64::MAX)? {
+                    out.send(&m)?;
+                }
+                save(&learner, dir, role)?;
+            }
+            out.send(&learner.current())?;
+        }
+        if shell.take_resync() {
+            out.resync()?;
+        }
+        let mut fresh = false;
+        for p in pairs.drain()? {
+            if p.iteration <= learner.iteration() {
+                continue;
+            }
+            if p.iteration > learner.iteration() + 1 {
+                // Pairs were missed (this role was down): learn them from the log first.
+                if let Some(dir) = run_dir {
+                    for m in catch_up(&mut learner, dir, p.iteration - 1)? {
+                        out.send(&m)?;
+                    }
+                }
+            }
+            learner.push(&p);
+            fresh = true;
+        }
+        if learner.iteration() == 0 {
+            shell.report(RoleState::Waiting, 0, learner.generation(), Role::Environment.bit(), pairs.invalid())?;
+            continue;
+        }
+        let m = learner.evolve(every);
+        if fresh || sent.elapsed() >= publish {
+            out.send(&m)?;
+            sent = Instant::now();
+        }
+        if let Some(dir) = run_dir {
+            if fresh || saved.elapsed() >= CONCURRENT_SAVE {
+                save(&learner, dir, role)?;
+                saved = Instant::now();
+            }
+        }
+        if told.elapsed() >= CONCURRENT_STATUS {
+            told = Instant::now();
+            let invalid = pairs.invalid() + shell.invalid_control();
+            shell.report(RoleState::Working, learner.iteration(), learner.generation(), 0, invalid)?;
+        }
+    }
+    if let Some(dir) = run_dir {
+        save(&learner, dir, role)?;
+    }
+    Ok(shell.report(RoleState::Done, learner.iteration(), learner.generation(), 0, pairs.invalid())?)
+}
+
+/// The lock-step cycle: one current model per pair.
+fn serve_lock_step<S: Service, L: Learner>(
     mut shell: Shell<S>,
     mut learner: L,
     topic: &Topic<CurrentModel>,

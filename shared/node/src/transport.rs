@@ -203,7 +203,12 @@ impl<S: Service> Endpoint<S> {
     /// Sleeps until the inbox is notified, `timeout` passes, or a termination signal comes.
     pub fn wait(&self, timeout: Duration) -> Result<Wake, TransportError> {
         let mut notified = false;
-        let r = self.inbox.timed_wait(|_| notified = true, timeout);
+        // A zero timeout is a look, not a sleep (iceoryx2's timed wait does not return at once).
+        let r = if timeout.is_zero() {
+            self.inbox.try_wait(|_| notified = true)
+        } else {
+            self.inbox.timed_wait(|_| notified = true, timeout)
+        };
         // Drain coalesced notifications so the next wait really sleeps.
         let _ = self.inbox.try_wait(|_| notified = true);
         if self.termination_requested() {

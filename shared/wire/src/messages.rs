@@ -363,6 +363,13 @@ pub struct CurrentStrategy {
     /// Iterations of the world and internal models it was evolved with.
     pub world_model_iteration: u64,
     pub internal_model_iteration: u64,
+    /// Generations of those models' populations (their versions: several per iteration in
+    /// the concurrent cycle).
+    pub world_model_generation: u64,
+    pub internal_model_generation: u64,
+    /// Generations of the strategy population when it was sent (unique per strategy sent:
+    /// what an episode report names as the strategy it applied).
+    pub generation: u64,
 }
 
 impl CurrentStrategy {
@@ -381,6 +388,9 @@ impl CurrentStrategy {
             predicted_internal_state: predicted,
             world_model_iteration,
             internal_model_iteration,
+            world_model_generation: 0,
+            internal_model_generation: 0,
+            generation: 0,
         }
     }
     pub fn genes(&self) -> &[f32] {
@@ -413,6 +423,8 @@ crate::codes! {
 #[type_name("mdb::EpisodeReport")]
 pub struct EpisodeReport {
     pub iteration: u64,
+    /// The `generation` of the strategy applied (which one it was, in the concurrent cycle).
+    pub strategy_generation: u64,
     pub efficiency: f32,
     pub distance_to_cone: f32,
     /// Cone position during the episode, world frame (m).
