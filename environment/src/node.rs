@@ -84,6 +84,11 @@ pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Re
         }
     }
     let log = run_dir.map(checkpoint::pairs_log);
+    if let Some(log) = &log {
+        // What the log holds beyond this checkpoint (a torn record, a pair whose checkpoint a
+        // kill or a full disk stopped) is about to be run again.
+        checkpoint::truncate_pairs(log, env.state().iteration)?;
+    }
     let mut current: Option<CurrentStrategy> = None;
     let mut rejected = 0u64;
     let mut started = false;

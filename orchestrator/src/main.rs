@@ -268,6 +268,7 @@ fn summary_text(life: &Life) -> String {
 
 fn main() -> ExitCode {
     mdb_node::shell::quiet_broken_pipe();
+    mdb_node::shell::write_errors_not_signals();
     iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
     let r = match Cli::parse().command {
         Command::Up {

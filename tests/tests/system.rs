@@ -286,6 +286,40 @@ fn an_unusable_run_directory_is_named() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("/proc/mdb-cannot-be-here"));
 }
 
+/// A write that fails (issue 16): the world evolver's checkpoint cannot be written (its
+/// temporary file's place is taken by a directory, as a full disk would refuse it). The run
+/// stops at the intensity limit, the role's log names the file and the OS error, the last
+/// good checkpoint and the pair log stay readable, and once the obstacle is gone `up --resume`
+/// lives the same life as an undisturbed run.
+#[test]
+fn a_failed_checkpoint_write_stops_the_run_cleanly_and_it_resumes_to_the_same_life() {
+    let (calm, broken) = (scratch("calm-disk"), scratch("broken-disk"));
+    assert_ok(&up(&calm, &["--iterations", "60", "--seed", "7"]));
+    let mut child = spawn_up(&broken, &["--iterations", "60", "--seed", "7"]);
+    wait_for("the life to progress", || {
+        std::fs::read_to_string(broken.join("iterations.csv")).is_ok_and(|t| t.lines().count() > 10)
+    });
+    let obstacle = broken.join("checkpoints").join("world-evolver.tmp");
+    wait_for("the obstacle to be placed", || std::fs::create_dir(&obstacle).is_ok());
+    assert!(!child.wait().unwrap().success(), "a role that cannot save stops the run");
+    let log = std::fs::read_to_string(broken.join("logs").join("world-evolver.log")).unwrap();
+    assert!(log.contains("world-evolver.tmp") && log.contains("os error"), "the log names the file: {log}");
+    let rows = std::fs::read_to_string(broken.join("iterations.csv")).unwrap().lines().count() - 1;
+    assert!(rows < 60, "the run stopped ({rows} rows)");
+    let pairs = mdb_node::checkpoint::read_pairs(&mdb_node::checkpoint::pairs_log(&broken)).unwrap();
+    assert!(pairs.len() >= rows, "every recorded pair is in the log");
+    std::fs::remove_dir(&obstacle).unwrap();
+    let out = Command::new(bin("orchestrator")).args(["up", "--resume"]).arg(&broken).output().unwrap();
+    assert_ok(&out);
+    assert_eq!(
+        std::fs::read(calm.join("iterations.csv")).unwrap(),
+        std::fs::read(broken.join("iterations.csv")).unwrap(),
+        "resumed after the fault, the same life"
+    );
+    let _ = std::fs::remove_dir_all(&calm);
+    let _ = std::fs::remove_dir_all(&broken);
+}
+
 /// kill -9 of the orchestrator mid-life, then `up --resume`: the life goes on from the
 /// checkpoints and is the same life as an uninterrupted one.
 #[test]

@@ -11,6 +11,12 @@ use std::path::{Path, PathBuf};
 
 const MAGIC: &[u8; 8] = b"MDBCKPT1";
 
+/// The most a checkpoint's state may claim to hold (bytes): a damaged or hostile file is
+/// refused instead of allocated (the largest state, a bootstrap world evolver, is ~1 MB).
+const STATE_LIMIT: usize = 1 << 28;
+/// The most one record of the pair log may claim to hold.
+const RECORD_LIMIT: usize = 1 << 16;
+
 /// What is wrong with a checkpoint or the pair log, and which file it is.
 #[derive(Debug)]
 pub enum CheckpointError {
@@ -128,8 +134,9 @@ pub fn load<T: DeserializeOwned>(path: &Path, kind: &str) -> Result<Option<T>, C
     if fnv1a(payload) != sum {
         return Err(fail("checksum mismatch: the file is corrupt".into()));
     }
-    let (value, _) = bincode::serde::decode_from_slice(payload, bincode::config::standard())
-        .map_err(|source| CheckpointError::OtherBuild { path: path.to_path_buf(), source })?;
+    let (value, _) =
+        bincode::serde::decode_from_slice(payload, bincode::config::standard().with_limit::<STATE_LIMIT>())
+            .map_err(|source| CheckpointError::OtherBuild { path: path.to_path_buf(), source })?;
     Ok(Some(value))
 }
 
@@ -173,7 +180,10 @@ pub fn read_pairs(log: &Path) -> Result<Vec<StoredPair>, CheckpointError> {
         if rest.len() < 4 + n {
             break;
         }
-        match bincode::serde::decode_from_slice(&rest[4..4 + n], bincode::config::standard()) {
+        match bincode::serde::decode_from_slice(
+            &rest[4..4 + n],
+            bincode::config::standard().with_limit::<RECORD_LIMIT>(),
+        ) {
             Ok((p, _)) => out.push(p),
             Err(source) => {
                 return Err(CheckpointError::CorruptRecord { path: log.to_path_buf(), record: out.len() + 1, source })
@@ -182,6 +192,41 @@ pub fn read_pairs(log: &Path) -> Result<Vec<StoredPair>, CheckpointError> {
         rest = &rest[4 + n..];
     }
     Ok(out)
+}
+
+/// Cuts the pair log back to what the environment's checkpoint covers: a torn last record (a
+/// kill or a full disk mid-append) and any pair after iteration `through` (appended before a
+/// kill stopped its checkpoint), which the environment is about to run again. Returns the
+/// bytes cut.
+pub fn truncate_pairs(log: &Path, through: u64) -> Result<u64, CheckpointError> {
+    let bytes = match std::fs::read(log) {
+        Ok(b) => b,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(0),
+        Err(e) => return Err(CheckpointError::io(log, "read", e)),
+    };
+    let mut keep = 0;
+    let mut rest = bytes.as_slice();
+    while rest.len() >= 4 {
+        let n = u32::from_le_bytes([rest[0], rest[1], rest[2], rest[3]]) as usize;
+        if rest.len() < 4 + n {
+            break;
+        }
+        let decoded = bincode::serde::decode_from_slice::<StoredPair, _>(
+            &rest[4..4 + n],
+            bincode::config::standard().with_limit::<RECORD_LIMIT>(),
+        );
+        match decoded {
+            Ok((p, _)) if p.iteration <= through => keep += 4 + n,
+            _ => break,
+        }
+        rest = &rest[4 + n..];
+    }
+    let cut = (bytes.len() - keep) as u64;
+    if cut > 0 {
+        let f = std::fs::OpenOptions::new().write(true).open(log).map_err(|e| CheckpointError::io(log, "open", e))?;
+        f.set_len(keep as u64).and_then(|_| f.sync_data()).map_err(|e| CheckpointError::io(log, "truncate", e))?;
+    }
+    Ok(cut)
 }
 
 #[cfg(test)]
@@ -228,6 +273,15 @@ mod tests {
         std::fs::write(&log, &bytes).unwrap();
         let pairs = read_pairs(&log).unwrap();
         assert_eq!(pairs.iter().map(|p| p.iteration).collect::<Vec<_>>(), vec![1, 2, 3]);
+        // Cut back to the checkpoint's iteration 2: the torn record and pair 3 go, and a pair
+        // appended afterwards reads back in order.
+        assert!(truncate_pairs(&log, 2).unwrap() > 0);
+        let p = mdb_wire::ActionPerceptionPair::new(3, &[1.0], &[0.25; 6], &[0.2], 0.2, false);
+        append_pair(&log, &StoredPair::from(&p)).unwrap();
+        let pairs = read_pairs(&log).unwrap();
+        assert_eq!(pairs.iter().map(|p| p.iteration).collect::<Vec<_>>(), vec![1, 2, 3]);
+        assert_eq!(pairs[2].genes, vec![0.25; 6]);
+        assert_eq!(truncate_pairs(&log, 3).unwrap(), 0, "nothing to cut");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

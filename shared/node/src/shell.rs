@@ -182,12 +182,20 @@ pub fn quiet_broken_pipe() {
     unsafe { libc::signal(libc::SIGPIPE, libc::SIG_DFL) };
 }
 
+/// Makes a write past a file-size limit (`RLIMIT_FSIZE`, `prlimit --fsize`) fail with an
+/// error that names the file (EFBIG), instead of SIGXFSZ killing the process.
+pub fn write_errors_not_signals() {
+    // SAFETY: ignoring a signal has no preconditions.
+    unsafe { libc::signal(libc::SIGXFSZ, libc::SIG_IGN) };
+}
+
 static PARENT: std::sync::OnceLock<u32> = std::sync::OnceLock::new();
 
 /// Makes this process receive SIGTERM when its parent (the orchestrator) dies, even by
 /// SIGKILL, and remembers the parent so [`Shell::wait`] also notices if the signal was missed.
 /// Call first thing in a role's binary; threads of an in-process run do not call it.
 pub fn die_with_parent() {
+    write_errors_not_signals();
     // SAFETY: prctl with PR_SET_PDEATHSIG only sets a flag of this process; getppid cannot fail.
     let parent = unsafe {
         libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM);
