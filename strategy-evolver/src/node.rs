@@ -6,6 +6,7 @@
 use crate::{StrategyEvolver, StrategyEvolverState};
 use iceoryx2::prelude::Service;
 use mdb_experiment::{Config, Cycle};
+use mdb_node::learner::{CONCURRENT_SAVE, CONCURRENT_STATUS};
 use mdb_node::transport::{Inlet, Outlet};
 use mdb_node::{checkpoint, RoleError, Shell, Wake};
 use mdb_wire::messages::{CurrentModel, CurrentStrategy};
@@ -138,10 +139,6 @@ struct Inlets<S: Service> {
     internals: Inlet<S, CurrentModel>,
     pairs: Inlet<S, ActionPerceptionPair>,
 }
-
-/// How often the free-running strategy evolver tells its status and saves its checkpoint.
-const CONCURRENT_STATUS: Duration = Duration::from_millis(100);
-const CONCURRENT_SAVE: Duration = Duration::from_millis(500);
 
 /// The concurrent cycle (Sec. 3: "when the agent needs one, provides it"): the strategy
 /// memory evolves without pause against the newest models from the newest perception, and

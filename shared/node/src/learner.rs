@@ -6,7 +6,7 @@
 use crate::checkpoint;
 use crate::error::RoleError;
 use crate::shell::Shell;
-use crate::transport::Wake;
+use crate::transport::{Inlet, Outlet, Wake};
 use iceoryx2::prelude::Service;
 use mdb_wire::messages::{CurrentModel, RoleState};
 use mdb_wire::topics::{self, Topic};
@@ -108,25 +108,71 @@ pub fn save<L: Learner>(learner: &L, run_dir: &Path, role: Role) -> Result<(), R
 }
 
 /// How often a free-running evolver tells its status and saves its checkpoint (it evolves
-/// thousands of generations a second; each pair is checkpointed at once anyway).
-const CONCURRENT_STATUS: Duration = Duration::from_millis(100);
-const CONCURRENT_SAVE: Duration = Duration::from_millis(500);
+/// thousands of generations a second; each pair is checkpointed at once anyway). The strategy
+/// evolver's free loop uses the same.
+pub const CONCURRENT_STATUS: Duration = Duration::from_millis(100);
+pub const CONCURRENT_SAVE: Duration = Duration::from_millis(500);
+
+/// What both process loops of a model evolver work with.
+struct Ports<'a, S: Service> {
+    pairs: Inlet<S, ActionPerceptionPair>,
+    out: Outlet<S, CurrentModel>,
+    role: Role,
+    run_dir: Option<&'a Path>,
+    peer_timeout: Duration,
+}
+
+impl<S: Service> Ports<'_, S> {
+    /// Learns, from the log, the pairs after the learner's iteration up to `until` (what
+    /// happened while this role was down or stopped), sending the model of each (the records
+    /// need the model of every iteration).
+    fn catch_up<L: Learner>(&self, learner: &mut L, until: u64) -> Result<(), RoleError> {
+        if let Some(dir) = self.run_dir {
+            for m in catch_up(learner, dir, until)? {
+                self.out.send(&m)?;
+            }
+        }
+        Ok(())
+    }
+    /// The orchestrator said `Run`: catch up with the whole log, save, send the current model.
+    fn start<L: Learner>(&self, learner: &mut L) -> Result<(), RoleError> {
+        self.catch_up(learner, u64::MAX)?;
+        self.save(learner)?;
+        Ok(self.out.send(&learner.current())?)
+    }
+    fn save<L: Learner>(&self, learner: &L) -> Result<(), RoleError> {
+        self.run_dir.map_or(Ok(()), |dir| save(learner, dir, self.role))
+    }
+}
 
 /// Serves models on `topic` until shut down: one per pair (lock-step), or, with
-/// `concurrent`, without pause (Sec. 3: "each moment of time selects the best one").
+/// `concurrent` (how often to send), without pause (Sec. 3: "each moment of time selects the
+/// best one"). Resumes from the role's checkpoint in `run_dir`, if any.
 pub fn serve<S: Service, L: Learner>(
-    shell: Shell<S>,
-    learner: L,
+    mut shell: Shell<S>,
+    mut learner: L,
     topic: &Topic<CurrentModel>,
     peer_timeout: Duration,
     run_dir: Option<&Path>,
     concurrent: Option<Duration>,
 ) -> Result<(), RoleError> {
+    let role = shell.ep.role();
+    if let Some(dir) = run_dir {
+        let ckpts = dir.join("checkpoints");
+        std::fs::create_dir_all(&ckpts).map_err(|source| RoleError::Io { path: ckpts, action: "create", source })?;
+        restore(&mut learner, dir, role)?;
+    }
+    let ports = Ports {
+        pairs: shell.ep.subscriber(&topics::PAIRS)?,
+        out: shell.ep.publisher(topic)?,
+        role,
+        run_dir,
+        peer_timeout,
+    };
+    shell.report(RoleState::Ready, learner.iteration(), learner.generation(), 0, 0)?;
     match concurrent {
-        Some(publish) if learner.generations() > 0 => {
-            serve_concurrent(shell, learner, topic, peer_timeout, run_dir, publish)
-        }
-        _ => serve_lock_step(shell, learner, topic, peer_timeout, run_dir),
+        Some(publish) if learner.generations() > 0 => serve_concurrent(shell, learner, ports, publish),
+        _ => serve_lock_step(shell, learner, ports),
     }
 }
 
@@ -136,20 +182,9 @@ pub fn serve<S: Service, L: Learner>(
 fn serve_concurrent<S: Service, L: Learner>(
     mut shell: Shell<S>,
     mut learner: L,
-    topic: &Topic<CurrentModel>,
-    peer_timeout: Duration,
-    run_dir: Option<&Path>,
+    mut ports: Ports<'_, S>,
     publish: Duration,
 ) -> Result<(), RoleError> {
-    let role = shell.ep.role();
-    if let Some(dir) = run_dir {
-        let ckpts = dir.join("checkpoints");
-        std::fs::create_dir_all(&ckpts).map_err(|source| RoleError::Io { path: ckpts, action: "create", source })?;
-        restore(&mut learner, dir, role)?;
-    }
-    let mut pairs = shell.ep.subscriber(&topics::PAIRS)?;
-    let out = shell.ep.publisher(topic)?;
-    shell.report(RoleState::Ready, learner.iteration(), learner.generation(), 0, 0)?;
     let every = learner.generations();
     let mut sent = Instant::now();
     let mut started = false;
@@ -157,10 +192,9 @@ fn serve_concurrent<S: Service, L: Learner>(
     let mut told = Instant::now() - CONCURRENT_STATUS;
     loop {
         let idle = !started || learner.iteration() == 0;
-        if shell.wait(if idle { peer_timeout } else { Duration::ZERO })? == Wake::Terminate {
+        if shell.wait(if idle { ports.peer_timeout } else { Duration::ZERO })? == Wake::Terminate {
             // What arrived before the end goes into the memory that is saved.
-            let last = pairs.drain()?;
-            for p in last {
+            for p in ports.pairs.drain()? {
                 if started && p.iteration == learner.iteration() + 1 {
                     learner.push(&p);
                 }
@@ -172,81 +206,56 @@ fn serve_concurrent<S: Service, L: Learner>(
                 continue;
             }
             started = true;
-            if let Some(dir) = run_dir {
-                for m in catch_up(&mut learner, dir, u64::MAX)? {
-                    out.send(&m)?;
-                }
-                save(&learner, dir, role)?;
-            }
-            out.send(&learner.current())?;
+            ports.start(&mut learner)?;
         }
         if shell.take_resync() {
-            out.resync()?;
+            ports.out.resync()?;
         }
         let mut fresh = false;
-        for p in pairs.drain()? {
+        for p in ports.pairs.drain()? {
             if p.iteration <= learner.iteration() {
                 continue;
             }
             if p.iteration > learner.iteration() + 1 {
-                // Pairs were missed (this role was down): learn them from the log first.
-                if let Some(dir) = run_dir {
-                    for m in catch_up(&mut learner, dir, p.iteration - 1)? {
-                        out.send(&m)?;
-                    }
-                }
+                ports.catch_up(&mut learner, p.iteration - 1)?;
             }
             learner.push(&p);
             fresh = true;
         }
         if learner.iteration() == 0 {
-            shell.report(RoleState::Waiting, 0, learner.generation(), Role::Environment.bit(), pairs.invalid())?;
+            let invalid = ports.pairs.invalid();
+            shell.report(RoleState::Waiting, 0, learner.generation(), Role::Environment.bit(), invalid)?;
             continue;
         }
         let m = learner.evolve(every);
         if fresh || sent.elapsed() >= publish {
-            out.send(&m)?;
+            ports.out.send(&m)?;
             sent = Instant::now();
         }
-        if let Some(dir) = run_dir {
-            if fresh || saved.elapsed() >= CONCURRENT_SAVE {
-                save(&learner, dir, role)?;
-                saved = Instant::now();
-            }
+        if fresh || saved.elapsed() >= CONCURRENT_SAVE {
+            ports.save(&learner)?;
+            saved = Instant::now();
         }
         if told.elapsed() >= CONCURRENT_STATUS {
             told = Instant::now();
-            let invalid = pairs.invalid() + shell.invalid_control();
+            let invalid = ports.pairs.invalid() + shell.invalid_control();
             shell.report(RoleState::Working, learner.iteration(), learner.generation(), 0, invalid)?;
         }
     }
-    if let Some(dir) = run_dir {
-        save(&learner, dir, role)?;
-    }
-    Ok(shell.report(RoleState::Done, learner.iteration(), learner.generation(), 0, pairs.invalid())?)
+    ports.save(&learner)?;
+    Ok(shell.report(RoleState::Done, learner.iteration(), learner.generation(), 0, ports.pairs.invalid())?)
 }
 
 /// The lock-step cycle: one current model per pair.
 fn serve_lock_step<S: Service, L: Learner>(
     mut shell: Shell<S>,
     mut learner: L,
-    topic: &Topic<CurrentModel>,
-    peer_timeout: Duration,
-    run_dir: Option<&Path>,
+    mut ports: Ports<'_, S>,
 ) -> Result<(), RoleError> {
-    let role = shell.ep.role();
-    if let Some(dir) = run_dir {
-        let ckpts = dir.join("checkpoints");
-        std::fs::create_dir_all(&ckpts).map_err(|source| RoleError::Io { path: ckpts, action: "create", source })?;
-        restore(&mut learner, dir, role)?;
-    }
-    let mut pairs = shell.ep.subscriber(&topics::PAIRS)?;
-    let out = shell.ep.publisher(topic)?;
-    shell.report(RoleState::Ready, learner.iteration(), learner.generation(), 0, 0)?;
     let mut started = false;
     let mut since = Instant::now();
     loop {
-        if shell.wait(peer_timeout)? == Wake::Terminate {
+        if shell.wait(ports.peer_timeout)? == Wake::Terminate {
             break;
         }
         if !started {
@@ -255,43 +264,29 @@ fn serve_lock_step<S: Service, L: Learner>(
             }
             started = true;
             since = Instant::now();
-            // Restarted: what happened while this role was down, each model published (the
-            // records need the model of every iteration), then the current one.
-            if let Some(dir) = run_dir {
-                for m in catch_up(&mut learner, dir, u64::MAX)? {
-                    out.send(&m)?;
-                }
-                save(&learner, dir, role)?;
-            }
-            out.send(&learner.current())?;
+            ports.start(&mut learner)?;
         }
         if shell.take_resync() {
-            out.resync()?;
+            ports.out.resync()?;
         }
-        for p in pairs.drain()? {
+        for p in ports.pairs.drain()? {
             if p.iteration <= learner.iteration() {
                 continue; // a pair already learnt (a repeated sample after a restart)
             }
-            shell.report(RoleState::Working, p.iteration, learner.generation(), 0, pairs.invalid())?;
+            shell.report(RoleState::Working, p.iteration, learner.generation(), 0, ports.pairs.invalid())?;
             if p.iteration > learner.iteration() + 1 {
-                // Pairs were missed (this role was down or stopped): learn them from the log first.
-                if let Some(dir) = run_dir {
-                    for m in catch_up(&mut learner, dir, p.iteration - 1)? {
-                        out.send(&m)?;
-                    }
-                }
+                ports.catch_up(&mut learner, p.iteration - 1)?;
             }
             let m = learner.learn(&p);
-            out.send(&m)?;
-            if let Some(dir) = run_dir {
-                save(&learner, dir, role)?;
-            }
+            ports.out.send(&m)?;
+            ports.save(&learner)?;
             since = Instant::now();
         }
-        let late = since.elapsed() > peer_timeout && shell.last_iteration().is_some_and(|l| learner.iteration() < l);
+        let late =
+            since.elapsed() > ports.peer_timeout && shell.last_iteration().is_some_and(|l| learner.iteration() < l);
         let state = if late { RoleState::PeerLate } else { RoleState::Waiting };
-        let invalid = pairs.invalid() + shell.invalid_control();
+        let invalid = ports.pairs.invalid() + shell.invalid_control();
         shell.report(state, learner.iteration(), learner.generation(), Role::Environment.bit(), invalid)?;
     }
-    Ok(shell.report(RoleState::Done, learner.iteration(), learner.generation(), 0, pairs.invalid())?)
+    Ok(shell.report(RoleState::Done, learner.iteration(), learner.generation(), 0, ports.pairs.invalid())?)
 }
