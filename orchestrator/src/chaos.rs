@@ -20,8 +20,8 @@ use std::time::{Duration, Instant};
 pub enum Fault {
     /// SIGKILL.
     Kill,
-    /// SIGSTOP, held one second longer than the watchdog, then SIGCONT if the role was not
-    /// replaced meanwhile.
+    /// SIGSTOP until the watchdog replaces the role, or one second longer than the
+    /// watchdog, then SIGCONT if it was not replaced.
     Stop,
 }
 
@@ -109,6 +109,12 @@ fn pid_of(dir: &Path, role: &str) -> Option<u32> {
     st.roles.iter().find(|r| r.role == role).map(|r| r.pid)
 }
 
+/// Whether process `pid` exists (and so can be signalled).
+fn alive(pid: u32) -> bool {
+    // SAFETY: signal 0 only checks that the process exists and may be signalled.
+    unsafe { libc::kill(pid as i32, 0) == 0 }
+}
+
 fn life(dir: &Path, o: &ChaosOptions, in_process: bool) -> UpOptions {
     UpOptions {
         iterations: Some(o.iterations),
@@ -150,7 +156,7 @@ pub fn chaos(o: &ChaosOptions) -> Result<String, Error> {
         / calm.summary.wall_seconds.max(1e-3);
     if per_window >= 0.5 * f64::from(cfg.supervision.max_restarts) {
         eprintln!(
-            "chaos: warning: {} faults over a life of about {:.0} s expect {per_window:.1} restarts of a role per              {} s window against an intensity limit of {} (raise it with --max-restarts)",
+            "chaos: warning: {} faults over a life of about {:.0} s expect {per_window:.1} restarts of a role per {} s window against an intensity limit of {} (raise it with --max-restarts)",
             o.kills, calm.summary.wall_seconds, cfg.supervision.window_seconds, cfg.supervision.max_restarts
         );
     }
@@ -177,7 +183,18 @@ pub fn chaos(o: &ChaosOptions) -> Result<String, Error> {
             while rows(&chaos_dir) < *k && !child.is_finished() && t0.elapsed() < Duration::from_secs(120) {
                 std::thread::sleep(Duration::from_millis(10));
             }
-            let Some(pid) = pid_of(&chaos_dir, role) else { continue };
+            if child.is_finished() {
+                break;
+            }
+            // The role's process as status.json names it now: a restarted role's new pid is
+            // written when it rejoins; wait for it rather than signal one that is gone.
+            let t1 = Instant::now();
+            let mut pid = pid_of(&chaos_dir, role);
+            while pid.is_none_or(|p| !alive(p)) && t1.elapsed() < Duration::from_secs(5) && !child.is_finished() {
+                std::thread::sleep(Duration::from_millis(10));
+                pid = pid_of(&chaos_dir, role);
+            }
+            let Some(pid) = pid.filter(|p| alive(*p)) else { continue };
             let signal = match fault {
                 Fault::Kill => libc::SIGKILL,
                 Fault::Stop => libc::SIGSTOP,
@@ -187,8 +204,9 @@ pub fn chaos(o: &ChaosOptions) -> Result<String, Error> {
             kills.push((*fault, *k, role.to_string(), pid, unix_now()));
             if *fault == Fault::Stop {
                 let t1 = Instant::now();
-                while t1.elapsed() < hold && !child.is_finished() {
-                    std::thread::sleep(Duration::from_millis(50));
+                // Until the watchdog has replaced it (or one second past the watchdog).
+                while t1.elapsed() < hold && !child.is_finished() && pid_of(&chaos_dir, role) == Some(pid) {
+                    std::thread::sleep(Duration::from_millis(10));
                 }
                 // The watchdog should have replaced it; if it did not, let it go on.
                 if pid_of(&chaos_dir, role) == Some(pid) {

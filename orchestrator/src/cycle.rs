@@ -274,6 +274,8 @@ impl<S: Service> Cycle<S> {
                     rec.event(RunEvent::Rejoined { role: r.name().into(), pid: s.pid, iteration: s.iteration });
                     control.send(&Control::new(Command::Run, total))?;
                     hung.remove(&r);
+                    // status.json names the new process at once, not within the second.
+                    last_sample = Instant::now() - Duration::from_secs(2);
                 }
                 if s.state() == Some(RoleState::PeerLate) && statuses.get(&r).is_none_or(|o| o.state != s.state) {
                     let waiting_on = Role::in_mask(s.waiting_on).iter().map(|r| r.name().to_string()).collect();
@@ -308,6 +310,16 @@ impl<S: Service> Cycle<S> {
                         rows.entry(m.iteration).or_default().internal = Some(m);
                     }
                 }
+                // A stale pair: the strategy evolver was away and the robot acted on an older
+                // strategy, so no strategy of this iteration is coming (a restarted evolver
+                // proposes for the newest perception): the row has no prediction.
+                for (k, r) in rows.range_mut(next_row..) {
+                    if let (Some(p), None) = (&r.pair, &r.strategy) {
+                        if p.stale == 1 {
+                            r.strategy = Some(CurrentStrategy::new(*k, p.genes(), f32::NAN, 0, 0));
+                        }
+                    }
+                }
             }
             let members = sup.members(&statuses);
             let awaited = |role| cfg.mode.uses_models() && !members.iter().any(|m| m.role == role && m.gone);
@@ -328,7 +340,10 @@ impl<S: Service> Cycle<S> {
             }
             // The watchdog: a role silent (a stopped process sends no heartbeat) or standing
             // still while a peer waits on it is hung: killed, so that it is restarted.
-            let suspects: Vec<&Member> = members.iter().filter(|m| m.running && !hung.contains_key(&m.role)).collect();
+            // A role that has done its part (the last iteration) is finished, not hung.
+            let done = |r: &Role| watch.get(r).and_then(|w| w.last).is_some_and(|s| s.state() == Some(RoleState::Done));
+            let suspects: Vec<&Member> =
+                members.iter().filter(|m| m.running && !hung.contains_key(&m.role) && !done(&m.role)).collect();
             for m in suspects {
                 let Some(w) = watch.get(&m.role) else { continue };
                 // Standing still counts only for a role that waits on nobody itself: one that

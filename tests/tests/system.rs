@@ -241,6 +241,37 @@ fn stop_every_role_past_the_watchdog_and_the_life_is_unchanged() {
     let _ = std::fs::remove_dir_all(&stopped);
 }
 
+/// The stale path (issue 16): the strategy evolver stopped longer than the peer timeout. The
+/// robot acts on its last strategy, marked stale (no prediction recorded), the watchdog
+/// replaces the evolver, and the record goes on to the end (it used to wait forever for a
+/// strategy of the stale iteration, which a restarted evolver never proposes).
+#[test]
+fn a_silent_strategy_evolver_leaves_stale_iterations_and_the_life_completes() {
+    let dir = scratch("stale");
+    let cfg = std::env::temp_dir().join(format!("mdb-stale-{}.toml", std::process::id()));
+    std::fs::write(&cfg, "task = \"walk\"\n[timeouts]\npeer_seconds = 0.3\nwatchdog_seconds = 3.0\n").unwrap();
+    let mut child = spawn_up(&dir, &["--iterations", "120", "--seed", "9", "--config", cfg.to_str().unwrap()]);
+    wait_for("the life to progress", || {
+        std::fs::read_to_string(dir.join("iterations.csv")).is_ok_and(|t| t.lines().count() > 20)
+    });
+    let pid = pid_of(&dir, "strategy-evolver").expect("the strategy evolver's pid");
+    // SAFETY: stopping a child of the run under test (the watchdog kills it).
+    unsafe { libc::kill(pid as i32, libc::SIGSTOP) };
+    assert!(child.wait().unwrap().success(), "the life completes");
+    let (h, rows) = csv(&dir.join("iterations.csv"));
+    assert_eq!(column(&h, &rows, "iteration"), (1..=120).map(|i| i.to_string()).collect::<Vec<_>>(), "no gap");
+    let stale: Vec<usize> =
+        column(&h, &rows, "stale").iter().enumerate().filter(|(_, s)| **s == "1").map(|(i, _)| i).collect();
+    assert!(!stale.is_empty(), "the robot acted on its last strategy while the evolver was stopped");
+    let predicted = column(&h, &rows, "predicted_internal_state");
+    assert!(stale.iter().all(|&i| predicted[i] == "NaN"), "a stale iteration has no prediction");
+    let ev = events(&dir);
+    assert!(ev.iter().any(|e| e["event"] == "hung" && e["pid"] == pid), "the stopped evolver declared hung");
+    assert!(ev.iter().any(|e| e["event"] == "rejoined" && e["role"] == "strategy-evolver"));
+    let _ = std::fs::remove_file(&cfg);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 #[test]
 fn a_role_that_always_crashes_stops_the_run_at_the_intensity_limit() {
     let dir = scratch("crash");
