@@ -150,9 +150,7 @@ pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Re
         };
         shell.report(RoleState::Working, next, 0, 0, invalid)?;
         let t0 = Instant::now();
-        let ep = &shell.ep;
-        let episode =
-            env.apply_unless(strategy.genes(), &mut || ep.termination_requested() || mdb_node::shell::orphaned());
+        let episode = env.apply_unless(strategy.genes(), &mut || told_to_stop(&shell.ep));
         // A diverged episode is never a pair: the role stops, naming it (its restart would try
         // the same episode again, so the intensity limit ends the run with this message).
         let episode =
@@ -165,7 +163,7 @@ pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Re
             // A robot's episode takes its time: the evolvers think meanwhile.
             let simulated = o.episode.trajectory.last().map_or(0.0, |s| s[0]);
             let pace = Duration::from_secs_f32(simulated / cfg.realtime);
-            while t0.elapsed() < pace && !ep_stop(&shell) {
+            while t0.elapsed() < pace && !told_to_stop(&shell.ep) {
                 std::thread::sleep((pace - t0.elapsed()).min(Duration::from_millis(20)));
             }
         }
@@ -193,9 +191,9 @@ pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Re
     Ok(shell.report(RoleState::Done, env.state().iteration, 0, 0, 0)?)
 }
 
-/// Whether the environment is told to stop (checked while it paces an episode).
-fn ep_stop<S: Service>(shell: &Shell<S>) -> bool {
-    shell.ep.termination_requested() || mdb_node::shell::orphaned()
+/// Whether the environment is told to stop (checked during an episode, and while it paces one).
+fn told_to_stop<S: Service>(ep: &mdb_node::transport::Endpoint<S>) -> bool {
+    ep.termination_requested() || mdb_node::shell::orphaned()
 }
 
 /// `environment run`.

@@ -67,9 +67,7 @@ impl Versions {
             let g = ep.strategy_generation;
             let s = match self.strategies.get(&g) {
                 Some(s) => *s,
-                None if self.strategies.range(g + 1..).next().is_some() => {
-                    CurrentStrategy { generation: g, ..CurrentStrategy::new(k, p.genes(), f32::NAN, 0, 0) }
-                }
+                None if self.strategies.range(g + 1..).next().is_some() => Row::unpredicted(k, p, g),
                 None => continue,
             };
             r.world = self.world;

@@ -311,21 +311,20 @@ impl<S: Service> Cycle<S> {
                     }
                 }
                 // A stale pair: the strategy evolver was away and the robot acted on an older
-                // strategy, so no strategy of this iteration is coming (a restarted evolver
-                // proposes for the newest perception): the row has no prediction.
+                // strategy. No strategy of this iteration may come (a restarted evolver
+                // proposes for the newest perception), and one that came too late was not
+                // applied: the row has no prediction.
                 for (k, r) in rows.range_mut(next_row..) {
-                    if let (Some(p), None) = (&r.pair, &r.strategy) {
-                        if p.stale == 1 {
-                            r.strategy = Some(CurrentStrategy::new(*k, p.genes(), f32::NAN, 0, 0));
-                        }
+                    if let Some(p) = r.pair.as_ref().filter(|p| p.stale == 1) {
+                        r.strategy = Some(Row::unpredicted(*k, p, 0));
                     }
                 }
             }
             let members = sup.members(&statuses);
-            let awaited = |role| cfg.mode.uses_models() && !members.iter().any(|m| m.role == role && m.gone);
             // Concurrent: a row holds whatever models were newest (none before the first).
+            let awaited =
+                |role| !concurrent && cfg.mode.uses_models() && !members.iter().any(|m| m.role == role && m.gone);
             let (world, internal) = (awaited(Role::WorldEvolver), awaited(Role::InternalEvolver));
-            let (world, internal) = (world && !concurrent, internal && !concurrent);
             while rows.get(&next_row).is_some_and(|r| r.complete(world, internal)) {
                 if let Some(r) = rows.remove(&next_row) {
                     if let Some(ep) = r.episode.as_ref().filter(|_| concurrent) {

@@ -430,6 +430,33 @@ pub struct ConcurrentColumns {
     pub strategy_generations: u64,
 }
 
+impl ConcurrentColumns {
+    /// In the order of [`CONCURRENT`].
+    fn values(&self) -> [u64; 6] {
+        [
+            self.strategy_generation,
+            self.strategy_world_model_generation,
+            self.strategy_internal_model_generation,
+            self.world_generations,
+            self.internal_generations,
+            self.strategy_generations,
+        ]
+    }
+    fn from_values(v: [u64; 6]) -> Self {
+        let [strategy_generation, strategy_world_model_generation, strategy_internal_model_generation, world_generations, internal_generations, strategy_generations] =
+            v;
+        Self {
+            strategy_generation,
+            strategy_world_model_generation,
+            strategy_internal_model_generation,
+            world_generations,
+            internal_generations,
+            strategy_generations,
+        }
+    }
+}
+
+/// The concurrent cycle's columns, after the task's.
 const CONCURRENT: [&str; 6] = [
     "strategy_generation",
     "strategy_world_model_generation",
@@ -493,17 +520,7 @@ impl IterationRow {
             self.internal_model_generation.to_string(),
         ]);
         if let Some(c) = &self.concurrent {
-            cols.extend(
-                [
-                    c.strategy_generation,
-                    c.strategy_world_model_generation,
-                    c.strategy_internal_model_generation,
-                    c.world_generations,
-                    c.internal_generations,
-                    c.strategy_generations,
-                ]
-                .map(|v| v.to_string()),
-            );
+            cols.extend(c.values().map(|v| v.to_string()));
         }
         cols.join(",")
     }
@@ -546,16 +563,14 @@ pub fn read_iterations(path: &Path) -> Result<(Task, Vec<IterationRow>), RunFile
             max_tilt_deg: csv.cell(r, l + 5)?,
             world_model_generation: csv.cell(r, l + 6)?,
             internal_model_generation: csv.cell(r, l + 7)?,
-            concurrent: match concurrent {
-                true => Some(ConcurrentColumns {
-                    strategy_generation: csv.cell(r, l + 8)?,
-                    strategy_world_model_generation: csv.cell(r, l + 9)?,
-                    strategy_internal_model_generation: csv.cell(r, l + 10)?,
-                    world_generations: csv.cell(r, l + 11)?,
-                    internal_generations: csv.cell(r, l + 12)?,
-                    strategy_generations: csv.cell(r, l + 13)?,
-                }),
-                false => None,
+            concurrent: if concurrent {
+                let mut v = [0u64; 6];
+                for (i, x) in v.iter_mut().enumerate() {
+                    *x = csv.cell(r, l + 8 + i)?;
+                }
+                Some(ConcurrentColumns::from_values(v))
+            } else {
+                None
             },
         };
         if row.iteration != r as u64 + 1 {

@@ -28,6 +28,12 @@ pub struct Row {
 }
 
 impl Row {
+    /// The strategy recorded for iteration `k` when its own never came (a stale iteration, or
+    /// one lost with a restarted evolver): the genes the pair applied, no prediction.
+    pub fn unpredicted(k: u64, pair: &ActionPerceptionPair, generation: u64) -> CurrentStrategy {
+        CurrentStrategy { generation, ..CurrentStrategy::new(k, pair.genes(), f32::NAN, 0, 0) }
+    }
+
     /// Whether every message of the iteration that is awaited is in: the models only from
     /// the model evolvers that run (the baselines have none, and a role its policy let end
     /// sends no more).

@@ -1,7 +1,7 @@
-//! The strategy evolver as a role of the cycle: for each iteration k, wait for perception k
-//! and models k − 1 (a baseline: pair k − 1), then publish strategy k. A model evolver that
-//! stays silent longer than the peer timeout is reported, and the strategy is evolved with
-//! the last models it sent.
+//! The strategy evolver as a role of the cycle, in lock-step (for each iteration k, wait for
+//! perception k and models k − 1, a baseline: pair k − 1, then publish strategy k) or free
+//! (the concurrent cycle). A model evolver that stays silent longer than the peer timeout is
+//! reported, and the strategy is evolved with the last models it sent.
 
 use crate::{StrategyEvolver, StrategyEvolverState};
 use iceoryx2::prelude::Service;
@@ -26,10 +26,13 @@ pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Re
         return Err(RoleError::Usage(format!("mode {}: built without the `bo` feature", cfg.mode.name())));
     }
     let mut shell = Shell::<S>::open(Role::StrategyEvolver, prefix)?;
-    let mut perceptions = shell.ep.subscriber(&topics::PERCEPTION)?;
-    let mut worlds = shell.ep.subscriber(&topics::WORLD_MODEL)?;
-    let mut internals = shell.ep.subscriber(&topics::INTERNAL_MODEL)?;
-    let mut pairs = shell.ep.subscriber(&topics::PAIRS)?;
+    let inlets = Inlets {
+        perceptions: shell.ep.subscriber(&topics::PERCEPTION)?,
+        worlds: shell.ep.subscriber(&topics::WORLD_MODEL)?,
+        internals: shell.ep.subscriber(&topics::INTERNAL_MODEL)?,
+        pairs: shell.ep.subscriber(&topics::PAIRS)?,
+        rejected: 0,
+    };
     let out = shell.ep.publisher(&topics::STRATEGY)?;
     let mut core = StrategyEvolver::new(cfg);
     let ckpt = run_dir.map(|d| checkpoint::path(d, Role::StrategyEvolver));
@@ -52,21 +55,76 @@ pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Re
             }
         }
     }
-    let timeout = Duration::from_secs_f32(cfg.timeouts.peer_seconds);
-    if cfg.cycle == Cycle::Concurrent {
-        let publish = Duration::from_secs_f32(cfg.publish_seconds);
-        let inlets = Inlets { perceptions, worlds, internals, pairs };
-        return run_concurrent(shell, inlets, out, core, ckpt, (timeout, publish));
-    }
-    let mut pending: BTreeMap<u64, Perception> = BTreeMap::new();
-    let mut rejected = 0u64;
-    let mut waiting_since = Instant::now();
-    let generation = |core: &StrategyEvolver| core.state().population.generation();
     shell.report(RoleState::Ready, core.state().iteration, generation(&core), 0, 0)?;
     for last in &core.state().last {
         // Restarted: the environment may still be waiting for the strategy saved last.
         out.send(&last.message())?;
     }
+    let timeout = Duration::from_secs_f32(cfg.timeouts.peer_seconds);
+    let role = Served { shell, inlets, out, core, ckpt, timeout };
+    match cfg.cycle {
+        Cycle::LockStep => run_lock_step(role),
+        Cycle::Concurrent => run_concurrent(role, Duration::from_secs_f32(cfg.publish_seconds)),
+    }
+}
+
+fn generation(core: &StrategyEvolver) -> u64 {
+    core.state().population.generation()
+}
+
+/// What the strategy evolver listens to, and the models it had to drop.
+struct Inlets<S: Service> {
+    perceptions: Inlet<S, Perception>,
+    worlds: Inlet<S, CurrentModel>,
+    internals: Inlet<S, CurrentModel>,
+    pairs: Inlet<S, ActionPerceptionPair>,
+    rejected: u64,
+}
+
+impl<S: Service> Inlets<S> {
+    /// Takes in the models and (when the core watches outcomes) the pairs that arrived, and
+    /// returns the perceptions.
+    fn take_in(&mut self, core: &mut StrategyEvolver) -> Result<Vec<Perception>, RoleError> {
+        for m in self.worlds.drain()?.iter().chain(self.internals.drain()?.iter()) {
+            if let Err(err) = core.set_model(m) {
+                self.rejected += 1;
+                eprintln!("strategy-evolver: dropped a model: {err}");
+            }
+        }
+        let observes = core.observes_pairs();
+        for p in self.pairs.drain()?.iter().filter(|_| observes) {
+            core.observe(&StoredPair::from(p), p.stale == 1);
+        }
+        Ok(self.perceptions.drain()?)
+    }
+    /// Messages refused so far, the shell's control included.
+    fn invalid(&self, shell: &Shell<S>) -> u64 {
+        self.perceptions.invalid()
+            + self.worlds.invalid()
+            + self.internals.invalid()
+            + self.pairs.invalid()
+            + self.rejected
+            + shell.invalid_control()
+    }
+}
+
+/// The role, joined and restored, ready for its loop.
+struct Served<S: Service> {
+    shell: Shell<S>,
+    inlets: Inlets<S>,
+    out: Outlet<S, CurrentStrategy>,
+    core: StrategyEvolver,
+    ckpt: Option<std::path::PathBuf>,
+    timeout: Duration,
+}
+
+/// The lock-step cycle: strategy k from perception k and models k − 1 (a baseline: pair
+/// k − 1). A model evolver silent longer than the peer timeout is reported, and the strategy
+/// is evolved with the last models it sent.
+fn run_lock_step<S: Service>(role: Served<S>) -> Result<(), RoleError> {
+    let Served { mut shell, mut inlets, out, mut core, ckpt, timeout } = role;
+    let mut pending: BTreeMap<u64, Perception> = BTreeMap::new();
+    let mut waiting_since = Instant::now();
     loop {
         if shell.wait(timeout)? == Wake::Terminate {
             break;
@@ -74,27 +132,12 @@ pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Re
         if shell.take_resync() {
             out.resync()?;
         }
-        for m in worlds.drain()?.iter().chain(internals.drain()?.iter()) {
-            if let Err(err) = core.set_model(m) {
-                rejected += 1;
-                eprintln!("strategy-evolver: dropped a model: {err}");
-            }
-        }
-        let observes = core.observes_pairs();
-        for p in pairs.drain()?.iter().filter(|_| observes) {
-            core.observe(&StoredPair::from(p), p.stale == 1);
-        }
-        for p in perceptions.drain()? {
+        for p in inlets.take_in(&mut core)? {
             if p.iteration > core.state().iteration {
                 pending.insert(p.iteration, p);
             }
         }
-        let invalid = perceptions.invalid()
-            + worlds.invalid()
-            + internals.invalid()
-            + pairs.invalid()
-            + rejected
-            + shell.invalid_control();
+        let invalid = inlets.invalid(&shell);
         // Strategy k needs perception k and models k - 1 (a baseline: pair k - 1).
         let mut state = RoleState::Waiting;
         let mut waiting_on = Role::Environment.bit();
@@ -132,35 +175,15 @@ pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Re
     Ok(shell.report(RoleState::Done, core.state().iteration, generation(&core), 0, 0)?)
 }
 
-/// What the strategy evolver listens to.
-struct Inlets<S: Service> {
-    perceptions: Inlet<S, Perception>,
-    worlds: Inlet<S, CurrentModel>,
-    internals: Inlet<S, CurrentModel>,
-    pairs: Inlet<S, ActionPerceptionPair>,
-}
-
 /// The concurrent cycle (Sec. 3: "when the agent needs one, provides it"): the strategy
 /// memory evolves without pause against the newest models from the newest perception, and
 /// the best strategy, evolved in steps of `strategy.generations` generations, is sent at most
-/// every `publish_seconds` (at once for a new perception), named for the episode it is meant
-/// for (the newest perception's iteration). It waits (sleeps in its inbox) only until it has
-/// a perception and both models.
-fn run_concurrent<S: Service>(
-    mut shell: Shell<S>,
-    mut inlets: Inlets<S>,
-    out: Outlet<S, CurrentStrategy>,
-    mut core: StrategyEvolver,
-    ckpt: Option<std::path::PathBuf>,
-    (timeout, publish): (Duration, Duration),
-) -> Result<(), RoleError> {
-    let generation = |core: &StrategyEvolver| core.state().population.generation();
-    shell.report(RoleState::Ready, core.state().iteration, generation(&core), 0, 0)?;
-    for last in &core.state().last {
-        out.send(&last.message())?;
-    }
+/// every `publish` (at once for a new perception), named for the episode it is meant for
+/// (the newest perception's iteration). It waits (sleeps in its inbox) only until it has a
+/// perception and both models.
+fn run_concurrent<S: Service>(role: Served<S>, publish: Duration) -> Result<(), RoleError> {
+    let Served { mut shell, mut inlets, out, mut core, ckpt, timeout } = role;
     let mut newest: Option<Perception> = None;
-    let mut rejected = 0u64;
     let mut saved = Instant::now();
     let mut sent = Instant::now();
     let mut told = Instant::now() - CONCURRENT_STATUS;
@@ -173,29 +196,14 @@ fn run_concurrent<S: Service>(
         if shell.take_resync() {
             out.resync()?;
         }
-        for m in inlets.worlds.drain()?.iter().chain(inlets.internals.drain()?.iter()) {
-            if let Err(err) = core.set_model(m) {
-                rejected += 1;
-                eprintln!("strategy-evolver: dropped a model: {err}");
-            }
-        }
-        let observes = core.observes_pairs();
-        for p in inlets.pairs.drain()?.iter().filter(|_| observes) {
-            core.observe(&StoredPair::from(p), p.stale == 1);
-        }
         let mut fresh = false;
-        for p in inlets.perceptions.drain()? {
+        for p in inlets.take_in(&mut core)? {
             if newest.is_none_or(|n| p.iteration >= n.iteration) {
                 fresh |= newest.is_none_or(|n| p.iteration > n.iteration);
                 newest = Some(p);
             }
         }
-        let invalid = inlets.perceptions.invalid()
-            + inlets.worlds.invalid()
-            + inlets.internals.invalid()
-            + inlets.pairs.invalid()
-            + rejected
-            + shell.invalid_control();
+        let invalid = inlets.invalid(&shell);
         let (w, i) = core.model_iterations();
         let Some(p) = newest.filter(|_| w.is_some() && i.is_some()) else {
             let waiting_on = if newest.is_none() { Role::Environment.bit() } else { 0 }

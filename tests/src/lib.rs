@@ -20,6 +20,11 @@ pub fn bin(name: &str) -> PathBuf {
     p
 }
 
+/// "1", "2", …, "n": the `iteration` column of a life of n iterations with no gap.
+pub fn one_to(n: u64) -> Vec<String> {
+    (1..=n).map(|i| i.to_string()).collect()
+}
+
 pub fn scratch(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("mdb-system-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);

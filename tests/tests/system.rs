@@ -29,7 +29,7 @@ fn a_twenty_iteration_life_over_ipc_in_five_processes() {
 
     let (h, rows) = csv(&dir.join("iterations.csv"));
     assert_eq!(rows.len(), 20);
-    assert_eq!(column(&h, &rows, "iteration"), (1..=20).map(|i| i.to_string()).collect::<Vec<_>>());
+    assert_eq!(column(&h, &rows, "iteration"), one_to(20));
     let mut phases = column(&h, &rows, "phase_L1");
     phases.dedup();
     assert!(phases.len() > 2, "strategies change over time: {phases:?}");
@@ -168,11 +168,7 @@ fn chaos_kill_every_role_and_the_life_is_unchanged() {
     }
     assert!(child.wait().unwrap().success(), "the disturbed run completes");
     let (h, rows) = csv(&chaos.join("iterations.csv"));
-    assert_eq!(
-        column(&h, &rows, "iteration"),
-        (1..=60).map(|i| i.to_string()).collect::<Vec<_>>(),
-        "no gap, no duplicate"
-    );
+    assert_eq!(column(&h, &rows, "iteration"), one_to(60), "no gap, no duplicate");
     let ev = events(&chaos);
     for (role, pid) in &killed {
         assert!(ev.iter().any(|e| e["event"] == "exit" && e["pid"] == *pid), "exit of {role} logged");
@@ -221,11 +217,7 @@ fn stop_every_role_past_the_watchdog_and_the_life_is_unchanged() {
     }
     assert!(child.wait().unwrap().success(), "the disturbed run completes");
     let (h, rows) = csv(&stopped.join("iterations.csv"));
-    assert_eq!(
-        column(&h, &rows, "iteration"),
-        (1..=200).map(|i| i.to_string()).collect::<Vec<_>>(),
-        "no gap, no duplicate"
-    );
+    assert_eq!(column(&h, &rows, "iteration"), one_to(200), "no gap, no duplicate");
     let ev = events(&stopped);
     for (role, pid) in &paused {
         assert!(ev.iter().any(|e| e["event"] == "hung" && e["pid"] == *pid), "{role} declared hung: {ev:?}");
@@ -259,7 +251,7 @@ fn a_silent_strategy_evolver_leaves_stale_iterations_and_the_life_completes() {
     unsafe { libc::kill(pid as i32, libc::SIGSTOP) };
     assert!(child.wait().unwrap().success(), "the life completes");
     let (h, rows) = csv(&dir.join("iterations.csv"));
-    assert_eq!(column(&h, &rows, "iteration"), (1..=120).map(|i| i.to_string()).collect::<Vec<_>>(), "no gap");
+    assert_eq!(column(&h, &rows, "iteration"), one_to(120), "no gap");
     let stale: Vec<usize> =
         column(&h, &rows, "stale").iter().enumerate().filter(|(_, s)| **s == "1").map(|(i, _)| i).collect();
     assert!(!stale.is_empty(), "the robot acted on its last strategy while the evolver was stopped");
@@ -701,7 +693,7 @@ fn a_concurrent_life_over_ipc_evolves_while_the_robot_walks() {
     let cfg = concurrent_config("life");
     assert_ok(&up(&dir, &["--iterations", "40", "--seed", "3", "--config", cfg.to_str().unwrap()]));
     let (h, rows) = csv(&dir.join("iterations.csv"));
-    assert_eq!(column(&h, &rows, "iteration"), (1..=40).map(|i| i.to_string()).collect::<Vec<_>>(), "no gap");
+    assert_eq!(column(&h, &rows, "iteration"), one_to(40), "no gap");
     // The lock-step cycle evolves 10 world-model generations per episode; free, many more.
     let world = numbers(&h, &rows, "world_generations");
     let strategy = numbers(&h, &rows, "strategy_generations");
@@ -755,7 +747,7 @@ fn a_concurrent_life_survives_a_sigkill_of_each_evolver() {
     }
     assert!(child.wait().unwrap().success(), "the disturbed concurrent run completes");
     let (h, rows) = csv(&dir.join("iterations.csv"));
-    assert_eq!(column(&h, &rows, "iteration"), (1..=40).map(|i| i.to_string()).collect::<Vec<_>>(), "no gap");
+    assert_eq!(column(&h, &rows, "iteration"), one_to(40), "no gap");
     let ev = events(&dir);
     for (role, pid) in &killed {
         assert!(ev.iter().any(|e| e["event"] == "exit" && e["pid"] == *pid), "exit of {role} logged");

@@ -240,11 +240,7 @@ impl ModelEvolver {
     }
     /// Generations evolved per new pair (0 for the identity).
     pub fn generations(&self) -> usize {
-        if self.state.population.is_some() {
-            self.generations
-        } else {
-            0
-        }
+        self.generations
     }
     pub fn generation(&self) -> u64 {
         self.state.population.as_ref().map_or(0, |p| p.generation())

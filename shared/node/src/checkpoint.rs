@@ -166,30 +166,40 @@ pub fn append_pair(log: &Path, pair: &StoredPair) -> Result<(), CheckpointError>
     f.write_all(&rec).and_then(|_| f.sync_data()).map_err(|e| CheckpointError::io(log, "append", e))
 }
 
+/// The log's records in order: each one's end (bytes from the start) and its pair, decoded
+/// within [`RECORD_LIMIT`]; a torn last record (a kill mid-append) ends the walk.
+fn records(bytes: &[u8]) -> impl Iterator<Item = (usize, Result<StoredPair, bincode::error::DecodeError>)> + '_ {
+    let mut at = 0;
+    std::iter::from_fn(move || {
+        let rest = &bytes[at..];
+        let n = u32::from_le_bytes(rest.get(..4)?.try_into().ok()?) as usize;
+        let record = rest.get(4..4 + n)?;
+        at += 4 + n;
+        let pair = bincode::serde::decode_from_slice(record, bincode::config::standard().with_limit::<RECORD_LIMIT>());
+        Some((at, pair.map(|(p, _)| p)))
+    })
+}
+
+/// The log's bytes; none when there is no log yet.
+fn read_log(log: &Path) -> Result<Vec<u8>, CheckpointError> {
+    match std::fs::read(log) {
+        Ok(b) => Ok(b),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(Vec::new()),
+        Err(e) => Err(CheckpointError::io(log, "read", e)),
+    }
+}
+
 /// Every pair in the log, in order; a torn last record (a kill mid-append) is ignored.
 pub fn read_pairs(log: &Path) -> Result<Vec<StoredPair>, CheckpointError> {
-    let bytes = match std::fs::read(log) {
-        Ok(b) => b,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
-        Err(e) => return Err(CheckpointError::io(log, "read", e)),
-    };
+    let bytes = read_log(log)?;
     let mut out = Vec::new();
-    let mut rest = bytes.as_slice();
-    while rest.len() >= 4 {
-        let n = u32::from_le_bytes([rest[0], rest[1], rest[2], rest[3]]) as usize;
-        if rest.len() < 4 + n {
-            break;
-        }
-        match bincode::serde::decode_from_slice(
-            &rest[4..4 + n],
-            bincode::config::standard().with_limit::<RECORD_LIMIT>(),
-        ) {
-            Ok((p, _)) => out.push(p),
+    for (_, pair) in records(&bytes) {
+        match pair {
+            Ok(p) => out.push(p),
             Err(source) => {
                 return Err(CheckpointError::CorruptRecord { path: log.to_path_buf(), record: out.len() + 1, source })
             }
         }
-        rest = &rest[4 + n..];
     }
     Ok(out)
 }
@@ -199,28 +209,11 @@ pub fn read_pairs(log: &Path) -> Result<Vec<StoredPair>, CheckpointError> {
 /// kill stopped its checkpoint), which the environment is about to run again. Returns the
 /// bytes cut.
 pub fn truncate_pairs(log: &Path, through: u64) -> Result<u64, CheckpointError> {
-    let bytes = match std::fs::read(log) {
-        Ok(b) => b,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(0),
-        Err(e) => return Err(CheckpointError::io(log, "read", e)),
-    };
-    let mut keep = 0;
-    let mut rest = bytes.as_slice();
-    while rest.len() >= 4 {
-        let n = u32::from_le_bytes([rest[0], rest[1], rest[2], rest[3]]) as usize;
-        if rest.len() < 4 + n {
-            break;
-        }
-        let decoded = bincode::serde::decode_from_slice::<StoredPair, _>(
-            &rest[4..4 + n],
-            bincode::config::standard().with_limit::<RECORD_LIMIT>(),
-        );
-        match decoded {
-            Ok((p, _)) if p.iteration <= through => keep += 4 + n,
-            _ => break,
-        }
-        rest = &rest[4 + n..];
-    }
+    let bytes = read_log(log)?;
+    let keep = records(&bytes)
+        .take_while(|(_, pair)| pair.as_ref().is_ok_and(|p| p.iteration <= through))
+        .last()
+        .map_or(0, |(end, _)| end);
     let cut = (bytes.len() - keep) as u64;
     if cut > 0 {
         let f = std::fs::OpenOptions::new().write(true).open(log).map_err(|e| CheckpointError::io(log, "open", e))?;

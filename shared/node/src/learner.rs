@@ -21,11 +21,15 @@ pub trait Learner {
     type State: Serialize + DeserializeOwned;
     /// The checkpoint kind of that state.
     const CHECKPOINT: &'static str;
-    /// A new pair: the next current model (Sec. 3).
-    fn learn(&mut self, pair: &ActionPerceptionPair) -> CurrentModel;
-    /// The concurrent cycle: a new pair enters the short-term memory, without evolving.
+    /// A new pair: the next current model (Sec. 3) — it enters the short-term memory, then
+    /// the lock-step cycle's generations.
+    fn learn(&mut self, pair: &ActionPerceptionPair) -> CurrentModel {
+        self.push(pair);
+        self.evolve(self.generations())
+    }
+    /// A new pair enters the short-term memory, without evolving.
     fn push(&mut self, pair: &ActionPerceptionPair);
-    /// The concurrent cycle: `generations` more against the short-term memory as it is.
+    /// `generations` more against the short-term memory as it is.
     fn evolve(&mut self, generations: usize) -> CurrentModel;
     /// Generations evolved per pair in the lock-step cycle (what the concurrent one publishes
     /// after).
@@ -47,9 +51,6 @@ macro_rules! learner_newtype {
         impl $crate::learner::Learner for $t {
             type State = $state;
             const CHECKPOINT: &'static str = $kind;
-            fn learn(&mut self, pair: &$crate::wire::ActionPerceptionPair) -> $crate::wire::CurrentModel {
-                self.0.learn(pair)
-            }
             fn push(&mut self, pair: &$crate::wire::ActionPerceptionPair) {
                 self.0.push(pair)
             }
