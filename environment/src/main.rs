@@ -415,7 +415,18 @@ fn main() -> ExitCode {
         Command::TryGait(a) => try_gait(a),
         Command::Landscape(a) => run_landscape(a),
         Command::Bench(a) => bench(a),
-        Command::Run(a) => mdb_environment::node::main(a).map_err(|e| e.to_string()),
+        Command::Run(a) => {
+            return mdb_environment::node::main(a).map_or_else(
+                |e| {
+                    eprintln!("environment: error: {e}");
+                    match e.is_permanent() {
+                        true => ExitCode::from(mdb_node::error::EXIT_REFUSED),
+                        false => ExitCode::FAILURE,
+                    }
+                },
+                |()| ExitCode::SUCCESS,
+            )
+        }
     };
     match r {
         Ok(()) => ExitCode::SUCCESS,

@@ -9,7 +9,7 @@
 use crate::tasks::{Environment, EnvironmentState, Outcome};
 use iceoryx2::prelude::Service;
 use mdb_experiment::{Config, Cycle};
-use mdb_node::checkpoint;
+use mdb_node::checkpoint::{self, RunFiles};
 use mdb_node::Wake;
 use mdb_node::{RoleError, RunArgs, Shell};
 use mdb_wire::messages::{ActionPerceptionPair, CurrentStrategy, EpisodeReport, Perception, RoleState, MAX_TRAJECTORY};
@@ -69,25 +69,24 @@ pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Re
     let timeout = Duration::from_secs_f32(cfg.timeouts.peer_seconds);
     let mut env = Environment::new(cfg);
     let mut last: Option<LastIteration> = None;
-    let ckpt = run_dir.map(|d| checkpoint::path(d, Role::Environment));
-    if let Some(path) = &ckpt {
-        if let Some(dir) = path.parent() {
+    let files = run_dir.map(|d| RunFiles::new(d, cfg));
+    if let Some(files) = files {
+        if let Some(dir) = files.checkpoint(Role::Environment).parent() {
             std::fs::create_dir_all(dir).map_err(|source| RoleError::Io {
                 path: dir.to_path_buf(),
                 action: "create",
                 source,
             })?;
         }
-        if let Some(saved) = checkpoint::load::<Saved>(path, CHECKPOINT)? {
+        if let Some(saved) = files.load::<Saved>(Role::Environment, CHECKPOINT)? {
             env = Environment::restore(cfg, saved.state);
             last = saved.last;
         }
     }
-    let log = run_dir.map(checkpoint::pairs_log);
-    if let Some(log) = &log {
+    if let Some(files) = files {
         // What the log holds beyond this checkpoint (a torn record, a pair whose checkpoint a
         // kill or a full disk stopped) is about to be run again.
-        checkpoint::truncate_pairs(log, env.state().iteration)?;
+        checkpoint::truncate_pairs(&files.pairs_log(), files.experiment, env.state().iteration)?;
     }
     let mut current: Option<CurrentStrategy> = None;
     let mut rejected = 0u64;
@@ -173,12 +172,10 @@ pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Re
         // On disk before anyone acts on it: the pair in the log, then the state with this
         // iteration's outputs, which a restarted environment sends again (a kill between the
         // save and the sends must not lose them).
-        if let Some(log) = &log {
-            checkpoint::append_pair(log, &StoredPair::from(&pair))?;
-        }
-        if let Some(path) = &ckpt {
+        if let Some(files) = files {
+            checkpoint::append_pair(&files.pairs_log(), files.experiment, &StoredPair::from(&pair))?;
             let saved = Saved { state: env.state().clone(), last: Some(LastIteration::of(&pair, &episode)) };
-            checkpoint::save(path, CHECKPOINT, &saved)?;
+            files.save(Role::Environment, CHECKPOINT, &saved)?;
         }
         pairs_out.send(&pair)?;
         episodes_out.send(&episode)?;
@@ -188,7 +185,8 @@ pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Re
         since = Instant::now();
         shell.report(RoleState::Waiting, next, 0, Role::StrategyEvolver.bit(), invalid)?;
     }
-    Ok(shell.report(RoleState::Done, env.state().iteration, 0, 0, 0)?)
+    let invalid = strategies.invalid() + rejected + shell.invalid_control();
+    Ok(shell.report(RoleState::Done, env.state().iteration, 0, 0, invalid)?)
 }
 
 /// Whether the environment is told to stop (checked during an episode, and while it paces one).

@@ -23,7 +23,6 @@ use mdb_node::{RoleError, Shell};
 use mdb_wire::messages::ModelKind;
 use mdb_wire::{topics, Role, StoredPair};
 use std::path::Path;
-use std::time::Duration;
 
 /// A training row of the internal model: s(t+1) → I(t+1), in network units.
 pub fn row(c: &Codec, p: &StoredPair, x: &mut [f32], y: &mut [f32]) {
@@ -59,16 +58,7 @@ mdb_node::learner_newtype!(InternalEvolver, ModelEvolverState, "model-evolver", 
 pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Result<(), RoleError> {
     let shell = Shell::<S>::open(Role::InternalEvolver, prefix)?;
     let evolver = InternalEvolver::new(cfg).map_err(|e| RoleError::core("the internal model", e))?;
-    let concurrent =
-        (cfg.cycle == mdb_experiment::Cycle::Concurrent).then(|| Duration::from_secs_f32(cfg.publish_seconds));
-    serve(
-        shell,
-        evolver,
-        &topics::INTERNAL_MODEL,
-        Duration::from_secs_f32(cfg.timeouts.peer_seconds),
-        run_dir,
-        concurrent,
-    )
+    serve(shell, evolver, &topics::INTERNAL_MODEL, cfg, run_dir)
 }
 
 #[cfg(test)]

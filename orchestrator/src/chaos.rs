@@ -1,6 +1,7 @@
 //! `orchestrator chaos`: a whole life with roles disturbed at random moments — killed by
-//! SIGKILL, or stopped by SIGSTOP for longer than the watchdog (which must declare them hung,
-//! kill and restart them) — beside an undisturbed life of the same seed. Reports every fault,
+//! SIGKILL, stopped by SIGSTOP for longer than the watchdog (which must declare them hung,
+//! kill and restart them), or refused a checkpoint write as by a full disk — beside an
+//! undisturbed life of the same seed. Reports every fault,
 //! the time from the fault to the restarted process rejoining the cycle, and how the two lives
 //! compare.
 
@@ -23,6 +24,10 @@ pub enum Fault {
     /// SIGSTOP until the watchdog replaces the role, or one second longer than the
     /// watchdog, then SIGCONT if it was not replaced.
     Stop,
+    /// The role's next checkpoint write fails (a directory takes the place of its temporary
+    /// file, which the OS refuses as a full disk would): the role stops with the error, and
+    /// the obstacle is cleared once it has exited, as a freed disk would be.
+    Disk,
 }
 
 impl Fault {
@@ -30,6 +35,7 @@ impl Fault {
         match self {
             Fault::Kill => "kill",
             Fault::Stop => "stop",
+            Fault::Disk => "disk",
         }
     }
 }
@@ -41,7 +47,8 @@ pub fn parse_faults(s: &str) -> Result<Vec<Fault>, Error> {
         let fault = match f {
             "kill" => Fault::Kill,
             "stop" => Fault::Stop,
-            other => return Err(Error::Usage(format!("--faults {s}: unknown fault {other:?} (kill, stop)"))),
+            "disk" => Fault::Disk,
+            other => return Err(Error::Usage(format!("--faults {s}: unknown fault {other:?} (kill, stop, disk)"))),
         };
         if !out.contains(&fault) {
             out.push(fault);
@@ -195,13 +202,26 @@ pub fn chaos(o: &ChaosOptions) -> Result<String, Error> {
                 pid = pid_of(&chaos_dir, role);
             }
             let Some(pid) = pid.filter(|p| alive(*p)) else { continue };
-            let signal = match fault {
-                Fault::Kill => libc::SIGKILL,
-                Fault::Stop => libc::SIGSTOP,
+            let obstacle = chaos_dir.join("checkpoints").join(format!("{role}.tmp"));
+            match fault {
+                // SAFETY: signalling a role process of the run this command started.
+                Fault::Kill => unsafe { libc::kill(pid as i32, libc::SIGKILL) },
+                // SAFETY: as above.
+                Fault::Stop => unsafe { libc::kill(pid as i32, libc::SIGSTOP) },
+                Fault::Disk => match std::fs::create_dir(&obstacle) {
+                    Ok(()) => 0,
+                    Err(_) => continue,
+                },
             };
-            // SAFETY: signalling a role process of the run this command started.
-            unsafe { libc::kill(pid as i32, signal) };
             kills.push((*fault, *k, role.to_string(), pid, unix_now()));
+            if *fault == Fault::Disk {
+                // Until the role has met the fault and exited; then the disk is free again.
+                let t1 = Instant::now();
+                while alive(pid) && t1.elapsed() < Duration::from_secs(60) && !child.is_finished() {
+                    std::thread::sleep(Duration::from_millis(2));
+                }
+                let _ = std::fs::remove_dir(&obstacle);
+            }
             if *fault == Fault::Stop {
                 let t1 = Instant::now();
                 // Until the watchdog has replaced it (or one second past the watchdog).

@@ -222,6 +222,10 @@ impl Processes {
         rec.event(RunEvent::Exit { role: role.into(), pid: Some(kid.pid), status: e.status.to_string() });
         // What the dead process left in shared memory goes before its successor comes.
         let cleaned = cleanup_dead_nodes::<ipc::Service>(&self.prefix);
+        if e.status.code() == Some(mdb_node::error::EXIT_REFUSED.into()) {
+            kid.gone = true;
+            return Err(SupervisionError::Refused { role: role.into(), why: last_error(&log), log }.into());
+        }
         let policy = sv.policy(role);
         let restart = match policy {
             RestartPolicy::Permanent => true,
@@ -259,6 +263,12 @@ impl Processes {
         rec.event(RunEvent::Backoff { role: role.into(), delay_s: delay as f64, cleaned_nodes: cleaned });
         Ok(())
     }
+}
+
+/// The last error a role wrote to its log (what it refused), or a pointer to the log.
+fn last_error(log: &Path) -> String {
+    let text = std::fs::read_to_string(log).unwrap_or_default();
+    text.lines().rev().find(|l| l.contains("error:")).map_or_else(|| "see its log".into(), |l| l.trim().to_string())
 }
 
 /// The CPUs this process may run on (its affinity), at least 1.

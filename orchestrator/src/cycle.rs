@@ -155,6 +155,17 @@ impl<S: Service> Cycle<S> {
         })
     }
 
+    /// Messages the orchestrator dropped because they failed validation.
+    fn invalid(&self) -> u64 {
+        self.statuses_in.invalid()
+            + self.pairs.invalid()
+            + self.episodes.invalid()
+            + self.strategies.invalid()
+            + self.worlds.invalid()
+            + self.internals.invalid()
+            + self.perceptions.invalid()
+    }
+
     /// Runs the cycle to its end and shuts the roles down, also when it fails. Returns the
     /// summary (also written to `summary.json`).
     pub fn drive(
@@ -186,7 +197,12 @@ impl<S: Service> Cycle<S> {
             }
         }
         rec.event(RunEvent::Stopped { iterations: done, interrupted });
-        let summary = rec.finish(transport, interrupted || result.is_err(), totals)?;
+        let mut invalid: BTreeMap<String, u64> = match &result {
+            Ok(e) => e.roles.iter().filter_map(|r| Some((r.role.clone(), r.invalid_messages?))).collect(),
+            Err(_) => BTreeMap::new(),
+        };
+        invalid.insert(Role::Orchestrator.name().into(), self.invalid());
+        let summary = rec.finish(transport, interrupted || result.is_err(), totals, invalid)?;
         let state = if done >= cfg.iterations { RunState::Finished } else { RunState::Interrupted };
         let roles = result.as_ref().map_or(Vec::new(), |e| e.roles.clone());
         let none = HashMap::new();

@@ -193,8 +193,8 @@ pub fn diagnose(o: &DiagnoseOptions) -> Result<Vec<DiagnoseRow>, Error> {
             "diagnose replays a lock-step life (a concurrent one depends on the clock and cannot be replayed)".into(),
         ));
     }
-    let pairs: Vec<StoredPair> = mdb_node::checkpoint::read_pairs(&mdb_node::checkpoint::pairs_log(dir))
-        .map_err(|e| Error::Usage(format!("{e}")))?;
+    let pairs: Vec<StoredPair> =
+        mdb_node::checkpoint::RunFiles::new(dir, &cfg).read_pairs().map_err(|e| Error::Usage(format!("{e}")))?;
     let (_, rows) = read_iterations(&dir.join("iterations.csv"))?;
     let out_dir = dir.join("diagnose");
     let probes = probes(&cfg, &o.probe_cache.clone().unwrap_or_else(|| out_dir.join("probes.json")))?;

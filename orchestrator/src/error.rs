@@ -43,6 +43,9 @@ pub enum SupervisionError {
     NotReady { roles: Vec<String>, seconds: f32, logs: PathBuf },
     /// The intensity limit: more than `restarts` restarts within `window` seconds.
     GaveUp { role: String, restarts: usize, window: f32, last: String, log: PathBuf },
+    /// A role refused what it was given (exit status `EX_CONFIG`: a checkpoint or pair log of
+    /// another build or experiment, a damaged one): a restart would meet the same.
+    Refused { role: String, why: String, log: PathBuf },
     /// The environment ended and its policy does not restart it.
     EnvironmentGone { status: String },
     /// A role's thread ended (in-process runs do not restart threads).
@@ -60,6 +63,11 @@ impl fmt::Display for SupervisionError {
             Self::GaveUp { role, restarts, window, last, log } => write!(
                 f,
                 "{role} kept dying: {restarts} restarts within {window:.0} s (last: {last}); giving up. Its log is {}",
+                log.display()
+            ),
+            Self::Refused { role, why, log } => write!(
+                f,
+                "{role} refused to go on, and a restart would meet the same: {why} (its log is {})",
                 log.display()
             ),
             Self::EnvironmentGone { status } => {

@@ -175,6 +175,10 @@ pub struct Summary {
     pub transport: String,
     pub interrupted: bool,
     pub processes: BTreeMap<String, ProcessTotal>,
+    /// Messages dropped because they failed validation (NaN, out of range, another
+    /// process's garbage), by the role that received them, the orchestrator included.
+    #[serde(default)]
+    pub invalid_messages: BTreeMap<String, u64>,
 }
 
 /// Cones reached and lost in a window of iterations (turn task), in [`Headline`].

@@ -69,7 +69,7 @@ enum Command {
         /// Faults during the life.
         #[arg(long, default_value_t = 12)]
         kills: usize,
-        /// kill (SIGKILL) and/or stop (SIGSTOP past the watchdog).
+        /// Any of kill (SIGKILL), stop (SIGSTOP past the watchdog), disk (a checkpoint write refused), comma-separated.
         #[arg(long, default_value = "kill")]
         faults: String,
         /// Override supervision.max_restarts.

@@ -236,6 +236,7 @@ impl Recorder {
         transport: &str,
         interrupted: bool,
         processes: BTreeMap<String, ProcessTotal>,
+        invalid_messages: BTreeMap<String, u64>,
     ) -> Result<Summary, Error> {
         let _ = self.iterations.flush();
         let _ = self.trajectory.flush();
@@ -262,6 +263,7 @@ impl Recorder {
             run_dir: self.dir.display().to_string(),
             transport: transport.to_string(),
             interrupted,
+            invalid_messages,
             processes,
         };
         write_json(&self.dir.join("summary.json"), &summary)?;

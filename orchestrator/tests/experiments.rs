@@ -70,3 +70,14 @@ fn the_explore_exploit_variants_carry_its_mechanism_unchanged_and_the_concurrent
     assert_eq!((c.cycle, c.realtime), (mdb_experiment::Cycle::Concurrent, 50.0));
     assert_eq!(Config { cycle: mdb_experiment::Cycle::LockStep, realtime: 0.0, ..c }, Config::paper(Task::Walk));
 }
+
+#[test]
+fn the_explore_once_file_is_the_candidate_with_one_exploration_per_surprise() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../experiments");
+    let candidate = mdb_node::files::load_config(&root.join("walk-explore-exploit.toml")).unwrap();
+    let once = mdb_node::files::load_config(&root.join("walk-explore-once.toml")).unwrap();
+    assert!(once.strategy.explore_once && once.strategy.pessimism == 1.0);
+    let mut back = once.clone();
+    (back.strategy.explore_once, back.strategy.pessimism) = (false, candidate.strategy.pessimism);
+    assert_eq!(back, candidate, "otherwise issue 13's candidate");
+}

@@ -216,8 +216,14 @@ impl StrategyEvolver {
             self.remember(&s);
             return Ok(s);
         }
-        let surprise = self.state.explore.as_ref().map_or(0.0, |x| x.surprise(&self.state.last, iteration));
+        let surprise =
+            self.state.explore.as_ref().map_or(0.0, |x| x.surprise(&self.params, &self.state.last, iteration));
         let optimism = options::optimism(&self.params, surprise);
+        if let Some(x) = self.state.explore.as_mut() {
+            if optimism > 0.0 {
+                x.explored = Some(iteration);
+            }
+        }
         let (mut genes, mut predicted) = self.evolve(perception, optimism)?;
         if let Some(x) = self.state.explore.as_mut() {
             if let Some(moved) = x.after_surprise(&self.params, self.task, &genes, surprise) {
@@ -381,6 +387,40 @@ mod tests {
         let moved: f32 = a.genes().iter().zip(b.genes()).map(|(x, y)| (x - y).abs()).sum();
         assert!(moved > 0.1, "a 0.4 m surprise moves the strategy: {moved}");
         assert!(b.validate().is_ok());
+    }
+
+    /// With `explore_once`, the outcome of an exploration (a strategy chosen optimistic) is no
+    /// surprise: the next strategy keeps to where the members agree, however far off it was.
+    #[test]
+    fn with_explore_once_an_exploration_is_followed_by_an_exploitation() {
+        let mut cfg = Config::paper(Task::Walk);
+        cfg.world_model.bootstrap = 2;
+        (cfg.strategy.optimism, cfg.strategy.optimism_surprise, cfg.strategy.pessimism) = (1.0, 0.1, 1.0);
+        let (a, b) = ([0.0, 0.0, 0.3, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, -0.3, 0.0, 0.0, 0.0, 0.0, 0.0]);
+        let both: Vec<f32> = a.iter().chain(&b).copied().collect();
+        let world = CurrentModel::ensemble(ModelKind::World, 0, &[7, 1], &both, 2, 0.0, 0);
+        let outcome = |k: u64, s: &CurrentStrategy, real: f32| StoredPair {
+            iteration: k,
+            before: vec![1.0],
+            genes: s.genes().to_vec(),
+            after: vec![real],
+            internal_state: real,
+        };
+        let (mut chain, mut once) = (with_world(&cfg, &world), {
+            cfg.strategy.explore_once = true;
+            with_world(&cfg, &world)
+        });
+        let agree = |s: &CurrentStrategy| (s.genes()[0] - std::f32::consts::PI).abs() < 0.3;
+        for s in [&mut chain, &mut once] {
+            let first = s.propose(1, &[1.0]).unwrap();
+            assert!(agree(&first), "nothing seen: where the members agree");
+            s.observe(&outcome(1, &first, first.predicted_internal_state + 0.5), false);
+            let explored = s.propose(2, &[1.0]).unwrap();
+            assert!(!agree(&explored), "a surprise: an exploration where they disagree");
+            s.observe(&outcome(2, &explored, explored.predicted_internal_state + 0.5), false);
+        }
+        assert!(!agree(&chain.propose(3, &[1.0]).unwrap()), "without explore_once, another exploration");
+        assert!(agree(&once.propose(3, &[1.0]).unwrap()), "with it, back to where the members agree");
     }
 
     #[test]

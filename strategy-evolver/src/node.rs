@@ -6,9 +6,10 @@
 use crate::{StrategyEvolver, StrategyEvolverState};
 use iceoryx2::prelude::Service;
 use mdb_experiment::{Config, Cycle};
+use mdb_node::checkpoint::RunFiles;
 use mdb_node::learner::{CONCURRENT_SAVE, CONCURRENT_STATUS};
 use mdb_node::transport::{Inlet, Outlet};
-use mdb_node::{checkpoint, RoleError, Shell, Wake};
+use mdb_node::{RoleError, Shell, Wake};
 use mdb_wire::messages::{CurrentModel, CurrentStrategy};
 use mdb_wire::messages::{Perception, RoleState};
 use mdb_wire::ActionPerceptionPair;
@@ -35,8 +36,9 @@ pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Re
     };
     let out = shell.ep.publisher(&topics::STRATEGY)?;
     let mut core = StrategyEvolver::new(cfg);
-    let ckpt = run_dir.map(|d| checkpoint::path(d, Role::StrategyEvolver));
-    if let (Some(dir), Some(path)) = (run_dir, &ckpt) {
+    let files = run_dir.map(|d| RunFiles::new(d, cfg));
+    if let Some(files) = files {
+        let path = files.checkpoint(Role::StrategyEvolver);
         if let Some(parent) = path.parent() {
             std::fs::create_dir_all(parent).map_err(|source| RoleError::Io {
                 path: parent.to_path_buf(),
@@ -44,13 +46,13 @@ pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Re
                 source,
             })?;
         }
-        if let Some(state) = checkpoint::load::<StrategyEvolverState>(path, CHECKPOINT)? {
+        if let Some(state) = files.load::<StrategyEvolverState>(Role::StrategyEvolver, CHECKPOINT)? {
             core.restore(state).map_err(|e| RoleError::core(format!("checkpoint {}", path.display()), e))?;
         }
         if core.observes_pairs() {
             // A baseline killed between a trial and its score finds the score in the log (and
             // so does the mechanism the outcome it explores on).
-            for p in checkpoint::read_pairs(&checkpoint::pairs_log(dir))? {
+            for p in files.read_pairs()? {
                 core.observe(&p, false);
             }
         }
@@ -61,7 +63,7 @@ pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Re
         out.send(&last.message())?;
     }
     let timeout = Duration::from_secs_f32(cfg.timeouts.peer_seconds);
-    let role = Served { shell, inlets, out, core, ckpt, timeout };
+    let role = Served { shell, inlets, out, core, files, timeout };
     match cfg.cycle {
         Cycle::LockStep => run_lock_step(role),
         Cycle::Concurrent => run_concurrent(role, Duration::from_secs_f32(cfg.publish_seconds)),
@@ -109,20 +111,25 @@ impl<S: Service> Inlets<S> {
 }
 
 /// The role, joined and restored, ready for its loop.
-struct Served<S: Service> {
+struct Served<'a, S: Service> {
     shell: Shell<S>,
     inlets: Inlets<S>,
     out: Outlet<S, CurrentStrategy>,
     core: StrategyEvolver,
-    ckpt: Option<std::path::PathBuf>,
+    files: Option<RunFiles<'a>>,
     timeout: Duration,
+}
+
+/// Saves the strategy evolver's checkpoint, if the run has a directory.
+fn save(files: Option<RunFiles>, core: &StrategyEvolver) -> Result<(), RoleError> {
+    Ok(files.map_or(Ok(()), |f| f.save(Role::StrategyEvolver, CHECKPOINT, core.state()))?)
 }
 
 /// The lock-step cycle: strategy k from perception k and models k − 1 (a baseline: pair
 /// k − 1). A model evolver silent longer than the peer timeout is reported, and the strategy
 /// is evolved with the last models it sent.
-fn run_lock_step<S: Service>(role: Served<S>) -> Result<(), RoleError> {
-    let Served { mut shell, mut inlets, out, mut core, ckpt, timeout } = role;
+fn run_lock_step<S: Service>(role: Served<'_, S>) -> Result<(), RoleError> {
+    let Served { mut shell, mut inlets, out, mut core, files, timeout } = role;
     let mut pending: BTreeMap<u64, Perception> = BTreeMap::new();
     let mut waiting_since = Instant::now();
     loop {
@@ -157,9 +164,7 @@ fn run_lock_step<S: Service>(role: Served<S>) -> Result<(), RoleError> {
                 let p = *p;
                 shell.report(RoleState::Working, k, generation(&core), 0, invalid)?;
                 let s = core.propose(k, p.sensed()).map_err(|e| RoleError::core(format!("strategy {k}"), e))?;
-                if let Some(path) = &ckpt {
-                    checkpoint::save(path, CHECKPOINT, core.state())?;
-                }
+                save(files, &core)?;
                 out.send(&s)?;
                 pending.remove(&k);
                 waiting_since = Instant::now();
@@ -172,7 +177,8 @@ fn run_lock_step<S: Service>(role: Served<S>) -> Result<(), RoleError> {
         }
         shell.report(state, core.state().iteration, generation(&core), waiting_on, invalid)?;
     }
-    Ok(shell.report(RoleState::Done, core.state().iteration, generation(&core), 0, 0)?)
+    let invalid = inlets.invalid(&shell);
+    Ok(shell.report(RoleState::Done, core.state().iteration, generation(&core), 0, invalid)?)
 }
 
 /// The concurrent cycle (Sec. 3: "when the agent needs one, provides it"): the strategy
@@ -181,8 +187,8 @@ fn run_lock_step<S: Service>(role: Served<S>) -> Result<(), RoleError> {
 /// every `publish` (at once for a new perception), named for the episode it is meant for
 /// (the newest perception's iteration). It waits (sleeps in its inbox) only until it has a
 /// perception and both models.
-fn run_concurrent<S: Service>(role: Served<S>, publish: Duration) -> Result<(), RoleError> {
-    let Served { mut shell, mut inlets, out, mut core, ckpt, timeout } = role;
+fn run_concurrent<S: Service>(role: Served<'_, S>, publish: Duration) -> Result<(), RoleError> {
+    let Served { mut shell, mut inlets, out, mut core, files, timeout } = role;
     let mut newest: Option<Perception> = None;
     let mut saved = Instant::now();
     let mut sent = Instant::now();
@@ -219,19 +225,16 @@ fn run_concurrent<S: Service>(role: Served<S>, publish: Duration) -> Result<(), 
             out.send(&s)?;
             sent = Instant::now();
         }
-        if let Some(path) = &ckpt {
-            if saved.elapsed() >= CONCURRENT_SAVE {
-                checkpoint::save(path, CHECKPOINT, core.state())?;
-                saved = Instant::now();
-            }
+        if saved.elapsed() >= CONCURRENT_SAVE {
+            save(files, &core)?;
+            saved = Instant::now();
         }
         if told.elapsed() >= CONCURRENT_STATUS {
             told = Instant::now();
             shell.report(RoleState::Working, core.state().iteration, generation(&core), 0, invalid)?;
         }
     }
-    if let Some(path) = &ckpt {
-        checkpoint::save(path, CHECKPOINT, core.state())?;
-    }
-    Ok(shell.report(RoleState::Done, core.state().iteration, generation(&core), 0, 0)?)
+    save(files, &core)?;
+    let invalid = inlets.invalid(&shell);
+    Ok(shell.report(RoleState::Done, core.state().iteration, generation(&core), 0, invalid)?)
 }

@@ -42,6 +42,9 @@ pub struct Explore {
     /// The last `fallback_window` strategies applied: (iteration, genes, real internal
     /// state), the newest last.
     pub recent: Vec<(u64, Vec<f32>, f32)>,
+    /// The last iteration whose strategy was chosen optimistic (an exploration).
+    #[serde(default)]
+    pub explored: Option<u64>,
 }
 
 impl Explore {
@@ -49,7 +52,11 @@ impl Explore {
     pub fn new(cfg: &Config) -> Option<Self> {
         let st = &cfg.strategy;
         let on = st.explore_sigma > 0.0 || st.fallback_surprise > 0.0 || st.optimism_surprise > 0.0;
-        on.then(|| Self { rng: rand::SeedableRng::seed_from_u64(cfg.stream(Stream::Explore)), recent: Vec::new() })
+        on.then(|| Self {
+            rng: rand::SeedableRng::seed_from_u64(cfg.stream(Stream::Explore)),
+            recent: Vec::new(),
+            explored: None,
+        })
     }
 
     /// Remembers the real outcome of a strategy (each iteration once).
@@ -62,9 +69,14 @@ impl Explore {
         }
     }
 
-    /// How wrong the models were about the strategy of iteration `k - 1` (0 if unknown).
-    pub fn surprise(&self, sent: &[SavedStrategy], k: u64) -> f32 {
+    /// How wrong the models were about the strategy of iteration `k - 1` (0 if unknown; 0
+    /// with `explore_once` if that strategy was an exploration, whose outcome the models
+    /// were not expected to know).
+    pub fn surprise(&self, params: &StrategyConfig, sent: &[SavedStrategy], k: u64) -> f32 {
         let Some((it, _, real)) = self.recent.last() else { return 0.0 };
+        if params.explore_once && self.explored == Some(*it) {
+            return 0.0;
+        }
         match sent.iter().find(|s| s.iteration == *it) {
             Some(s) if it + 1 == k => (real - s.predicted).abs().min(1.0),
             _ => 0.0,

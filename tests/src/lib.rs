@@ -62,6 +62,12 @@ pub fn slow_config(dir: &Path, seconds: f32) -> PathBuf {
     cfg
 }
 
+/// The experiment a run directory's checkpoints and pair log belong to (from its config.toml).
+pub fn experiment(run: &Path) -> u64 {
+    let cfg = mdb_node::files::load_config(&run.join("config.toml")).unwrap();
+    mdb_node::checkpoint::experiment(&cfg)
+}
+
 pub fn json(p: &Path) -> Value {
     serde_json::from_str(&std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))).unwrap()
 }

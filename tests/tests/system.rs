@@ -309,6 +309,114 @@ fn an_unusable_run_directory_is_named() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("/proc/mdb-cannot-be-here"));
 }
 
+/// `orchestrator chaos --faults kill,disk`: SIGKILLs and refused checkpoint writes (issue 16)
+/// at random moments of a life; every faulted role is restarted and rejoins, and the life is
+/// the undisturbed one.
+#[test]
+fn chaos_with_kills_and_disk_faults_lives_the_undisturbed_life() {
+    let dir = scratch("chaos-disk");
+    let out = Command::new(bin("orchestrator"))
+        .args(["chaos", "--faults", "kill,disk", "--kills", "6", "--iterations", "50", "--seed", "3", "--chaos-seed"])
+        .args(["2", "--max-restarts", "20", "--run-dir"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert_ok(&out);
+    let report = json(&dir.join("disturbed").join("chaos.json"));
+    assert_eq!(report["completed"], true);
+    assert_eq!(report["iterations_csv_identical"], true, "{report}");
+    let faults = report["kills_detail"].as_array().unwrap();
+    let disk: Vec<&Value> = faults.iter().filter(|f| f["fault"] == "disk").collect();
+    assert!(!disk.is_empty() && faults.len() >= 5, "{report}");
+    assert!(faults.iter().all(|f| f["rejoined_after_ms"].is_number()), "every faulted role rejoined: {report}");
+    for f in disk {
+        let role = f["role"].as_str().unwrap();
+        let log = std::fs::read_to_string(dir.join("disturbed").join("logs").join(format!("{role}.log"))).unwrap();
+        assert!(log.contains(&format!("{role}.tmp")) && log.contains("os error"), "{role}'s log names the file");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A foreign process of the same user publishes garbage (NaN weights, genes and sensed
+/// values; messages with every bit set) onto every service the run reads, all through a
+/// life (issue 16): each message is dropped and counted, and the life is the undisturbed one.
+#[test]
+fn garbage_from_a_foreign_process_is_dropped_and_counted_and_the_life_is_unchanged() {
+    let (calm, noisy) = (scratch("calm-garbage"), scratch("noisy-garbage"));
+    assert_ok(&up(&calm, &["--iterations", "40", "--seed", "6"]));
+    let mut child = spawn_up(&noisy, &["--iterations", "40", "--seed", "6"]);
+    let mut prefix = String::new();
+    wait_for("the run's prefix", || {
+        prefix = std::fs::read_to_string(noisy.join("run.json"))
+            .ok()
+            .and_then(|t| serde_json::from_str::<Value>(&t).ok())
+            .and_then(|v| v["prefix"].as_str().map(String::from))
+            .unwrap_or_default();
+        !prefix.is_empty() && role_pids(&noisy).len() == 4
+    });
+    let mut garbage = Command::new(bin("garbage-publisher"))
+        .args(["--prefix", &prefix, "--interval-ms", "10"])
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    assert!(child.wait().unwrap().success(), "the life completes");
+    // SAFETY: ending our own child, which publishes until it is stopped.
+    unsafe { libc::kill(garbage.id() as i32, libc::SIGTERM) };
+    let _ = garbage.wait();
+    assert_eq!(
+        std::fs::read(calm.join("iterations.csv")).unwrap(),
+        std::fs::read(noisy.join("iterations.csv")).unwrap(),
+        "the garbage changed nothing"
+    );
+    let dropped = json(&noisy.join("summary.json"))["invalid_messages"].clone();
+    let count = |role: &str| dropped[role].as_u64().unwrap_or(0);
+    eprintln!("dropped: {dropped}");
+    for role in ["orchestrator", "environment", "world-evolver", "internal-evolver", "strategy-evolver"] {
+        assert!(count(role) > 0, "{role} dropped and counted the garbage on its topics: {dropped}");
+    }
+    assert_eq!(json(&calm.join("summary.json"))["invalid_messages"]["orchestrator"], 0);
+    let _ = std::fs::remove_dir_all(&calm);
+    let _ = std::fs::remove_dir_all(&noisy);
+}
+
+/// A checkpoint of another experiment, or of another build's format, is refused at once
+/// (issue 16): the role exits with `EX_CONFIG`, the run stops without a restart, and the error
+/// names the file and both fingerprints or formats; the run's own files are left as they are.
+#[test]
+fn a_foreign_or_old_checkpoint_is_refused_at_once_naming_the_file_and_both_versions() {
+    let (mine, other) = (scratch("mine"), scratch("other"));
+    assert_ok(&up(&mine, &["--iterations", "8", "--seed", "3"]));
+    assert_ok(&up(&other, &["--iterations", "8", "--seed", "4"]));
+    let ckpt = mdb_node::checkpoint::path(&mine, Role::WorldEvolver);
+    let own = std::fs::read(&ckpt).unwrap();
+    std::fs::copy(mdb_node::checkpoint::path(&other, Role::WorldEvolver), &ckpt).unwrap();
+    let resume = || {
+        Command::new(bin("orchestrator")).args(["up", "--iterations", "12", "--resume"]).arg(&mine).output().unwrap()
+    };
+    let t0 = Instant::now();
+    let out = resume();
+    let err = String::from_utf8_lossy(&out.stderr).to_string();
+    assert!(!out.status.success(), "{err}");
+    let (a, b) = (format!("{:016x}", experiment(&other)), format!("{:016x}", experiment(&mine)));
+    assert!(err.contains("world-evolver refused") && err.contains("world-evolver.ckpt"), "{err}");
+    assert!(err.contains("another experiment") && err.contains(&a) && err.contains(&b), "{err}");
+    assert!(!events(&mine).iter().any(|e| e["event"] == "restart"), "no restart: it cannot help");
+    assert!(t0.elapsed() < Duration::from_secs(10), "refused at once");
+    // A checkpoint of format 1 (another build): named with both formats.
+    let mut old = own.clone();
+    old[7] = b'1';
+    std::fs::write(&ckpt, &old).unwrap();
+    let err = String::from_utf8_lossy(&resume().stderr).to_string();
+    let format = format!("reads format {}", mdb_node::checkpoint::FORMAT);
+    assert!(err.contains("world-evolver.ckpt") && err.contains("format 1") && err.contains(&format), "{err}");
+    // Its own checkpoint back: the run resumes and extends its life.
+    std::fs::write(&ckpt, &own).unwrap();
+    assert_ok(&resume());
+    assert_eq!(csv(&mine.join("iterations.csv")).1.len(), 12);
+    let _ = std::fs::remove_dir_all(&mine);
+    let _ = std::fs::remove_dir_all(&other);
+}
+
 /// A write that fails (issue 16): the world evolver's checkpoint cannot be written (its
 /// temporary file's place is taken by a directory, as a full disk would refuse it). The run
 /// stops at the intensity limit, the role's log names the file and the OS error, the last
@@ -329,7 +437,8 @@ fn a_failed_checkpoint_write_stops_the_run_cleanly_and_it_resumes_to_the_same_li
     assert!(log.contains("world-evolver.tmp") && log.contains("os error"), "the log names the file: {log}");
     let rows = std::fs::read_to_string(broken.join("iterations.csv")).unwrap().lines().count() - 1;
     assert!(rows < 60, "the run stopped ({rows} rows)");
-    let pairs = mdb_node::checkpoint::read_pairs(&mdb_node::checkpoint::pairs_log(&broken)).unwrap();
+    let pairs =
+        mdb_node::checkpoint::read_pairs(&mdb_node::checkpoint::pairs_log(&broken), experiment(&broken)).unwrap();
     assert!(pairs.len() >= rows, "every recorded pair is in the log");
     std::fs::remove_dir(&obstacle).unwrap();
     let out = Command::new(bin("orchestrator")).args(["up", "--resume"]).arg(&broken).output().unwrap();
@@ -536,7 +645,9 @@ fn a_scheduled_damage_is_applied_marked_and_measured() {
     }
     let ckpt = mdb_node::checkpoint::path(&life, Role::WorldEvolver);
     let state: mdb_core::model::ModelEvolverState =
-        mdb_node::checkpoint::load(&ckpt, "model-evolver").unwrap().expect("a world-evolver checkpoint");
+        mdb_node::checkpoint::load(&ckpt, "model-evolver", experiment(&life))
+            .unwrap()
+            .expect("a world-evolver checkpoint");
     let kept: Vec<u64> = state.stm.iter().map(|p| p.iteration).collect();
     assert_eq!(kept, (9..=16).collect::<Vec<_>>(), "the memory was emptied before pair 9");
     let h = mdb_orchestrator_report(&life);
@@ -646,13 +757,15 @@ fn a_sweep_diagnoses_its_lives_and_walks_their_final_gaits_in_the_peer() {
     assert!(md.contains("0.900 m (90 %), +0.050 m |") && md.contains("0.500 m (50 %), +0.010 m ✗"), "{md}");
     assert!(md.contains("MuJoCo peer (≥ 80 % of its tripod's distance, < 0.15 m lateral) | 1 of 2"), "{md}");
     assert!(std::fs::read(agg.join("diagnose.png")).unwrap().starts_with(b"\x89PNG"));
-    // A replay that is not the life (another seed) is refused, and says so.
+    // A replay of another experiment (config.toml edited to another seed) is refused, and says
+    // so: the pair log belongs to the experiment that wrote it.
     let life = agg.join("seed-1");
     let cfg = std::fs::read_to_string(life.join("config.toml")).unwrap().replace("seed = 1\n", "seed = 5\n");
     std::fs::write(life.join("config.toml"), cfg).unwrap();
     let out = Command::new(bin("orchestrator")).arg("diagnose").arg(&life).output().unwrap();
     assert!(!out.status.success());
-    assert!(String::from_utf8_lossy(&out.stderr).contains("the replay is not the life"), "{out:?}");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("pairs.log") && err.contains("belongs to another experiment"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -704,16 +817,19 @@ fn a_concurrent_life_over_ipc_evolves_while_the_robot_walks() {
     assert!(versions.windows(2).skip(2).all(|w| w[1] >= w[0]), "strategies use ever newer models: {versions:?}");
     assert!(versions.last() > versions.get(2), "{versions:?}");
     // No pair lost: the pair log and the rows agree, in order.
-    let pairs = mdb_node::checkpoint::read_pairs(&mdb_node::checkpoint::pairs_log(&dir)).unwrap();
+    let pairs = mdb_node::checkpoint::read_pairs(&mdb_node::checkpoint::pairs_log(&dir), experiment(&dir)).unwrap();
     assert_eq!(pairs.iter().map(|p| p.iteration).collect::<Vec<_>>(), (1..=40).collect::<Vec<_>>());
     for (p, g) in pairs.iter().zip(numbers(&h, &rows, "phase_L1")) {
         assert!((f64::from(p.genes[0]) - g).abs() < 1e-5, "rows and the pair log agree");
     }
     // The short-term memory holds the last 40 pairs in order.
-    let state: mdb_core::model::ModelEvolverState =
-        mdb_node::checkpoint::load(&mdb_node::checkpoint::path(&dir, Role::WorldEvolver), "model-evolver")
-            .unwrap()
-            .expect("the world evolver's checkpoint");
+    let state: mdb_core::model::ModelEvolverState = mdb_node::checkpoint::load(
+        &mdb_node::checkpoint::path(&dir, Role::WorldEvolver),
+        "model-evolver",
+        experiment(&dir),
+    )
+    .unwrap()
+    .expect("the world evolver's checkpoint");
     assert_eq!(state.stm.iter().map(|p| p.iteration).collect::<Vec<_>>(), (1..=40).collect::<Vec<_>>());
     // The evolvers work while the environment does: samples where both used CPU.
     let (ph, prow) = csv(&dir.join("processes.csv"));

@@ -19,7 +19,6 @@ use mdb_node::{RoleError, Shell};
 use mdb_wire::messages::ModelKind;
 use mdb_wire::{topics, Role, StoredPair};
 use std::path::Path;
-use std::time::Duration;
 
 /// A training row of the world model: (s(t), A(t)) → s(t+1), in network units.
 pub fn row(c: &Codec, p: &StoredPair, x: &mut [f32], y: &mut [f32]) {
@@ -53,9 +52,7 @@ mdb_node::learner_newtype!(WorldEvolver, ModelEvolverState, "model-evolver", "th
 pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Result<(), RoleError> {
     let shell = Shell::<S>::open(Role::WorldEvolver, prefix)?;
     let evolver = WorldEvolver::new(cfg).map_err(|e| RoleError::core("the world model", e))?;
-    let concurrent =
-        (cfg.cycle == mdb_experiment::Cycle::Concurrent).then(|| Duration::from_secs_f32(cfg.publish_seconds));
-    serve(shell, evolver, &topics::WORLD_MODEL, Duration::from_secs_f32(cfg.timeouts.peer_seconds), run_dir, concurrent)
+    serve(shell, evolver, &topics::WORLD_MODEL, cfg, run_dir)
 }
 
 #[cfg(test)]
@@ -87,7 +84,8 @@ mod tests {
         let cfg = Config::paper(Task::Walk);
         let dir = std::env::temp_dir().join(format!("mdb-world-resume-{}", std::process::id()));
         std::fs::create_dir_all(dir.join("checkpoints")).unwrap();
-        let log = checkpoint::pairs_log(&dir);
+        let files = checkpoint::RunFiles::new(&dir, &cfg);
+        let log = files.pairs_log();
         let _ = std::fs::remove_file(&log);
         let pairs: Vec<ActionPerceptionPair> = (1..=5u64)
             .map(|k| {
@@ -107,19 +105,19 @@ mod tests {
         for p in &pairs[..3] {
             first.learn(p);
         }
-        mdb_node::learner::save(&first, &dir, Role::WorldEvolver).unwrap();
+        mdb_node::learner::save(&first, files, Role::WorldEvolver).unwrap();
         for p in &pairs {
-            checkpoint::append_pair(&log, &StoredPair::from(p)).unwrap();
+            checkpoint::append_pair(&log, files.experiment, &StoredPair::from(p)).unwrap();
         }
         let mut again = WorldEvolver::new(&cfg).unwrap();
-        assert!(mdb_node::learner::restore(&mut again, &dir, Role::WorldEvolver).unwrap());
-        let published = mdb_node::learner::catch_up(&mut again, &dir, u64::MAX).unwrap();
+        assert!(mdb_node::learner::restore(&mut again, files, Role::WorldEvolver).unwrap());
+        let published = mdb_node::learner::catch_up(&mut again, files, u64::MAX).unwrap();
         assert_eq!(published, expected[3..5], "every caught-up model is published");
         assert_eq!(again.current(), expected[4], "resumed + caught up = never interrupted");
-        let ck = checkpoint::path(&dir, Role::WorldEvolver);
+        let ck = files.checkpoint(Role::WorldEvolver);
         let bytes = std::fs::read(&ck).unwrap();
         std::fs::write(&ck, &bytes[..bytes.len() / 2]).unwrap();
-        let err = mdb_node::learner::restore(&mut WorldEvolver::new(&cfg).unwrap(), &dir, Role::WorldEvolver)
+        let err = mdb_node::learner::restore(&mut WorldEvolver::new(&cfg).unwrap(), files, Role::WorldEvolver)
             .unwrap_err()
             .to_string();
         assert!(err.contains("world-evolver.ckpt") && err.contains("truncated"), "{err}");

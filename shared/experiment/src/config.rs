@@ -160,6 +160,11 @@ pub struct StrategyConfig {
     /// robot keeps to what its models agree on (a lower confidence bound).
     #[serde(default)]
     pub pessimism: f32,
+    /// With `optimism_surprise`: an exploration's outcome does not count as a surprise (the
+    /// models were not expected to know it), so one surprise leads to one exploration and
+    /// then back to what the models agree on, not to a run of explorations.
+    #[serde(default)]
+    pub explore_once: bool,
 }
 
 fn default_fallback_window() -> usize {
@@ -498,6 +503,7 @@ impl Config {
                 fallback_window: default_fallback_window(),
                 optimism: 0.0,
                 optimism_surprise: 0.0,
+                explore_once: false,
                 pessimism: 0.0,
             },
             gait: GaitConfig {
@@ -642,6 +648,13 @@ impl Config {
                 "strategy.optimism_surprise",
                 s.optimism_surprise.to_string(),
                 "0 unless strategy.optimism or strategy.pessimism > 0 (it switches between them)".into(),
+            );
+        }
+        if s.explore_once && s.optimism_surprise == 0.0 {
+            c.fail(
+                "strategy.explore_once",
+                "true".into(),
+                "false unless strategy.optimism_surprise > 0 (what counts as a surprise)".into(),
             );
         }
         let g = &self.gait;
@@ -894,6 +907,11 @@ mod tests {
             ("[world_model]\nbootstrap = 3\nensemble = 2\n", "world_model.bootstrap", "ensemble"),
             ("[world_model]\nbootstrap = 10\n", "world_model.bootstrap", "at most 8 networks of 57"),
             ("[world_model]\nbootstrap = 0\n", "world_model.bootstrap", "1..=64"),
+            ("[strategy]\nexplore_once = true\n", "strategy.explore_once", "optimism_surprise > 0"),
+            ("cycle = \"concurrent\"\n[strategy]\ngenerations = 0\n", "strategy.generations", "concurrent"),
+            ("cycle = \"concurrent\"\nmode = \"cmaes\"\n", "cycle", "baseline"),
+            ("realtime = 1.0\n", "realtime", "lock-step"),
+            ("cycle = \"concurrent\"\nrealtime = -1\n", "realtime", "0..=100000"),
         ] {
             let e = Config::from_toml_str(text, None).unwrap_err();
             assert!(e.field == field && e.to_string().contains(says), "{text}: {e}");

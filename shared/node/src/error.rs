@@ -27,7 +27,22 @@ pub enum RoleError {
     },
 }
 
+/// The exit status of a role that refuses what it was given (sysexits' `EX_CONFIG`): a
+/// usage or configuration error, a checkpoint or pair log it cannot read. Restarting cannot
+/// help, and the supervisor stops the run at once.
+pub const EXIT_REFUSED: u8 = 78;
+
 impl RoleError {
+    /// Whether a restart of the role would meet the same error: what it was given is wrong,
+    /// not the moment (a full disk may be freed, a peer may come back).
+    pub fn is_permanent(&self) -> bool {
+        match self {
+            Self::Usage(_) | Self::Config(_) => true,
+            Self::Checkpoint(e) => e.is_permanent(),
+            Self::Transport(_) | Self::Io { .. } | Self::Core { .. } => false,
+        }
+    }
+
     /// A core error, with what the role was doing.
     pub fn core(what: impl Into<String>, source: impl Error + Send + Sync + 'static) -> Self {
         Self::Core { what: what.into(), source: Box::new(source) }

@@ -3,11 +3,12 @@
 //! `Run` (the initial one, or the last one after a restart), then one current model per
 //! action-perception pair, checkpointing each. The evolvers' cores implement [`Learner`].
 
-use crate::checkpoint;
+use crate::checkpoint::RunFiles;
 use crate::error::RoleError;
 use crate::shell::Shell;
 use crate::transport::{Inlet, Outlet, Wake};
 use iceoryx2::prelude::Service;
+use mdb_experiment::{Config, Cycle};
 use mdb_wire::messages::{CurrentModel, RoleState};
 use mdb_wire::topics::{self, Topic};
 use mdb_wire::{ActionPerceptionPair, Role, StoredPair};
@@ -81,8 +82,8 @@ macro_rules! learner_newtype {
 
 /// Restores the role's checkpoint in `run_dir`, if there is one (a checkpoint that cannot be
 /// read is an error, and is left as it is). Returns whether one was found.
-pub fn restore<L: Learner>(learner: &mut L, run_dir: &Path, role: Role) -> Result<bool, RoleError> {
-    match checkpoint::load::<L::State>(&checkpoint::path(run_dir, role), L::CHECKPOINT)? {
+pub fn restore<L: Learner>(learner: &mut L, files: RunFiles, role: Role) -> Result<bool, RoleError> {
+    match files.load::<L::State>(role, L::CHECKPOINT)? {
         Some(state) => {
             learner.restore(state)?;
             Ok(true)
@@ -93,8 +94,8 @@ pub fn restore<L: Learner>(learner: &mut L, run_dir: &Path, role: Role) -> Resul
 
 /// Learns every pair of the run's pair log after the learner's iteration, up to and including
 /// `until` (what happened while this role was down), and returns the model of each.
-pub fn catch_up<L: Learner>(learner: &mut L, run_dir: &Path, until: u64) -> Result<Vec<CurrentModel>, RoleError> {
-    let pairs: Vec<StoredPair> = checkpoint::read_pairs(&checkpoint::pairs_log(run_dir))?;
+pub fn catch_up<L: Learner>(learner: &mut L, files: RunFiles, until: u64) -> Result<Vec<CurrentModel>, RoleError> {
+    let pairs: Vec<StoredPair> = files.read_pairs()?;
     let from = learner.iteration();
     Ok(pairs
         .iter()
@@ -104,8 +105,8 @@ pub fn catch_up<L: Learner>(learner: &mut L, run_dir: &Path, until: u64) -> Resu
 }
 
 /// Saves the learner's state as the role's checkpoint.
-pub fn save<L: Learner>(learner: &L, run_dir: &Path, role: Role) -> Result<(), RoleError> {
-    Ok(checkpoint::save(&checkpoint::path(run_dir, role), L::CHECKPOINT, learner.state())?)
+pub fn save<L: Learner>(learner: &L, files: RunFiles, role: Role) -> Result<(), RoleError> {
+    Ok(files.save(role, L::CHECKPOINT, learner.state())?)
 }
 
 /// How often a free-running evolver tells its status and saves its checkpoint (it evolves
@@ -119,7 +120,7 @@ struct Ports<'a, S: Service> {
     pairs: Inlet<S, ActionPerceptionPair>,
     out: Outlet<S, CurrentModel>,
     role: Role,
-    run_dir: Option<&'a Path>,
+    files: Option<RunFiles<'a>>,
     peer_timeout: Duration,
 }
 
@@ -128,8 +129,8 @@ impl<S: Service> Ports<'_, S> {
     /// happened while this role was down or stopped), sending the model of each (the records
     /// need the model of every iteration).
     fn catch_up<L: Learner>(&self, learner: &mut L, until: u64) -> Result<(), RoleError> {
-        if let Some(dir) = self.run_dir {
-            for m in catch_up(learner, dir, until)? {
+        if let Some(files) = self.files {
+            for m in catch_up(learner, files, until)? {
                 self.out.send(&m)?;
             }
         }
@@ -142,34 +143,35 @@ impl<S: Service> Ports<'_, S> {
         Ok(self.out.send(&learner.current())?)
     }
     fn save<L: Learner>(&self, learner: &L) -> Result<(), RoleError> {
-        self.run_dir.map_or(Ok(()), |dir| save(learner, dir, self.role))
+        self.files.map_or(Ok(()), |files| save(learner, files, self.role))
     }
 }
 
-/// Serves models on `topic` until shut down: one per pair (lock-step), or, with
-/// `concurrent` (how often to send), without pause (Sec. 3: "each moment of time selects the
-/// best one"). Resumes from the role's checkpoint in `run_dir`, if any.
+/// Serves models on `topic` until shut down: one per pair (lock-step), or, in the concurrent
+/// cycle, without pause (Sec. 3: "each moment of time selects the best one"), sent at most
+/// every `publish_seconds`. Resumes from the role's checkpoint in `run_dir`, if any.
 pub fn serve<S: Service, L: Learner>(
     mut shell: Shell<S>,
     mut learner: L,
     topic: &Topic<CurrentModel>,
-    peer_timeout: Duration,
+    cfg: &Config,
     run_dir: Option<&Path>,
-    concurrent: Option<Duration>,
 ) -> Result<(), RoleError> {
     let role = shell.ep.role();
-    if let Some(dir) = run_dir {
-        let ckpts = dir.join("checkpoints");
+    let files = run_dir.map(|dir| RunFiles::new(dir, cfg));
+    if let Some(files) = files {
+        let ckpts = files.dir.join("checkpoints");
         std::fs::create_dir_all(&ckpts).map_err(|source| RoleError::Io { path: ckpts, action: "create", source })?;
-        restore(&mut learner, dir, role)?;
+        restore(&mut learner, files, role)?;
     }
     let ports = Ports {
         pairs: shell.ep.subscriber(&topics::PAIRS)?,
         out: shell.ep.publisher(topic)?,
         role,
-        run_dir,
-        peer_timeout,
+        files,
+        peer_timeout: Duration::from_secs_f32(cfg.timeouts.peer_seconds),
     };
+    let concurrent = (cfg.cycle == Cycle::Concurrent).then(|| Duration::from_secs_f32(cfg.publish_seconds));
     shell.report(RoleState::Ready, learner.iteration(), learner.generation(), 0, 0)?;
     match concurrent {
         Some(publish) if learner.generations() > 0 => serve_concurrent(shell, learner, ports, publish),
@@ -244,7 +246,8 @@ fn serve_concurrent<S: Service, L: Learner>(
         }
     }
     ports.save(&learner)?;
-    Ok(shell.report(RoleState::Done, learner.iteration(), learner.generation(), 0, ports.pairs.invalid())?)
+    let invalid = ports.pairs.invalid() + shell.invalid_control();
+    Ok(shell.report(RoleState::Done, learner.iteration(), learner.generation(), 0, invalid)?)
 }
 
 /// The lock-step cycle: one current model per pair.
@@ -289,5 +292,6 @@ fn serve_lock_step<S: Service, L: Learner>(
         let invalid = ports.pairs.invalid() + shell.invalid_control();
         shell.report(state, learner.iteration(), learner.generation(), Role::Environment.bit(), invalid)?;
     }
-    Ok(shell.report(RoleState::Done, learner.iteration(), learner.generation(), 0, ports.pairs.invalid())?)
+    let invalid = ports.pairs.invalid() + shell.invalid_control();
+    Ok(shell.report(RoleState::Done, learner.iteration(), learner.generation(), 0, invalid)?)
 }

@@ -170,7 +170,10 @@ pub fn role_main(
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("{name}: error: {e}");
-            std::process::ExitCode::FAILURE
+            match e.is_permanent() {
+                true => std::process::ExitCode::from(crate::error::EXIT_REFUSED),
+                false => std::process::ExitCode::FAILURE,
+            }
         }
     }
 }

@@ -2,7 +2,7 @@
 //! messages' validation, the experiment parser, the checkpoint reader and the pair-log reader
 //! — they never panic, never allocate without bound, and refuse what is wrong with an error.
 
-use mdb_node::checkpoint::{load, read_pairs, save};
+use mdb_node::checkpoint::{load, read_pairs, save, FORMAT};
 use mdb_wire::messages::{
     ActionPerceptionPair, Control, CurrentModel, CurrentStrategy, EpisodeReport, Perception, Status,
 };
@@ -135,7 +135,7 @@ proptest! {
         let dir = scratch("ckpt");
         let p = dir.join(format!("{}.ckpt", bytes.len()));
         std::fs::write(&p, &bytes).unwrap();
-        let r = load::<State>(&p, "state");
+        let r = load::<State>(&p, "state", 1);
         prop_assert!(r.is_err(), "random bytes are not a checkpoint");
         let _ = std::fs::remove_file(&p);
     }
@@ -149,13 +149,26 @@ proptest! {
         // collection length that would need up to 2^64 elements.
         let dir = scratch("sound");
         let p = dir.join(format!("{}-{huge}.ckpt", payload.len()));
-        save(&p, "state", &(payload, huge, huge)).unwrap();
-        match load::<State>(&p, "state") {
+        save(&p, "state", 1, &(payload, huge, huge)).unwrap();
+        match load::<State>(&p, "state", 1) {
             Ok(Some(s)) => prop_assert!(s.memory.len() < 1 << 20),
             Ok(None) => prop_assert!(false, "the file is there"),
             Err(e) => prop_assert!(e.to_string().contains("cannot decode"), "{e}"),
         }
         let _ = std::fs::remove_file(&p);
+    }
+
+    #[test]
+    fn the_pair_log_reader_refuses_arbitrary_files(bytes in proptest::collection::vec(any::<u8>(), 1..512)) {
+        let dir = scratch("log");
+        let log = dir.join(format!("{}.log", bytes.len()));
+        std::fs::write(&log, &bytes).unwrap();
+        match read_pairs(&log, 1) {
+            // Only the start of a header of this log, cut short: no pair was written.
+            Ok(pairs) => prop_assert!(pairs.is_empty() && bytes.len() < 16),
+            Err(e) => prop_assert!(e.to_string().contains("pairs") || e.to_string().contains(".log"), "{e}"),
+        }
+        let _ = std::fs::remove_file(&log);
     }
 
     #[test]
@@ -165,14 +178,16 @@ proptest! {
     ) {
         let dir = scratch("pairs");
         let log = dir.join(format!("{}-{}.log", records.len(), torn.len()));
-        let mut bytes = Vec::new();
+        // A sound header (the pair log of experiment 1), then garbage records.
+        let mut bytes = format!("MDBPAIR{FORMAT}").into_bytes();
+        bytes.extend_from_slice(&1u64.to_le_bytes());
         for r in &records {
             bytes.extend_from_slice(&(r.len() as u32).to_le_bytes());
             bytes.extend_from_slice(r);
         }
         bytes.extend_from_slice(&torn);
         std::fs::write(&log, &bytes).unwrap();
-        match read_pairs(&log) {
+        match read_pairs(&log, 1) {
             Ok(pairs) => prop_assert!(pairs.len() <= records.len()),
             Err(e) => prop_assert!(e.to_string().contains("corrupt record"), "{e}"),
         }
