@@ -1,6 +1,6 @@
 //! `orchestrator chaos`: a whole life with roles disturbed at random moments — killed by
 //! SIGKILL, stopped by SIGSTOP for longer than the watchdog (which must declare them hung,
-//! kill and restart them), or refused a checkpoint write as by a full disk — beside an
+//! kill and restart them), or refused their next write as by a full disk — beside an
 //! undisturbed life of the same seed. Reports every fault,
 //! the time from the fault to the restarted process rejoining the cycle, and how the two lives
 //! compare.
@@ -24,9 +24,10 @@ pub enum Fault {
     /// SIGSTOP until the watchdog replaces the role, or one second longer than the
     /// watchdog, then SIGCONT if it was not replaced.
     Stop,
-    /// The role's next checkpoint write fails (a directory takes the place of its temporary
-    /// file, which the OS refuses as a full disk would): the role stops with the error, and
-    /// the obstacle is cleared once it has exited, as a freed disk would be.
+    /// The role's next write to disk fails, as on a full disk: its file-size limit
+    /// (`RLIMIT_FSIZE`, set on the running process with `prlimit(2)`) drops to what its log
+    /// needs for the error, so its next checkpoint or pair-log write stops short with EFBIG.
+    /// The role stops naming the file; its restarted process has the disk back.
     Disk,
 }
 
@@ -122,6 +123,32 @@ fn alive(pid: u32) -> bool {
     unsafe { libc::kill(pid as i32, 0) == 0 }
 }
 
+/// Sets the soft file-size limit of process `pid` (at most its hard limit); whether it was set.
+fn set_file_size_limit(pid: u32, bytes: u64) -> bool {
+    // SAFETY: rlimit is plain data that prlimit fills in.
+    let mut old: libc::rlimit = unsafe { std::mem::zeroed() };
+    // SAFETY: reading, then setting, the soft file-size limit of a role process of the run this
+    // command started; both pointers are valid for the call.
+    unsafe {
+        libc::prlimit(pid as i32, libc::RLIMIT_FSIZE, std::ptr::null(), &mut old) == 0 && {
+            let new = libc::rlimit { rlim_cur: bytes.min(old.rlim_max), rlim_max: old.rlim_max };
+            libc::prlimit(pid as i32, libc::RLIMIT_FSIZE, &new, std::ptr::null_mut()) == 0
+        }
+    }
+}
+
+/// A full disk for process `pid`: its file-size limit drops to its log's size and 512 bytes
+/// (room for the error it will write), so that its next checkpoint (≥ 1.6 KB) or pair-log
+/// append fails with EFBIG. Whether the limit was set.
+fn fill_disk(pid: u32, log: &Path) -> bool {
+    set_file_size_limit(pid, std::fs::metadata(log).map_or(0, |m| m.len()) + 512)
+}
+
+/// The disk back for process `pid`: no file-size limit below its hard one.
+fn free_disk(pid: u32) {
+    set_file_size_limit(pid, u64::MAX);
+}
+
 fn life(dir: &Path, o: &ChaosOptions, in_process: bool) -> UpOptions {
     UpOptions {
         iterations: Some(o.iterations),
@@ -202,26 +229,31 @@ pub fn chaos(o: &ChaosOptions) -> Result<String, Error> {
                 pid = pid_of(&chaos_dir, role);
             }
             let Some(pid) = pid.filter(|p| alive(*p)) else { continue };
-            let obstacle = chaos_dir.join("checkpoints").join(format!("{role}.tmp"));
-            match fault {
+            let delivered = match fault {
                 // SAFETY: signalling a role process of the run this command started.
-                Fault::Kill => unsafe { libc::kill(pid as i32, libc::SIGKILL) },
+                Fault::Kill => unsafe { libc::kill(pid as i32, libc::SIGKILL) == 0 },
                 // SAFETY: as above.
-                Fault::Stop => unsafe { libc::kill(pid as i32, libc::SIGSTOP) },
-                Fault::Disk => match std::fs::create_dir(&obstacle) {
-                    Ok(()) => 0,
-                    Err(_) => continue,
-                },
+                Fault::Stop => unsafe { libc::kill(pid as i32, libc::SIGSTOP) == 0 },
+                Fault::Disk => fill_disk(pid, &chaos_dir.join("logs").join(format!("{role}.log"))),
             };
-            kills.push((*fault, *k, role.to_string(), pid, unix_now()));
-            if *fault == Fault::Disk {
-                // Until the role has met the fault and exited; then the disk is free again.
-                let t1 = Instant::now();
-                while alive(pid) && t1.elapsed() < Duration::from_secs(60) && !child.is_finished() {
-                    std::thread::sleep(Duration::from_millis(2));
-                }
-                let _ = std::fs::remove_dir(&obstacle);
+            if !delivered {
+                continue;
             }
+            let t = unix_now();
+            if *fault == Fault::Disk {
+                // Delivered once the role has met it (its next write failed and it exited);
+                // a role that wrote nothing in 5 s gets its disk back, and the fault is not
+                // counted.
+                let t1 = Instant::now();
+                while alive(pid) && t1.elapsed() < Duration::from_secs(5) && !child.is_finished() {
+                    std::thread::sleep(Duration::from_millis(5));
+                }
+                if alive(pid) {
+                    free_disk(pid);
+                    continue;
+                }
+            }
+            kills.push((*fault, *k, role.to_string(), pid, t));
             if *fault == Fault::Stop {
                 let t1 = Instant::now();
                 // Until the watchdog has replaced it (or one second past the watchdog).

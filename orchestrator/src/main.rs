@@ -69,7 +69,7 @@ enum Command {
         /// Faults during the life.
         #[arg(long, default_value_t = 12)]
         kills: usize,
-        /// Any of kill (SIGKILL), stop (SIGSTOP past the watchdog), disk (a checkpoint write refused), comma-separated.
+        /// Any of kill (SIGKILL), stop (SIGSTOP past the watchdog), disk (its next write refused, as on a full disk), comma-separated.
         #[arg(long, default_value = "kill")]
         faults: String,
         /// Override supervision.max_restarts.

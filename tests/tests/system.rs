@@ -309,7 +309,7 @@ fn an_unusable_run_directory_is_named() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("/proc/mdb-cannot-be-here"));
 }
 
-/// `orchestrator chaos --faults kill,disk`: SIGKILLs and refused checkpoint writes (issue 16)
+/// `orchestrator chaos --faults kill,disk`: SIGKILLs and full disks (issue 16)
 /// at random moments of a life; every faulted role is restarted and rejoins, and the life is
 /// the undisturbed one.
 #[test]
@@ -330,9 +330,11 @@ fn chaos_with_kills_and_disk_faults_lives_the_undisturbed_life() {
     assert!(!disk.is_empty() && faults.len() >= 5, "{report}");
     assert!(faults.iter().all(|f| f["rejoined_after_ms"].is_number()), "every faulted role rejoined: {report}");
     for f in disk {
+        // A write past the lowered file-size limit: EFBIG, "File too large (os error 27)".
         let role = f["role"].as_str().unwrap();
         let log = std::fs::read_to_string(dir.join("disturbed").join("logs").join(format!("{role}.log"))).unwrap();
-        assert!(log.contains(&format!("{role}.tmp")) && log.contains("os error"), "{role}'s log names the file");
+        let named = log.contains(&format!("{role}.tmp")) || log.contains("pairs.log");
+        assert!(named && log.contains("os error 27"), "{role}'s log names the file and the error: {log}");
     }
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -115,7 +115,8 @@ impl CheckpointError {
 
 impl fmt::Display for CheckpointError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "checkpoint {}: ", self.path().display())?;
+        let file = if self.path().extension().is_some_and(|e| e == "log") { "pair log" } else { "checkpoint" };
+        write!(f, "{file} {}: ", self.path().display())?;
         match self {
             Self::Io { action, source, .. } => write!(f, "cannot {action}: {source}"),
             Self::Encode { source, .. } => write!(f, "cannot encode: {source}"),
