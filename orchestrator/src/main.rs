@@ -138,6 +138,12 @@ enum Command {
         /// The pace of every concurrent life (as `up --realtime`).
         #[arg(long, value_name = "F")]
         realtime: Option<f32>,
+        /// Run only shard I of N of the lives (a cluster's array job), without the aggregate.
+        #[arg(long, value_name = "I/N", conflicts_with = "merge")]
+        shard: Option<String>,
+        /// Build the aggregate in --dir from every shard's directory (give the shards' options).
+        #[arg(long, value_name = "DIR", num_args = 1..)]
+        merge: Vec<PathBuf>,
     },
     /// Measure a whole life and its parts: ipc vs in-process wall, CPU per iteration, latency, memory.
     #[command(allow_negative_numbers = true)]
@@ -346,10 +352,14 @@ fn main() -> ExitCode {
             peer_script,
             cycle,
             realtime,
+            shard,
+            merge,
         } => {
             let modes = modes.as_deref().map_or(Ok(Vec::new()), mdb_orchestrator::sweep::parse_modes);
+            let shard = shard.as_deref().map(mdb_orchestrator::sweep::parse_shard).transpose();
             mdb_orchestrator::sweep::parse_seeds(&seeds).and_then(|seeds| modes.map(|m| (seeds, m))).and_then(
                 |(seeds, modes)| {
+                    let shard = shard?;
                     let name = task.map_or("walk", |t| t.name());
                     let dir = dir
                         .unwrap_or_else(|| PathBuf::from("runs").join(format!("sweep-{name}-{}", std::process::id())));
@@ -366,6 +376,8 @@ fn main() -> ExitCode {
                         peer: peer_python.map(|python| mdb_orchestrator::peer::Peer { python, script: peer_script }),
                         cycle,
                         realtime,
+                        shard,
+                        merge,
                     })
                 },
             )

@@ -5,7 +5,7 @@
 use crate::adapt::{adaptation, best_so_far, first_reaching, settled_at, Adaptation};
 use crate::diagnose::{DiagnoseOptions, DiagnoseRow};
 use crate::error::Error;
-use crate::files::{read_iterations, read_json, Summary};
+use crate::files::{read_iterations, read_json, write_json, Summary};
 use crate::report::{event_marks, line_chart_marked, png_beside};
 use crate::UpOptions;
 use mdb_experiment::config::{Config, Mode};
@@ -37,6 +37,33 @@ pub struct SweepOptions {
     /// Overrides of every life's cycle and pace (as `up --cycle`, `--realtime`).
     pub cycle: Option<mdb_experiment::Cycle>,
     pub realtime: Option<f32>,
+    /// Run only shard `I` of `N` (1-based): the lives whose place in the sweep's list is
+    /// `I - 1` modulo `N`, without the aggregate (`sweep --merge` builds it).
+    pub shard: Option<(usize, usize)>,
+    /// Build the aggregate from these shards' directories: their lives are copied into `dir`.
+    pub merge: Vec<PathBuf>,
+}
+
+/// Parses `--shard I/N` (1 ≤ I ≤ N).
+pub fn parse_shard(s: &str) -> Result<(usize, usize), Error> {
+    let bad = || Error::Usage(format!("--shard {s}: expected I/N with 1 ≤ I ≤ N, e.g. 3/8"));
+    let (i, n) = s.split_once('/').ok_or_else(bad)?;
+    let (i, n): (usize, usize) = (i.trim().parse().map_err(|_| bad())?, n.trim().parse().map_err(|_| bad())?);
+    if i == 0 || i > n {
+        return Err(bad());
+    }
+    Ok((i, n))
+}
+
+/// `shard.json`: what a shard of a sweep ran, for `sweep --merge`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ShardRecord {
+    pub shard: usize,
+    pub of: usize,
+    pub seeds: Vec<u64>,
+    pub modes: Vec<String>,
+    /// The lives of this shard, relative to its directory (`seed-S` or `MODE/seed-S`).
+    pub lives: Vec<PathBuf>,
 }
 
 /// Parses `1..10` (inclusive), `3` or `1,4,9`.
@@ -149,6 +176,12 @@ pub fn sweep(o: &SweepOptions) -> Result<String, Error> {
         .flat_map(|&m| o.seeds.iter().map(move |&s| (m, s)))
         .map(|(m, s)| (m, s, mode_dir(m).join(format!("seed-{s}"))))
         .collect();
+    if let Some((i, n)) = o.shard {
+        return run_shard(o, &modes, &lives, i, n);
+    }
+    if !o.merge.is_empty() {
+        merge_shards(o, &modes, &lives)?;
+    }
     let failures = run_lives(o, &lives);
     let mut out = String::new();
     let mut per_mode = Vec::new();
@@ -166,6 +199,132 @@ pub fn sweep(o: &SweepOptions) -> Result<String, Error> {
         out += &compare_modes(o, &per_mode, cfg.as_ref())?;
     }
     Ok(out)
+}
+
+/// Runs shard `i` of `n` of the sweep's lives and writes `shard.json`; no aggregate.
+fn run_shard(
+    o: &SweepOptions,
+    modes: &[Option<Mode>],
+    lives: &[(Option<Mode>, u64, PathBuf)],
+    i: usize,
+    n: usize,
+) -> Result<String, Error> {
+    let mine: Vec<(Option<Mode>, u64, PathBuf)> =
+        lives.iter().enumerate().filter(|(k, _)| k % n == i - 1).map(|(_, l)| l.clone()).collect();
+    let failures = run_lives(o, &mine);
+    if !failures.is_empty() {
+        return Err(Error::Usage(format!("shard {i}/{n}: lives failed: {failures:?} (see their run directories)")));
+    }
+    let record = ShardRecord {
+        shard: i,
+        of: n,
+        seeds: o.seeds.clone(),
+        modes: modes.iter().map(|m| m.map_or("", |m| m.name()).to_string()).collect(),
+        lives: mine.iter().filter_map(|l| l.2.strip_prefix(&o.dir).ok().map(Path::to_path_buf)).collect(),
+    };
+    write_json(&o.dir.join("shard.json"), &record)?;
+    Ok(format!(
+        "shard {i}/{n}: {} lives in {}; build the aggregate with `sweep --merge` over every shard's directory",
+        mine.len(),
+        o.dir.display()
+    ))
+}
+
+/// Copies the lives of every shard in `o.merge` into `o.dir`, after checking that the shards
+/// are one sweep (the same seeds and modes, shards 1..N each once) and that every life is
+/// the life this sweep would run (its config.toml). The aggregate is then built as for a
+/// sweep whose lives are all finished.
+fn merge_shards(o: &SweepOptions, modes: &[Option<Mode>], lives: &[(Option<Mode>, u64, PathBuf)]) -> Result<(), Error> {
+    let names: Vec<String> = modes.iter().map(|m| m.map_or("", |m| m.name()).to_string()).collect();
+    let mut seen = Vec::new();
+    let mut shards = Vec::new();
+    let mut of = None;
+    for d in &o.merge {
+        let r: ShardRecord = read_json(&d.join("shard.json"))
+            .map_err(|e| Error::Usage(format!("--merge {}: not a shard's directory ({e})", d.display())))?;
+        if r.seeds != o.seeds || r.modes != names {
+            return Err(Error::Usage(format!(
+                "--merge {}: shard of seeds {:?}, modes {:?}; this merge is of seeds {:?}, modes {:?} (give it the shards' --seeds and --modes)",
+                d.display(),
+                r.seeds,
+                r.modes,
+                o.seeds,
+                names
+            )));
+        }
+        let expected: Vec<&Path> = lives.iter().filter_map(|l| l.2.strip_prefix(&o.dir).ok()).collect();
+        if let Some(odd) = r.lives.iter().find(|l| !expected.contains(&l.as_path())) {
+            return Err(Error::Usage(format!(
+                "--merge {}: life {} is not one of this sweep's",
+                d.display(),
+                odd.display()
+            )));
+        }
+        if of.is_some_and(|n| n != r.of) || seen.contains(&r.shard) || r.shard == 0 || r.shard > r.of {
+            return Err(Error::Usage(format!(
+                "--merge {}: shard {}/{} does not fit the others",
+                d.display(),
+                r.shard,
+                r.of
+            )));
+        }
+        of = Some(r.of);
+        seen.push(r.shard);
+        shards.push((d, r.lives));
+    }
+    let n = of.unwrap_or(0);
+    if seen.len() != n {
+        seen.sort_unstable();
+        return Err(Error::Usage(format!("--merge: shards {seen:?} of {n}: every shard is needed")));
+    }
+    for (d, lives) in &shards {
+        for life in lives {
+            copy_dir(&d.join(life), &o.dir.join(life))?;
+        }
+    }
+    for (mode, seed, dir) in lives {
+        let up = UpOptions {
+            task: o.task,
+            mode: *mode,
+            iterations: o.iterations,
+            seed: Some(*seed),
+            config: o.config.clone(),
+            cycle: o.cycle,
+            realtime: o.realtime,
+            ..UpOptions::default()
+        };
+        let expected = crate::effective_config(&up)?;
+        let found = mdb_node::files::load_config(&dir.join("config.toml")).ok();
+        if found.as_ref() != Some(&expected) || !finished(dir) {
+            return Err(Error::Usage(format!(
+                "--merge: {} is not a finished life of this sweep's experiment (give the merge the shards' --config, --task, --iterations, --cycle)",
+                dir.display()
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// Copies directory `from` into `to` (which must not exist yet).
+fn copy_dir(from: &Path, to: &Path) -> Result<(), Error> {
+    let io = |path: &Path, action: &'static str| {
+        let path = path.to_path_buf();
+        move |source| Error::from(crate::files::RunFileError::Io { path, action, source })
+    };
+    if to.exists() {
+        return Err(Error::Usage(format!("--merge: {} exists already (two shards ran the same life?)", to.display())));
+    }
+    std::fs::create_dir_all(to).map_err(io(to, "create"))?;
+    for entry in std::fs::read_dir(from).map_err(io(from, "read"))? {
+        let entry = entry.map_err(io(from, "read"))?;
+        let (src, dst) = (entry.path(), to.join(entry.file_name()));
+        if entry.file_type().map_err(io(&src, "read"))?.is_dir() {
+            copy_dir(&src, &dst)?;
+        } else {
+            std::fs::copy(&src, &dst).map_err(io(&src, "copy"))?;
+        }
+    }
+    Ok(())
 }
 
 /// The modes against real iterations: `modes.md`, `modes_efficiency.svg`, `modes_applied.svg`.

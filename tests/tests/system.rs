@@ -309,6 +309,51 @@ fn an_unusable_run_directory_is_named() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("/proc/mdb-cannot-be-here"));
 }
 
+/// A sweep in shards (issue 15: an array job on a cluster) and their merge equal the sweep
+/// run in one go: every life byte for byte, and the aggregate except its wall times.
+#[test]
+fn a_sweep_in_shards_merged_equals_the_sweep_in_one_go() {
+    let dir = scratch("shards");
+    let sweep = |extra: &[&str], out: &str| {
+        Command::new(bin("orchestrator"))
+            .args(["sweep", "--seeds", "1..3", "--iterations", "15", "--in-process", "--dir"])
+            .arg(dir.join(out))
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    assert_ok(&sweep(&[], "whole"));
+    assert_ok(&sweep(&["--shard", "1/2"], "shard-1"));
+    assert_ok(&sweep(&["--shard", "2/2"], "shard-2"));
+    let has = |d: &str, seed: u64| dir.join(d).join(format!("seed-{seed}")).join("iterations.csv").is_file();
+    assert!(has("shard-1", 1) && has("shard-1", 3) && !has("shard-1", 2) && has("shard-2", 2));
+    assert!(!dir.join("shard-1").join("sweep.md").exists(), "a shard writes no aggregate");
+    let (one, two) = (dir.join("shard-1"), dir.join("shard-2"));
+    let err = String::from_utf8_lossy(&sweep(&["--merge", one.to_str().unwrap()], "partial").stderr).to_string();
+    assert!(err.contains("every shard is needed"), "{err}");
+    let other = Command::new(bin("orchestrator"))
+        .args(["sweep", "--seeds", "1..4", "--iterations", "15", "--dir"])
+        .arg(dir.join("other"))
+        .args(["--merge", one.to_str().unwrap(), two.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(String::from_utf8_lossy(&other.stderr).contains("give it the shards' --seeds"), "{other:?}");
+    assert_ok(&sweep(&["--merge", one.to_str().unwrap(), two.to_str().unwrap()], "merged"));
+    for seed in 1..=3 {
+        let life = |d: &str| std::fs::read(dir.join(d).join(format!("seed-{seed}")).join("iterations.csv")).unwrap();
+        assert_eq!(life("whole"), life("merged"), "seed {seed}");
+    }
+    let aggregate = |d: &str| {
+        let mut v = json(&dir.join(d).join("sweep.json"));
+        for s in v["seeds"].as_array_mut().unwrap() {
+            s["wall_seconds"] = Value::Null;
+        }
+        v
+    };
+    assert_eq!(aggregate("whole"), aggregate("merged"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// `orchestrator chaos --faults kill,disk`: SIGKILLs and full disks (issue 16)
 /// at random moments of a life; every faulted role is restarted and rejoins, and the life is
 /// the undisturbed one.

@@ -1,0 +1,25 @@
+#!/usr/bin/env bash
+# A sweep across a Slurm cluster: one array task per shard, then one job that merges them.
+#
+#   sbatch --array=1-8 docs/slurm-sweep.sh          # 8 shards of seeds 11..30
+#   sbatch --dependency=afterok:<array job id> --wrap \
+#     './target/release/orchestrator sweep --seeds 11..30 --config experiments/walk.toml --merge runs/shard-* --dir runs/sweep-11-30'
+#
+# Every shard and the merge take the same sweep options (--seeds, --modes, --config, --task,
+# --iterations, --cycle); the merge checks that the shards are one sweep and that every life
+# is the life it would have run, then writes the aggregate (sweep.md, sweep.json, figures)
+# exactly as `sweep` in one go would (lock-step lives are deterministic: the same on any node).
+#
+#SBATCH --job-name=mdb-sweep
+#SBATCH --cpus-per-task=2
+#SBATCH --time=01:00:00
+#SBATCH --output=runs/slurm-%A_%a.out
+set -euo pipefail
+: "${SLURM_ARRAY_TASK_ID:?submit with sbatch --array=1-N}"
+: "${SLURM_ARRAY_TASK_COUNT:?submit with sbatch --array=1-N}"
+SEEDS=${SEEDS:-11..30}
+CONFIG=${CONFIG:-experiments/walk.toml}
+exec ./target/release/orchestrator sweep --seeds "$SEEDS" --config "$CONFIG" \
+  --jobs "${SLURM_CPUS_PER_TASK:-2}" \
+  --shard "${SLURM_ARRAY_TASK_ID}/${SLURM_ARRAY_TASK_COUNT}" \
+  --dir "runs/shard-${SLURM_ARRAY_TASK_ID}"
