@@ -44,6 +44,25 @@ pub struct SweepOptions {
     pub merge: Vec<PathBuf>,
 }
 
+impl SweepOptions {
+    /// The `up` of the sweep's life of `mode` and `seed` in `dir`.
+    fn life(&self, mode: Option<Mode>, seed: u64, dir: &Path) -> UpOptions {
+        UpOptions {
+            task: self.task,
+            mode,
+            iterations: self.iterations,
+            seed: Some(seed),
+            config: self.config.clone(),
+            run_dir: Some(dir.to_path_buf()),
+            in_process: self.in_process,
+            quiet: true,
+            cycle: self.cycle,
+            realtime: self.realtime,
+            ..UpOptions::default()
+        }
+    }
+}
+
 /// Parses `--shard I/N` (1 ≤ I ≤ N).
 pub fn parse_shard(s: &str) -> Result<(usize, usize), Error> {
     let bad = || Error::Usage(format!("--shard {s}: expected I/N with 1 ≤ I ≤ N, e.g. 3/8"));
@@ -129,20 +148,7 @@ fn run_lives(o: &SweepOptions, lives: &[(Option<Mode>, u64, PathBuf)]) -> Vec<(O
             scope.spawn(|| loop {
                 let next = queue.lock().ok().and_then(|mut q| q.next());
                 let Some((mode, seed, dir)) = next else { break };
-                let up = UpOptions {
-                    task: o.task,
-                    mode: *mode,
-                    iterations: o.iterations,
-                    seed: Some(*seed),
-                    config: o.config.clone(),
-                    run_dir: Some(dir.clone()),
-                    in_process: o.in_process,
-                    quiet: true,
-                    cycle: o.cycle,
-                    realtime: o.realtime,
-                    ..UpOptions::default()
-                };
-                if crate::up(&up).is_err() {
+                if crate::up(&o.life(*mode, *seed, dir)).is_err() {
                     if let Ok(mut f) = failures.lock() {
                         f.push((*mode, *seed));
                     }
@@ -283,17 +289,7 @@ fn merge_shards(o: &SweepOptions, modes: &[Option<Mode>], lives: &[(Option<Mode>
         }
     }
     for (mode, seed, dir) in lives {
-        let up = UpOptions {
-            task: o.task,
-            mode: *mode,
-            iterations: o.iterations,
-            seed: Some(*seed),
-            config: o.config.clone(),
-            cycle: o.cycle,
-            realtime: o.realtime,
-            ..UpOptions::default()
-        };
-        let expected = crate::effective_config(&up)?;
+        let expected = crate::effective_config(&o.life(*mode, *seed, dir))?;
         let found = mdb_node::files::load_config(&dir.join("config.toml")).ok();
         if found.as_ref() != Some(&expected) || !finished(dir) {
             return Err(Error::Usage(format!(
