@@ -415,18 +415,7 @@ fn main() -> ExitCode {
         Command::TryGait(a) => try_gait(a),
         Command::Landscape(a) => run_landscape(a),
         Command::Bench(a) => bench(a),
-        Command::Run(a) => {
-            return mdb_environment::node::main(a).map_or_else(
-                |e| {
-                    eprintln!("environment: error: {e}");
-                    match e.is_permanent() {
-                        true => ExitCode::from(mdb_node::error::EXIT_REFUSED),
-                        false => ExitCode::FAILURE,
-                    }
-                },
-                |()| ExitCode::SUCCESS,
-            )
-        }
+        Command::Run(a) => return mdb_node::shell::exit("environment", mdb_environment::node::main(a)),
     };
     match r {
         Ok(()) => ExitCode::SUCCESS,

@@ -9,7 +9,7 @@
 use crate::tasks::{Environment, EnvironmentState, Outcome};
 use iceoryx2::prelude::Service;
 use mdb_experiment::{Config, Cycle};
-use mdb_node::checkpoint::{self, RunFiles};
+use mdb_node::checkpoint::RunFiles;
 use mdb_node::Wake;
 use mdb_node::{RoleError, RunArgs, Shell};
 use mdb_wire::messages::{ActionPerceptionPair, CurrentStrategy, EpisodeReport, Perception, RoleState, MAX_TRAJECTORY};
@@ -69,24 +69,15 @@ pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Re
     let timeout = Duration::from_secs_f32(cfg.timeouts.peer_seconds);
     let mut env = Environment::new(cfg);
     let mut last: Option<LastIteration> = None;
-    let files = run_dir.map(|d| RunFiles::new(d, cfg));
+    let files = run_dir.map(|d| RunFiles::create(d, cfg)).transpose()?;
     if let Some(files) = files {
-        if let Some(dir) = files.checkpoint(Role::Environment).parent() {
-            std::fs::create_dir_all(dir).map_err(|source| RoleError::Io {
-                path: dir.to_path_buf(),
-                action: "create",
-                source,
-            })?;
-        }
         if let Some(saved) = files.load::<Saved>(Role::Environment, CHECKPOINT)? {
             env = Environment::restore(cfg, saved.state);
             last = saved.last;
         }
-    }
-    if let Some(files) = files {
         // What the log holds beyond this checkpoint (a torn record, a pair whose checkpoint a
         // kill or a full disk stopped) is about to be run again.
-        checkpoint::truncate_pairs(&files.pairs_log(), files.experiment, env.state().iteration)?;
+        files.truncate_pairs(env.state().iteration)?;
     }
     let mut current: Option<CurrentStrategy> = None;
     let mut rejected = 0u64;
@@ -173,7 +164,7 @@ pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Re
         // iteration's outputs, which a restarted environment sends again (a kill between the
         // save and the sends must not lose them).
         if let Some(files) = files {
-            checkpoint::append_pair(&files.pairs_log(), files.experiment, &StoredPair::from(&pair))?;
+            files.append_pair(&StoredPair::from(&pair))?;
             let saved = Saved { state: env.state().clone(), last: Some(LastIteration::of(&pair, &episode)) };
             files.save(Role::Environment, CHECKPOINT, &saved)?;
         }

@@ -212,23 +212,23 @@ pub fn chaos(o: &ChaosOptions) -> Result<String, Error> {
     let (kills, result) = std::thread::scope(|scope| {
         let child = scope.spawn(|| crate::up(&disturbed));
         let mut kills: Vec<(Fault, usize, String, u32, f64)> = Vec::new();
-        for (k, role, fault) in &plan {
+        // Waits while `busy` holds, at most `limit`, and never past the life's end.
+        let wait_while = |limit: Duration, busy: &mut dyn FnMut() -> bool| {
             let t0 = Instant::now();
-            while rows(&chaos_dir) < *k && !child.is_finished() && t0.elapsed() < Duration::from_secs(120) {
-                std::thread::sleep(Duration::from_millis(10));
+            while busy() && t0.elapsed() < limit && !child.is_finished() {
+                std::thread::sleep(Duration::from_millis(5));
             }
+        };
+        for (k, role, fault) in &plan {
+            wait_while(Duration::from_secs(120), &mut || rows(&chaos_dir) < *k);
             if child.is_finished() {
                 break;
             }
             // The role's process as status.json names it now: a restarted role's new pid is
             // written when it rejoins; wait for it rather than signal one that is gone.
-            let t1 = Instant::now();
-            let mut pid = pid_of(&chaos_dir, role);
-            while pid.is_none_or(|p| !alive(p)) && t1.elapsed() < Duration::from_secs(5) && !child.is_finished() {
-                std::thread::sleep(Duration::from_millis(10));
-                pid = pid_of(&chaos_dir, role);
-            }
-            let Some(pid) = pid.filter(|p| alive(*p)) else { continue };
+            let live = || pid_of(&chaos_dir, role).filter(|p| alive(*p));
+            wait_while(Duration::from_secs(5), &mut || live().is_none());
+            let Some(pid) = live() else { continue };
             let delivered = match fault {
                 // SAFETY: signalling a role process of the run this command started.
                 Fault::Kill => unsafe { libc::kill(pid as i32, libc::SIGKILL) == 0 },
@@ -244,10 +244,7 @@ pub fn chaos(o: &ChaosOptions) -> Result<String, Error> {
                 // Delivered once the role has met it (its next write failed and it exited);
                 // a role that wrote nothing in 5 s gets its disk back, and the fault is not
                 // counted.
-                let t1 = Instant::now();
-                while alive(pid) && t1.elapsed() < Duration::from_secs(5) && !child.is_finished() {
-                    std::thread::sleep(Duration::from_millis(5));
-                }
+                wait_while(Duration::from_secs(5), &mut || alive(pid));
                 if alive(pid) {
                     free_disk(pid);
                     continue;
@@ -255,11 +252,8 @@ pub fn chaos(o: &ChaosOptions) -> Result<String, Error> {
             }
             kills.push((*fault, *k, role.to_string(), pid, t));
             if *fault == Fault::Stop {
-                let t1 = Instant::now();
                 // Until the watchdog has replaced it (or one second past the watchdog).
-                while t1.elapsed() < hold && !child.is_finished() && pid_of(&chaos_dir, role) == Some(pid) {
-                    std::thread::sleep(Duration::from_millis(10));
-                }
+                wait_while(hold, &mut || pid_of(&chaos_dir, role) == Some(pid));
                 // The watchdog should have replaced it; if it did not, let it go on.
                 if pid_of(&chaos_dir, role) == Some(pid) {
                     // SAFETY: as above; the pid is still the role's (status.json names it).

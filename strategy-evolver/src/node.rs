@@ -36,17 +36,10 @@ pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Re
     };
     let out = shell.ep.publisher(&topics::STRATEGY)?;
     let mut core = StrategyEvolver::new(cfg);
-    let files = run_dir.map(|d| RunFiles::new(d, cfg));
+    let files = run_dir.map(|d| RunFiles::create(d, cfg)).transpose()?;
     if let Some(files) = files {
-        let path = files.checkpoint(Role::StrategyEvolver);
-        if let Some(parent) = path.parent() {
-            std::fs::create_dir_all(parent).map_err(|source| RoleError::Io {
-                path: parent.to_path_buf(),
-                action: "create",
-                source,
-            })?;
-        }
         if let Some(state) = files.load::<StrategyEvolverState>(Role::StrategyEvolver, CHECKPOINT)? {
+            let path = files.checkpoint(Role::StrategyEvolver);
             core.restore(state).map_err(|e| RoleError::core(format!("checkpoint {}", path.display()), e))?;
         }
         if core.observes_pairs() {

@@ -50,6 +50,13 @@ impl<'a> RunFiles<'a> {
     pub fn new(dir: &'a Path, cfg: &Config) -> Self {
         Self { dir, experiment: experiment(cfg) }
     }
+    /// The files of a role about to write them: makes the checkpoints' directory.
+    pub fn create(dir: &'a Path, cfg: &Config) -> Result<Self, CheckpointError> {
+        let files = Self::new(dir, cfg);
+        let ckpts = dir.join("checkpoints");
+        std::fs::create_dir_all(&ckpts).map_err(|e| CheckpointError::io(&ckpts, "create", e))?;
+        Ok(files)
+    }
     /// Where `role` keeps its checkpoint.
     pub fn checkpoint(&self, role: Role) -> PathBuf {
         path(self.dir, role)
@@ -66,6 +73,13 @@ impl<'a> RunFiles<'a> {
     }
     pub fn read_pairs(&self) -> Result<Vec<StoredPair>, CheckpointError> {
         read_pairs(&self.pairs_log(), self.experiment)
+    }
+    pub fn append_pair(&self, pair: &StoredPair) -> Result<(), CheckpointError> {
+        append_pair(&self.pairs_log(), self.experiment, pair)
+    }
+    /// See [`truncate_pairs`].
+    pub fn truncate_pairs(&self, through: u64) -> Result<u64, CheckpointError> {
+        truncate_pairs(&self.pairs_log(), self.experiment, through)
     }
 }
 
@@ -303,7 +317,11 @@ fn read_log(log: &Path, experiment: u64) -> Result<Vec<u8>, CheckpointError> {
     }
     let found = bytes.get(8..LOG_HEADER).and_then(|b| b.try_into().ok()).map(u64::from_le_bytes);
     match found {
-        Some(found) if found == experiment => Ok(bytes[LOG_HEADER..].to_vec()),
+        Some(found) if found == experiment => {
+            let mut records = bytes;
+            records.drain(..LOG_HEADER);
+            Ok(records)
+        }
         Some(found) => Err(CheckpointError::OtherExperiment { path: log.to_path_buf(), found, expected: experiment }),
         None => Err(CheckpointError::damaged(log, "truncated in the header")),
     }

@@ -158,10 +158,8 @@ pub fn serve<S: Service, L: Learner>(
     run_dir: Option<&Path>,
 ) -> Result<(), RoleError> {
     let role = shell.ep.role();
-    let files = run_dir.map(|dir| RunFiles::new(dir, cfg));
+    let files = run_dir.map(|dir| RunFiles::create(dir, cfg)).transpose()?;
     if let Some(files) = files {
-        let ckpts = files.dir.join("checkpoints");
-        std::fs::create_dir_all(&ckpts).map_err(|source| RoleError::Io { path: ckpts, action: "create", source })?;
         restore(&mut learner, files, role)?;
     }
     let ports = Ports {

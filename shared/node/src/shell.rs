@@ -166,6 +166,12 @@ pub fn role_main(
             let cfg = args.load_config()?;
             run(&cfg, &args.prefix, args.run_dir.as_deref())
         });
+    exit(name, result)
+}
+
+/// How a role's process ends: success, or its error on stderr and an exit status that tells
+/// the supervisor whether a restart can help ([`crate::error::EXIT_REFUSED`] if not).
+pub fn exit(name: &str, result: Result<(), RoleError>) -> std::process::ExitCode {
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
