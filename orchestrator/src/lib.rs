@@ -5,7 +5,7 @@
 //! * [`children`]: the roles as child processes or as threads;
 //! * [`record`]: the recorder of a run directory; [`files`]: its files, typed;
 //! * [`procs`]: CPU and memory from `/proc`;
-//! * [`report`], [`sweep`], [`chaos`], [`bench`]: what is made of runs;
+//! * [`report`], [`replay`], [`rerun`], [`sweep`], [`chaos`], [`bench`]: what is made of runs;
 //! * [`up`], [`status`], [`down`]: the commands; [`error`]: why one failed.
 
 pub mod adapt;
@@ -23,6 +23,7 @@ pub mod procs;
 pub mod record;
 pub mod replay;
 pub mod report;
+pub mod rerun;
 pub mod sweep;
 
 pub use error::Error;

@@ -200,6 +200,25 @@ enum Command {
         #[arg(long, value_name = "FILE")]
         filmstrip: Option<PathBuf>,
     },
+    /// Export a run, or some of its episodes, to a rerun recording (.rrd): the robot's body, legs and
+    /// feet at every trajectory sample, the path and the cone, and the efficiency and MSE curves, all on
+    /// one `life` timeline. Each episode is replayed exactly from the run.
+    ExportRerun {
+        /// The run directory.
+        run_dir: PathBuf,
+        /// The recording to write (open it with `rerun FILE.rrd`).
+        #[arg(long, value_name = "FILE.rrd")]
+        out: PathBuf,
+        /// An iteration to export (repeat the flag for several) [default: every iteration].
+        #[arg(long)]
+        iteration: Vec<u64>,
+        /// A Python with rerun-sdk (pip install -r tools/rerun/requirements.txt).
+        #[arg(long, default_value = "python3")]
+        python: PathBuf,
+        /// The exporter script.
+        #[arg(long, default_value = "tools/rerun/export_rrd.py")]
+        script: PathBuf,
+    },
     /// Draw the paper's figures of a run (RUN_DIR/figures/*.svg) and write RUN_DIR/report.md.
     Report {
         /// The run directory.
@@ -408,6 +427,15 @@ fn main() -> ExitCode {
                 iteration,
                 animate,
                 filmstrip,
+            })
+        }
+        Command::ExportRerun { run_dir, out, iteration, python, script } => {
+            mdb_orchestrator::rerun::export(&mdb_orchestrator::rerun::RerunOptions {
+                run_dir,
+                out,
+                iterations: iteration,
+                python,
+                script,
             })
         }
         Command::Report { run_dir } => mdb_orchestrator::report::report(&run_dir).map(|h| {

@@ -45,39 +45,59 @@ impl Replayed {
     }
 }
 
-/// Re-runs iteration `k` of the run in `dir` with its frames; an error if the run has no such
-/// iteration or the replay does not end where the recorded episode did.
-pub fn replay(dir: &Path, k: u64) -> Result<Replayed, Error> {
-    let cfg = mdb_node::files::load_config(&dir.join("config.toml"))?;
-    let (_, rows) = read_iterations(&dir.join("iterations.csv"))?;
-    let Some(row) = k.checked_sub(1).and_then(|i| rows.get(i as usize)).cloned() else {
-        return Err(Error::Usage(format!("--iteration {k}: the run has iterations 1..={}", rows.len())));
-    };
-    let traj = read_trajectory(&dir.join("trajectory.csv"))?;
-    let of = |it: u64| -> Vec<&TrajectoryRow> { traj.iter().filter(|t| t.iteration == it).collect() };
-    let start = match (cfg.task.walks(), of(k - 1).last()) {
-        (false, Some(prev)) => Pose2 { x: prev.x, y: prev.y, heading: prev.heading },
-        _ => Pose2::default(),
-    };
-    let cone = [row.cone_x, row.cone_y];
-    let (episode, frames) = mdb_environment::tasks::film_iteration(&cfg, k, start, cone, &row.genes)
-        .map_err(|e| Error::Internal(format!("replayed iteration {k}: {e}")))?;
-    let recorded = of(k);
-    let end = episode.end;
-    let same = recorded.last().is_some_and(|r| r.x == end.x && r.y == end.y && r.heading == end.heading)
-        && recorded.len() == episode.trajectory.len();
-    if !same {
-        return Err(Error::Internal(format!(
-            "the replay of iteration {k} is not the recorded episode: it ends at ({}, {}, {}) after {} samples, the run at {:?} after {} (another build?)",
-            end.x,
-            end.y,
-            end.heading,
-            episode.trajectory.len(),
-            recorded.last().map(|r| (r.x, r.y, r.heading)),
-            recorded.len()
-        )));
+/// What a run recorded, for replaying its episodes.
+pub struct Record {
+    pub cfg: Config,
+    pub rows: Vec<IterationRow>,
+    trajectory: Vec<TrajectoryRow>,
+}
+
+impl Record {
+    /// Reads the run in `dir`: its config, `iterations.csv` and `trajectory.csv`.
+    pub fn load(dir: &Path) -> Result<Self, Error> {
+        let cfg = mdb_node::files::load_config(&dir.join("config.toml"))?;
+        let (_, rows) = read_iterations(&dir.join("iterations.csv"))?;
+        let trajectory = read_trajectory(&dir.join("trajectory.csv"))?;
+        Ok(Record { cfg, rows, trajectory })
     }
-    Ok(Replayed { cfg, iteration: k, row, frames, cone })
+
+    /// Re-runs iteration `k` with its frames; an error if the run has no such iteration or the
+    /// replay does not end where the recorded episode did.
+    pub fn replay(&self, k: u64) -> Result<Replayed, Error> {
+        let cfg = &self.cfg;
+        let Some(row) = k.checked_sub(1).and_then(|i| self.rows.get(i as usize)).cloned() else {
+            return Err(Error::Usage(format!("--iteration {k}: the run has iterations 1..={}", self.rows.len())));
+        };
+        let of = |it: u64| -> Vec<&TrajectoryRow> { self.trajectory.iter().filter(|t| t.iteration == it).collect() };
+        let start = match (cfg.task.walks(), of(k - 1).last()) {
+            (false, Some(prev)) => Pose2 { x: prev.x, y: prev.y, heading: prev.heading },
+            _ => Pose2::default(),
+        };
+        let cone = [row.cone_x, row.cone_y];
+        let (episode, frames) = mdb_environment::tasks::film_iteration(cfg, k, start, cone, &row.genes)
+            .map_err(|e| Error::Internal(format!("replayed iteration {k}: {e}")))?;
+        let recorded = of(k);
+        let end = episode.end;
+        let same = recorded.last().is_some_and(|r| r.x == end.x && r.y == end.y && r.heading == end.heading)
+            && recorded.len() == episode.trajectory.len();
+        if !same {
+            return Err(Error::Internal(format!(
+                "the replay of iteration {k} is not the recorded episode: it ends at ({}, {}, {}) after {} samples, the run at {:?} after {} (another build?)",
+                end.x,
+                end.y,
+                end.heading,
+                episode.trajectory.len(),
+                recorded.last().map(|r| (r.x, r.y, r.heading)),
+                recorded.len()
+            )));
+        }
+        Ok(Replayed { cfg: cfg.clone(), iteration: k, row, frames, cone })
+    }
+}
+
+/// Re-runs iteration `k` of the run in `dir` ([`Record::replay`]).
+pub fn replay(dir: &Path, k: u64) -> Result<Replayed, Error> {
+    Record::load(dir)?.replay(k)
 }
 
 /// What `orchestrator replay` was asked for.

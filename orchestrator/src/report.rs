@@ -278,11 +278,12 @@ fn film(dir: &Path, figs: &Path, walk: bool, n: u64) -> Result<(Vec<&'static str
         let p = figs.join(format!("{name}.svg"));
         std::fs::write(&p, svg).map_err(|source| crate::files::RunFileError::Io { path: p, action: "write", source })
     };
-    let (first, last) = (crate::replay::replay(dir, 1)?, crate::replay::replay(dir, n)?);
+    let record = crate::replay::Record::load(dir)?;
+    let (first, last) = (record.replay(1)?, record.replay(n)?);
     write("animation_first", first.animation())?;
     write("animation_last", last.animation())?;
     let early = if walk { 6.min(n) } else { 1 };
-    let early_film = if early == 1 { first } else { crate::replay::replay(dir, early)? };
+    let early_film = if early == 1 { first } else { record.replay(early)? };
     write("filmstrip_early", early_film.filmstrip())?;
     write("filmstrip_final", last.filmstrip())?;
     Ok((vec!["filmstrip_early", "filmstrip_final"], vec!["animation_first", "animation_last"]))
