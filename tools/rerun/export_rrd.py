@@ -46,31 +46,47 @@ def export(doc, out):
     curves = {c["iteration"]: c for c in doc["curves"]}
     for ep in doc["episodes"]:
         k, frames = ep["iteration"], ep["frames"]
-        for f in frames:
-            t = f["t"]
-            rec.set_time("life", duration=life + t)
-            rec.set_time("iteration", sequence=k)
-            rec.set_time("episode_time", duration=t)
-            if f is frames[0]:
-                cx, cy = ep["cone"]
-                rec.log("world/cone", rr.Points3D([[cx, cy, 0.0]], radii=0.04, colors=[CONE], labels=["cone"]))
-            b = f["body"]
-            rec.log("world/robot/body", rr.LineStrips3D([[b[i], b[j]] for i, j in EDGES], colors=[BODY]))
-            rec.log("world/robot/legs", rr.LineStrips3D(f["legs"], colors=colours, labels=LEGS))
-            feet = [leg[2] for leg in f["legs"]]
-            down = f["on_ground"]
-            rec.log(
-                "world/robot/feet",
-                rr.Points3D(feet, colors=colours, radii=[0.012 if d else 0.006 for d in down]),
-            )
+        n = len(frames)
+        t = [f["t"] for f in frames]
+        # One column per entity and episode (send_columns), not a log call per frame.
+        times = [
+            rr.TimeColumn("life", duration=[life + x for x in t]),
+            rr.TimeColumn("iteration", sequence=[k] * n),
+            rr.TimeColumn("episode_time", duration=t),
+        ]
+        body = [[f["body"][i], f["body"][j]] for f in frames for i, j in EDGES]
+        legs = [leg for f in frames for leg in f["legs"]]
+        rec.send_columns(
+            "world/robot/body",
+            indexes=times,
+            columns=rr.LineStrips3D.columns(strips=body, colors=[BODY] * len(body)).partition([len(EDGES)] * n),
+        )
+        rec.send_columns(
+            "world/robot/legs",
+            indexes=times,
+            columns=rr.LineStrips3D.columns(strips=legs, colors=colours * n, labels=LEGS * n).partition([6] * n),
+        )
+        rec.send_columns(
+            "world/robot/feet",
+            indexes=times,
+            columns=rr.Points3D.columns(
+                positions=[leg[2] for leg in legs],
+                colors=colours * n,
+                radii=[0.012 if d else 0.006 for f in frames for d in f["on_ground"]],
+            ).partition([6] * n),
+        )
+        rec.set_time("life", duration=life)
+        rec.set_time("iteration", sequence=k)
+        rec.set_time("episode_time", duration=0.0)
+        cx, cy = ep["cone"]
+        rec.log("world/cone", rr.Points3D([[cx, cy, 0.0]], radii=0.04, colors=[CONE], labels=["cone"]))
+        life += t[-1] if t else 0.0
+        rec.set_time("life", duration=life)
+        rec.set_time("episode_time", duration=t[-1] if t else 0.0)
         centre = [[sum(c[a] for c in f["body"]) / 8 for a in range(3)] for f in frames]
         rec.log("world/path", rr.LineStrips3D([centre], colors=[[0, 0, 0]]))
-        life += frames[-1]["t"] if frames else 0.0
         c = curves.get(k)
         if c is not None:
-            rec.set_time("life", duration=life)
-            rec.set_time("iteration", sequence=k)
-            rec.set_time("episode_time", duration=frames[-1]["t"] if frames else 0.0)
             for name in ("efficiency", "world_model_mse", "internal_model_mse"):
                 v = c.get(name)
                 if v is not None and v == v:  # NaN: no model yet
