@@ -169,11 +169,6 @@ pub fn sweep(o: &SweepOptions) -> Result<String, Error> {
     if let Some(p) = o.peer.as_ref().filter(|p| !p.script.is_file()) {
         return Err(Error::Usage(format!("--peer-script {}: no such file", p.script.display())));
     }
-    std::fs::create_dir_all(&o.dir).map_err(|source| crate::files::RunFileError::Io {
-        path: o.dir.clone(),
-        action: "create",
-        source,
-    })?;
     let modes: Vec<Option<Mode>> =
         if o.modes.is_empty() { vec![None] } else { o.modes.iter().copied().map(Some).collect() };
     let mode_dir = |m: Option<Mode>| m.map_or(o.dir.clone(), |m| o.dir.join(m.name()));
@@ -182,6 +177,16 @@ pub fn sweep(o: &SweepOptions) -> Result<String, Error> {
         .flat_map(|&m| o.seeds.iter().map(move |&s| (m, s)))
         .map(|(m, s)| (m, s, mode_dir(m).join(format!("seed-{s}"))))
         .collect();
+    // Every life's experiment is checked before any runs: a bad file or value is one clear
+    // error now, not as many failed lives and an aggregate with nothing in it.
+    for (m, s, d) in &lives {
+        crate::effective_config(&o.life(*m, *s, d))?;
+    }
+    std::fs::create_dir_all(&o.dir).map_err(|source| crate::files::RunFileError::Io {
+        path: o.dir.clone(),
+        action: "create",
+        source,
+    })?;
     if let Some((i, n)) = o.shard {
         return run_shard(o, &modes, &lives, i, n);
     }

@@ -754,6 +754,30 @@ fn a_sweep_over_modes_runs_in_one_command_and_keeps_finished_lives() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// A sweep over an experiment no life can run (a value out of range only with the file's other
+/// values) is refused before any life starts, with the error `up` would give; nothing is made.
+/// (It used to run every life to a failure and end with "nothing to draw".)
+#[test]
+fn a_sweep_of_an_invalid_experiment_is_refused_at_once_naming_the_field() {
+    let dir = scratch("sweep-invalid");
+    std::fs::create_dir_all(&dir).unwrap();
+    let cfg = dir.join("big.toml");
+    std::fs::write(&cfg, "[world_model]\nhidden = [8, 8]\nbootstrap = 5\n").unwrap();
+    let agg = dir.join("agg");
+    let out = Command::new(bin("orchestrator"))
+        .args(["sweep", "--seeds", "1..3", "--in-process", "--config"])
+        .arg(&cfg)
+        .arg("--dir")
+        .arg(&agg)
+        .output()
+        .expect("orchestrator sweep runs");
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("big.toml") && err.contains("world_model.bootstrap") && err.contains("145 weights"), "{err}");
+    assert!(!agg.exists(), "no sweep directory, no life started");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// `sweep --diagnose K --peer-python`: every life of the mechanism is replayed by `diagnose`
 /// (which checks each replayed strategy against the applied one, so a replay of another seed
 /// is refused), the medians are drawn and tabled; every final gait is walked in the peer.

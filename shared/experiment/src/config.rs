@@ -329,6 +329,7 @@ pub enum StmForget {
     #[default]
     Oldest,
     Contradicted,
+    Redundant,
 }
 
 fn default_tolerance() -> f32 {
@@ -412,11 +413,16 @@ pub struct Config {
     pub iterations: u64,
     /// Short-term memory capacity (Sec. 4.2: 40 pairs).
     pub stm_capacity: usize,
-    /// What the full short-term memory forgets: `oldest` (the paper's FIFO), or also, at
-    /// once, every older pair the new one contradicts (`contradicted`, beyond the paper: see
-    /// [`crate::stm::Contradiction`]).
+    /// What the full short-term memory forgets: `oldest` (the paper's FIFO), also, at once,
+    /// every older pair the new one contradicts (`contradicted`, beyond the paper: see
+    /// `mdb_core::stm::Contradiction`), or, instead of the oldest, the older of its two most
+    /// alike pairs in action space (`redundant`, the authors' later MDB).
     #[serde(default)]
     pub stm_forget: StmForget,
+    /// `redundant`: the newest this many pairs are never forgotten for being alike (a FIFO
+    /// window of recent pairs beside a memory of novel ones); 0: any pair may be.
+    #[serde(default)]
+    pub stm_recent: usize,
     /// How phases enter the world model: `linear` (one input each, the paper's 7 inputs) or
     /// `circular` ((cos, sin) each, beyond the paper).
     #[serde(default)]
@@ -480,6 +486,7 @@ impl Config {
                 Task::Turn => 500,
             },
             stm_capacity: 40,
+            stm_recent: 0,
             stm_forget: StmForget::Oldest,
             gene_inputs: GeneInputs::Linear,
             stm_same_action: default_tolerance(),
@@ -607,6 +614,7 @@ impl Config {
             );
         }
         c.int("stm_capacity", self.stm_capacity as u64, 1, 100_000);
+        c.int("stm_recent", self.stm_recent as u64, 0, self.stm_capacity as u64 - 1);
         c.real("stm_same_action", self.stm_same_action, 0.0, 2.0);
         c.real("stm_contradiction", self.stm_contradiction, 0.0, 100.0);
         c.model("world_model", &self.world_model, &self.world_layers());

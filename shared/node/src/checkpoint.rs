@@ -15,7 +15,7 @@ use std::path::{Path, PathBuf};
 /// it whenever a saved state, the stored pair or a header changes: a file of another format
 /// is refused at once, naming both formats, instead of failing to decode. Format 1 (before
 /// this header) had no experiment in its checkpoints and no header on its pair log.
-pub const FORMAT: u8 = 2;
+pub const FORMAT: u8 = 3;
 /// A checkpoint starts with this, then the format as an ASCII digit (`MDBCKPT2`).
 const CHECKPOINT_MAGIC: &[u8; 7] = b"MDBCKPT";
 /// The pair log starts with this, the format digit and the experiment (u64 LE).
