@@ -14,9 +14,10 @@ use std::path::{Path, PathBuf};
 /// The layout of checkpoints and of the pair log, and of the states and pairs in them. Bump
 /// it whenever a saved state, the stored pair or a header changes: a file of another format
 /// is refused at once, naming both formats, instead of failing to decode. Format 1 (before
-/// this header) had no experiment in its checkpoints and no header on its pair log.
+/// this header) had no experiment in its checkpoints and no header on its pair log; format 3
+/// saves the short-term memory's forgetting rule as one enum (`redundant` added).
 pub const FORMAT: u8 = 3;
-/// A checkpoint starts with this, then the format as an ASCII digit (`MDBCKPT2`).
+/// A checkpoint starts with this, then the format as an ASCII digit (`MDBCKPT3`).
 const CHECKPOINT_MAGIC: &[u8; 7] = b"MDBCKPT";
 /// The pair log starts with this, the format digit and the experiment (u64 LE).
 const LOG_MAGIC: &[u8; 7] = b"MDBPAIR";
