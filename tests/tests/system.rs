@@ -754,6 +754,41 @@ fn a_sweep_over_modes_runs_in_one_command_and_keeps_finished_lives() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// `diagnose` replays the life from its pair log and checks every replayed strategy against the
+/// one the robot applied: a log whose third pair was changed (a well-formed record of this
+/// experiment, so no header or checksum catches it) is refused, naming the iteration.
+#[test]
+fn diagnose_refuses_a_pair_log_that_is_not_the_life() {
+    let dir = scratch("diagnose-tampered");
+    assert_ok(&up(&dir, &["--iterations", "6", "--seed", "2", "--in-process"]));
+    let diagnose = || {
+        Command::new(bin("orchestrator"))
+            .arg("diagnose")
+            .arg(&dir)
+            .args(["--every", "3"])
+            .output()
+            .expect("orchestrator diagnose runs")
+    };
+    assert_ok(&diagnose());
+    let cfg = mdb_node::files::load_config(&dir.join("config.toml")).unwrap();
+    let files = mdb_node::checkpoint::RunFiles::new(&dir, &cfg);
+    let pairs = files.read_pairs().unwrap();
+    assert_eq!(pairs.len(), 6);
+    files.truncate_pairs(2).unwrap();
+    for p in &pairs[2..] {
+        let mut p = p.clone();
+        if p.iteration == 3 {
+            p.genes[0] = (p.genes[0] + 0.5) % std::f32::consts::TAU;
+        }
+        files.append_pair(&p).unwrap();
+    }
+    let out = diagnose();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("the replay is not the life: strategy 3"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// A sweep over an experiment no life can run (a value out of range only with the file's other
 /// values) is refused before any life starts, with the error `up` would give; nothing is made.
 /// (It used to run every life to a failure and end with "nothing to draw".)
