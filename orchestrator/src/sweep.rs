@@ -139,8 +139,8 @@ fn finished(dir: &Path) -> bool {
 }
 
 /// Runs `lives` (mode, seed, directory), `jobs` at a time, each `up` on a thread of this
-/// process; returns the (mode, seed) of those that failed.
-fn run_lives(o: &SweepOptions, lives: &[(Option<Mode>, u64, PathBuf)]) -> Vec<(Option<Mode>, u64)> {
+/// process; returns the (mode, seed) of those that failed, with why.
+fn run_lives(o: &SweepOptions, lives: &[(Option<Mode>, u64, PathBuf)]) -> Vec<(Option<Mode>, u64, String)> {
     let queue = Mutex::new(lives.iter().filter(|l| !finished(&l.2)));
     let failures = Mutex::new(Vec::new());
     std::thread::scope(|scope| {
@@ -148,9 +148,9 @@ fn run_lives(o: &SweepOptions, lives: &[(Option<Mode>, u64, PathBuf)]) -> Vec<(O
             scope.spawn(|| loop {
                 let next = queue.lock().ok().and_then(|mut q| q.next());
                 let Some((mode, seed, dir)) = next else { break };
-                if crate::up(&o.life(*mode, *seed, dir)).is_err() {
+                if let Err(e) = crate::up(&o.life(*mode, *seed, dir)) {
                     if let Ok(mut f) = failures.lock() {
-                        f.push((*mode, *seed));
+                        f.push((*mode, *seed, e.to_string()));
                     }
                 }
             });
@@ -194,12 +194,16 @@ pub fn sweep(o: &SweepOptions) -> Result<String, Error> {
         merge_shards(o, &modes, &lives)?;
     }
     let failures = run_lives(o, &lives);
+    if let Some((m, seed, why)) = failures.first().filter(|_| failures.len() == lives.len()) {
+        let mode = m.map_or(String::new(), |m| format!("{} ", m.name()));
+        return Err(Error::Internal(format!("every life failed ({mode}seed {seed}: {why})")));
+    }
     let mut out = String::new();
     let mut per_mode = Vec::new();
     for &m in &modes {
         let dir = mode_dir(m);
         let dirs: Vec<PathBuf> = o.seeds.iter().map(|s| dir.join(format!("seed-{s}"))).collect();
-        let failed: Vec<u64> = failures.iter().filter(|f| f.0 == m).map(|f| f.1).collect();
+        let failed: Vec<(u64, &str)> = failures.iter().filter(|f| f.0 == m).map(|f| (f.1, f.2.as_str())).collect();
         let (md, curves) = aggregate(o, &dir, &dirs, &failed)?;
         out += &md;
         out.push('\n');
@@ -224,7 +228,8 @@ fn run_shard(
         lives.iter().enumerate().filter(|(k, _)| k % n == i - 1).map(|(_, l)| l.clone()).collect();
     let failures = run_lives(o, &mine);
     if !failures.is_empty() {
-        return Err(Error::Usage(format!("shard {i}/{n}: lives failed: {failures:?} (see their run directories)")));
+        let why: Vec<String> = failures.iter().map(|(_, seed, e)| format!("seed {seed}: {e}")).collect();
+        return Err(Error::Usage(format!("shard {i}/{n}: lives failed: {}", why.join("; "))));
     }
     let record = ShardRecord {
         shard: i,
@@ -531,7 +536,7 @@ fn aggregate(
     o: &SweepOptions,
     out_dir: &Path,
     dirs: &[PathBuf],
-    failures: &[u64],
+    failures: &[(u64, &str)],
 ) -> Result<(String, Vec<Vec<f64>>), Error> {
     let mut per_seed = Vec::new();
     let mut curves: Vec<Vec<f64>> = Vec::new();
@@ -691,7 +696,10 @@ fn aggregate(
         }
     }
     if !failures.is_empty() {
-        let _ = writeln!(md, "\nSeeds whose life failed: {failures:?}");
+        let _ = writeln!(md, "\nLives that failed (their run directories keep what they wrote):\n");
+        for (seed, why) in failures {
+            let _ = writeln!(md, "- seed {seed}: {why}");
+        }
     }
     let _ = writeln!(md, "\n![efficiency](efficiency.svg)");
     if has_models {

@@ -813,6 +813,39 @@ fn a_sweep_of_an_invalid_experiment_is_refused_at_once_naming_the_field() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// A life that fails is named in sweep.md with its error, and the others are aggregated; when
+/// every life fails, the sweep fails with one of their errors. (A failed life used to be listed
+/// by seed only, and a sweep of failed lives ended in "nothing to draw".)
+#[test]
+fn a_sweep_names_each_failed_life_and_why() {
+    let dir = scratch("sweep-failed");
+    let sweep = |agg: &Path| {
+        Command::new(bin("orchestrator"))
+            .args(["sweep", "--seeds", "1..2", "--iterations", "3", "--in-process", "--dir"])
+            .arg(agg)
+            .output()
+            .expect("orchestrator sweep runs")
+    };
+    // A file where seed 2's run directory should be: that life cannot start.
+    let some = dir.join("some");
+    std::fs::create_dir_all(&some).unwrap();
+    std::fs::write(some.join("seed-2"), "not a directory").unwrap();
+    assert_ok(&sweep(&some));
+    let md = std::fs::read_to_string(some.join("sweep.md")).unwrap();
+    assert!(md.contains("- seed 2: cannot create the run directory") && md.contains("Not a directory"), "{md}");
+    assert!(md.contains("| 1 | never |"), "seed 1 is aggregated:\n{md}");
+    let all = dir.join("all");
+    std::fs::create_dir_all(&all).unwrap();
+    for s in [1, 2] {
+        std::fs::write(all.join(format!("seed-{s}")), "not a directory").unwrap();
+    }
+    let out = sweep(&all);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("every life failed") && err.contains("cannot create the run directory"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// `sweep --diagnose K --peer-python`: every life of the mechanism is replayed by `diagnose`
 /// (which checks each replayed strategy against the applied one, so a replay of another seed
 /// is refused), the medians are drawn and tabled; every final gait is walked in the peer.
