@@ -107,9 +107,17 @@ pub fn export(o: &RerunOptions) -> Result<String, Error> {
         serde_json::to_writer(&mut w, &doc).map_err(std::io::Error::from)?;
         w.flush()
     });
-    let out = written.and_then(|()| Command::new(&o.python).arg(&o.script).arg(&o.out).arg(&batch).output());
+    let out = match written {
+        Ok(()) => Command::new(&o.python)
+            .arg(&o.script)
+            .arg(&o.out)
+            .arg(&batch)
+            .output()
+            .map_err(|e| Error::Usage(format!("--python {}: {e}", o.python.display()))),
+        Err(source) => Err(crate::files::RunFileError::Io { path: batch.clone(), action: "write", source }.into()),
+    };
     let _ = std::fs::remove_file(&batch);
-    let out = out.map_err(|e| Error::Usage(format!("--python {}: {e}", o.python.display())))?;
+    let out = out?;
     if !out.status.success() {
         return Err(Error::Internal(format!(
             "the rerun exporter ({} {}) failed ({}): {}",

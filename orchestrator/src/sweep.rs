@@ -177,10 +177,11 @@ pub fn sweep(o: &SweepOptions) -> Result<String, Error> {
         .flat_map(|&m| o.seeds.iter().map(move |&s| (m, s)))
         .map(|(m, s)| (m, s, mode_dir(m).join(format!("seed-{s}"))))
         .collect();
-    // Every life's experiment is checked before any runs: a bad file or value is one clear
-    // error now, not as many failed lives and an aggregate with nothing in it.
-    for (m, s, d) in &lives {
-        crate::effective_config(&o.life(*m, *s, d))?;
+    // Every mode's experiment is checked before any life runs (the seed never makes one
+    // invalid): a bad file or value is one clear error now, not as many failed lives and an
+    // aggregate with nothing in it.
+    for &m in &modes {
+        crate::effective_config(&o.life(m, o.seeds[0], &o.dir))?;
     }
     std::fs::create_dir_all(&o.dir).map_err(|source| crate::files::RunFileError::Io {
         path: o.dir.clone(),
