@@ -97,10 +97,11 @@ pub struct Processes {
 }
 
 impl Processes {
-    /// Starts every role with `run --prefix P --config C --run-dir D`; each one's output goes
-    /// to `D/logs/ROLE.log`.
+    /// Starts `roles` with `run --prefix P --config C --run-dir D`; each one's output goes to
+    /// `D/logs/ROLE.log`.
     pub fn spawn(
         cfg: &Config,
+        roles: &[Role],
         prefix: &str,
         config: &Path,
         run_dir: &Path,
@@ -117,7 +118,7 @@ impl Processes {
             }
         }
         let mut kids = Vec::new();
-        for &role in cfg.mode.roles() {
+        for &role in roles {
             let bin = match launch.binaries.iter().find(|(r, _)| *r == role) {
                 Some((_, b)) => b.clone(),
                 None => binary(role)?,
@@ -287,6 +288,7 @@ impl Supervisor for Processes {
                 restarts: k.restarts,
                 running: k.child.is_some(),
                 gone: k.gone,
+                host: None,
             })
             .collect()
     }
@@ -407,6 +409,7 @@ impl Supervisor for Threads {
                 restarts: 0,
                 running: h.is_some(),
                 gone: false,
+                host: None,
             })
             .collect()
     }

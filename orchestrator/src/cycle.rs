@@ -36,6 +36,8 @@ pub struct Member {
     pub running: bool,
     /// Ended for good: its policy did not restart it.
     pub gone: bool,
+    /// The host it runs on, when not this one (its process is sampled there, not here).
+    pub host: Option<String>,
 }
 
 /// Who runs the roles: child processes or threads.
@@ -432,6 +434,7 @@ impl<S: Service> Cycle<S> {
                     waiting_on: s
                         .map_or(Vec::new(), |s| Role::in_mask(s.waiting_on).iter().map(|r| r.name().into()).collect()),
                     invalid_messages: s.map(|s| s.invalid_messages),
+                    host: m.host.clone(),
                 }
             })
             .collect();
@@ -460,7 +463,7 @@ fn sample(
     peaks: &mut HashMap<Role, f64>,
     wall: f64,
 ) {
-    for m in members.iter().filter(|m| m.running) {
+    for m in members.iter().filter(|m| m.running && m.host.is_none()) {
         if let Some(s) = procs::sample(m.pid, m.tid) {
             if s.peak_rss_mb.is_finite() {
                 let p = peaks.entry(m.role).or_insert(0.0);

@@ -144,6 +144,9 @@ pub struct RoleStatus {
     pub generation: Option<u64>,
     pub waiting_on: Vec<String>,
     pub invalid_messages: Option<u64>,
+    /// The host of [hosts] it runs on; absent: the orchestrator's.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub host: Option<String>,
 }
 
 /// CPU and memory of one process over a whole run (in [`Summary`]).

@@ -10,6 +10,8 @@
 
 pub mod adapt;
 pub mod bench;
+#[cfg(feature = "zenoh")]
+pub mod bridge;
 pub mod chaos;
 pub mod children;
 pub mod compare;
@@ -21,6 +23,8 @@ pub mod files;
 pub mod peer;
 pub mod procs;
 pub mod record;
+#[cfg(feature = "zenoh")]
+pub mod remote;
 pub mod replay;
 pub mod report;
 pub mod rerun;
@@ -212,6 +216,20 @@ pub fn up(o: &UpOptions) -> Result<Life, Error> {
             cfg.mode.name()
         )));
     }
+    if !cfg.hosts.is_empty() {
+        if o.in_process {
+            return Err(Error::Usage(
+                "--in-process runs every role in this process: an experiment with [hosts] needs processes".into(),
+            ));
+        }
+        if !cfg!(feature = "zenoh") {
+            return Err(Error::Usage(
+                "the experiment places roles on other hosts ([hosts]), and this build has no zenoh: build it with \
+                 `cargo build --release --workspace --features mdb-orchestrator/zenoh`"
+                    .into(),
+            ));
+        }
+    }
     if let Some(cpus) = &o.launch.cpus {
         let n = children::available_cpus();
         if let Some(bad) = cpus.iter().find(|c| **c >= n) {
@@ -223,7 +241,11 @@ pub fn up(o: &UpOptions) -> Result<Life, Error> {
     }
     let cleaned = clean_dead_runs();
     let prefix = new_prefix();
-    let transport = if o.in_process { "local" } else { "ipc" };
+    let transport = match (o.in_process, cfg.hosts.is_empty()) {
+        (true, _) => "local",
+        (false, true) => "ipc",
+        (false, false) => "ipc+zenoh",
+    };
     let info = RunInfo {
         transport: transport.into(),
         prefix: prefix.clone(),
@@ -279,7 +301,27 @@ pub fn up(o: &UpOptions) -> Result<Life, Error> {
         let config_path = run_dir.join("config.toml");
         cycle::Cycle::<ipc::Service>::open(&prefix).and_then(|c| {
             mdb_node::transport::restrict_run_files(&prefix);
-            let mut p = children::Processes::spawn(&cfg, &prefix, &config_path, &run_dir, o.launch.clone(), &mut rec)?;
+            #[cfg(feature = "zenoh")]
+            if !cfg.hosts.is_empty() {
+                // The bridge and the other hosts' roles first, so that nothing local is missed.
+                let mut hosts = remote::Hosts::start(&cfg, &prefix, &mut rec)?;
+                let local: Vec<mdb_wire::Role> =
+                    cfg.mode.roles().iter().copied().filter(|r| cfg.host_of(*r).is_none()).collect();
+                let mut p = children::Processes::spawn(
+                    &cfg,
+                    &local,
+                    &prefix,
+                    &config_path,
+                    &run_dir,
+                    o.launch.clone(),
+                    &mut rec,
+                )?;
+                let mut split = remote::Split { local: &mut p, hosts: &mut hosts };
+                return c.drive(&cfg, &prefix, transport, o.quiet, &mut rec, &mut split);
+            }
+            let roles = cfg.mode.roles();
+            let mut p =
+                children::Processes::spawn(&cfg, roles, &prefix, &config_path, &run_dir, o.launch.clone(), &mut rec)?;
             c.drive(&cfg, &prefix, transport, o.quiet, &mut rec, &mut p)
         })
     };
@@ -325,13 +367,25 @@ pub fn status(dir: Option<&Path>) -> Result<String, Error> {
         info.seed,
         info.transport,
     );
+    // A split run (issue 15) names each role's host; a one-host run's table is as it was.
+    let split = st.iter().flat_map(|s| &s.roles).any(|r| r.host.is_some());
+    let host = |h: Option<&str>| if split { format!(" {:<10}", h.unwrap_or("local")) } else { String::new() };
     out += &format!(
-        "{:<17} {:>8} {:>10} {:>8} {:>6} {:>8} {:>9} {:>10}  waiting on\n",
-        "role", "pid", "state", "restarts", "cpu%", "rss MB", "iteration", "generation"
+        "{:<17}{} {:>8} {:>10} {:>8} {:>6} {:>8} {:>9} {:>10}  waiting on\n",
+        "role",
+        if split { format!(" {:<10}", "host") } else { String::new() },
+        "pid",
+        "state",
+        "restarts",
+        "cpu%",
+        "rss MB",
+        "iteration",
+        "generation"
     );
     out += &format!(
-        "{:<17} {:>8} {:>10}\n",
+        "{:<17}{} {:>8} {:>10}\n",
         "orchestrator",
+        host(None),
         info.orchestrator_pid,
         if running { "running" } else { "exited" }
     );
@@ -339,8 +393,9 @@ pub fn status(dir: Option<&Path>) -> Result<String, Error> {
     let int = |v: Option<u64>| v.map_or("-".to_string(), |x| x.to_string());
     for r in st.iter().flat_map(|s| &s.roles) {
         out += &format!(
-            "{:<17} {:>8} {:>10} {:>8} {:>6} {:>8} {:>9} {:>10}  {}\n",
+            "{:<17}{} {:>8} {:>10} {:>8} {:>6} {:>8} {:>9} {:>10}  {}\n",
             r.role,
+            host(r.host.as_deref()),
             r.pid,
             if running { r.state.as_str() } else { "exited" },
             r.restarts,

@@ -224,6 +224,20 @@ enum Command {
         /// The run directory.
         run_dir: PathBuf,
     },
+    /// Serve runs whose experiment places roles on this host ([hosts], [placement]): start,
+    /// supervise and restart them, and bridge their topics to the orchestrator over zenoh
+    /// (a build with `--features mdb-orchestrator/zenoh`).
+    Agent {
+        /// The zenoh endpoint to listen on; anything beyond this host is an explicit choice.
+        #[arg(long, default_value = "tcp/127.0.0.1:7447")]
+        listen: String,
+        /// Answer only for this host name of [hosts] [default: any].
+        #[arg(long)]
+        host: Option<String>,
+        /// Where each run's files go (one directory per run).
+        #[arg(long, default_value = "runs/agent")]
+        work_dir: PathBuf,
+    },
     /// Show the roles of a run: pid, state, restarts, CPU, memory, progress.
     Status {
         /// Run directory (default: runs/latest).
@@ -236,6 +250,20 @@ enum Command {
         #[arg(long)]
         run_dir: Option<PathBuf>,
     },
+}
+
+/// `orchestrator agent`, in a build with zenoh.
+#[cfg(feature = "zenoh")]
+fn agent(listen: &str, host: Option<&str>, work: &std::path::Path) -> Result<String, Error> {
+    mdb_orchestrator::remote::agent(listen, host, work).map(|_| String::new())
+}
+
+#[cfg(not(feature = "zenoh"))]
+fn agent(_: &str, _: Option<&str>, _: &std::path::Path) -> Result<String, Error> {
+    Err(Error::Usage(
+        "this build has no zenoh: build it with `cargo build --release --workspace --features mdb-orchestrator/zenoh`"
+            .into(),
+    ))
 }
 
 fn parse_binaries(specs: &[String]) -> Result<Vec<(Role, PathBuf)>, Error> {
@@ -445,6 +473,7 @@ fn main() -> ExitCode {
                 run_dir.join("report.md").display()
             )
         }),
+        Command::Agent { listen, host, work_dir } => agent(&listen, host.as_deref(), &work_dir),
         Command::Status { run_dir } => status(run_dir.as_deref()),
         Command::Down { run_dir } => down(run_dir.as_deref()),
     };

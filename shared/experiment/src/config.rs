@@ -8,6 +8,7 @@ use crate::events::Event;
 use mdb_wire::messages::{network_weights, MAX_LAYERS, MAX_WEIGHTS};
 use mdb_wire::{Role, Task};
 use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 use std::fmt;
 use std::path::{Path, PathBuf};
 
@@ -447,6 +448,22 @@ pub struct Config {
     /// Changes of the world during the life (see [`crate::events`]); none in the paper.
     #[serde(default)]
     pub events: Vec<Event>,
+    /// Hosts other than the orchestrator's, by name, each with its `orchestrator agent`
+    /// (issue 15); none in the paper, and none by default: then no socket is opened.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub hosts: BTreeMap<String, HostConfig>,
+    /// Which host runs a role (`environment = "robot"`); an unplaced role runs on the
+    /// orchestrator's host.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub placement: BTreeMap<String, String>,
+}
+
+/// Another host of a run: where its agent listens.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HostConfig {
+    /// A zenoh endpoint, `tcp/ADDRESS:PORT` (or `tls/ADDRESS:PORT` with `[tls]`).
+    pub endpoint: String,
 }
 
 const PI: f32 = std::f32::consts::PI;
@@ -546,6 +563,8 @@ impl Config {
                 backoff_max_seconds: 2.0,
             },
             events: Vec::new(),
+            hosts: BTreeMap::new(),
+            placement: BTreeMap::new(),
         }
     }
 
@@ -590,6 +609,7 @@ impl Config {
     pub fn validate(&self) -> Result<(), ConfigError> {
         let mut c = Checker::default();
         c.int("iterations", self.iterations, 1, 1_000_000);
+        self.check_placement(&mut c);
         c.real("realtime", self.realtime, 0.0, 100_000.0);
         c.real("publish_seconds", self.publish_seconds, 0.0, 60.0);
         if self.cycle == Cycle::Concurrent && self.strategy.generations == 0 {
@@ -772,6 +792,54 @@ fn merge(base: &mut toml::Table, user: toml::Table) {
     }
 }
 
+impl Config {
+    /// The host a role runs on: `None` for the orchestrator's own.
+    pub fn host_of(&self, role: Role) -> Option<&str> {
+        self.placement.get(role.name()).map(String::as_str)
+    }
+
+    fn check_placement(&self, c: &mut Checker) {
+        for (role, host) in &self.placement {
+            let field = format!("placement.{role}");
+            match role.parse::<Role>() {
+                Ok(r) if self.mode.roles().contains(&r) => {}
+                Ok(Role::Orchestrator) => {
+                    c.fail(&field, format!("{host:?}"), "no host: the orchestrator runs where it is started".into())
+                }
+                Ok(_) => c.fail(&field, format!("{host:?}"), format!("a role of mode {}", self.mode.name())),
+                Err(e) => c.fail("placement", format!("{role:?}"), e.to_string()),
+            }
+            if !self.hosts.contains_key(host) {
+                let known: Vec<&str> = self.hosts.keys().map(String::as_str).collect();
+                c.fail(&field, format!("{host:?}"), format!("a host of [hosts] (there: {known:?})"));
+            }
+        }
+        for (name, h) in &self.hosts {
+            if name.is_empty()
+                || name.len() > 32
+                || !name.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'-' || b == b'_')
+            {
+                c.fail("hosts", format!("{name:?}"), "host names of 1-32 characters of [A-Za-z0-9_-]".into());
+            }
+            let field = format!("hosts.{name}.endpoint");
+            match h.endpoint.split_once('/') {
+                Some(("tcp" | "tls", addr))
+                    if addr
+                        .rsplit_once(':')
+                        .is_some_and(|(a, p)| !a.is_empty() && p.parse::<u16>().is_ok_and(|p| p > 0)) => {}
+                _ => c.fail(
+                    &field,
+                    format!("{:?}", h.endpoint),
+                    "a zenoh endpoint `tcp/ADDRESS:PORT` or `tls/ADDRESS:PORT`".into(),
+                ),
+            }
+            if !self.placement.values().any(|p| p == name) {
+                c.fail("hosts", format!("{name:?}"), "a host that some role of [placement] runs on".into());
+            }
+        }
+    }
+}
+
 #[derive(Default)]
 struct Checker {
     first: Option<ConfigError>,
@@ -863,6 +931,36 @@ mod tests {
         assert_eq!(c.internal_model.network.population, 300, "task defaults apply to what the file omits");
         let again = Config::from_toml_str(&c.to_toml(), None).unwrap();
         assert_eq!(c, again);
+    }
+
+    #[test]
+    fn placement_on_hosts_is_checked_and_absent_by_default() {
+        let paper = Config::paper(Task::Walk);
+        assert!(
+            !paper.to_toml().contains("hosts") && !paper.to_toml().contains("placement"),
+            "a one-host run's config.toml is as it was"
+        );
+        let ok = "[hosts.robot]\nendpoint = \"tcp/10.0.0.2:7447\"\n[placement]\nenvironment = \"robot\"\n";
+        let c = Config::from_toml_str(ok, None).unwrap();
+        assert_eq!((c.host_of(Role::Environment), c.host_of(Role::WorldEvolver)), (Some("robot"), None));
+        assert_eq!(Config::from_toml_str(&c.to_toml(), None).unwrap(), c, "placement round-trips");
+        let bad = |text: &str| Config::from_toml_str(text, None).unwrap_err().to_string();
+        let e = bad("[hosts.robot]\nendpoint = \"tcp/10.0.0.2:7447\"\n[placement]\nenvironment = \"robt\"\n");
+        assert!(e.contains("placement.environment") && e.contains("robt") && e.contains("robot"), "{e}");
+        let e = bad("[hosts.robot]\nendpoint = \"10.0.0.2:7447\"\n[placement]\nenvironment = \"robot\"\n");
+        assert!(e.contains("hosts.robot.endpoint") && e.contains("tcp/ADDRESS:PORT"), "{e}");
+        let e = bad("[hosts.robot]\nendpoint = \"tcp/10.0.0.2:0\"\n[placement]\nenvironment = \"robot\"\n");
+        assert!(e.contains("hosts.robot.endpoint"), "{e}");
+        let e = bad("[hosts.robot]\nendpoint = \"tcp/10.0.0.2:7447\"\n[placement]\norchestrator = \"robot\"\n");
+        assert!(e.contains("placement.orchestrator") && e.contains("where it is started"), "{e}");
+        let e = bad("[hosts.robot]\nendpoint = \"tcp/10.0.0.2:7447\"\n[placement]\nbrain = \"robot\"\n");
+        assert!(e.contains("brain"), "{e}");
+        let e = bad("[hosts.robot]\nendpoint = \"tcp/10.0.0.2:7447\"\n");
+        assert!(e.contains("hosts") && e.contains("some role of [placement]"), "{e}");
+        let e = bad(
+            "mode = \"model-free\"\n[hosts.w]\nendpoint = \"tcp/10.0.0.2:7447\"\n[placement]\nworld-evolver = \"w\"\n",
+        );
+        assert!(e.contains("placement.world-evolver") && e.contains("model-free"), "{e}");
     }
 
     #[test]

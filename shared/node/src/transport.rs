@@ -121,43 +121,11 @@ impl<S: Service> Endpoint<S> {
             .config(&cfg)
             .create::<S>()
             .map_err(|e| TE::iox(format!("cannot create the {} node", role.name()), e))?;
-        let inbox = Self::event_service(&node, &inbox_name(role))?
+        let inbox = event_service(&node, &inbox_name(role))?
             .listener_builder()
             .create()
             .map_err(|e| TE::iox(format!("cannot create the {} inbox listener", role.name()), e))?;
         Ok(Self { node, role, inbox })
-    }
-
-    fn event_service(
-        node: &Node<S>,
-        name: &str,
-    ) -> Result<iceoryx2::service::port_factory::event::PortFactory<S>, TransportError> {
-        let sname = ServiceName::new(name).map_err(|e| TE::iox(format!("service name `{name}`"), e))?;
-        node.service_builder(&sname)
-            .event()
-            .max_notifiers(MAX_PORTS * 4)
-            .max_listeners(MAX_PORTS)
-            .max_nodes(MAX_PORTS * 2)
-            .open_or_create()
-            .map_err(|e| TE::iox(format!("cannot open event service `{name}`"), e))
-    }
-
-    fn pubsub<T: fmt::Debug + ZeroCopySend + 'static>(
-        &self,
-        topic: &Topic<T>,
-    ) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<S, T, ()>, TransportError> {
-        let name = format!("mdb/{}", topic.name);
-        let sname = ServiceName::new(&name).map_err(|e| TE::iox(format!("service name `{name}`"), e))?;
-        self.node
-            .service_builder(&sname)
-            .publish_subscribe::<T>()
-            .history_size(topic.history)
-            .subscriber_max_buffer_size(topic.buffer)
-            .max_publishers(MAX_PORTS)
-            .max_subscribers(MAX_PORTS)
-            .max_nodes(MAX_PORTS * 2)
-            .open_or_create()
-            .map_err(|e| TE::iox(format!("cannot open topic `{name}`"), e))
     }
 
     /// A publisher on `topic` that wakes every subscribing role after each send.
@@ -165,20 +133,7 @@ impl<S: Service> Endpoint<S> {
         &self,
         topic: &Topic<T>,
     ) -> Result<Outlet<S, T>, TransportError> {
-        let publisher = self
-            .pubsub(topic)?
-            .publisher_builder()
-            .create()
-            .map_err(|e| TE::iox(format!("cannot publish on `{}`", topic.name), e))?;
-        let mut notifiers = Vec::with_capacity(topic.subscribers.len());
-        for role in topic.subscribers {
-            let n = Self::event_service(&self.node, &inbox_name(*role))?
-                .notifier_builder()
-                .create()
-                .map_err(|e| TE::iox(format!("cannot notify the {} inbox", role.name()), e))?;
-            notifiers.push(n);
-        }
-        Ok(Outlet { publisher, notifiers, topic: topic.name })
+        outlet(&self.node, topic)
     }
 
     /// A subscriber on `topic`; this role must be one of the topic's subscribers, or it
@@ -190,14 +145,7 @@ impl<S: Service> Endpoint<S> {
         if !topic.subscribers.contains(&self.role) {
             return Err(TE::NotSubscriber { role: self.role, topic: topic.name });
         }
-        let subscriber = self
-            .pubsub(topic)?
-            .subscriber_builder()
-            .buffer_size(topic.buffer)
-            .history_request(topic.history)
-            .create()
-            .map_err(|e| TE::iox(format!("cannot subscribe to `{}`", topic.name), e))?;
-        Ok(Inlet { subscriber, topic: topic.name, invalid: 0 })
+        inlet(&self.node, topic)
     }
 
     /// Sleeps until the inbox is notified, `timeout` passes, or a termination signal comes.
@@ -231,6 +179,152 @@ impl<S: Service> Endpoint<S> {
 
     pub fn role(&self) -> Role {
         self.role
+    }
+}
+
+fn event_service<S: Service>(
+    node: &Node<S>,
+    name: &str,
+) -> Result<iceoryx2::service::port_factory::event::PortFactory<S>, TransportError> {
+    let sname = ServiceName::new(name).map_err(|e| TE::iox(format!("service name `{name}`"), e))?;
+    node.service_builder(&sname)
+        .event()
+        .max_notifiers(MAX_PORTS * 4)
+        .max_listeners(MAX_PORTS)
+        .max_nodes(MAX_PORTS * 2)
+        .open_or_create()
+        .map_err(|e| TE::iox(format!("cannot open event service `{name}`"), e))
+}
+
+fn pubsub<S: Service, T: fmt::Debug + ZeroCopySend + 'static>(
+    node: &Node<S>,
+    topic: &Topic<T>,
+) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<S, T, ()>, TransportError> {
+    let name = format!("mdb/{}", topic.name);
+    let sname = ServiceName::new(&name).map_err(|e| TE::iox(format!("service name `{name}`"), e))?;
+    node.service_builder(&sname)
+        .publish_subscribe::<T>()
+        .history_size(topic.history)
+        .subscriber_max_buffer_size(topic.buffer)
+        .max_publishers(MAX_PORTS)
+        .max_subscribers(MAX_PORTS)
+        .max_nodes(MAX_PORTS * 2)
+        .open_or_create()
+        .map_err(|e| TE::iox(format!("cannot open topic `{name}`"), e))
+}
+
+fn outlet<S: Service, T: fmt::Debug + ZeroCopySend + Copy + 'static>(
+    node: &Node<S>,
+    topic: &Topic<T>,
+) -> Result<Outlet<S, T>, TransportError> {
+    let publisher = pubsub(node, topic)?
+        .publisher_builder()
+        .create()
+        .map_err(|e| TE::iox(format!("cannot publish on `{}`", topic.name), e))?;
+    let mut notifiers = Vec::with_capacity(topic.subscribers.len());
+    for role in topic.subscribers {
+        let n = event_service(node, &inbox_name(*role))?
+            .notifier_builder()
+            .create()
+            .map_err(|e| TE::iox(format!("cannot notify the {} inbox", role.name()), e))?;
+        notifiers.push(n);
+    }
+    Ok(Outlet { publisher, notifiers, topic: topic.name })
+}
+
+fn inlet<S: Service, T: fmt::Debug + ZeroCopySend + Copy + Validate + 'static>(
+    node: &Node<S>,
+    topic: &Topic<T>,
+) -> Result<Inlet<S, T>, TransportError> {
+    let subscriber = pubsub(node, topic)?
+        .subscriber_builder()
+        .buffer_size(topic.buffer)
+        .history_request(topic.history)
+        .create()
+        .map_err(|e| TE::iox(format!("cannot subscribe to `{}`", topic.name), e))?;
+    Ok(Inlet { subscriber, topic: topic.name, invalid: 0 })
+}
+
+/// A stand-in for roles that run on another host (issue 15's bridge): it listens on the inboxes
+/// of those roles, so that local publishers wake it as they would wake the roles, subscribes to
+/// topics on their behalf, and publishes what arrives from them. It ignores termination
+/// signals: it stops when its owner says so, after the owner's last message has gone out.
+/// Between processes only (`ipc`): hosts meet in processes.
+pub struct Proxy {
+    node: Node<ipc::Service>,
+    roles: Vec<Role>,
+    inboxes: Vec<Listener<ipc::Service>>,
+}
+
+impl Proxy {
+    /// Joins the run `prefix` for `roles` (none: a proxy that only publishes).
+    pub fn open(roles: &[Role], prefix: &str) -> Result<Self, TransportError> {
+        let cfg = run_config(prefix)?;
+        let name = NodeName::new("mdb-bridge").map_err(|e| TE::iox("node name", e))?;
+        let node = NodeBuilder::new()
+            .name(&name)
+            .config(&cfg)
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<ipc::Service>()
+            .map_err(|e| TE::iox("cannot create the bridge node", e))?;
+        let mut inboxes = Vec::with_capacity(roles.len());
+        for role in roles {
+            let l = event_service(&node, &inbox_name(*role))?
+                .listener_builder()
+                .create()
+                .map_err(|e| TE::iox(format!("cannot listen on the {} inbox", role.name()), e))?;
+            inboxes.push(l);
+        }
+        Ok(Self { node, roles: roles.to_vec(), inboxes })
+    }
+
+    /// A subscriber on `topic` for one of this proxy's roles.
+    pub fn subscriber<T: fmt::Debug + ZeroCopySend + Copy + Validate + 'static>(
+        &self,
+        topic: &Topic<T>,
+    ) -> Result<Inlet<ipc::Service, T>, TransportError> {
+        match self.roles.iter().find(|r| topic.subscribers.contains(r)) {
+            Some(_) => inlet(&self.node, topic),
+            None => Err(TE::NotSubscriber {
+                role: self.roles.first().copied().unwrap_or(Role::Orchestrator),
+                topic: topic.name,
+            }),
+        }
+    }
+
+    /// A publisher on `topic` that wakes every subscribing role after each send.
+    pub fn publisher<T: fmt::Debug + ZeroCopySend + Copy + 'static>(
+        &self,
+        topic: &Topic<T>,
+    ) -> Result<Outlet<ipc::Service, T>, TransportError> {
+        outlet(&self.node, topic)
+    }
+
+    /// Sleeps until one of the inboxes is notified or `timeout` passes; true if notified.
+    pub fn wait(&self, timeout: Duration) -> Result<bool, TransportError> {
+        let waitset = WaitSetBuilder::new()
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<ipc::Service>()
+            .map_err(|e| TE::iox("cannot create the bridge's wait set", e))?;
+        let mut guards = Vec::with_capacity(self.inboxes.len());
+        for l in &self.inboxes {
+            guards.push(waitset.attach_notification(l).map_err(|e| TE::iox("cannot attach an inbox", e))?);
+        }
+        let mut notified = false;
+        waitset
+            .wait_and_process_once_with_timeout(
+                |_| {
+                    notified = true;
+                    CallbackProgression::Stop
+                },
+                timeout,
+            )
+            .map_err(|e| TE::iox("the bridge's wait failed", e))?;
+        drop(guards);
+        for l in &self.inboxes {
+            let _ = l.try_wait(|_| notified = true);
+        }
+        Ok(notified)
     }
 }
 

@@ -17,6 +17,7 @@
 pub mod code;
 pub mod messages;
 pub mod pair;
+pub mod plain;
 pub mod role;
 pub mod task;
 pub mod topics;
@@ -24,5 +25,6 @@ pub mod topics;
 pub use code::{Code, UnknownName};
 pub use messages::{ActionPerceptionPair, CurrentModel, CurrentStrategy, MessageError, Perception, Validate};
 pub use pair::StoredPair;
+pub use plain::Plain;
 pub use role::Role;
 pub use task::{GeneRange, Objective, Task};

@@ -1,0 +1,400 @@
+//! The bridge between hosts (issue 15): on each host of a split run, one bridge stands in for
+//! the roles that run elsewhere. For every topic of `mdb_wire::topics` published on this host
+//! and subscribed to on another, it subscribes here on their behalf (a
+//! [`mdb_node::transport::Proxy`] listening on their inboxes, so the local publisher wakes it)
+//! and puts each sample's bytes to the zenoh key `mdb/<run key>/t/<topic>`; for every topic
+//! published elsewhere and subscribed to here, it publishes what arrives into this host's
+//! shared memory, validated first, and wakes the local subscribers as any publisher does.
+//!
+//! Order: zenoh delivers the samples of one session in the order they were put, and the out
+//! side forwards the topics in the order the environment (the one role that publishes
+//! several) sends them, so a subscriber sees what it would see on one host, later.
+
+use crate::error::Error;
+use iceoryx2::prelude::ipc;
+use iceoryx2::prelude::ZeroCopySend;
+use mdb_node::transport::{Inlet, Outlet, Proxy, TransportError};
+use mdb_wire::topics::{self, Topic};
+use mdb_wire::{Plain, Role, Validate};
+use std::fmt::Debug;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::mpsc;
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+use std::time::Duration;
+use zenoh::qos::CongestionControl;
+use zenoh::Wait;
+
+/// How often the bridge's threads look at their stop flag while nothing happens.
+const LOOK: Duration = Duration::from_millis(200);
+
+/// Which way a topic crosses this host's border.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Direction {
+    /// Published here, subscribed to elsewhere.
+    Out,
+    /// Published elsewhere, subscribed to here.
+    In,
+    /// Stays on its host, or is not used by this run.
+    None,
+}
+
+/// The direction of `topic` on the host that runs `local` among the run's `roles`.
+pub fn direction<T>(topic: &Topic<T>, roles: &[Role], local: &[Role]) -> Direction {
+    let used = |r: &&Role| roles.contains(r);
+    let here = |r: &&Role| local.contains(r);
+    let pubs_here = topic.publishers.iter().filter(used).any(|r| here(&r));
+    let pubs_away = topic.publishers.iter().filter(used).any(|r| !here(&r));
+    let subs_here = topic.subscribers.iter().filter(used).any(|r| here(&r));
+    let subs_away = topic.subscribers.iter().filter(used).any(|r| !here(&r));
+    // A topic with publishers on both sides (the status) is subscribed to by the orchestrator
+    // only, so it goes out where the orchestrator is not and comes in where it is: never both.
+    if pubs_here && subs_away {
+        Direction::Out
+    } else if pubs_away && subs_here {
+        Direction::In
+    } else {
+        Direction::None
+    }
+}
+
+/// The zenoh key of `topic` in the run `key`.
+pub fn topic_key(key: &str, topic: &str) -> String {
+    format!("mdb/{key}/t/{topic}")
+}
+
+/// A running bridge; dropping it stops it (after forwarding what is left to forward).
+pub struct Bridge {
+    stop: Arc<AtomicBool>,
+    threads: Vec<JoinHandle<()>>,
+    failure: Arc<Mutex<Option<String>>>,
+    dropped: Arc<AtomicU64>,
+    _subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
+}
+
+/// What the inward thread is told: a sample for topic `i`, or to hand the history of every
+/// inward topic to subscribers that joined since (a restarted role; see `Outlet::resync`).
+enum Inward {
+    Sample(usize, Vec<u8>),
+    Resync,
+}
+
+/// A message type the bridge carries.
+trait Message: Debug + ZeroCopySend + Copy + Validate + Plain {}
+impl<T: Debug + ZeroCopySend + Copy + Validate + Plain> Message for T {}
+
+/// The local end of an inward topic: checks the bytes, then publishes them.
+trait Inbound {
+    /// False if the bytes were dropped (wrong length or invalid).
+    fn forward(&self, bytes: &[u8]) -> Result<bool, TransportError>;
+    fn resync(&self) -> Result<(), TransportError>;
+}
+
+impl<T: Message> Inbound for Outlet<ipc::Service, T> {
+    fn forward(&self, bytes: &[u8]) -> Result<bool, TransportError> {
+        let name = std::any::type_name::<T>().rsplit("::").next().unwrap_or("message");
+        match T::from_bytes(bytes) {
+            Ok(m) => match m.validate() {
+                Ok(()) => self.send(&m).map(|_| true),
+                Err(e) => {
+                    eprintln!("bridge: dropped an invalid {name} from another host: {e}");
+                    Ok(false)
+                }
+            },
+            Err(n) => {
+                let want = std::mem::size_of::<T>();
+                eprintln!("bridge: dropped a {name} from another host: {n} bytes, not this build's {want}");
+                Ok(false)
+            }
+        }
+    }
+    fn resync(&self) -> Result<(), TransportError> {
+        Outlet::resync(self)
+    }
+}
+
+/// The local end of an outward topic.
+trait Outbound {
+    fn take(&mut self) -> Result<Vec<Vec<u8>>, TransportError>;
+}
+
+impl<T: Message> Outbound for Inlet<ipc::Service, T> {
+    fn take(&mut self) -> Result<Vec<Vec<u8>>, TransportError> {
+        Ok(self.drain()?.iter().map(Plain::to_bytes).collect())
+    }
+}
+
+/// `$m!(topic)` for every topic, as an array, in the order the out side forwards them (the
+/// environment's order of sending: pair, episode, perception; see the module's note).
+macro_rules! each_topic {
+    ($m:ident) => {
+        [
+            $m!(&topics::CONTROL),
+            $m!(&topics::PAIRS),
+            $m!(&topics::EPISODE),
+            $m!(&topics::PERCEPTION),
+            $m!(&topics::WORLD_MODEL),
+            $m!(&topics::INTERNAL_MODEL),
+            $m!(&topics::STRATEGY),
+            $m!(&topics::STATUS),
+        ]
+    };
+}
+
+/// The index of the control topic in [`each_topic`].
+const CONTROL: usize = 0;
+
+/// The topics' names, in [`each_topic`]'s order.
+pub fn names() -> [&'static str; 8] {
+    macro_rules! name {
+        ($t:expr) => {
+            $t.name
+        };
+    }
+    each_topic!(name)
+}
+
+/// The directions of the topics, in [`each_topic`]'s order.
+pub fn directions(roles: &[Role], local: &[Role]) -> [Direction; 8] {
+    macro_rules! dir {
+        ($t:expr) => {
+            direction($t, roles, local)
+        };
+    }
+    each_topic!(dir)
+}
+
+type InPorts = Vec<Option<Box<dyn Inbound>>>;
+type OutPorts = Vec<Option<Box<dyn Outbound>>>;
+
+fn inbound(proxy: &Proxy, dirs: &[Direction; 8]) -> Result<InPorts, TransportError> {
+    let mut i = 0;
+    macro_rules! port {
+        ($t:expr) => {{
+            let p: Result<Option<Box<dyn Inbound>>, TransportError> = if dirs[i] == Direction::In {
+                proxy.publisher($t).map(|o| Some(Box::new(o) as Box<dyn Inbound>))
+            } else {
+                Ok(None)
+            };
+            i += 1;
+            p
+        }};
+    }
+    let ports = each_topic!(port);
+    let _ = i;
+    ports.into_iter().collect()
+}
+
+fn outbound(proxy: &Proxy, dirs: &[Direction; 8]) -> Result<OutPorts, TransportError> {
+    let mut i = 0;
+    macro_rules! port {
+        ($t:expr) => {{
+            let p: Result<Option<Box<dyn Outbound>>, TransportError> = if dirs[i] == Direction::Out {
+                proxy.subscriber($t).map(|o| Some(Box::new(o) as Box<dyn Outbound>))
+            } else {
+                Ok(None)
+            };
+            i += 1;
+            p
+        }};
+    }
+    let ports = each_topic!(port);
+    let _ = i;
+    ports.into_iter().collect()
+}
+
+fn fail(failure: &Mutex<Option<String>>, what: String) {
+    if let Ok(mut f) = failure.lock() {
+        f.get_or_insert(what);
+    }
+}
+
+impl Bridge {
+    /// Starts the bridge of the host that runs `local` (of the run's `roles`) on the iceoryx2
+    /// run `prefix`, over `session`, under the run's zenoh `key`. Returns once its ports are
+    /// open, so that nothing published after is missed.
+    pub fn start(
+        session: &zenoh::Session,
+        prefix: &str,
+        key: &str,
+        roles: &[Role],
+        local: &[Role],
+    ) -> Result<Self, Error> {
+        let dirs = directions(roles, local);
+        let names = names();
+        let stop = Arc::new(AtomicBool::new(false));
+        let failure = Arc::new(Mutex::new(None));
+        let dropped = Arc::new(AtomicU64::new(0));
+        let (tx, rx) = mpsc::channel::<Inward>();
+        let (ready_tx, ready_rx) = mpsc::channel::<Result<(), String>>();
+        let mut threads = Vec::new();
+
+        // Inward: zenoh → this host's shared memory.
+        {
+            let (stop, failure, dropped, prefix, ready) =
+                (stop.clone(), failure.clone(), dropped.clone(), prefix.to_string(), ready_tx.clone());
+            threads.push(std::thread::spawn(move || {
+                let ports = match Proxy::open(&[], &prefix).and_then(|p| Ok((inbound(&p, &dirs)?, p))) {
+                    Ok(p) => p,
+                    Err(e) => {
+                        let _ = ready.send(Err(format!("bridge (inward): {e}")));
+                        return;
+                    }
+                };
+                let _ = ready.send(Ok(()));
+                let (ports, _proxy) = ports;
+                let resync = |ports: &InPorts| -> Result<(), TransportError> {
+                    ports.iter().flatten().try_for_each(|p| p.resync())
+                };
+                let run = || -> Result<(), TransportError> {
+                    while !stop.load(Ordering::Relaxed) {
+                        match rx.recv_timeout(LOOK) {
+                            Ok(Inward::Sample(i, bytes)) => {
+                                if let Some(p) = &ports[i] {
+                                    if !p.forward(&bytes)? {
+                                        dropped.fetch_add(1, Ordering::Relaxed);
+                                    }
+                                }
+                                // A control message (the Run after a role rejoined) also hands
+                                // every inward topic's history to a restarted role here.
+                                if i == CONTROL {
+                                    resync(&ports)?;
+                                }
+                            }
+                            Ok(Inward::Resync) => resync(&ports)?,
+                            Err(mpsc::RecvTimeoutError::Timeout) => {}
+                            Err(mpsc::RecvTimeoutError::Disconnected) => break,
+                        }
+                    }
+                    Ok(())
+                };
+                if let Err(e) = run() {
+                    fail(&failure, format!("bridge (inward): {e}"));
+                }
+            }));
+        }
+
+        // Outward: this host's shared memory → zenoh.
+        let away: Vec<Role> = roles.iter().copied().filter(|r| !local.contains(r)).collect();
+        {
+            let (stop, failure, prefix, ready) = (stop.clone(), failure.clone(), prefix.to_string(), ready_tx);
+            let session = session.clone();
+            let keys: Vec<String> = names.iter().map(|n| topic_key(key, n)).collect();
+            let tx = tx.clone();
+            threads.push(std::thread::spawn(move || {
+                let opened = Proxy::open(&away, &prefix).and_then(|p| Ok((outbound(&p, &dirs)?, p)));
+                let (mut ports, proxy) = match opened {
+                    Ok(p) => p,
+                    Err(e) => {
+                        let _ = ready.send(Err(format!("bridge (outward): {e}")));
+                        return;
+                    }
+                };
+                let _ = ready.send(Ok(()));
+                let pass = |ports: &mut OutPorts| -> Result<(), String> {
+                    for (i, p) in ports.iter_mut().enumerate() {
+                        let Some(p) = p else { continue };
+                        for bytes in p.take().map_err(|e| e.to_string())? {
+                            session
+                                .put(&keys[i], bytes)
+                                .congestion_control(CongestionControl::Block)
+                                .wait()
+                                .map_err(|e| format!("cannot put `{}` to zenoh: {e}", keys[i]))?;
+                            if i == CONTROL {
+                                let _ = tx.send(Inward::Resync);
+                            }
+                        }
+                    }
+                    Ok(())
+                };
+                let mut run = || -> Result<(), String> {
+                    while !stop.load(Ordering::Relaxed) {
+                        proxy.wait(LOOK).map_err(|e| e.to_string())?;
+                        pass(&mut ports)?;
+                    }
+                    // What was sent just before the stop (the orchestrator's shutdown) goes too.
+                    pass(&mut ports)
+                };
+                if let Err(e) = run() {
+                    fail(&failure, format!("bridge (outward): {e}"));
+                }
+            }));
+        }
+
+        let mut subscribers = Vec::new();
+        let mut me = Self { stop, threads, failure, dropped, _subscribers: Vec::new() };
+        for _ in 0..2 {
+            match ready_rx.recv() {
+                Ok(Ok(())) => {}
+                Ok(Err(e)) => return Err(Error::Usage(e)),
+                Err(_) => return Err(Error::Usage("bridge: a thread ended before it was ready".into())),
+            }
+        }
+        for (i, _) in dirs.iter().enumerate().filter(|(_, d)| **d == Direction::In) {
+            let tx = tx.clone();
+            let s = session
+                .declare_subscriber(topic_key(key, names[i]))
+                .callback(move |sample| {
+                    let _ = tx.send(Inward::Sample(i, sample.payload().to_bytes().into_owned()));
+                })
+                .wait()
+                .map_err(|e| Error::Usage(format!("bridge: cannot subscribe to `{}` over zenoh: {e}", names[i])))?;
+            subscribers.push(s);
+        }
+        me._subscribers = subscribers;
+        Ok(me)
+    }
+
+    /// The first failure of either direction, if any.
+    pub fn check(&self) -> Result<(), Error> {
+        match self.failure.lock().ok().and_then(|f| f.clone()) {
+            Some(e) => Err(Error::Usage(e)),
+            None => Ok(()),
+        }
+    }
+
+    /// Samples from other hosts dropped because they were not valid messages of this build.
+    pub fn dropped(&self) -> u64 {
+        self.dropped.load(Ordering::Relaxed)
+    }
+}
+
+impl Drop for Bridge {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        for t in self.threads.drain(..) {
+            let _ = t.join();
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use Role::*;
+
+    #[test]
+    fn each_topic_crosses_one_way_or_not_at_all() {
+        let roles = [Environment, WorldEvolver, InternalEvolver, StrategyEvolver, Orchestrator];
+        let robot = [Environment];
+        let main = [WorldEvolver, InternalEvolver, StrategyEvolver, Orchestrator];
+        let (r, m) = (directions(&roles, &robot), directions(&roles, &main));
+        let n = names();
+        for i in 0..8 {
+            // What goes out of one host comes into the other, and nothing else crosses.
+            assert_eq!(r[i] == Direction::Out, m[i] == Direction::In, "{}", n[i]);
+            assert_eq!(r[i] == Direction::In, m[i] == Direction::Out, "{}", n[i]);
+        }
+        let out: Vec<&str> = (0..8).filter(|i| r[*i] == Direction::Out).map(|i| n[i]).collect();
+        assert_eq!(out, ["pairs", "episode", "perception", "status"]);
+        let inn: Vec<&str> = (0..8).filter(|i| r[*i] == Direction::In).map(|i| n[i]).collect();
+        assert_eq!(inn, ["control", "strategy"]);
+        // A baseline (no model evolvers): the models' topics do not cross.
+        let base = [Environment, StrategyEvolver, Orchestrator];
+        let b = directions(&base, &[StrategyEvolver]);
+        assert_eq!(b[4], Direction::None);
+        assert_eq!(b[1], Direction::In, "the model-free strategy evolver learns from the pairs");
+        // One host: nothing crosses.
+        assert!(directions(&roles, &roles).iter().all(|d| *d == Direction::None));
+    }
+}

@@ -1,0 +1,215 @@
+//! Roles on other hosts (issue 15). Two "hosts" are two iceoryx2 run prefixes (no shared
+//! memory in common) joined only through zenoh: over loopback, and with the agent in a
+//! network namespace of its own behind a veth pair (as root, which CI is).
+#![cfg(feature = "zenoh")]
+
+use mdb_tests::*;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// An `orchestrator agent`, killed when dropped.
+struct Agent {
+    child: Child,
+    log: PathBuf,
+}
+
+impl Agent {
+    fn start(wrapper: &[&str], listen: &str, work: &Path) -> Self {
+        std::fs::create_dir_all(work).unwrap();
+        let log = work.join("agent.log");
+        let err = std::fs::File::create(&log).unwrap();
+        let orchestrator = bin("orchestrator");
+        let mut cmd = match wrapper {
+            [] => Command::new(&orchestrator),
+            [w, rest @ ..] => {
+                let mut c = Command::new(w);
+                c.args(rest).arg(&orchestrator);
+                c
+            }
+        };
+        let child = cmd
+            .args(["agent", "--listen", listen, "--work-dir"])
+            .arg(work)
+            .stdout(Stdio::null())
+            .stderr(err)
+            .spawn()
+            .expect("the agent starts");
+        let me = Self { child, log };
+        wait_for("the agent to listen", || me.said("agent: listening"));
+        me
+    }
+    fn said(&self, what: &str) -> bool {
+        std::fs::read_to_string(&self.log).is_ok_and(|t| t.contains(what))
+    }
+}
+
+impl Drop for Agent {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
+}
+
+fn split_config(dir: &Path, endpoint: &str, extra: &str) -> PathBuf {
+    std::fs::create_dir_all(dir).unwrap();
+    let p = dir.join("split.toml");
+    std::fs::write(
+        &p,
+        format!(
+            "iterations = 60\nseed = 5\n{extra}[hosts.robot]\nendpoint = \"{endpoint}\"\n[placement]\nenvironment = \"robot\"\n"
+        ),
+    )
+    .unwrap();
+    p
+}
+
+/// The one agent run directory under `work`.
+fn agent_run(work: &Path) -> PathBuf {
+    let runs: Vec<PathBuf> =
+        std::fs::read_dir(work).unwrap().flatten().map(|e| e.path()).filter(|p| p.is_dir()).collect();
+    assert_eq!(runs.len(), 1, "one run on the agent: {runs:?}");
+    runs[0].clone()
+}
+
+/// A split life against the single-host life of the same seed: the same records, to the byte.
+fn assert_same_life(split: &Path, local: &Path) {
+    for f in ["iterations.csv", "trajectory.csv"] {
+        let (a, b) = (std::fs::read(split.join(f)).unwrap(), std::fs::read(local.join(f)).unwrap());
+        assert!(a.len() > 1000, "{f} holds the life");
+        assert!(a == b, "{f} differs between the split life and the single-host one");
+    }
+    let (_, rows) = csv(&split.join("iterations.csv"));
+    assert_eq!(rows.len(), 60);
+}
+
+fn check_split_records(split: &Path, work: &Path) {
+    // The status names each role's host; the environment ran behind the agent.
+    let st = json(&split.join("status.json"));
+    let roles = st["roles"].as_array().unwrap();
+    let host = |r: &str| roles.iter().find(|x| x["role"] == r).map(|x| x["host"].clone()).unwrap();
+    assert_eq!(host("environment"), "robot");
+    assert!(host("world-evolver").is_null(), "unplaced roles run here");
+    let out = Command::new(bin("orchestrator")).args(["status", "--run-dir"]).arg(split).output().unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    let env_line = text.lines().find(|l| l.starts_with("environment")).unwrap_or_default().to_string();
+    assert!(env_line.contains("robot"), "{text}");
+    assert!(text.lines().any(|l| l.starts_with("world-evolver") && l.contains("local")), "{text}");
+    // The agent's own run directory: the environment's log and pair log are there, not here,
+    // and its iceoryx2 prefix is not the orchestrator's.
+    let there = agent_run(work);
+    assert!(there.join("logs/environment.log").is_file());
+    assert!(!split.join("logs/environment.log").exists(), "the environment did not run on this host");
+    let (p1, p2) = (json(&split.join("run.json"))["prefix"].clone(), json(&there.join("run.json"))["prefix"].clone());
+    assert_ne!(p1, p2, "two hosts, two iceoryx2 domains");
+    let summary = json(&split.join("summary.json"));
+    assert_eq!(summary["transport"], "ipc+zenoh");
+    assert!(summary["processes"]["environment"]["cpu_seconds"].as_f64().unwrap() > 0.0, "{summary}");
+}
+
+#[test]
+fn a_life_with_the_environment_behind_an_agent_is_the_same_life() {
+    let dir = scratch("split-loopback");
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let work = dir.join("agent");
+    let agent = Agent::start(&[], &endpoint, &work);
+    let split = dir.join("split");
+    let t0 = Instant::now();
+    assert_ok(&up(&split, &["--config", split_config(&dir, &endpoint, "").to_str().unwrap()]));
+    let split_s = t0.elapsed();
+    let local = dir.join("local");
+    assert_ok(&up(&local, &["--iterations", "60", "--seed", "5"]));
+    assert_same_life(&split, &local);
+    check_split_records(&split, &work);
+    assert!(agent.said("ended"), "the agent saw its run end");
+    eprintln!("split life over loopback: {:.1} s", split_s.as_secs_f64());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_missing_agent_is_named_with_its_endpoint_and_how_to_start_it() {
+    let dir = scratch("split-noagent");
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let cfg = split_config(&dir, &endpoint, "[timeouts]\nstartup_seconds = 3\n");
+    let out = up(&dir.join("run"), &["--config", cfg.to_str().unwrap()]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("host robot") && err.contains(&endpoint) && err.contains("orchestrator agent --listen"),
+        "{err}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Two network namespaces of this test's own, joined by a veth pair; removed when dropped.
+struct Netns {
+    name: String,
+}
+
+fn ip(args: &[&str]) -> bool {
+    Command::new("ip").args(args).stdout(Stdio::null()).stderr(Stdio::null()).status().is_ok_and(|s| s.success())
+}
+
+impl Netns {
+    /// The namespace with address `there`/30, its veth peer in this namespace with `here`.
+    fn new(tag: &str, here: &str, there: &str) -> Option<Self> {
+        let name = format!("mdb-{tag}");
+        let (a, b) = (format!("mdb{tag}a"), format!("mdb{tag}b"));
+        let me = Self { name: name.clone() };
+        let ok = ip(&["netns", "add", &name])
+            && ip(&["link", "add", &a, "type", "veth", "peer", "name", &b])
+            && ip(&["link", "set", &b, "netns", &name])
+            && ip(&["addr", "add", &format!("{here}/30"), "dev", &a])
+            && ip(&["link", "set", &a, "up"])
+            && ip(&["netns", "exec", &name, "ip", "addr", "add", &format!("{there}/30"), "dev", &b])
+            && ip(&["netns", "exec", &name, "ip", "link", "set", &b, "up"])
+            && ip(&["netns", "exec", &name, "ip", "link", "set", "lo", "up"]);
+        ok.then_some(me)
+    }
+}
+
+impl Drop for Netns {
+    fn drop(&mut self) {
+        // Deleting the namespace deletes its end of the veth pair, and so the pair.
+        ip(&["netns", "del", &self.name]);
+    }
+}
+
+fn root_with_ip() -> bool {
+    // SAFETY: geteuid has no preconditions.
+    let root = unsafe { libc::geteuid() == 0 };
+    root && ip(&["-V"])
+}
+
+#[test]
+fn a_life_with_the_environment_in_another_network_namespace_is_the_same_life() {
+    if !root_with_ip() {
+        eprintln!("skipped: network namespaces need root and iproute2 (CI runs as root and installs it)");
+        return;
+    }
+    let tag = format!("{}", std::process::id() % 100_000);
+    let Some(ns) = Netns::new(&tag, "10.231.7.1", "10.231.7.2") else {
+        panic!("could not make the namespace mdb-{tag} and its veth pair (ip netns add, ip link add … type veth)");
+    };
+    let dir = scratch("split-netns");
+    let endpoint = "tcp/10.231.7.2:7447";
+    let work = dir.join("agent");
+    let agent = Agent::start(&["ip", "netns", "exec", &ns.name], endpoint, &work);
+    let split = dir.join("split");
+    let t0 = Instant::now();
+    assert_ok(&up(&split, &["--config", split_config(&dir, endpoint, "").to_str().unwrap()]));
+    let split_s = t0.elapsed();
+    let local = dir.join("local");
+    assert_ok(&up(&local, &["--iterations", "60", "--seed", "5"]));
+    assert_same_life(&split, &local);
+    check_split_records(&split, &work);
+    eprintln!("split life across namespaces: {:.1} s", split_s.as_secs_f64());
+    drop(agent);
+    drop(ns);
+    std::thread::sleep(Duration::from_millis(10));
+    let _ = std::fs::remove_dir_all(&dir);
+}
