@@ -13,9 +13,10 @@
 use crate::error::Error;
 use iceoryx2::prelude::ipc;
 use iceoryx2::prelude::ZeroCopySend;
+use mdb_node::checkpoint::append_pair;
 use mdb_node::transport::{Inlet, Outlet, Proxy, TransportError};
 use mdb_wire::topics::{self, Topic};
-use mdb_wire::{Plain, Role, Validate};
+use mdb_wire::{ActionPerceptionPair, Plain, Role, StoredPair, Validate};
 use std::fmt::Debug;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::mpsc;
@@ -141,8 +142,28 @@ macro_rules! each_topic {
     };
 }
 
-/// The index of the control topic in [`each_topic`].
+/// The indices of the control and pair topics in [`each_topic`].
 const CONTROL: usize = 0;
+const PAIRS: usize = 1;
+
+/// The pair log of a host where the environment is not: every pair that comes in is appended
+/// to it before it is published, as the environment does to its own, so that a model evolver
+/// restarted on this host catches up from it exactly as on one host.
+pub struct Mirror {
+    pub log: std::path::PathBuf,
+    pub experiment: u64,
+}
+
+impl Mirror {
+    fn append(&self, bytes: &[u8]) -> Result<(), String> {
+        let pair = ActionPerceptionPair::from_bytes(bytes).map_err(|n| format!("a pair of {n} bytes"))?;
+        // An invalid pair is not logged; the port drops it and says so.
+        if pair.validate().is_err() {
+            return Ok(());
+        }
+        append_pair(&self.log, self.experiment, &StoredPair::from(&pair)).map_err(|e| e.to_string())
+    }
+}
 
 /// The topics' names, in [`each_topic`]'s order.
 pub fn names() -> [&'static str; 8] {
@@ -219,6 +240,7 @@ impl Bridge {
         key: &str,
         roles: &[Role],
         local: &[Role],
+        mirror: Option<Mirror>,
     ) -> Result<Self, Error> {
         let dirs = directions(roles, local);
         let names = names();
@@ -243,15 +265,18 @@ impl Bridge {
                 };
                 let _ = ready.send(Ok(()));
                 let (ports, _proxy) = ports;
-                let resync = |ports: &InPorts| -> Result<(), TransportError> {
-                    ports.iter().flatten().try_for_each(|p| p.resync())
+                let resync = |ports: &InPorts| -> Result<(), String> {
+                    ports.iter().flatten().try_for_each(|p| p.resync()).map_err(|e| e.to_string())
                 };
-                let run = || -> Result<(), TransportError> {
+                let run = || -> Result<(), String> {
                     while !stop.load(Ordering::Relaxed) {
                         match rx.recv_timeout(LOOK) {
                             Ok(Inward::Sample(i, bytes)) => {
+                                if let (PAIRS, Some(m)) = (i, &mirror) {
+                                    m.append(&bytes).map_err(|e| format!("the pair log's mirror: {e}"))?;
+                                }
                                 if let Some(p) = &ports[i] {
-                                    if !p.forward(&bytes)? {
+                                    if !p.forward(&bytes).map_err(|e| e.to_string())? {
                                         dropped.fetch_add(1, Ordering::Relaxed);
                                     }
                                 }

@@ -10,13 +10,14 @@
 //! `mdb/<run>/orchestrator` and `mdb/<run>/agent/<host>`: an agent whose orchestrator is gone
 //! stops its roles; an orchestrator whose agent is gone stops the run.
 
-use crate::bridge::{topic_key, Bridge};
+use crate::bridge::{topic_key, Bridge, Mirror};
 use crate::children::{Launch, Processes};
 use crate::cycle::{Member, Supervisor};
 use crate::error::Error;
 use crate::files::{ProcessTotal, RunEvent, RunInfo};
 use crate::record::Recorder;
 use mdb_experiment::Config;
+use mdb_node::checkpoint::pairs_log;
 use mdb_node::transport::{new_prefix, remove_run_files, restrict_run_files, validate_prefix};
 use mdb_wire::messages::{Command, Control, Status};
 use mdb_wire::{Plain, Role};
@@ -107,6 +108,12 @@ fn run_roles(cfg: &Config) -> Vec<Role> {
     cfg.mode.roles().iter().copied().chain([Role::Orchestrator]).collect()
 }
 
+/// The pair log a host without the environment keeps (see [`Mirror`]).
+fn mirror(cfg: &Config, local: &[Role], dir: &Path) -> Option<Mirror> {
+    (!local.contains(&Role::Environment))
+        .then(|| Mirror { log: pairs_log(dir), experiment: mdb_node::checkpoint::experiment(cfg) })
+}
+
 /// Something a [`Hosts`] hears from a host.
 enum Heard {
     Report(Report),
@@ -172,7 +179,7 @@ impl Hosts {
             .map_err(zerr("cannot hear the agents' reports"))?;
         let roles = run_roles(cfg);
         let local: Vec<Role> = roles.iter().copied().filter(|r| cfg.host_of(*r).is_none()).collect();
-        let bridge = Bridge::start(&session, prefix, &key, &roles, &local)?;
+        let bridge = Bridge::start(&session, prefix, &key, &roles, &local, mirror(cfg, &local, &rec.dir))?;
         let hosts: Vec<Host> = cfg
             .hosts
             .iter()
@@ -515,7 +522,8 @@ fn serve(session: &zenoh::Session, q: zenoh::query::Query, work: &Path) -> Resul
     if !alive.recv().is_ok_and(|r| r.result().is_ok()) {
         return Err(refuse(format!("the orchestrator of run {key} is gone")));
     }
-    let bridge = Bridge::start(session, &prefix, &key, &roles, &mine).map_err(|e| refuse(e.to_string()))?;
+    let bridge = Bridge::start(session, &prefix, &key, &roles, &mine, mirror(&cfg, &mine, &dir))
+        .map_err(|e| refuse(e.to_string()))?;
     let _token = session
         .liveliness()
         .declare_token(format!("mdb/{key}/agent/{}", req.host))

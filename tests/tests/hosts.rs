@@ -191,7 +191,7 @@ fn a_life_with_the_environment_in_another_network_namespace_is_the_same_life() {
         eprintln!("skipped: network namespaces need root and iproute2 (CI runs as root and installs it)");
         return;
     }
-    let tag = format!("{}", std::process::id() % 100_000);
+    let tag = format!("{}s", std::process::id() % 100_000);
     let Some(ns) = Netns::new(&tag, "10.231.7.1", "10.231.7.2") else {
         panic!("could not make the namespace mdb-{tag} and its veth pair (ip netns add, ip link add … type veth)");
     };
@@ -211,5 +211,66 @@ fn a_life_with_the_environment_in_another_network_namespace_is_the_same_life() {
     drop(agent);
     drop(ns);
     std::thread::sleep(Duration::from_millis(10));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_partition_mid_life_loses_no_pair_and_marks_the_stale_iterations() {
+    if !root_with_ip() {
+        eprintln!("skipped: network namespaces need root and iproute2 (CI runs as root and installs it)");
+        return;
+    }
+    let tag = format!("{}p", std::process::id() % 100_000);
+    let Some(ns) = Netns::new(&tag, "10.231.8.1", "10.231.8.2") else {
+        panic!("could not make the namespace mdb-{tag} and its veth pair");
+    };
+    let dir = scratch("split-partition");
+    let endpoint = "tcp/10.231.8.2:7447";
+    let work = dir.join("agent");
+    let _agent = Agent::start(&["ip", "netns", "exec", &ns.name], endpoint, &work);
+    // The environment waits half a second for a strategy, then acts on its last one (stale).
+    let cfg = split_config(&dir, endpoint, "[timeouts]\npeer_seconds = 0.5\n");
+    let text = std::fs::read_to_string(&cfg).unwrap().replace("iterations = 60", "iterations = 150");
+    std::fs::write(&cfg, text).unwrap();
+    let split = dir.join("split");
+    let mut up = spawn_up(&split, &["--config", cfg.to_str().unwrap()]);
+    let rows =
+        |d: &Path| std::fs::read_to_string(d.join("iterations.csv")).map_or(0, |t| t.lines().count().saturating_sub(1));
+    wait_for("30 iterations", || rows(&split) >= 30);
+    let cut = rows(&split);
+    let link = format!("mdb{tag}a");
+    assert!(ip(&["link", "set", &link, "down"]), "cut the link");
+    std::thread::sleep(Duration::from_secs(3));
+    let during = rows(&split);
+    assert!(ip(&["link", "set", &link, "up"]), "restore the link");
+    let t0 = Instant::now();
+    let status = loop {
+        if let Some(s) = up.try_wait().unwrap() {
+            break s;
+        }
+        assert!(t0.elapsed() < Duration::from_secs(120), "the life did not end after the link came back");
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    assert!(status.success(), "the split life failed after the partition: see {}", split.display());
+    // No gap, no duplicate: every iteration once, in order.
+    let (h, r) = csv(&split.join("iterations.csv"));
+    let its: Vec<u64> = column(&h, &r, "iteration").iter().map(|v| v.parse().unwrap()).collect();
+    assert_eq!(its, (1..=150).collect::<Vec<u64>>());
+    // The robot went on alone while cut off, and those iterations are marked.
+    let stale: Vec<u64> =
+        column(&h, &r, "stale").iter().zip(&its).filter(|(s, _)| **s == "1").map(|(_, k)| *k).collect();
+    assert!(!stale.is_empty(), "no stale iteration while the link was down (rows {cut} to {during})");
+    assert!(stale.iter().all(|k| *k as usize > cut.saturating_sub(2)), "stale only from the cut on: {stale:?}");
+    // Every pair reached the models: each row has the world model of its own iteration, and the
+    // orchestrator's host holds the environment host's pair log, byte for byte.
+    assert!(column(&h, &r, "world_model_mse").iter().all(|m| m.parse::<f64>().is_ok_and(f64::is_finite)));
+    let there = std::fs::read(agent_run(&work).join("pairs.log")).unwrap();
+    let here = std::fs::read(split.join("pairs.log")).unwrap();
+    assert!(there.len() > 150 * 40 && there == here, "the pair logs of the two hosts differ");
+    let ev = events(&split);
+    assert!(!ev.iter().any(|e| e["event"] == "hung" || e["event"] == "error"), "{ev:?}");
+    eprintln!(
+        "partition: link down 3 s from iteration {cut} ({during} recorded by its end); stale iterations {stale:?}"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }

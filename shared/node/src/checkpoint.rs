@@ -34,7 +34,15 @@ const RECORD_LIMIT: usize = 1 << 16;
 /// supervision). A checkpoint or pair log of another experiment is refused.
 pub fn experiment(cfg: &Config) -> u64 {
     let paper = Config::paper(cfg.task);
-    let life = Config { iterations: 0, timeouts: paper.timeouts, supervision: paper.supervision, ..cfg.clone() };
+    // Where the roles run is not the experiment: a life split across hosts is the same life.
+    let life = Config {
+        iterations: 0,
+        timeouts: paper.timeouts,
+        supervision: paper.supervision,
+        hosts: Default::default(),
+        placement: Default::default(),
+        ..cfg.clone()
+    };
     // A Config always encodes (plain numbers, strings and vectors).
     bincode::serde::encode_to_vec(&life, bincode::config::standard()).map_or(0, |b| fnv1a(&b))
 }
