@@ -237,6 +237,15 @@ enum Command {
         /// Where each run's files go (one directory per run).
         #[arg(long, default_value = "runs/agent")]
         work_dir: PathBuf,
+        /// Mutual TLS (a tls/ endpoint): the certificate authority peers must be signed by.
+        #[arg(long, requires_all = ["tls_cert", "tls_key"])]
+        tls_ca: Option<PathBuf>,
+        /// This host's certificate (PEM), signed by --tls-ca.
+        #[arg(long, requires_all = ["tls_ca", "tls_key"])]
+        tls_cert: Option<PathBuf>,
+        /// This host's private key (PEM).
+        #[arg(long, requires_all = ["tls_ca", "tls_cert"])]
+        tls_key: Option<PathBuf>,
     },
     /// Show the roles of a run: pid, state, restarts, CPU, memory, progress.
     Status {
@@ -254,12 +263,22 @@ enum Command {
 
 /// `orchestrator agent`, in a build with zenoh.
 #[cfg(feature = "zenoh")]
-fn agent(listen: &str, host: Option<&str>, work: &std::path::Path) -> Result<String, Error> {
-    mdb_orchestrator::remote::agent(listen, host, work).map(|_| String::new())
+fn agent(
+    listen: &str,
+    host: Option<&str>,
+    work: &std::path::Path,
+    tls: Option<mdb_experiment::config::TlsConfig>,
+) -> Result<String, Error> {
+    mdb_orchestrator::remote::agent(listen, host, work, tls.as_ref()).map(|_| String::new())
 }
 
 #[cfg(not(feature = "zenoh"))]
-fn agent(_: &str, _: Option<&str>, _: &std::path::Path) -> Result<String, Error> {
+fn agent(
+    _: &str,
+    _: Option<&str>,
+    _: &std::path::Path,
+    _: Option<mdb_experiment::config::TlsConfig>,
+) -> Result<String, Error> {
     Err(Error::Usage(
         "this build has no zenoh: build it with `cargo build --release --workspace --features mdb-orchestrator/zenoh`"
             .into(),
@@ -473,7 +492,13 @@ fn main() -> ExitCode {
                 run_dir.join("report.md").display()
             )
         }),
-        Command::Agent { listen, host, work_dir } => agent(&listen, host.as_deref(), &work_dir),
+        Command::Agent { listen, host, work_dir, tls_ca, tls_cert, tls_key } => {
+            let tls = match (tls_ca, tls_cert, tls_key) {
+                (Some(ca), Some(cert), Some(key)) => Some(mdb_experiment::config::TlsConfig { ca, cert, key }),
+                _ => None,
+            };
+            agent(&listen, host.as_deref(), &work_dir, tls)
+        }
         Command::Status { run_dir } => status(run_dir.as_deref()),
         Command::Down { run_dir } => down(run_dir.as_deref()),
     };

@@ -16,7 +16,7 @@ use crate::cycle::{Member, Supervisor};
 use crate::error::Error;
 use crate::files::{ProcessTotal, RunEvent, RunInfo};
 use crate::record::Recorder;
-use mdb_experiment::Config;
+use mdb_experiment::config::{Config, TlsConfig};
 use mdb_node::checkpoint::pairs_log;
 use mdb_node::transport::{new_prefix, remove_run_files, restrict_run_files, validate_prefix};
 use mdb_wire::messages::{Command, Control, Status};
@@ -79,16 +79,34 @@ fn zerr(what: impl std::fmt::Display) -> impl FnOnce(zenoh::Error) -> Error {
 }
 
 /// A zenoh session that listens on `listen` and connects to `connect`, nothing else: no
-/// multicast scouting, and no listening socket unless asked for one.
-fn open_session(listen: &[String], connect: &[String]) -> Result<zenoh::Session, Error> {
+/// multicast scouting, and no listening socket unless asked for one. With `tls`, every link is
+/// mutual TLS: this host shows its certificate and accepts only peers signed by the same CA.
+fn open_session(listen: &[String], connect: &[String], tls: Option<&TlsConfig>) -> Result<zenoh::Session, Error> {
     let mut c = zenoh::Config::default();
     let json = |v: &[String]| serde_json::to_string(v).unwrap_or_else(|_| "[]".into());
-    for (k, v) in [
+    let mut settings = vec![
         ("mode", "\"peer\"".to_string()),
         ("listen/endpoints", json(listen)),
         ("connect/endpoints", json(connect)),
         ("scouting/multicast/enabled", "false".to_string()),
-    ] {
+    ];
+    if let Some(t) = tls {
+        for (what, p) in [("ca", &t.ca), ("cert", &t.cert), ("key", &t.key)] {
+            if !p.is_file() {
+                return Err(Error::Usage(format!("tls.{what}: {} is not a file", p.display())));
+            }
+        }
+        let path = |p: &Path| serde_json::to_string(&p.display().to_string()).unwrap_or_default();
+        settings.extend([
+            ("transport/link/tls/root_ca_certificate", path(&t.ca)),
+            ("transport/link/tls/listen_certificate", path(&t.cert)),
+            ("transport/link/tls/listen_private_key", path(&t.key)),
+            ("transport/link/tls/connect_certificate", path(&t.cert)),
+            ("transport/link/tls/connect_private_key", path(&t.key)),
+            ("transport/link/tls/enable_mtls", "true".to_string()),
+        ]);
+    }
+    for (k, v) in settings {
         c.insert_json5(k, &v).map_err(|e| Error::Usage(format!("zenoh configuration `{k}` = {v}: {e}")))?;
     }
     let what = match (listen, connect) {
@@ -147,7 +165,7 @@ impl Hosts {
     pub fn start(cfg: &Config, prefix: &str, rec: &mut Recorder) -> Result<Self, Error> {
         let key = run_key(prefix);
         let endpoints: Vec<String> = cfg.hosts.values().map(|h| h.endpoint.clone()).collect();
-        let session = open_session(&[], &endpoints)?;
+        let session = open_session(&[], &endpoints, cfg.tls.as_ref())?;
         let token = session
             .liveliness()
             .declare_token(format!("mdb/{key}/orchestrator"))
@@ -254,8 +272,13 @@ impl Hosts {
             }
             std::thread::sleep(Duration::from_millis(200));
         }
+        let tls = if h.endpoint.starts_with("tls/") {
+            " (or, over TLS, it does not accept [tls].cert: not signed by its --tls-ca; or its certificate does not name that address)"
+        } else {
+            ""
+        };
         Err(Error::Usage(format!(
-            "host {} ({}): no agent answered within {:.0} s; start one there with `orchestrator agent --listen {}`",
+            "host {} ({}): no agent answered within {:.0} s{tls}; start one there with `orchestrator agent --listen {}`",
             h.name,
             h.endpoint,
             limit.as_secs_f32(),
@@ -404,7 +427,15 @@ enum AgentEvent {
 
 /// `orchestrator agent`: serves runs, one at a time, until SIGINT or SIGTERM. `name`, when
 /// given, is the only host name it answers for. Each run's files go to `work/<run key>/`.
-pub fn agent(listen: &str, name: Option<&str>, work: &Path) -> Result<(), Error> {
+/// A `tls/` endpoint needs `tls`, and admits only peers whose certificates its CA signed.
+pub fn agent(listen: &str, name: Option<&str>, work: &Path, tls: Option<&TlsConfig>) -> Result<(), Error> {
+    if listen.starts_with("tls/") != tls.is_some() {
+        return Err(Error::Usage(if tls.is_some() {
+            format!("--listen {listen}: with --tls-ca, --tls-cert and --tls-key the endpoint is tls/ADDRESS:PORT")
+        } else {
+            format!("--listen {listen}: a tls/ endpoint needs --tls-ca, --tls-cert and --tls-key")
+        }));
+    }
     if let Some(n) = name {
         if n.is_empty() || !n.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'-' || b == b'_') {
             return Err(Error::Usage(format!("--host {n:?}: a host name is 1-32 characters of [A-Za-z0-9_-]")));
@@ -415,7 +446,7 @@ pub fn agent(listen: &str, name: Option<&str>, work: &Path) -> Result<(), Error>
         libc::signal(libc::SIGINT, on_terminate as *const () as libc::sighandler_t);
         libc::signal(libc::SIGTERM, on_terminate as *const () as libc::sighandler_t);
     }
-    let session = open_session(&[listen.to_string()], &[])?;
+    let session = open_session(&[listen.to_string()], &[], tls)?;
     let (qtx, queries) = mpsc::channel::<zenoh::query::Query>();
     let _queryable = session
         .declare_queryable(format!("mdb/agent/{}/start", name.unwrap_or("*")))

@@ -15,7 +15,7 @@ struct Agent {
 }
 
 impl Agent {
-    fn start(wrapper: &[&str], listen: &str, work: &Path) -> Self {
+    fn start(wrapper: &[&str], listen: &str, work: &Path, extra: &[&str]) -> Self {
         std::fs::create_dir_all(work).unwrap();
         let log = work.join("agent.log");
         let err = std::fs::File::create(&log).unwrap();
@@ -29,7 +29,9 @@ impl Agent {
             }
         };
         let child = cmd
-            .args(["agent", "--listen", listen, "--work-dir"])
+            .args(["agent", "--listen", listen])
+            .args(extra)
+            .arg("--work-dir")
             .arg(work)
             .stdout(Stdio::null())
             .stderr(err)
@@ -116,7 +118,7 @@ fn a_life_with_the_environment_behind_an_agent_is_the_same_life() {
     let dir = scratch("split-loopback");
     let endpoint = format!("tcp/127.0.0.1:{}", free_port());
     let work = dir.join("agent");
-    let agent = Agent::start(&[], &endpoint, &work);
+    let agent = Agent::start(&[], &endpoint, &work, &[]);
     let split = dir.join("split");
     let t0 = Instant::now();
     assert_ok(&up(&split, &["--config", split_config(&dir, &endpoint, "").to_str().unwrap()]));
@@ -198,7 +200,7 @@ fn a_life_with_the_environment_in_another_network_namespace_is_the_same_life() {
     let dir = scratch("split-netns");
     let endpoint = "tcp/10.231.7.2:7447";
     let work = dir.join("agent");
-    let agent = Agent::start(&["ip", "netns", "exec", &ns.name], endpoint, &work);
+    let agent = Agent::start(&["ip", "netns", "exec", &ns.name], endpoint, &work, &[]);
     let split = dir.join("split");
     let t0 = Instant::now();
     assert_ok(&up(&split, &["--config", split_config(&dir, endpoint, "").to_str().unwrap()]));
@@ -227,7 +229,7 @@ fn a_partition_mid_life_loses_no_pair_and_marks_the_stale_iterations() {
     let dir = scratch("split-partition");
     let endpoint = "tcp/10.231.8.2:7447";
     let work = dir.join("agent");
-    let _agent = Agent::start(&["ip", "netns", "exec", &ns.name], endpoint, &work);
+    let _agent = Agent::start(&["ip", "netns", "exec", &ns.name], endpoint, &work, &[]);
     // The environment waits half a second for a strategy, then acts on its last one (stale).
     let cfg = split_config(&dir, endpoint, "[timeouts]\npeer_seconds = 0.5\n");
     let text = std::fs::read_to_string(&cfg).unwrap().replace("iterations = 60", "iterations = 150");
@@ -272,5 +274,75 @@ fn a_partition_mid_life_loses_no_pair_and_marks_the_stale_iterations() {
     eprintln!(
         "partition: link down 3 s from iteration {cut} ({during} recorded by its end); stale iterations {stale:?}"
     );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A certificate authority and certificates signed by it for 127.0.0.1 (openssl), in `dir`.
+fn certificates(dir: &Path) -> bool {
+    let script = r#"set -e
+ext="basicConstraints=CA:FALSE\nsubjectAltName=IP:127.0.0.1,DNS:localhost\nextendedKeyUsage=serverAuth,clientAuth\nkeyUsage=digitalSignature,keyEncipherment"
+ca() { openssl req -x509 -newkey rsa:2048 -nodes -keyout $1.key -out $1.pem -days 2 -subj "/CN=$1" 2>/dev/null; }
+leaf() { openssl req -newkey rsa:2048 -nodes -keyout $1.key -out $1.csr -subj "/CN=$1" 2>/dev/null
+  openssl x509 -req -in $1.csr -CA $2.pem -CAkey $2.key -CAcreateserial -out $1.pem -days 2 -extfile <(printf "$ext") 2>/dev/null; }
+ca ca; leaf agent ca; leaf orchestrator ca; ca other-ca; leaf intruder other-ca
+"#;
+    std::fs::create_dir_all(dir).unwrap();
+    Command::new("bash").arg("-c").arg(script).current_dir(dir).status().is_ok_and(|s| s.success())
+}
+
+#[test]
+fn over_mutual_tls_the_run_admits_only_peers_signed_by_its_authority() {
+    if Command::new("openssl").arg("version").output().is_err() {
+        eprintln!("skipped: needs openssl to make the certificates (CI installs it)");
+        return;
+    }
+    let dir = scratch("split-tls");
+    let certs = dir.join("certs");
+    assert!(certificates(&certs), "openssl could not make the test certificates");
+    let port = free_port();
+    let work = dir.join("agent");
+    let c = |f: &str| certs.join(f).display().to_string();
+    let (ca, cert, key) = (c("ca.pem"), c("agent.pem"), c("agent.key"));
+    let listen = format!("tls/127.0.0.1:{port}");
+    // A tls/ endpoint without the TLS files is refused, naming them.
+    let out = Command::new(bin("orchestrator"))
+        .args(["agent", "--listen", &listen, "--work-dir"])
+        .arg(&work)
+        .output()
+        .unwrap();
+    assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("--tls-ca"), "{out:?}");
+    let agent = Agent::start(&[], &listen, &work, &["--tls-ca", &ca, "--tls-cert", &cert, "--tls-key", &key]);
+    let tls = |name: &str| {
+        format!(
+            "[tls]\nca = \"{}\"\ncert = \"{}\"\nkey = \"{}\"\n",
+            c("ca.pem"),
+            c(&format!("{name}.pem")),
+            c(&format!("{name}.key"))
+        )
+    };
+    // The run's own orchestrator, with a certificate of the run's authority: the same life.
+    let good = dir.join("good");
+    let cfg = split_config(&good, &listen, "");
+    std::fs::write(&cfg, std::fs::read_to_string(&cfg).unwrap() + &tls("orchestrator")).unwrap();
+    assert_ok(&up(&good.join("run"), &["--config", cfg.to_str().unwrap()]));
+    let local = dir.join("local");
+    assert_ok(&up(&local, &["--iterations", "60", "--seed", "5"]));
+    assert_same_life(&good.join("run"), &local);
+    // Peers without the certificate: one signed by another authority, and one without TLS.
+    // Neither joins: no agent answers them, and the agent starts no run for them.
+    for (name, endpoint, extra) in
+        [("intruder", listen.clone(), tls("intruder")), ("plain", format!("tcp/127.0.0.1:{port}"), String::new())]
+    {
+        let d = dir.join(name);
+        let cfg = split_config(&d, &endpoint, "[timeouts]\nstartup_seconds = 3\n");
+        std::fs::write(&cfg, std::fs::read_to_string(&cfg).unwrap() + &extra).unwrap();
+        let out = up(&d.join("run"), &["--config", cfg.to_str().unwrap()]);
+        assert!(!out.status.success(), "{name} joined the run");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains("no agent answered"), "{name}: {err}");
+    }
+    let runs = std::fs::read_dir(&work).unwrap().flatten().filter(|e| e.path().is_dir()).count();
+    assert_eq!(runs, 1, "the agent served only the run with the right certificate");
+    drop(agent);
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -456,6 +456,22 @@ pub struct Config {
     /// orchestrator's host.
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
     pub placement: BTreeMap<String, String>,
+    /// Mutual TLS between the hosts (with `tls/` endpoints): this host's certificate and key,
+    /// and the certificate authority every host of the run is signed by.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tls: Option<TlsConfig>,
+}
+
+/// The files of mutual TLS (PEM).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TlsConfig {
+    /// The certificate authority a peer's certificate must be signed by.
+    pub ca: PathBuf,
+    /// This host's certificate, signed by `ca`.
+    pub cert: PathBuf,
+    /// This host's private key.
+    pub key: PathBuf,
 }
 
 /// Another host of a run: where its agent listens.
@@ -565,6 +581,7 @@ impl Config {
             events: Vec::new(),
             hosts: BTreeMap::new(),
             placement: BTreeMap::new(),
+            tls: None,
         }
     }
 
@@ -833,6 +850,15 @@ impl Config {
                     "a zenoh endpoint `tcp/ADDRESS:PORT` or `tls/ADDRESS:PORT`".into(),
                 ),
             }
+            let tls = h.endpoint.starts_with("tls/");
+            if tls != self.tls.is_some() {
+                let want = if tls {
+                    "a [tls] table (ca, cert, key) for a tls/ endpoint"
+                } else {
+                    "a tls/ endpoint: [tls] is set"
+                };
+                c.fail(&field, format!("{:?}", h.endpoint), want.into());
+            }
             if !self.placement.values().any(|p| p == name) {
                 c.fail("hosts", format!("{name:?}"), "a host that some role of [placement] runs on".into());
             }
@@ -957,6 +983,13 @@ mod tests {
         assert!(e.contains("brain"), "{e}");
         let e = bad("[hosts.robot]\nendpoint = \"tcp/10.0.0.2:7447\"\n");
         assert!(e.contains("hosts") && e.contains("some role of [placement]"), "{e}");
+        let e = bad("[hosts.robot]\nendpoint = \"tls/10.0.0.2:7447\"\n[placement]\nenvironment = \"robot\"\n");
+        assert!(e.contains("hosts.robot.endpoint") && e.contains("[tls]"), "{e}");
+        let tls = "[tls]\nca = \"ca.pem\"\ncert = \"me.pem\"\nkey = \"me.key\"\n";
+        let e = bad(&format!("{ok}{tls}"));
+        assert!(e.contains("hosts.robot.endpoint") && e.contains("a tls/ endpoint"), "{e}");
+        let c = Config::from_toml_str(&format!("{}{tls}", ok.replace("tcp/", "tls/")), None).unwrap();
+        assert_eq!(c.tls.as_ref().map(|t| t.ca.clone()), Some(PathBuf::from("ca.pem")));
         let e = bad(
             "mode = \"model-free\"\n[hosts.w]\nendpoint = \"tcp/10.0.0.2:7447\"\n[placement]\nworld-evolver = \"w\"\n",
         );

@@ -41,6 +41,7 @@ pub fn experiment(cfg: &Config) -> u64 {
         supervision: paper.supervision,
         hosts: Default::default(),
         placement: Default::default(),
+        tls: None,
         ..cfg.clone()
     };
     // A Config always encodes (plain numbers, strings and vectors).
