@@ -22,12 +22,22 @@ use std::time::{Duration, Instant};
 
 /// One life of the benchmark: its wall time and what its processes used.
 fn life(dir: &Path, iterations: u64, in_process: bool) -> Result<(f64, BTreeMap<String, ProcessTotal>), Error> {
+    life_of(dir, iterations, in_process, None)
+}
+
+fn life_of(
+    dir: &Path,
+    iterations: u64,
+    in_process: bool,
+    config: Option<PathBuf>,
+) -> Result<(f64, BTreeMap<String, ProcessTotal>), Error> {
     let _ = std::fs::remove_dir_all(dir);
     let o = UpOptions {
         iterations: Some(iterations),
         run_dir: Some(dir.to_path_buf()),
         in_process,
         quiet: true,
+        config,
         ..UpOptions::default()
     };
     let life = crate::up(&o).map_err(|e| Error::Life { dir: dir.to_path_buf(), source: Box::new(e) })?;
@@ -68,23 +78,34 @@ pub fn echo(prefix: &str) -> Result<(), Error> {
 /// its inbox (no polling). Returns the round-trip times in µs.
 fn latency(messages: usize) -> Result<Vec<f64>, Error> {
     let prefix = new_prefix();
-    let ep = Endpoint::<ipc::Service>::open(Role::Orchestrator, &prefix)?;
+    let me = std::env::current_exe().map_err(|e| Error::Internal(format!("cannot locate the orchestrator: {e}")))?;
+    let mut cmd = Proc::new(me);
+    cmd.args(["bench-echo", "--prefix", &prefix]);
+    round_trips(&prefix, cmd, messages)
+}
+
+/// [`latency`] with the echo process started by `echo`, on the run `prefix` of this side.
+fn round_trips(prefix: &str, mut echo: Proc, messages: usize) -> Result<Vec<f64>, Error> {
+    let ep = Endpoint::<ipc::Service>::open(Role::Orchestrator, prefix)?;
     let out = ep.publisher(&topics::CONTROL)?;
     let mut back = ep.subscriber(&topics::STATUS)?;
-    let me = std::env::current_exe().map_err(|e| Error::Internal(format!("cannot locate the orchestrator: {e}")))?;
-    let mut child = Proc::new(me)
-        .args(["bench-echo", "--prefix", &prefix])
+    let mut child = echo
         .stdout(Stdio::null())
         .spawn()
         .map_err(|e| Error::Internal(format!("cannot start the echo process: {e}")))?;
+    // Asked until it answers: across hosts, what is sent before the link is up is not seen.
     let t0 = Instant::now();
     while back.drain()?.is_empty() {
-        if t0.elapsed() > Duration::from_secs(10) {
+        if t0.elapsed() > Duration::from_secs(20) {
             let _ = child.kill();
+            let _ = child.wait();
             return Err(Error::Internal("the echo process did not come up".into()));
         }
+        out.send(&Control::new(Command::Run, u64::MAX))?;
         ep.wait(Duration::from_millis(100))?;
     }
+    std::thread::sleep(Duration::from_millis(200));
+    let _ = back.drain()?;
     let mut rtt = Vec::with_capacity(messages);
     for k in 0..messages as u64 {
         let t = Instant::now();
@@ -94,6 +115,8 @@ fn latency(messages: usize) -> Result<Vec<f64>, Error> {
                 break;
             }
             if ep.wait(Duration::from_secs(2))? == Wake::Timeout {
+                let _ = child.kill();
+                let _ = child.wait();
                 return Err(Error::Internal(format!("no echo of message {k}")));
             }
         }
@@ -102,7 +125,7 @@ fn latency(messages: usize) -> Result<Vec<f64>, Error> {
     let _ = out.send(&Control::new(Command::Shutdown, 0));
     let _ = child.wait();
     drop((back, out, ep));
-    remove_run_files(&prefix);
+    remove_run_files(prefix);
     Ok(rtt)
 }
 
@@ -117,6 +140,23 @@ pub struct BenchReport {
     pub round_trip_us_median: f64,
     pub round_trip_us_p99: f64,
     pub processes: BTreeMap<String, ProcessTotal>,
+    /// Across hosts (a build with zenoh): round trips through the bridges, and split lives.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub hosts: Option<HostsReport>,
+}
+
+/// The cross-host part of [`BenchReport`].
+#[derive(Debug, Clone, Serialize)]
+pub struct HostsReport {
+    pub loopback_round_trip_us_median: f64,
+    pub loopback_round_trip_us_p99: f64,
+    /// None without root or iproute2.
+    pub veth_round_trip_us_median: Option<f64>,
+    pub veth_round_trip_us_p99: Option<f64>,
+    pub split_wall_seconds: Vec<f64>,
+    pub split_over_ipc_wall: f64,
+    /// Whether every split life's records equal the one-host life's, to the byte.
+    pub split_identical: bool,
 }
 
 pub fn bench(dir: &Path, repeats: usize, iterations: u64, messages: usize) -> Result<String, Error> {
@@ -167,6 +207,53 @@ pub fn bench(dir: &Path, repeats: usize, iterations: u64, messages: usize) -> Re
         median(&rtt),
         quantile(&rtt, 0.99),
     );
+    #[cfg(not(feature = "zenoh"))]
+    let hosts_report = None;
+    #[cfg(feature = "zenoh")]
+    let hosts_report = {
+        let n = messages.min(2000);
+        let row = |what: &str, v: &[f64]| {
+            let min = v.iter().copied().fold(f64::INFINITY, f64::min);
+            format!(
+                "| {what} | {:.1} µs | p99 {:.1} µs, min {min:.1} µs, {} round trips |\n",
+                median(v),
+                quantile(v, 0.99),
+                v.len()
+            )
+        };
+        let port = hosts::free_port()?;
+        let lo_end = format!("tcp/127.0.0.1:{port}");
+        let lo = hosts::latency(n, &[], &lo_end, &lo_end)?;
+        out += &row("round trip across two hosts: bridge, zenoh tcp over loopback, bridge", &lo);
+        let veth = match hosts::Netns::new() {
+            Some(ns) => {
+                let end = "tcp/10.231.9.2:7447";
+                let v = hosts::latency(n, &ns.exec(), end, end)?;
+                out += &row("round trip across two hosts: bridge, zenoh tcp over a veth pair, bridge", &v);
+                Some(v)
+            }
+            None => {
+                out += "| round trip over a veth pair | - | needs root and iproute2 (a network namespace) |\n";
+                None
+            }
+        };
+        let (walls, same) = hosts::split_lives(dir, repeats, iterations, &dir.join("ipc-0"))?;
+        let ws = median(&walls);
+        out += &format!(
+            "| full life, environment behind an agent (loopback) | {ws:.2} s | runs {walls:.2?}; {:.3} × the one-host life; records {} |\n",
+            ws / wi,
+            if same { "identical to it" } else { "DIFFER from it" }
+        );
+        Some(HostsReport {
+            loopback_round_trip_us_median: median(&lo),
+            loopback_round_trip_us_p99: quantile(&lo, 0.99),
+            veth_round_trip_us_median: veth.as_deref().map(median),
+            veth_round_trip_us_p99: veth.as_deref().map(|v| quantile(v, 0.99)),
+            split_wall_seconds: walls,
+            split_over_ipc_wall: ws / wi,
+            split_identical: same,
+        })
+    };
     let report = BenchReport {
         iterations,
         ratio_local_over_ipc: wl / wi,
@@ -176,7 +263,148 @@ pub fn bench(dir: &Path, repeats: usize, iterations: u64, messages: usize) -> Re
         round_trip_us_median: median(&rtt),
         round_trip_us_p99: quantile(&rtt, 0.99),
         processes: last_ipc,
+        hosts: hosts_report,
     };
     write_json(&dir.join("bench.json"), &report)?;
     Ok(out + &format!("\n(also {})", dir.join("bench.json").display()))
+}
+
+/// Across hosts (issue 15): the round trip through two bridges and zenoh, over loopback and
+/// over a veth pair into a network namespace, and the wall time of a split life.
+#[cfg(feature = "zenoh")]
+pub mod hosts {
+    use super::*;
+    use crate::bridge::Bridge;
+    use crate::remote::{open_session, run_key};
+
+    const ROLES: [Role; 2] = [Role::Environment, Role::Orchestrator];
+
+    /// The echo side on its own "host": its own prefix, and a bridge listening on `listen`.
+    pub fn echo(prefix: &str, listen: &str, key: &str) -> Result<(), Error> {
+        let session = open_session(&[listen.to_string()], &[], None)?;
+        let bridge = Bridge::start(&session, prefix, key, &ROLES, &[Role::Environment], None)?;
+        let r = super::echo(prefix);
+        drop(bridge);
+        remove_run_files(prefix);
+        r
+    }
+
+    /// Round trips through this side's bridge, zenoh on `connect`, and the echo's bridge
+    /// (started under `wrapper`, listening on `listen`).
+    pub fn latency(messages: usize, wrapper: &[&str], listen: &str, connect: &str) -> Result<Vec<f64>, Error> {
+        let prefix = new_prefix();
+        let key = run_key(&prefix);
+        let session = open_session(&[], &[connect.to_string()], None)?;
+        let bridge = Bridge::start(&session, &prefix, &key, &ROLES, &[Role::Orchestrator], None)?;
+        let me =
+            std::env::current_exe().map_err(|e| Error::Internal(format!("cannot locate the orchestrator: {e}")))?;
+        let echo_prefix = format!("{}e_", new_prefix());
+        let mut cmd = match wrapper {
+            [] => Proc::new(&me),
+            [w, rest @ ..] => {
+                let mut c = Proc::new(w);
+                c.args(rest).arg(&me);
+                c
+            }
+        };
+        cmd.args(["bench-echo", "--prefix", &echo_prefix, "--listen", listen, "--key", &key]);
+        let r = round_trips(&prefix, cmd, messages);
+        drop(bridge);
+        r
+    }
+
+    /// A free TCP port on loopback.
+    pub fn free_port() -> Result<u16, Error> {
+        std::net::TcpListener::bind("127.0.0.1:0")
+            .and_then(|l| l.local_addr())
+            .map(|a| a.port())
+            .map_err(|e| Error::Internal(format!("no free port on loopback: {e}")))
+    }
+
+    /// A network namespace joined to this one by a veth pair (10.231.9.1 here, .2 there),
+    /// removed when dropped; `None` without root or iproute2.
+    pub struct Netns(String);
+
+    fn ip(args: &[&str]) -> bool {
+        Proc::new("ip").args(args).stdout(Stdio::null()).stderr(Stdio::null()).status().is_ok_and(|s| s.success())
+    }
+
+    impl Netns {
+        pub fn new() -> Option<Self> {
+            // SAFETY: geteuid has no preconditions.
+            let root = unsafe { libc::geteuid() } == 0;
+            if !root || !ip(&["-V"]) {
+                return None;
+            }
+            let tag = std::process::id() % 100_000;
+            let (name, a, b) = (format!("mdb-bench{tag}"), format!("mdb{tag}x"), format!("mdb{tag}y"));
+            let me = Self(name.clone());
+            let ok = ip(&["netns", "add", &name])
+                && ip(&["link", "add", &a, "type", "veth", "peer", "name", &b])
+                && ip(&["link", "set", &b, "netns", &name])
+                && ip(&["addr", "add", "10.231.9.1/30", "dev", &a])
+                && ip(&["link", "set", &a, "up"])
+                && ip(&["netns", "exec", &name, "ip", "addr", "add", "10.231.9.2/30", "dev", &b])
+                && ip(&["netns", "exec", &name, "ip", "link", "set", &b, "up"]);
+            ok.then_some(me)
+        }
+        pub fn exec(&self) -> [&str; 4] {
+            ["ip", "netns", "exec", &self.0]
+        }
+    }
+
+    impl Drop for Netns {
+        fn drop(&mut self) {
+            ip(&["netns", "del", &self.0]);
+        }
+    }
+
+    /// Split lives: the environment behind an `orchestrator agent` on loopback, `repeats`
+    /// times; their wall times, and whether each life's records equal `reference`'s.
+    pub fn split_lives(
+        dir: &Path,
+        repeats: usize,
+        iterations: u64,
+        reference: &Path,
+    ) -> Result<(Vec<f64>, bool), Error> {
+        let port = free_port()?;
+        let endpoint = format!("tcp/127.0.0.1:{port}");
+        let cfg = dir.join("split.toml");
+        let text = format!("[hosts.robot]\nendpoint = \"{endpoint}\"\n[placement]\nenvironment = \"robot\"\n");
+        std::fs::write(&cfg, text).map_err(|source| crate::files::RunFileError::Io {
+            path: cfg.clone(),
+            action: "write",
+            source,
+        })?;
+        let me =
+            std::env::current_exe().map_err(|e| Error::Internal(format!("cannot locate the orchestrator: {e}")))?;
+        let work = dir.join("agent");
+        let _ = std::fs::remove_dir_all(&work);
+        let mut agent = Proc::new(me)
+            .args(["agent", "--listen", &endpoint, "--work-dir"])
+            .arg(&work)
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .map_err(|e| Error::Internal(format!("cannot start the agent: {e}")))?;
+        let mut walls = Vec::new();
+        let mut same = true;
+        let mut result = Ok(());
+        for r in 0..repeats {
+            let d = dir.join(format!("split-{r}"));
+            match life_of(&d, iterations, false, Some(cfg.clone())) {
+                Ok((wall, _)) => walls.push(wall),
+                Err(e) => {
+                    result = Err(e);
+                    break;
+                }
+            }
+            for f in ["iterations.csv", "trajectory.csv"] {
+                same &= std::fs::read(d.join(f)).ok() == std::fs::read(reference.join(f)).ok();
+            }
+        }
+        let _ = agent.kill();
+        let _ = agent.wait();
+        result.map(|_| (walls, same))
+    }
 }

@@ -166,6 +166,11 @@ enum Command {
     BenchEcho {
         #[arg(long)]
         prefix: String,
+        /// Across hosts: listen on this zenoh endpoint and bridge the run `--key`.
+        #[arg(long, requires = "key")]
+        listen: Option<String>,
+        #[arg(long)]
+        key: Option<String>,
     },
     /// Where a life stalls: replay it from its pair log and measure the models, the memory and the search.
     #[command(allow_negative_numbers = true)]
@@ -259,6 +264,17 @@ enum Command {
         #[arg(long)]
         run_dir: Option<PathBuf>,
     },
+}
+
+/// The echo process of `bench`: on this host, or behind a bridge of its own (zenoh).
+fn bench_echo(prefix: &str, listen: Option<&str>, key: Option<&str>) -> Result<(), Error> {
+    match (listen, key) {
+        #[cfg(feature = "zenoh")]
+        (Some(l), Some(k)) => mdb_orchestrator::bench::hosts::echo(prefix, l, k),
+        #[cfg(not(feature = "zenoh"))]
+        (Some(_), _) => Err(Error::Usage("this build has no zenoh".into())),
+        _ => mdb_orchestrator::bench::echo(prefix),
+    }
 }
 
 /// `orchestrator agent`, in a build with zenoh.
@@ -451,9 +467,9 @@ fn main() -> ExitCode {
         Command::Bench { repeats, iterations, messages, dir } => {
             mdb_orchestrator::bench::bench(&dir, repeats, iterations, messages)
         }
-        Command::BenchEcho { prefix } => {
+        Command::BenchEcho { prefix, listen, key } => {
             mdb_node::shell::die_with_parent();
-            mdb_orchestrator::bench::echo(&prefix).map(|_| String::new())
+            bench_echo(&prefix, listen.as_deref(), key.as_deref()).map(|_| String::new())
         }
         Command::Diagnose { run_dir, every } => {
             let o = mdb_orchestrator::diagnose::DiagnoseOptions { run_dir: run_dir.clone(), every, probe_cache: None };

@@ -81,7 +81,11 @@ fn zerr(what: impl std::fmt::Display) -> impl FnOnce(zenoh::Error) -> Error {
 /// A zenoh session that listens on `listen` and connects to `connect`, nothing else: no
 /// multicast scouting, and no listening socket unless asked for one. With `tls`, every link is
 /// mutual TLS: this host shows its certificate and accepts only peers signed by the same CA.
-fn open_session(listen: &[String], connect: &[String], tls: Option<&TlsConfig>) -> Result<zenoh::Session, Error> {
+pub(crate) fn open_session(
+    listen: &[String],
+    connect: &[String],
+    tls: Option<&TlsConfig>,
+) -> Result<zenoh::Session, Error> {
     let mut c = zenoh::Config::default();
     let json = |v: &[String]| serde_json::to_string(v).unwrap_or_else(|_| "[]".into());
     let mut settings = vec![
