@@ -67,6 +67,7 @@ pub fn topic_key(key: &str, topic: &str) -> String {
 /// A running bridge; dropping it stops it (after forwarding what is left to forward).
 pub struct Bridge {
     stop: Arc<AtomicBool>,
+    replay: Arc<AtomicBool>,
     threads: Vec<JoinHandle<()>>,
     failure: Arc<Mutex<Option<String>>>,
     dropped: Arc<AtomicU64>,
@@ -175,6 +176,17 @@ pub fn names() -> [&'static str; 8] {
     each_topic!(name)
 }
 
+/// Whether a topic hands its last sample to a subscriber that joins late, in [`each_topic`]'s
+/// order.
+fn kept() -> [bool; 8] {
+    macro_rules! kept {
+        ($t:expr) => {
+            $t.history > 0
+        };
+    }
+    each_topic!(kept)
+}
+
 /// The directions of the topics, in [`each_topic`]'s order.
 pub fn directions(roles: &[Role], local: &[Role]) -> [Direction; 8] {
     macro_rules! dir {
@@ -245,6 +257,7 @@ impl Bridge {
         let dirs = directions(roles, local);
         let names = names();
         let stop = Arc::new(AtomicBool::new(false));
+        let replay = Arc::new(AtomicBool::new(false));
         let failure = Arc::new(Mutex::new(None));
         let dropped = Arc::new(AtomicU64::new(0));
         let (tx, rx) = mpsc::channel::<Inward>();
@@ -303,6 +316,7 @@ impl Bridge {
         let away: Vec<Role> = roles.iter().copied().filter(|r| !local.contains(r)).collect();
         {
             let (stop, failure, prefix, ready) = (stop.clone(), failure.clone(), prefix.to_string(), ready_tx);
+            let replay = replay.clone();
             let session = session.clone();
             let keys: Vec<String> = names.iter().map(|n| topic_key(key, n)).collect();
             let tx = tx.clone();
@@ -316,17 +330,33 @@ impl Bridge {
                     }
                 };
                 let _ = ready.send(Ok(()));
-                let pass = |ports: &mut OutPorts| -> Result<(), String> {
+                let put = |i: usize, bytes: Vec<u8>| {
+                    session
+                        .put(&keys[i], bytes)
+                        .congestion_control(CongestionControl::Block)
+                        .wait()
+                        .map_err(|e| format!("cannot put `{}` to zenoh: {e}", keys[i]))
+                };
+                // The last sample of each topic that keeps one, for a host that comes back.
+                let kept = kept();
+                let mut last: Vec<Option<Vec<u8>>> = vec![None; ports.len()];
+                let mut pass = |ports: &mut OutPorts| -> Result<(), String> {
                     for (i, p) in ports.iter_mut().enumerate() {
                         let Some(p) = p else { continue };
                         for bytes in p.take().map_err(|e| e.to_string())? {
-                            session
-                                .put(&keys[i], bytes)
-                                .congestion_control(CongestionControl::Block)
-                                .wait()
-                                .map_err(|e| format!("cannot put `{}` to zenoh: {e}", keys[i]))?;
+                            if kept[i] {
+                                last[i] = Some(bytes.clone());
+                            }
+                            put(i, bytes)?;
                             if i == CONTROL {
                                 let _ = tx.send(Inward::Resync);
+                            }
+                        }
+                    }
+                    if replay.swap(false, Ordering::Relaxed) {
+                        for (i, b) in last.iter().enumerate() {
+                            if let Some(b) = b {
+                                put(i, b.clone())?;
                             }
                         }
                     }
@@ -347,7 +377,7 @@ impl Bridge {
         }
 
         let mut subscribers = Vec::new();
-        let mut me = Self { stop, threads, failure, dropped, _subscribers: Vec::new() };
+        let mut me = Self { stop, replay, threads, failure, dropped, _subscribers: Vec::new() };
         for _ in 0..2 {
             match ready_rx.recv() {
                 Ok(Ok(())) => {}
@@ -368,6 +398,13 @@ impl Bridge {
         }
         me._subscribers = subscribers;
         Ok(me)
+    }
+
+    /// Sends the last sample of every outward topic that keeps one again (within 0.2 s): what a
+    /// host whose roles all started anew needs, as a local role that restarts gets it from
+    /// shared memory. Subscribers that had it already see a repeat of an old iteration.
+    pub fn replay(&self) {
+        self.replay.store(true, Ordering::Relaxed);
     }
 
     /// The first failure of either direction, if any.

@@ -304,6 +304,15 @@ pub enum RunEvent {
     Error {
         message: String,
     },
+    /// The agent of a host of `[hosts]` is gone, and its roles with it.
+    HostLost {
+        host: String,
+    },
+    /// The agent answered again: its roles resume from their checkpoints there.
+    HostBack {
+        host: String,
+        pids: Vec<(String, u32)>,
+    },
 }
 
 impl RunEvent {

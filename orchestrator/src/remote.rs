@@ -147,6 +147,10 @@ struct Host {
     endpoint: String,
     roles: Vec<Role>,
     ended: bool,
+    /// Since when its agent has been gone (its roles with it), while it is.
+    lost: Option<Instant>,
+    /// When it was last asked to come back.
+    asked: Option<Instant>,
 }
 
 /// The orchestrator's side of the other hosts of a run.
@@ -157,6 +161,10 @@ pub struct Hosts {
     heard: mpsc::Receiver<(String, Heard)>,
     members: HashMap<Role, Member>,
     totals: BTreeMap<String, ProcessTotal>,
+    /// The experiment, for a host whose agent comes back.
+    config: String,
+    /// How long a gone agent has to come back before the run stops.
+    comeback: Duration,
     bridge: Option<Bridge>,
     _token: zenoh::liveliness::LivelinessToken,
     _subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
@@ -210,6 +218,8 @@ impl Hosts {
                 endpoint: h.endpoint.clone(),
                 roles: roles.iter().copied().filter(|r| cfg.host_of(*r) == Some(name.as_str())).collect(),
                 ended: false,
+                lost: None,
+                asked: None,
             })
             .collect();
         let mut me = Self {
@@ -219,30 +229,37 @@ impl Hosts {
             heard,
             members: HashMap::new(),
             totals: BTreeMap::new(),
+            config: cfg.to_toml(),
+            comeback: Duration::from_secs_f32(cfg.timeouts.startup_seconds),
             bridge: Some(bridge),
             _token: token,
             _subscribers: vec![lost, reports],
         };
-        let config = cfg.to_toml();
         let limit = Duration::from_secs_f32(cfg.timeouts.startup_seconds);
         for i in 0..me.hosts.len() {
-            let pids = me.ask(i, &config, limit)?;
-            for (role, pid) in pids {
-                let Ok(r) = role.parse::<Role>() else { continue };
-                let host = me.hosts[i].name.clone();
-                rec.event(RunEvent::Start { role: role.clone(), pid: Some(pid), restarts: 0, log: Some(host.clone()) });
-                let m = Member { role: r, pid, tid: None, restarts: 0, running: true, gone: false, host: Some(host) };
-                me.members.insert(r, m);
-            }
+            let pids = me.ask(i, limit)?;
+            me.started(i, pids, rec);
         }
         Ok(me)
     }
 
+    /// Host `i`'s roles run as `pids` (its agent's answer).
+    fn started(&mut self, i: usize, pids: Vec<(String, u32)>, rec: &mut Recorder) {
+        let host = self.hosts[i].name.clone();
+        for (role, pid) in pids {
+            let Ok(r) = role.parse::<Role>() else { continue };
+            let restarts = self.members.get(&r).map_or(0, |m| m.restarts + 1);
+            rec.event(RunEvent::Start { role: role.clone(), pid: Some(pid), restarts, log: Some(host.clone()) });
+            let m = Member { role: r, pid, tid: None, restarts, running: true, gone: false, host: Some(host.clone()) };
+            self.members.insert(r, m);
+        }
+    }
+
     /// Asks host `i`'s agent to start its roles, until it answers or `limit` passes (the
     /// agent may still be connecting).
-    fn ask(&self, i: usize, config: &str, limit: Duration) -> Result<Vec<(String, u32)>, Error> {
+    fn ask(&self, i: usize, limit: Duration) -> Result<Vec<(String, u32)>, Error> {
         let h = &self.hosts[i];
-        let req = StartRun { key: self.key.clone(), host: h.name.clone(), config: config.to_string() };
+        let req = StartRun { key: self.key.clone(), host: h.name.clone(), config: self.config.clone() };
         let body = serde_json::to_vec(&req).map_err(|e| Error::Internal(format!("start request: {e}")))?;
         let deadline = Instant::now() + limit;
         while Instant::now() < deadline {
@@ -335,12 +352,45 @@ impl Hosts {
                     }
                 }
                 Heard::Lost => {
-                    if self.hosts.iter().any(|h| h.name == host && !h.ended) {
-                        return Err(Error::Usage(format!(
-                            "host {host}: its agent is gone (the process ended or the link broke); its roles stop with it"
-                        )));
+                    // Its roles die with it: they are restarting until the agent is back
+                    // (restarted by whatever keeps it running there), as a killed local role is
+                    // until its backoff has passed.
+                    let Some(h) = self.hosts.iter_mut().find(|h| h.name == host && !h.ended && h.lost.is_none()) else {
+                        continue;
+                    };
+                    h.lost = Some(Instant::now());
+                    rec.event(RunEvent::HostLost { host: host.clone() });
+                    for r in &h.roles {
+                        if let Some(m) = self.members.get_mut(r) {
+                            m.running = false;
+                        }
                     }
                 }
+            }
+        }
+        for i in 0..self.hosts.len() {
+            let Some(since) = self.hosts[i].lost else { continue };
+            if since.elapsed() > self.comeback {
+                let h = &self.hosts[i];
+                return Err(Error::Usage(format!(
+                    "host {}: its agent has been gone for {:.0} s (start it again with `orchestrator agent --listen {}`)",
+                    h.name,
+                    self.comeback.as_secs_f32(),
+                    h.endpoint
+                )));
+            }
+            // Asked again, once a second: it resumes its roles from their checkpoints there.
+            if self.hosts[i].asked.is_some_and(|t| t.elapsed() < Duration::from_secs(1)) {
+                continue;
+            }
+            self.hosts[i].asked = Some(Instant::now());
+            if let Ok(pids) = self.ask(i, Duration::from_millis(300)) {
+                self.hosts[i].lost = None;
+                rec.event(RunEvent::HostBack { host: self.hosts[i].name.clone(), pids: pids.clone() });
+                if let Some(b) = &self.bridge {
+                    b.replay();
+                }
+                self.started(i, pids, rec);
             }
         }
         Ok(())
@@ -506,7 +556,19 @@ fn serve(session: &zenoh::Session, q: zenoh::query::Query, work: &Path) -> Resul
         seed: cfg.seed,
         iterations: cfg.iterations,
     };
+    // A run this agent served before it was restarted goes on from its roles' checkpoints and
+    // pair log; the record files an agent keeps empty (the orchestrator records the life) are
+    // made anew, and its events.jsonl goes on.
+    let again = dir.join("config.toml").exists();
+    if again {
+        for f in ["iterations.csv", "trajectory.csv", "timings.csv", "processes.csv"] {
+            let _ = std::fs::remove_file(dir.join(f));
+        }
+    }
     let mut rec = Recorder::create(&dir, &cfg, &info).map_err(|e| refuse(e.to_string()))?;
+    if again {
+        rec.event(RunEvent::Resume { from_iteration: 0 });
+    }
     let (tx, events) = mpsc::channel::<AgentEvent>();
     let key = req.key.clone();
     let mut subscribers = Vec::new();

@@ -53,6 +53,21 @@ impl Drop for Agent {
     }
 }
 
+/// Waits for a life in the background to end, killing it after two minutes.
+fn finish(up: &mut Child) -> std::process::ExitStatus {
+    let t0 = Instant::now();
+    loop {
+        if let Some(s) = up.try_wait().unwrap() {
+            return s;
+        }
+        if t0.elapsed() > Duration::from_secs(120) {
+            let _ = up.kill();
+            panic!("the life did not end within 120 s");
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    }
+}
+
 fn free_port() -> u16 {
     std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
 }
@@ -344,5 +359,117 @@ fn over_mutual_tls_the_run_admits_only_peers_signed_by_its_authority() {
     let runs = std::fs::read_dir(&work).unwrap().flatten().filter(|e| e.path().is_dir()).count();
     assert_eq!(runs, 1, "the agent served only the run with the right certificate");
     drop(agent);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_role_killed_behind_the_agent_or_here_is_restarted_and_the_life_is_unchanged() {
+    let dir = scratch("split-kills");
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let work = dir.join("agent");
+    let _agent = Agent::start(&[], &endpoint, &work, &[]);
+    let cfg = split_config(&dir, &endpoint, "");
+    std::fs::write(&cfg, std::fs::read_to_string(&cfg).unwrap().replace("iterations = 60", "iterations = 120"))
+        .unwrap();
+    let split = dir.join("split");
+    let mut up_split = spawn_up(&split, &["--config", cfg.to_str().unwrap()]);
+    // The environment on the agent's host (its agent restarts it), then a model evolver here,
+    // which catches up from this host's mirror of the pair log.
+    let env = kill_after(&split, 20, "environment");
+    let world = kill_after(&split, 60, "world-evolver");
+    let status = finish(&mut up_split);
+    assert!(status.success(), "the split life failed after the kills: see {}", split.display());
+    let local = dir.join("local");
+    assert_ok(&up(&local, &["--iterations", "120", "--seed", "5"]));
+    for f in ["iterations.csv", "trajectory.csv"] {
+        assert!(std::fs::read(split.join(f)).unwrap() == std::fs::read(local.join(f)).unwrap(), "{f} differs");
+    }
+    // Both were restarted: each came back as a new process and rejoined the cycle.
+    let ev = events(&split);
+    for (role, old) in [("environment", env), ("world-evolver", world)] {
+        assert!(
+            ev.iter().any(|e| e["event"] == "rejoined" && e["role"] == role && e["pid"].as_u64() != Some(old)),
+            "{role}: {ev:?}"
+        );
+    }
+    let st = json(&split.join("status.json"));
+    let restarts =
+        |r: &str| st["roles"].as_array().unwrap().iter().find(|x| x["role"] == r).unwrap()["restarts"].as_u64();
+    assert_eq!((restarts("environment"), restarts("world-evolver")), (Some(1), Some(1)));
+    let there = events(&agent_run(&work));
+    assert!(there.iter().any(|e| e["event"] == "restart" && e["role"] == "environment"), "{there:?}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn when_the_orchestrator_dies_the_remote_roles_exit_and_the_agent_serves_the_next_run() {
+    let dir = scratch("split-orphans");
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let work = dir.join("agent");
+    let agent = Agent::start(&[], &endpoint, &work, &[]);
+    let cfg = split_config(&dir, &endpoint, "");
+    std::fs::write(&cfg, std::fs::read_to_string(&cfg).unwrap().replace("iterations = 60", "iterations = 300"))
+        .unwrap();
+    let first = dir.join("first");
+    let mut up1 = spawn_up(&first, &["--config", cfg.to_str().unwrap()]);
+    let env = {
+        wait_for("the life to progress", || {
+            std::fs::read_to_string(first.join("iterations.csv")).is_ok_and(|t| t.lines().count() > 10)
+        });
+        pid_of(&first, "environment").expect("the environment's pid")
+    };
+    assert!(alive(env));
+    up1.kill().unwrap();
+    up1.wait().unwrap();
+    let t0 = Instant::now();
+    while alive(env) {
+        assert!(t0.elapsed() < Duration::from_secs(15), "the environment outlived its orchestrator by 15 s");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    eprintln!("the remote environment exited {:.2} s after its orchestrator was killed", t0.elapsed().as_secs_f64());
+    wait_for("the agent to end the run", || agent.said("ended"));
+    // The agent is free again: the next run goes through.
+    let cfg2 = split_config(&dir.join("second"), &endpoint, "");
+    std::fs::write(&cfg2, std::fs::read_to_string(&cfg2).unwrap().replace("iterations = 60", "iterations = 10"))
+        .unwrap();
+    assert_ok(&up(&dir.join("second/run"), &["--config", cfg2.to_str().unwrap()]));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_killed_agent_that_comes_back_resumes_its_roles_and_the_life_is_unchanged() {
+    let dir = scratch("split-agent-kill");
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let work = dir.join("agent");
+    let mut agent = Agent::start(&[], &endpoint, &work, &[]);
+    let cfg = split_config(&dir, &endpoint, "");
+    std::fs::write(&cfg, std::fs::read_to_string(&cfg).unwrap().replace("iterations = 60", "iterations = 120"))
+        .unwrap();
+    let split = dir.join("split");
+    let mut up_split = spawn_up(&split, &["--config", cfg.to_str().unwrap()]);
+    wait_for("the life to progress", || {
+        std::fs::read_to_string(split.join("iterations.csv")).is_ok_and(|t| t.lines().count() > 30)
+    });
+    let env = pid_of(&split, "environment").unwrap();
+    // SIGKILL of the agent: its environment dies with it.
+    agent.child.kill().unwrap();
+    agent.child.wait().unwrap();
+    wait_for("the environment to die with its agent", || !alive(env));
+    // What keeps the agent running there (systemd, a Slurm step) starts it again.
+    std::thread::sleep(Duration::from_secs(1));
+    let log = work.join("agent.log");
+    std::fs::rename(&log, work.join("agent-1.log")).unwrap();
+    let _again = Agent::start(&[], &endpoint, &work, &[]);
+    let status = finish(&mut up_split);
+    assert!(status.success(), "the split life failed after its agent was killed: see {}", split.display());
+    let local = dir.join("local");
+    assert_ok(&up(&local, &["--iterations", "120", "--seed", "5"]));
+    for f in ["iterations.csv", "trajectory.csv"] {
+        assert!(std::fs::read(split.join(f)).unwrap() == std::fs::read(local.join(f)).unwrap(), "{f} differs");
+    }
+    let ev = events(&split);
+    assert!(ev.iter().any(|e| e["event"] == "host-lost" && e["host"] == "robot"), "{ev:?}");
+    assert!(ev.iter().any(|e| e["event"] == "host-back" && e["host"] == "robot"), "{ev:?}");
+    assert!(ev.iter().any(|e| e["event"] == "rejoined" && e["role"] == "environment"), "{ev:?}");
     let _ = std::fs::remove_dir_all(&dir);
 }
