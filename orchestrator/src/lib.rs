@@ -158,7 +158,28 @@ fn alive(pid: i32) -> bool {
     }
 }
 
-/// Removes what runs whose orchestrator is gone left in shared memory; returns their prefixes.
+/// A run's entry in the registry: run `prefix` is this process's, so that whoever starts next
+/// cleans up after it if this process is killed. Dropped (once the run's files are removed),
+/// the entry goes.
+pub(crate) struct Registered(PathBuf);
+
+impl Registered {
+    pub(crate) fn new(prefix: &str) -> Self {
+        let _ = std::fs::create_dir_all(registry());
+        let entry = registry().join(prefix);
+        let _ = std::fs::write(&entry, std::process::id().to_string());
+        Self(entry)
+    }
+}
+
+impl Drop for Registered {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.0);
+    }
+}
+
+/// Removes what runs whose orchestrator (or agent) is gone left in shared memory; returns their
+/// prefixes.
 pub fn clean_dead_runs() -> Vec<String> {
     let mut cleaned = Vec::new();
     let Ok(entries) = std::fs::read_dir(registry()) else { return cleaned };
@@ -289,9 +310,7 @@ pub fn up(o: &UpOptions) -> Result<Life, Error> {
             let _ = std::os::unix::fs::symlink(name, &latest);
         }
     }
-    let _ = std::fs::create_dir_all(registry());
-    let reg = registry().join(&prefix);
-    let _ = std::fs::write(&reg, std::process::id().to_string());
+    let registered = Registered::new(&prefix);
     let result = if o.in_process {
         cycle::Cycle::<local::Service>::open(&prefix).and_then(|c| {
             let mut t = children::Threads::spawn(&cfg, &prefix, &run_dir, &mut rec)?;
@@ -327,7 +346,7 @@ pub fn up(o: &UpOptions) -> Result<Life, Error> {
     };
     // Every role has exited (or been killed) by now: what is left of the prefix is ours to remove.
     let removed = remove_run_files(&prefix);
-    let _ = std::fs::remove_file(&reg);
+    drop(registered);
     rec.event(RunEvent::Cleanup { removed_files: removed });
     if let Err(e) = &result {
         rec.event(RunEvent::Error { message: e.to_string() });

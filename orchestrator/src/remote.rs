@@ -546,7 +546,10 @@ fn serve(session: &zenoh::Session, q: zenoh::query::Query, work: &Path) -> Resul
         return Err(refuse(format!("the experiment places no role on host {}", req.host)));
     }
     let dir = work.join(&req.key);
+    // An agent killed before this one started left its run's files behind.
+    crate::clean_dead_runs();
     let prefix = new_prefix();
+    let registered = crate::Registered::new(&prefix);
     let info = RunInfo {
         transport: "ipc".into(),
         prefix: prefix.clone(),
@@ -693,6 +696,7 @@ fn serve(session: &zenoh::Session, q: zenoh::query::Query, work: &Path) -> Resul
     drop(bridge);
     drop(procs);
     let removed = remove_run_files(&prefix);
+    drop(registered);
     rec.event(RunEvent::Cleanup { removed_files: removed });
     Ok(key)
 }
