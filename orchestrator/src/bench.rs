@@ -225,7 +225,11 @@ pub fn bench(dir: &Path, repeats: usize, iterations: u64, messages: usize) -> Re
         let lo_end = format!("tcp/127.0.0.1:{port}");
         let lo = hosts::latency(n, &[], &lo_end, &lo_end)?;
         out += &row("round trip across two hosts: bridge, zenoh tcp over loopback, bridge", &lo);
-        let veth = match hosts::Netns::new() {
+        let veth = match crate::netns::Netns::new(
+            &format!("bench{}", std::process::id() % 100_000),
+            "10.231.9.1",
+            "10.231.9.2",
+        ) {
             Some(ns) => {
                 let end = "tcp/10.231.9.2:7447";
                 let v = hosts::latency(n, &ns.exec(), end, end)?;
@@ -299,14 +303,7 @@ pub mod hosts {
         let me =
             std::env::current_exe().map_err(|e| Error::Internal(format!("cannot locate the orchestrator: {e}")))?;
         let echo_prefix = format!("{}e_", new_prefix());
-        let mut cmd = match wrapper {
-            [] => Proc::new(&me),
-            [w, rest @ ..] => {
-                let mut c = Proc::new(w);
-                c.args(rest).arg(&me);
-                c
-            }
-        };
+        let mut cmd = crate::netns::command(wrapper, &me);
         cmd.args(["bench-echo", "--prefix", &echo_prefix, "--listen", listen, "--key", &key]);
         let r = round_trips(&prefix, cmd, messages);
         drop(bridge);
@@ -319,44 +316,6 @@ pub mod hosts {
             .and_then(|l| l.local_addr())
             .map(|a| a.port())
             .map_err(|e| Error::Internal(format!("no free port on loopback: {e}")))
-    }
-
-    /// A network namespace joined to this one by a veth pair (10.231.9.1 here, .2 there),
-    /// removed when dropped; `None` without root or iproute2.
-    pub struct Netns(String);
-
-    fn ip(args: &[&str]) -> bool {
-        Proc::new("ip").args(args).stdout(Stdio::null()).stderr(Stdio::null()).status().is_ok_and(|s| s.success())
-    }
-
-    impl Netns {
-        pub fn new() -> Option<Self> {
-            // SAFETY: geteuid has no preconditions.
-            let root = unsafe { libc::geteuid() } == 0;
-            if !root || !ip(&["-V"]) {
-                return None;
-            }
-            let tag = std::process::id() % 100_000;
-            let (name, a, b) = (format!("mdb-bench{tag}"), format!("mdb{tag}x"), format!("mdb{tag}y"));
-            let me = Self(name.clone());
-            let ok = ip(&["netns", "add", &name])
-                && ip(&["link", "add", &a, "type", "veth", "peer", "name", &b])
-                && ip(&["link", "set", &b, "netns", &name])
-                && ip(&["addr", "add", "10.231.9.1/30", "dev", &a])
-                && ip(&["link", "set", &a, "up"])
-                && ip(&["netns", "exec", &name, "ip", "addr", "add", "10.231.9.2/30", "dev", &b])
-                && ip(&["netns", "exec", &name, "ip", "link", "set", &b, "up"]);
-            ok.then_some(me)
-        }
-        pub fn exec(&self) -> [&str; 4] {
-            ["ip", "netns", "exec", &self.0]
-        }
-    }
-
-    impl Drop for Netns {
-        fn drop(&mut self) {
-            ip(&["netns", "del", &self.0]);
-        }
     }
 
     /// Split lives: the environment behind an `orchestrator agent` on loopback, `repeats`

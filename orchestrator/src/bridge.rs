@@ -200,40 +200,47 @@ pub fn directions(roles: &[Role], local: &[Role]) -> [Direction; 8] {
 type InPorts = Vec<Option<Box<dyn Inbound>>>;
 type OutPorts = Vec<Option<Box<dyn Outbound>>>;
 
-fn inbound(proxy: &Proxy, dirs: &[Direction; 8]) -> Result<InPorts, TransportError> {
-    let mut i = 0;
-    macro_rules! port {
-        ($t:expr) => {{
-            let p: Result<Option<Box<dyn Inbound>>, TransportError> = if dirs[i] == Direction::In {
-                proxy.publisher($t).map(|o| Some(Box::new(o) as Box<dyn Inbound>))
-            } else {
-                Ok(None)
-            };
-            i += 1;
-            p
-        }};
-    }
-    let ports = each_topic!(port);
-    let _ = i;
-    ports.into_iter().collect()
+/// How the bridge makes its local end of a topic that crosses one way.
+trait Ends {
+    type End: ?Sized;
+    const WAY: Direction;
+    fn end<T: Message + 'static>(proxy: &Proxy, topic: &Topic<T>) -> Result<Box<Self::End>, TransportError>;
 }
 
-fn outbound(proxy: &Proxy, dirs: &[Direction; 8]) -> Result<OutPorts, TransportError> {
+/// Inward topics: a publisher here.
+struct Publishers;
+impl Ends for Publishers {
+    type End = dyn Inbound;
+    const WAY: Direction = Direction::In;
+    fn end<T: Message + 'static>(proxy: &Proxy, topic: &Topic<T>) -> Result<Box<dyn Inbound>, TransportError> {
+        Ok(Box::new(proxy.publisher(topic)?))
+    }
+}
+
+/// Outward topics: a subscriber here, on behalf of the roles elsewhere.
+struct Subscribers;
+impl Ends for Subscribers {
+    type End = dyn Outbound;
+    const WAY: Direction = Direction::Out;
+    fn end<T: Message + 'static>(proxy: &Proxy, topic: &Topic<T>) -> Result<Box<dyn Outbound>, TransportError> {
+        Ok(Box::new(proxy.subscriber(topic)?))
+    }
+}
+
+/// The local ends of the topics that cross `E::WAY`, in [`each_topic`]'s order (`None` for the
+/// others).
+fn ends<E: Ends>(proxy: &Proxy, dirs: &[Direction; 8]) -> Result<Vec<Option<Box<E::End>>>, TransportError> {
     let mut i = 0;
-    macro_rules! port {
+    macro_rules! end {
         ($t:expr) => {{
-            let p: Result<Option<Box<dyn Outbound>>, TransportError> = if dirs[i] == Direction::Out {
-                proxy.subscriber($t).map(|o| Some(Box::new(o) as Box<dyn Outbound>))
-            } else {
-                Ok(None)
-            };
+            let e = if dirs[i] == E::WAY { E::end(proxy, $t).map(Some) } else { Ok(None) };
             i += 1;
-            p
+            e
         }};
     }
-    let ports = each_topic!(port);
+    let ends = each_topic!(end);
     let _ = i;
-    ports.into_iter().collect()
+    ends.into_iter().collect()
 }
 
 fn fail(failure: &Mutex<Option<String>>, what: String) {
@@ -269,7 +276,7 @@ impl Bridge {
             let (stop, failure, dropped, prefix, ready) =
                 (stop.clone(), failure.clone(), dropped.clone(), prefix.to_string(), ready_tx.clone());
             threads.push(std::thread::spawn(move || {
-                let ports = match Proxy::open(&[], &prefix).and_then(|p| Ok((inbound(&p, &dirs)?, p))) {
+                let ports = match Proxy::open(&[], &prefix).and_then(|p| Ok((ends::<Publishers>(&p, &dirs)?, p))) {
                     Ok(p) => p,
                     Err(e) => {
                         let _ = ready.send(Err(format!("bridge (inward): {e}")));
@@ -321,7 +328,7 @@ impl Bridge {
             let keys: Vec<String> = names.iter().map(|n| topic_key(key, n)).collect();
             let tx = tx.clone();
             threads.push(std::thread::spawn(move || {
-                let opened = Proxy::open(&away, &prefix).and_then(|p| Ok((outbound(&p, &dirs)?, p)));
+                let opened = Proxy::open(&away, &prefix).and_then(|p| Ok((ends::<Subscribers>(&p, &dirs)?, p)));
                 let (mut ports, proxy) = match opened {
                     Ok(p) => p,
                     Err(e) => {

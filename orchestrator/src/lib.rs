@@ -20,6 +20,7 @@ pub mod cycle;
 pub mod diagnose;
 pub mod error;
 pub mod files;
+pub mod netns;
 pub mod peer;
 pub mod procs;
 pub mod record;

@@ -264,6 +264,7 @@ impl StrategyEvolver {
             });
             result
         };
+        pop.immigrate(self.params.immigrants);
         pop.invalidate();
         evaluate(pop)?;
         for _ in 0..self.params.generations {

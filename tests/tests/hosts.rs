@@ -3,6 +3,7 @@
 //! network namespace of its own behind a veth pair (as root, which CI is).
 #![cfg(feature = "zenoh")]
 
+use mdb_orchestrator::netns::{self, Netns};
 use mdb_tests::*;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -20,14 +21,7 @@ impl Agent {
         let log = work.join("agent.log");
         let err = std::fs::File::create(&log).unwrap();
         let orchestrator = bin("orchestrator");
-        let mut cmd = match wrapper {
-            [] => Command::new(&orchestrator),
-            [w, rest @ ..] => {
-                let mut c = Command::new(w);
-                c.args(rest).arg(&orchestrator);
-                c
-            }
-        };
+        let mut cmd = netns::command(wrapper, &orchestrator);
         let child = cmd
             .args(["agent", "--listen", listen])
             .args(extra)
@@ -72,13 +66,13 @@ fn free_port() -> u16 {
     std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
 }
 
-fn split_config(dir: &Path, endpoint: &str, extra: &str) -> PathBuf {
+fn split_config(dir: &Path, endpoint: &str, iterations: u32, extra: &str) -> PathBuf {
     std::fs::create_dir_all(dir).unwrap();
     let p = dir.join("split.toml");
     std::fs::write(
         &p,
         format!(
-            "iterations = 60\nseed = 5\n{extra}[hosts.robot]\nendpoint = \"{endpoint}\"\n[placement]\nenvironment = \"robot\"\n"
+            "iterations = {iterations}\nseed = 5\n{extra}[hosts.robot]\nendpoint = \"{endpoint}\"\n[placement]\nenvironment = \"robot\"\n"
         ),
     )
     .unwrap();
@@ -136,7 +130,7 @@ fn a_life_with_the_environment_behind_an_agent_is_the_same_life() {
     let agent = Agent::start(&[], &endpoint, &work, &[]);
     let split = dir.join("split");
     let t0 = Instant::now();
-    assert_ok(&up(&split, &["--config", split_config(&dir, &endpoint, "").to_str().unwrap()]));
+    assert_ok(&up(&split, &["--config", split_config(&dir, &endpoint, 60, "").to_str().unwrap()]));
     let split_s = t0.elapsed();
     let local = dir.join("local");
     assert_ok(&up(&local, &["--iterations", "60", "--seed", "5"]));
@@ -151,7 +145,7 @@ fn a_life_with_the_environment_behind_an_agent_is_the_same_life() {
 fn a_missing_agent_is_named_with_its_endpoint_and_how_to_start_it() {
     let dir = scratch("split-noagent");
     let endpoint = format!("tcp/127.0.0.1:{}", free_port());
-    let cfg = split_config(&dir, &endpoint, "[timeouts]\nstartup_seconds = 3\n");
+    let cfg = split_config(&dir, &endpoint, 60, "[timeouts]\nstartup_seconds = 3\n");
     let out = up(&dir.join("run"), &["--config", cfg.to_str().unwrap()]);
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
@@ -162,49 +156,9 @@ fn a_missing_agent_is_named_with_its_endpoint_and_how_to_start_it() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// Two network namespaces of this test's own, joined by a veth pair; removed when dropped.
-struct Netns {
-    name: String,
-}
-
-fn ip(args: &[&str]) -> bool {
-    Command::new("ip").args(args).stdout(Stdio::null()).stderr(Stdio::null()).status().is_ok_and(|s| s.success())
-}
-
-impl Netns {
-    /// The namespace with address `there`/30, its veth peer in this namespace with `here`.
-    fn new(tag: &str, here: &str, there: &str) -> Option<Self> {
-        let name = format!("mdb-{tag}");
-        let (a, b) = (format!("mdb{tag}a"), format!("mdb{tag}b"));
-        let me = Self { name: name.clone() };
-        let ok = ip(&["netns", "add", &name])
-            && ip(&["link", "add", &a, "type", "veth", "peer", "name", &b])
-            && ip(&["link", "set", &b, "netns", &name])
-            && ip(&["addr", "add", &format!("{here}/30"), "dev", &a])
-            && ip(&["link", "set", &a, "up"])
-            && ip(&["netns", "exec", &name, "ip", "addr", "add", &format!("{there}/30"), "dev", &b])
-            && ip(&["netns", "exec", &name, "ip", "link", "set", &b, "up"])
-            && ip(&["netns", "exec", &name, "ip", "link", "set", "lo", "up"]);
-        ok.then_some(me)
-    }
-}
-
-impl Drop for Netns {
-    fn drop(&mut self) {
-        // Deleting the namespace deletes its end of the veth pair, and so the pair.
-        ip(&["netns", "del", &self.name]);
-    }
-}
-
-fn root_with_ip() -> bool {
-    // SAFETY: geteuid has no preconditions.
-    let root = unsafe { libc::geteuid() == 0 };
-    root && ip(&["-V"])
-}
-
 #[test]
 fn a_life_with_the_environment_in_another_network_namespace_is_the_same_life() {
-    if !root_with_ip() {
+    if !netns::available() {
         eprintln!("skipped: network namespaces need root and iproute2 (CI runs as root and installs it)");
         return;
     }
@@ -215,10 +169,10 @@ fn a_life_with_the_environment_in_another_network_namespace_is_the_same_life() {
     let dir = scratch("split-netns");
     let endpoint = "tcp/10.231.7.2:7447";
     let work = dir.join("agent");
-    let agent = Agent::start(&["ip", "netns", "exec", &ns.name], endpoint, &work, &[]);
+    let agent = Agent::start(&ns.exec(), endpoint, &work, &[]);
     let split = dir.join("split");
     let t0 = Instant::now();
-    assert_ok(&up(&split, &["--config", split_config(&dir, endpoint, "").to_str().unwrap()]));
+    assert_ok(&up(&split, &["--config", split_config(&dir, endpoint, 60, "").to_str().unwrap()]));
     let split_s = t0.elapsed();
     let local = dir.join("local");
     assert_ok(&up(&local, &["--iterations", "60", "--seed", "5"]));
@@ -233,7 +187,7 @@ fn a_life_with_the_environment_in_another_network_namespace_is_the_same_life() {
 
 #[test]
 fn a_partition_mid_life_loses_no_pair_and_marks_the_stale_iterations() {
-    if !root_with_ip() {
+    if !netns::available() {
         eprintln!("skipped: network namespaces need root and iproute2 (CI runs as root and installs it)");
         return;
     }
@@ -244,22 +198,19 @@ fn a_partition_mid_life_loses_no_pair_and_marks_the_stale_iterations() {
     let dir = scratch("split-partition");
     let endpoint = "tcp/10.231.8.2:7447";
     let work = dir.join("agent");
-    let _agent = Agent::start(&["ip", "netns", "exec", &ns.name], endpoint, &work, &[]);
+    let _agent = Agent::start(&ns.exec(), endpoint, &work, &[]);
     // The environment waits half a second for a strategy, then acts on its last one (stale).
-    let cfg = split_config(&dir, endpoint, "[timeouts]\npeer_seconds = 0.5\n");
-    let text = std::fs::read_to_string(&cfg).unwrap().replace("iterations = 60", "iterations = 150");
-    std::fs::write(&cfg, text).unwrap();
+    let cfg = split_config(&dir, endpoint, 150, "[timeouts]\npeer_seconds = 0.5\n");
     let split = dir.join("split");
     let mut up = spawn_up(&split, &["--config", cfg.to_str().unwrap()]);
     let rows =
         |d: &Path| std::fs::read_to_string(d.join("iterations.csv")).map_or(0, |t| t.lines().count().saturating_sub(1));
     wait_for("30 iterations", || rows(&split) >= 30);
     let cut = rows(&split);
-    let link = format!("mdb{tag}a");
-    assert!(ip(&["link", "set", &link, "down"]), "cut the link");
+    assert!(ns.link(false), "cut the link");
     std::thread::sleep(Duration::from_secs(3));
     let during = rows(&split);
-    assert!(ip(&["link", "set", &link, "up"]), "restore the link");
+    assert!(ns.link(true), "restore the link");
     let t0 = Instant::now();
     let status = loop {
         if let Some(s) = up.try_wait().unwrap() {
@@ -337,7 +288,7 @@ fn over_mutual_tls_the_run_admits_only_peers_signed_by_its_authority() {
     };
     // The run's own orchestrator, with a certificate of the run's authority: the same life.
     let good = dir.join("good");
-    let cfg = split_config(&good, &listen, "");
+    let cfg = split_config(&good, &listen, 60, "");
     std::fs::write(&cfg, std::fs::read_to_string(&cfg).unwrap() + &tls("orchestrator")).unwrap();
     assert_ok(&up(&good.join("run"), &["--config", cfg.to_str().unwrap()]));
     let local = dir.join("local");
@@ -349,7 +300,7 @@ fn over_mutual_tls_the_run_admits_only_peers_signed_by_its_authority() {
         [("intruder", listen.clone(), tls("intruder")), ("plain", format!("tcp/127.0.0.1:{port}"), String::new())]
     {
         let d = dir.join(name);
-        let cfg = split_config(&d, &endpoint, "[timeouts]\nstartup_seconds = 3\n");
+        let cfg = split_config(&d, &endpoint, 60, "[timeouts]\nstartup_seconds = 3\n");
         std::fs::write(&cfg, std::fs::read_to_string(&cfg).unwrap() + &extra).unwrap();
         let out = up(&d.join("run"), &["--config", cfg.to_str().unwrap()]);
         assert!(!out.status.success(), "{name} joined the run");
@@ -368,9 +319,7 @@ fn a_role_killed_behind_the_agent_or_here_is_restarted_and_the_life_is_unchanged
     let endpoint = format!("tcp/127.0.0.1:{}", free_port());
     let work = dir.join("agent");
     let _agent = Agent::start(&[], &endpoint, &work, &[]);
-    let cfg = split_config(&dir, &endpoint, "");
-    std::fs::write(&cfg, std::fs::read_to_string(&cfg).unwrap().replace("iterations = 60", "iterations = 120"))
-        .unwrap();
+    let cfg = split_config(&dir, &endpoint, 120, "");
     let split = dir.join("split");
     let mut up_split = spawn_up(&split, &["--config", cfg.to_str().unwrap()]);
     // The environment on the agent's host (its agent restarts it), then a model evolver here,
@@ -407,9 +356,7 @@ fn when_the_orchestrator_dies_the_remote_roles_exit_and_the_agent_serves_the_nex
     let endpoint = format!("tcp/127.0.0.1:{}", free_port());
     let work = dir.join("agent");
     let agent = Agent::start(&[], &endpoint, &work, &[]);
-    let cfg = split_config(&dir, &endpoint, "");
-    std::fs::write(&cfg, std::fs::read_to_string(&cfg).unwrap().replace("iterations = 60", "iterations = 300"))
-        .unwrap();
+    let cfg = split_config(&dir, &endpoint, 300, "");
     let first = dir.join("first");
     let mut up1 = spawn_up(&first, &["--config", cfg.to_str().unwrap()]);
     let env = {
@@ -429,9 +376,7 @@ fn when_the_orchestrator_dies_the_remote_roles_exit_and_the_agent_serves_the_nex
     eprintln!("the remote environment exited {:.2} s after its orchestrator was killed", t0.elapsed().as_secs_f64());
     wait_for("the agent to end the run", || agent.said("ended"));
     // The agent is free again: the next run goes through.
-    let cfg2 = split_config(&dir.join("second"), &endpoint, "");
-    std::fs::write(&cfg2, std::fs::read_to_string(&cfg2).unwrap().replace("iterations = 60", "iterations = 10"))
-        .unwrap();
+    let cfg2 = split_config(&dir.join("second"), &endpoint, 10, "");
     assert_ok(&up(&dir.join("second/run"), &["--config", cfg2.to_str().unwrap()]));
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -442,9 +387,7 @@ fn a_killed_agent_that_comes_back_resumes_its_roles_and_the_life_is_unchanged() 
     let endpoint = format!("tcp/127.0.0.1:{}", free_port());
     let work = dir.join("agent");
     let mut agent = Agent::start(&[], &endpoint, &work, &[]);
-    let cfg = split_config(&dir, &endpoint, "");
-    std::fs::write(&cfg, std::fs::read_to_string(&cfg).unwrap().replace("iterations = 60", "iterations = 120"))
-        .unwrap();
+    let cfg = split_config(&dir, &endpoint, 120, "");
     let split = dir.join("split");
     let mut up_split = spawn_up(&split, &["--config", cfg.to_str().unwrap()]);
     wait_for("the life to progress", || {

@@ -225,6 +225,23 @@ impl Population {
         standard_normal(&mut self.rng)
     }
 
+    /// Replaces the `k` least fit individuals (the unevaluated first) by genomes uniform in the
+    /// gene bounds, unevaluated: random immigrants, so a population that has collapsed onto
+    /// one genome keeps offering others.
+    pub fn immigrate(&mut self, k: usize) {
+        let (n, g) = (self.params.population, self.n_genes);
+        let score = |i: usize| if self.evaluated[i] { self.fitness[i] } else { f32::NEG_INFINITY };
+        let mut order: Vec<usize> = (0..n).collect();
+        order.sort_by(|&a, &b| score(a).total_cmp(&score(b)).then(a.cmp(&b)));
+        for &i in order.iter().take(k.min(n)) {
+            for (gene, r) in self.genes[i * g..(i + 1) * g].iter_mut().zip(&self.ranges) {
+                *gene = self.rng.random_range(r.min..r.max);
+            }
+            self.fitness[i] = f32::NEG_INFINITY;
+            self.evaluated[i] = false;
+        }
+    }
+
     /// Breeds the next generation from the current, evaluated one: elites survive with their
     /// fitness; the rest are children of tournament winners, recombined and mutated.
     pub fn breed(&mut self) {
@@ -416,6 +433,28 @@ mod tests {
         p.mutate(&mut children);
         let rate = children.iter().filter(|&&v| v != 0.0).count() as f32 / children.len() as f32;
         assert!((rate - 0.02).abs() < 0.003, "mutation rate {rate}");
+    }
+
+    #[test]
+    fn immigrants_replace_the_least_fit_and_leave_the_best() {
+        let mut p =
+            Population::random(params(10), 3, &[GeneRange::clamped(0.0, 0.001)], &[GeneRange::clamped(0.0, 1.0)], 4);
+        p.evaluate(|x| -x.iter().sum::<f32>());
+        let fit: Vec<f32> = (0..10).map(|i| p.fitness(i)).collect();
+        let mut worst: Vec<usize> = (0..10).collect();
+        worst.sort_by(|&a, &b| fit[a].total_cmp(&fit[b]));
+        let before = p.clone();
+        p.immigrate(3);
+        for (rank, &i) in worst.iter().enumerate() {
+            let moved = p.individual(i) != before.individual(i);
+            assert_eq!(moved, rank < 3, "individual {i} (rank {rank} from the worst)");
+            if moved {
+                // From the whole bound, not the narrow initial range.
+                assert!(p.individual(i).iter().any(|&x| x > 0.001) && p.individual(i).iter().all(|&x| x < 1.0));
+                assert!(p.first_unevaluated().is_some());
+            }
+        }
+        assert_eq!(p.best(), before.best(), "the best stays");
     }
 
     #[test]

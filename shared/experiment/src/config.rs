@@ -166,6 +166,12 @@ pub struct StrategyConfig {
     /// then back to what the models agree on, not to a run of explorations.
     #[serde(default)]
     pub explore_once: bool,
+    /// Beyond the paper (0 = off): random immigrants. Before each new strategy is evolved, the
+    /// `immigrants` least fit of the strategy memory are replaced by random strategies, so a
+    /// memory that has collapsed onto one gait keeps offering others to the models; one is
+    /// sent only if the models score it best.
+    #[serde(default)]
+    pub immigrants: usize,
 }
 
 fn default_fallback_window() -> usize {
@@ -545,6 +551,7 @@ impl Config {
                 optimism_surprise: 0.0,
                 explore_once: false,
                 pessimism: 0.0,
+                immigrants: 0,
             },
             gait: GaitConfig {
                 frequency: 0.5,
@@ -664,6 +671,7 @@ impl Config {
         c.int("strategy.tournament", s.tournament as u64, 1, s.population as u64);
         c.int("strategy.elite", s.elite as u64, 0, s.population as u64 - 1);
         c.int("strategy.generations", s.generations as u64, 0, 100_000);
+        c.int("strategy.immigrants", s.immigrants as u64, 0, s.population.saturating_sub(s.elite) as u64);
         c.real("strategy.explore_sigma", s.explore_sigma, 0.0, 1.0);
         c.real("strategy.fallback_surprise", s.fallback_surprise, 0.0, 100.0);
         c.int("strategy.fallback_window", s.fallback_window as u64, 1, 10_000);
@@ -1047,6 +1055,7 @@ mod tests {
             ("[world_model]\nbootstrap = 10\n", "world_model.bootstrap", "at most 8 networks of 57"),
             ("[world_model]\nbootstrap = 0\n", "world_model.bootstrap", "1..=64"),
             ("[strategy]\nexplore_once = true\n", "strategy.explore_once", "optimism_surprise > 0"),
+            ("[strategy]\nimmigrants = 119\n", "strategy.immigrants", "0..=118"),
             ("cycle = \"concurrent\"\n[strategy]\ngenerations = 0\n", "strategy.generations", "concurrent"),
             ("cycle = \"concurrent\"\nmode = \"cmaes\"\n", "cycle", "baseline"),
             ("realtime = 1.0\n", "realtime", "lock-step"),

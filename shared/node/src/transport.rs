@@ -301,6 +301,9 @@ impl Proxy {
     }
 
     /// Sleeps until one of the inboxes is notified or `timeout` passes; true if notified.
+    /// The wait set is made for each call: its attachments borrow the inboxes, so it cannot be
+    /// kept beside them in the proxy; making one is a few system calls (an epoll descriptor and
+    /// one registration per inbox), small against a bridged round trip of ≈ 350 µs.
     pub fn wait(&self, timeout: Duration) -> Result<bool, TransportError> {
         let waitset = WaitSetBuilder::new()
             .signal_handling_mode(SignalHandlingMode::Disabled)
