@@ -81,3 +81,14 @@ fn the_explore_once_file_is_the_candidate_with_one_exploration_per_surprise() {
     (back.strategy.explore_once, back.strategy.pessimism) = (false, candidate.strategy.pessimism);
     assert_eq!(back, candidate, "otherwise issue 13's candidate");
 }
+
+#[test]
+fn the_immigrants_file_is_the_explore_once_file_with_random_immigrants() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../experiments");
+    let once = mdb_node::files::load_config(&root.join("walk-explore-once.toml")).unwrap();
+    let imm = mdb_node::files::load_config(&root.join("walk-immigrants.toml")).unwrap();
+    assert_eq!(imm.strategy.immigrants, 12);
+    let mut back = imm.clone();
+    back.strategy.immigrants = 0;
+    assert_eq!(back, once, "otherwise walk-explore-once.toml");
+}
