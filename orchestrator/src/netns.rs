@@ -43,11 +43,6 @@ impl Netns {
         ok.then_some(me)
     }
 
-    /// The namespace's name.
-    pub fn name(&self) -> &str {
-        &self.name
-    }
-
     /// The words that run a command inside the namespace, before the command.
     pub fn exec(&self) -> [&str; 4] {
         ["ip", "netns", "exec", &self.name]

@@ -229,6 +229,9 @@ impl Population {
     /// gene bounds, unevaluated: random immigrants, so a population that has collapsed onto
     /// one genome keeps offering others.
     pub fn immigrate(&mut self, k: usize) {
+        if k == 0 {
+            return;
+        }
         let (n, g) = (self.params.population, self.n_genes);
         let score = |i: usize| if self.evaluated[i] { self.fitness[i] } else { f32::NEG_INFINITY };
         let mut order: Vec<usize> = (0..n).collect();
