@@ -226,7 +226,7 @@ impl StrategyEvolver {
         }
         let (mut genes, mut predicted) = self.evolve(perception, optimism)?;
         if let Some(x) = self.state.explore.as_mut() {
-            if let Some(moved) = x.instead_of(&self.params, self.task, &genes, surprise) {
+            if let Some(moved) = x.after_surprise(&self.params, self.task, &genes, surprise) {
                 predicted = self.venv.predict(perception, &moved, 1)?[0];
                 genes = moved;
             }
@@ -422,27 +422,6 @@ mod tests {
         }
         assert!(!agree(&chain.propose(3, &[1.0]).unwrap()), "without explore_once, another exploration");
         assert!(agree(&once.propose(3, &[1.0]).unwrap()), "with it, back to where the members agree");
-    }
-
-    /// With `dither`, every strategy sent is the models' best moved by about `dither` × the
-    /// range in each gene, sent with the models' prediction for the moved one.
-    #[test]
-    fn dither_moves_every_strategy_by_its_size() {
-        let mut cfg = Config::paper(Task::Walk);
-        cfg.strategy.dither = 0.02;
-        let (mut noisy, mut plain) = (with_world(&cfg, &climb()), with_world(&Config::paper(Task::Walk), &climb()));
-        let sd = 0.02 * Task::Walk.gene_range().width();
-        let mut steps = Vec::new();
-        for k in 1..=20 {
-            let (a, b) = (noisy.propose(k, &[1.0]).unwrap(), plain.propose(k, &[1.0]).unwrap());
-            assert!(a.validate().is_ok());
-            let predicted = noisy.venv.predict(&[1.0], a.genes(), 1).unwrap()[0];
-            assert!((a.predicted_internal_state - predicted).abs() < 1e-6, "sent with its own prediction");
-            steps.extend(a.genes().iter().zip(b.genes()).skip(1).map(|(x, y)| (x - y).abs()));
-        }
-        steps.sort_by(f32::total_cmp);
-        let median = steps[steps.len() / 2];
-        assert!(median > 0.3 * sd && median < 1.5 * sd, "median step {median} for sd {sd}");
     }
 
     #[test]

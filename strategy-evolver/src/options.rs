@@ -9,9 +9,7 @@
 //!   by a Gaussian in proportion to how wrong the models were about the last one;
 //! * **fallback on surprise** (`fallback_surprise`, walk only): after a surprise above the
 //!   threshold, a hill-climbing step from the best of the last `fallback_window` real outcomes
-//!   instead of the models' pick;
-//! * **exploration noise** (`dither`): every strategy sent is the models' best moved by a
-//!   Gaussian of a fixed size, so the memory keeps pairs around the gait walked.
+//!   instead of the models' pick.
 //!
 //! The surprise is |real − predicted internal state| of the last strategy, at most 1.
 
@@ -53,7 +51,7 @@ impl Explore {
     /// The state of the options that watch the real outcomes, if any is on.
     pub fn new(cfg: &Config) -> Option<Self> {
         let st = &cfg.strategy;
-        let on = st.explore_sigma > 0.0 || st.fallback_surprise > 0.0 || st.optimism_surprise > 0.0 || st.dither > 0.0;
+        let on = st.explore_sigma > 0.0 || st.fallback_surprise > 0.0 || st.optimism_surprise > 0.0;
         on.then(|| Self {
             rng: rand::SeedableRng::seed_from_u64(cfg.stream(Stream::Explore)),
             recent: Vec::new(),
@@ -85,19 +83,23 @@ impl Explore {
         }
     }
 
-    /// The strategy to send instead of the models' `best`: after a surprise, a hill-climbing
+    /// After a surprise, the strategy to send instead of the models' `best`: a hill-climbing
     /// step from the best recent real outcome (fallback), or `best` moved in proportion to
-    /// the surprise (exploration); otherwise `best` moved by the exploration noise (`dither`).
-    /// `None`: send `best` (none of these options on; optimism watches the outcomes but moves
-    /// nothing after the fact).
-    pub fn instead_of(&mut self, params: &StrategyConfig, task: Task, best: &[f32], surprise: f32) -> Option<Vec<f32>> {
-        let range = task.gene_range();
+    /// the surprise (exploration). `None`: send `best` (no surprise, or neither option on;
+    /// optimism watches the outcomes but moves nothing after the fact).
+    pub fn after_surprise(
+        &mut self,
+        params: &StrategyConfig,
+        task: Task,
+        best: &[f32],
+        surprise: f32,
+    ) -> Option<Vec<f32>> {
         let moves = params.explore_sigma > 0.0 || params.fallback_surprise > 0.0;
         if !moves || surprise <= 0.0 {
-            let sd = params.dither * range.width();
-            return (sd > 0.0).then(|| best.iter().map(|g| nudge(&range, *g, sd, &mut self.rng)).collect());
+            return None;
         }
         let sign = task.objective().sign();
+        let range = task.gene_range();
         let fallback = params.fallback_surprise > 0.0 && surprise > params.fallback_surprise;
         let parent = self.recent.iter().max_by(|a, b| (sign * a.2).total_cmp(&(sign * b.2))).map(|r| r.1.clone());
         let (from, sd) = match parent {

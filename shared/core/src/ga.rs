@@ -27,10 +27,6 @@ pub struct GaParams {
     pub mutation: f32,
     /// Standard deviation of a mutation, as a fraction of the gene's range.
     pub mutation_sigma: f32,
-    /// 0: every mutation has deviation `mutation_sigma`. Otherwise each mutation draws its
-    /// deviation log-uniform between this and `mutation_sigma` (fractions of the range), so
-    /// the population takes steps of every size from fine to coarse.
-    pub mutation_sigma_min: f32,
     /// Individuals per selection tournament.
     pub tournament: usize,
     /// Best individuals copied unchanged into the next generation.
@@ -50,7 +46,6 @@ impl From<&ModelConfig> for GaParams {
             crossover: c.crossover,
             mutation: c.mutation,
             mutation_sigma: c.mutation_sigma,
-            mutation_sigma_min: 0.0,
             tournament: c.tournament,
             elite: c.elite,
             crossover_kind: c.crossover_kind,
@@ -65,7 +60,6 @@ impl From<&StrategyConfig> for GaParams {
             crossover: c.crossover,
             mutation: c.mutation,
             mutation_sigma: c.mutation_sigma,
-            mutation_sigma_min: c.mutation_sigma_min,
             tournament: c.tournament,
             elite: c.elite,
             crossover_kind: c.crossover_kind,
@@ -324,22 +318,10 @@ impl Population {
                 break;
             }
             let r = self.ranges[i % g];
-            let sd = self.mutation_sd();
-            let v = children[i] + self.gaussian() * sd * r.width();
+            let v = children[i] + self.gaussian() * self.params.mutation_sigma * r.width();
             children[i] = r.confine(v);
             i += 1;
         }
-    }
-
-    /// The deviation of one mutation (a fraction of the range): `mutation_sigma`, or
-    /// log-uniform down to `mutation_sigma_min` when that is on.
-    fn mutation_sd(&mut self) -> f32 {
-        let (lo, hi) = (self.params.mutation_sigma_min, self.params.mutation_sigma);
-        if lo <= 0.0 || lo >= hi {
-            return hi;
-        }
-        let u: f32 = self.rng.random();
-        (lo.ln() + u * (hi / lo).ln()).exp()
     }
 
     fn recombine(&mut self, next: &mut [f32], slot: usize, pa: usize, pb: usize, second: bool) {
@@ -399,7 +381,6 @@ mod tests {
             crossover: 0.6,
             mutation: 0.06,
             mutation_sigma: 0.1,
-            mutation_sigma_min: 0.0,
             tournament: 2,
             elite: 2,
             crossover_kind: Crossover::Uniform,
@@ -494,22 +475,5 @@ mod tests {
         });
         assert_eq!(p.fitness(0), f32::NEG_INFINITY);
         assert_ne!(p.best(), 0);
-    }
-
-    #[test]
-    fn mutation_steps_span_the_scales_between_the_two_sigmas() {
-        let r = [GeneRange::clamped(-1.0, 1.0)];
-        let mut fixed = Population::random(params(10), 4, &r, &r, 3);
-        assert!((0..100).all(|_| fixed.mutation_sd() == 0.1), "off: every mutation at mutation_sigma");
-        let mut ps = params(10);
-        ps.mutation_sigma_min = 0.001;
-        let mut mixed = Population::random(ps, 4, &r, &r, 3);
-        let mut sd: Vec<f32> = (0..2000).map(|_| mixed.mutation_sd()).collect();
-        assert!(sd.iter().all(|s| (0.001..=0.1).contains(s)), "within the two sigmas");
-        sd.sort_by(f32::total_cmp);
-        let (q1, median, q3) = (sd[500], sd[1000], sd[1500]);
-        assert!((median / 0.01 - 1.0).abs() < 0.2, "log-uniform: the median at the geometric mean, got {median}");
-        assert!((q1 / 0.001_f32.powf(0.75) / 0.1_f32.powf(0.25) - 1.0).abs() < 0.2, "first quartile {q1}");
-        assert!((q3 / 0.001_f32.powf(0.25) / 0.1_f32.powf(0.75) - 1.0).abs() < 0.2, "third quartile {q3}");
     }
 }

@@ -126,11 +126,6 @@ pub struct StrategyConfig {
     pub crossover: f32,
     pub mutation: f32,
     pub mutation_sigma: f32,
-    /// Beyond the paper (0 = off): each mutation's deviation drawn log-uniform between this and
-    /// `mutation_sigma` (fractions of the gene range), so the strategy memory can take the
-    /// fine steps the top of the walk landscape needs as well as the coarse ones.
-    #[serde(default)]
-    pub mutation_sigma_min: f32,
     pub tournament: usize,
     pub elite: usize,
     pub crossover_kind: Crossover,
@@ -177,13 +172,6 @@ pub struct StrategyConfig {
     /// sent only if the models score it best.
     #[serde(default)]
     pub immigrants: usize,
-    /// Beyond the paper (0 = off): exploration noise. The strategy sent is the models' best
-    /// moved by a Gaussian of `dither` × the gene range in every gene, every iteration (after
-    /// a surprise, when `explore_sigma` or `fallback_surprise` moved it already, not again).
-    /// The short-term memory then keeps pairs around the gait the robot walks, so the world
-    /// model sees which way is better there; the models still choose every strategy.
-    #[serde(default)]
-    pub dither: f32,
 }
 
 fn default_fallback_window() -> usize {
@@ -549,7 +537,6 @@ impl Config {
                 crossover: 0.6,
                 mutation: 0.06,
                 mutation_sigma: 0.1,
-                mutation_sigma_min: 0.0,
                 tournament: 2,
                 elite: 2,
                 crossover_kind: match task {
@@ -565,7 +552,6 @@ impl Config {
                 explore_once: false,
                 pessimism: 0.0,
                 immigrants: 0,
-                dither: 0.0,
             },
             gait: GaitConfig {
                 frequency: 0.5,
@@ -682,13 +668,11 @@ impl Config {
         c.real("strategy.crossover", s.crossover, 0.0, 1.0);
         c.real("strategy.mutation", s.mutation, 0.0, 1.0);
         c.real("strategy.mutation_sigma", s.mutation_sigma, 0.0, 10.0);
-        c.real("strategy.mutation_sigma_min", s.mutation_sigma_min, 0.0, s.mutation_sigma);
         c.int("strategy.tournament", s.tournament as u64, 1, s.population as u64);
         c.int("strategy.elite", s.elite as u64, 0, s.population as u64 - 1);
         c.int("strategy.generations", s.generations as u64, 0, 100_000);
         c.int("strategy.immigrants", s.immigrants as u64, 0, s.population.saturating_sub(s.elite) as u64);
         c.real("strategy.explore_sigma", s.explore_sigma, 0.0, 1.0);
-        c.real("strategy.dither", s.dither, 0.0, 1.0);
         c.real("strategy.fallback_surprise", s.fallback_surprise, 0.0, 100.0);
         c.int("strategy.fallback_window", s.fallback_window as u64, 1, 10_000);
         if s.fallback_surprise > 0.0 && !self.task.walks() {
@@ -1072,8 +1056,6 @@ mod tests {
             ("[world_model]\nbootstrap = 0\n", "world_model.bootstrap", "1..=64"),
             ("[strategy]\nexplore_once = true\n", "strategy.explore_once", "optimism_surprise > 0"),
             ("[strategy]\nimmigrants = 119\n", "strategy.immigrants", "0..=118"),
-            ("[strategy]\ndither = 1.5\n", "strategy.dither", "0..=1"),
-            ("[strategy]\nmutation_sigma_min = 0.2\n", "strategy.mutation_sigma_min", "0..=0.1"),
             ("cycle = \"concurrent\"\n[strategy]\ngenerations = 0\n", "strategy.generations", "concurrent"),
             ("cycle = \"concurrent\"\nmode = \"cmaes\"\n", "cycle", "baseline"),
             ("realtime = 1.0\n", "realtime", "lock-step"),
