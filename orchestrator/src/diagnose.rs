@@ -13,7 +13,12 @@
 //! * **memory**: how diverse the short-term memory is (mean distance between its gaits, after
 //!   the common phase shift that aligns them, rad);
 //! * **search**: how diverse the strategy memory is (the same over the 120 strategies), the
-//!   best true outcome seen so far, and how wrong the models were about the strategy chosen.
+//!   best true outcome seen so far, and how wrong the models were about the strategy chosen;
+//! * **the neighbourhood** of the gait applied: each leg's phase moved ±0.1 rad alone, and 12
+//!   gaits within a Gaussian of 0.3 rad in every leg, each scored by a real episode in the
+//!   world of that iteration: how much better the best of them is (is the life at a local
+//!   optimum of the true landscape, or is a better gait within reach?) and how well the models
+//!   rank them (do they know which way is up, where the robot is?).
 //!
 //! Written to `RUN_DIR/diagnose/diagnose.csv` and drawn in `diagnose.svg`/`.png`.
 
@@ -54,13 +59,20 @@ pub struct DiagnoseRow {
     /// The true internal state of the probe the models rank best, and of the best probe.
     pub probe_predicted_best: f64,
     pub probe_true_best: f64,
+    /// The true internal state of the gait applied minus that of its best neighbour (> 0: a
+    /// better gait within reach; ≤ 0: a local optimum of the true landscape).
+    pub local_headroom: f64,
+    /// The best neighbour's efficiency minus the applied gait's.
+    pub local_efficiency_gain: f64,
+    /// Spearman correlation of the models' predictions with the truth over the neighbours.
+    pub local_rank_correlation: f64,
 }
 
 impl DiagnoseRow {
-    pub const HEADER: &'static str = "iteration,probe_rank_correlation,stm_rank_correlation,stm_diversity,population_diversity,best_efficiency_so_far,chosen_error,probe_predicted_best,probe_true_best";
+    pub const HEADER: &'static str = "iteration,probe_rank_correlation,stm_rank_correlation,stm_diversity,population_diversity,best_efficiency_so_far,chosen_error,probe_predicted_best,probe_true_best,local_headroom,local_efficiency_gain,local_rank_correlation";
     fn to_line(&self) -> String {
         format!(
-            "{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4}",
+            "{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4}",
             self.iteration,
             self.probe_rank_correlation,
             self.stm_rank_correlation,
@@ -69,7 +81,10 @@ impl DiagnoseRow {
             self.best_efficiency_so_far,
             self.chosen_error,
             self.probe_predicted_best,
-            self.probe_true_best
+            self.probe_true_best,
+            self.local_headroom,
+            self.local_efficiency_gain,
+            self.local_rank_correlation
         )
     }
 }
@@ -122,6 +137,32 @@ fn diversity<'a>(gaits: impl Iterator<Item = &'a [f32]>) -> f64 {
     } else {
         sum / n as f64
     }
+}
+
+/// How far a neighbour's leg is moved alone (rad), and the spread of the neighbours moved in
+/// every leg.
+const STEP: f32 = 0.1;
+const NEAR_SD: f32 = 0.3;
+const NEAR: usize = 12;
+
+/// The neighbourhood of `gait` (see the module): first `gait` itself, then each leg ±[`STEP`],
+/// then [`NEAR`] gaits moved by a Gaussian of [`NEAR_SD`] in every leg, drawn from a stream of
+/// `iteration` (the same neighbours for the same replay).
+fn neighbours(gait: [f32; 6], iteration: u64) -> Vec<(String, [f32; 6])> {
+    let range = mdb_wire::Task::Walk.gene_range();
+    let mut out = vec![("applied".to_string(), gait)];
+    for leg in 0..6 {
+        for d in [-STEP, STEP] {
+            let mut g = gait;
+            g[leg] = range.confine(g[leg] + d);
+            out.push(("step".into(), g));
+        }
+    }
+    let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(0x6e65_6967_6862_6f72 ^ iteration);
+    for _ in 0..NEAR {
+        out.push(("near".into(), gait.map(|p| mdb_core::ga::nudge(&range, p, NEAR_SD, &mut rng))));
+    }
+    out
 }
 
 /// The probe set of a run's robot and its true outcomes (the task's internal state), cached
@@ -247,6 +288,7 @@ pub fn diagnose(o: &DiagnoseOptions) -> Result<Vec<DiagnoseRow>, Error> {
             let pop = &strategy.state().population;
             let best_probe =
                 (0..predicted.len()).min_by(|&a, &b| predicted[a].total_cmp(&predicted[b])).unwrap_or_default();
+            let local = local(&cfg, k, p, &mut venv)?;
             out.push(DiagnoseRow {
                 iteration: k,
                 probe_rank_correlation: spearman(&predicted, &truth),
@@ -257,6 +299,9 @@ pub fn diagnose(o: &DiagnoseOptions) -> Result<Vec<DiagnoseRow>, Error> {
                 chosen_error: (s.predicted_internal_state - p.internal_state).abs() as f64,
                 probe_predicted_best: truth[best_probe],
                 probe_true_best: true_best,
+                local_headroom: local.headroom,
+                local_efficiency_gain: local.efficiency_gain,
+                local_rank_correlation: local.rank_correlation,
             });
         }
         let msg = p.to_message_stale(stale);
@@ -268,6 +313,44 @@ pub fn diagnose(o: &DiagnoseOptions) -> Result<Vec<DiagnoseRow>, Error> {
     }
     write(&out_dir, &out)?;
     Ok(out)
+}
+
+/// The neighbourhood measures of the gait applied in pair `p` (iteration `k`).
+struct Local {
+    headroom: f64,
+    efficiency_gain: f64,
+    rank_correlation: f64,
+}
+
+fn local(cfg: &Config, k: u64, p: &StoredPair, venv: &mut VirtualEnvironment) -> Result<Local, Error> {
+    let Ok(gait) = <[f32; 6]>::try_from(p.genes.as_slice()) else {
+        return Err(Error::Usage(format!("pairs.log: pair {k} has {} genes, a walk has 6", p.genes.len())));
+    };
+    let sets = neighbours(gait, k);
+    let jobs = crate::children::available_cpus();
+    let scored = evaluate(cfg, k, &sets, jobs).map_err(|e| Error::Usage(format!("the neighbours of {k}: {e}")))?;
+    let (applied, around) = scored.split_first().ok_or_else(|| Error::Internal("no neighbours".into()))?;
+    if (applied.internal_state - p.internal_state).abs() > 1e-4 {
+        return Err(Error::Internal(format!(
+            "the neighbours of iteration {k} are not scored in the life's world: its gait gives {} here, {} in the life",
+            applied.internal_state, p.internal_state
+        )));
+    }
+    let flat: Vec<f32> = around.iter().flat_map(|s| s.phases).collect();
+    let predicted: Vec<f64> = venv
+        .predict(&p.before, &flat, around.len())
+        .map_err(|e| Error::Internal(format!("the replayed virtual environment: {e}")))?
+        .iter()
+        .map(|&x| x as f64)
+        .collect();
+    let truth: Vec<f64> = around.iter().map(|s| s.internal_state as f64).collect();
+    let best = around.iter().min_by(|a, b| a.internal_state.total_cmp(&b.internal_state)).unwrap_or(applied);
+    let best_eff = around.iter().map(|s| s.efficiency).fold(f32::NEG_INFINITY, f32::max);
+    Ok(Local {
+        headroom: (applied.internal_state - best.internal_state) as f64,
+        efficiency_gain: (best_eff - applied.efficiency) as f64,
+        rank_correlation: spearman(&predicted, &truth),
+    })
 }
 
 fn write(out_dir: &Path, rows: &[DiagnoseRow]) -> Result<(), Error> {
@@ -310,6 +393,8 @@ pub fn draw(path: &Path, title: &str, lives: &[Vec<DiagnoseRow>]) -> Result<(), 
         ),
         ("search: best efficiency so far", med(|r| r.best_efficiency_so_far), RGBColor(0, 0, 0)),
         ("search: |predicted − real| of the chosen (m)", med(|r| r.chosen_error), RGBColor(200, 30, 30)),
+        ("neighbours: best one's efficiency gain", med(|r| r.local_efficiency_gain), RGBColor(150, 40, 160)),
+        ("neighbours: models' rank correlation", med(|r| r.local_rank_correlation), RGBColor(220, 130, 220)),
     ];
     let n = if lives.len() > 1 { format!(" (median of {} lives)", lives.len()) } else { String::new() };
     line_chart(path, &format!("{title}{n}"), "measure", &series, false)?;
@@ -335,6 +420,9 @@ pub fn median_table(lives: &[Vec<DiagnoseRow>], step: u64) -> String {
                 chosen_error: med(|r| r.chosen_error),
                 probe_predicted_best: med(|r| r.probe_predicted_best),
                 probe_true_best: med(|r| r.probe_true_best),
+                local_headroom: med(|r| r.local_headroom),
+                local_efficiency_gain: med(|r| r.local_efficiency_gain),
+                local_rank_correlation: med(|r| r.local_rank_correlation),
             })
         })
         .collect();
@@ -344,20 +432,22 @@ pub fn median_table(lives: &[Vec<DiagnoseRow>], step: u64) -> String {
 /// A short table of the rows every `step` iterations, for people.
 pub fn table(rows: &[DiagnoseRow], step: u64) -> String {
     let mut t = String::from(
-        "| iteration | rank corr. probes | rank corr. STM | STM diversity (rad) | strategy diversity (rad) | best eff. so far | |pred − real| of the chosen |\n|---|---|---|---|---|---|---|\n",
+        "| iteration | rank corr. probes | rank corr. STM | STM diversity (rad) | strategy diversity (rad) | best eff. so far | |pred − real| of the chosen | best neighbour: eff. gain | rank corr. neighbours |\n|---|---|---|---|---|---|---|---|---|\n",
     );
     let last = rows.last().map(|r| r.iteration);
     for r in rows.iter().filter(|r| r.iteration % step == 0 || Some(r.iteration) == last) {
         let _ = writeln!(
             t,
-            "| {} | {:.2} | {:.2} | {:.2} | {:.2} | {:.3} | {:.3} |",
+            "| {} | {:.2} | {:.2} | {:.2} | {:.2} | {:.3} | {:.3} | {:+.3} | {:.2} |",
             r.iteration,
             r.probe_rank_correlation,
             r.stm_rank_correlation,
             r.stm_diversity,
             r.population_diversity,
             r.best_efficiency_so_far,
-            r.chosen_error
+            r.chosen_error,
+            r.local_efficiency_gain,
+            r.local_rank_correlation
         );
     }
     t
@@ -373,5 +463,28 @@ mod tests {
         assert!((spearman(&[1.0, 2.0, 3.0, 4.0], &[4.0, 3.0, 2.0, 1.0]) + 1.0).abs() < 1e-12);
         assert!((spearman(&[1.0, 2.0, 3.0], &[1.0, 1.0, 2.0]) - 0.866).abs() < 1e-3, "ties share a rank");
         assert!(spearman(&[1.0, 2.0], &[1.0, 2.0]).is_nan());
+    }
+
+    #[test]
+    fn neighbours_are_one_leg_steps_and_nearby_gaits_the_same_for_the_same_iteration() {
+        let gait = [0.05, 3.0, 0.0, 3.1, 6.2, 3.2];
+        let n = neighbours(gait, 40);
+        assert_eq!(n.len(), 1 + 12 + NEAR);
+        assert_eq!(n[0].1, gait, "the applied gait first");
+        let gap = |a: &[f32; 6], b: &[f32; 6]| -> Vec<f32> {
+            a.iter().zip(b).map(|(x, y)| (x - y).abs().min(std::f32::consts::TAU - (x - y).abs())).collect()
+        };
+        for (i, (kind, g)) in n[1..13].iter().enumerate() {
+            let d = gap(g, &gait);
+            assert_eq!(kind, "step");
+            assert!((d[i / 2] - STEP).abs() < 1e-5, "leg {} moved by {STEP}: {d:?}", i / 2);
+            assert!(d.iter().enumerate().all(|(leg, x)| leg == i / 2 || *x == 0.0), "{d:?}");
+            assert!(g.iter().all(|p| (0.0..std::f32::consts::TAU).contains(p)), "wrapped into [0, 2π): {g:?}");
+        }
+        let near: Vec<f32> = n[13..].iter().flat_map(|(_, g)| gap(g, &gait)).collect();
+        let mean = near.iter().sum::<f32>() / near.len() as f32;
+        assert!(mean > 0.1 && mean < 0.4, "within about {NEAR_SD} rad: mean gap {mean}");
+        assert_eq!(neighbours(gait, 40), n, "the same replay, the same neighbours");
+        assert_ne!(neighbours(gait, 41)[13..], n[13..], "another iteration, other nearby gaits");
     }
 }

@@ -887,12 +887,18 @@ fn a_sweep_diagnoses_its_lives_and_walks_their_final_gaits_in_the_peer() {
             let best = eff[..at].iter().copied().fold(f64::NEG_INFINITY, f64::max);
             assert!((r.parse::<f64>().unwrap() - best).abs() < 1e-3, "seed {seed}, iteration {at}");
         }
-        for c in column(&h, &rows, "probe_rank_correlation") {
+        for c in column(&h, &rows, "probe_rank_correlation").iter().chain(&column(&h, &rows, "local_rank_correlation"))
+        {
             assert!((-1.0..=1.0).contains(&c.parse::<f64>().unwrap()), "seed {seed}: {c}");
+        }
+        // The neighbours are scored by real episodes in the life's world (diagnose checks that
+        // the applied gait scores as it did in the life): their best is at most 1 better.
+        for g in column(&h, &rows, "local_efficiency_gain") {
+            assert!((-1.0..=1.0).contains(&g.parse::<f64>().unwrap()), "seed {seed}: {g}");
         }
     }
     let md = std::fs::read_to_string(agg.join("sweep.md")).unwrap();
-    assert!(md.contains("Where the lives stall") && md.contains("| 30 |"), "{md}");
+    assert!(md.contains("Where the lives stall") && md.contains("| 30 |") && md.contains("best neighbour"), "{md}");
     assert!(md.contains("0.900 m (90 %), +0.050 m |") && md.contains("0.500 m (50 %), +0.010 m ✗"), "{md}");
     assert!(md.contains("MuJoCo peer (≥ 80 % of its tripod's distance, < 0.15 m lateral) | 1 of 2"), "{md}");
     assert!(std::fs::read(agg.join("diagnose.png")).unwrap().starts_with(b"\x89PNG"));
