@@ -225,30 +225,6 @@ impl StrategyEvolver {
             }
         }
         let (mut genes, mut predicted) = self.evolve(perception, optimism)?;
-        let from = self.state.last.last().map(|l| l.genes.clone());
-        if let (Some(x), Some(from)) = (self.state.explore.as_mut(), from) {
-            let n = self.state.population.len();
-            if let Some(c) = x.local_candidates(&self.params, self.task, &from, iteration, n) {
-                let sign = self.task.objective().sign();
-                let pred = self.venv.predict(perception, &c, n)?.to_vec();
-                let best = (0..n).max_by(|&a, &b| (sign * pred[a]).total_cmp(&(sign * pred[b]))).unwrap_or(0);
-                let g = from.len();
-                genes = c[best * g..(best + 1) * g].to_vec();
-                predicted = pred[best];
-                x.explored = Some(iteration);
-                self.state.iteration = iteration;
-                let (w, i) = self.model_iterations();
-                let (wg, ig) = self.venv.model_generations();
-                let s = CurrentStrategy {
-                    world_model_generation: wg,
-                    internal_model_generation: ig,
-                    generation: self.state.population.generation(),
-                    ..CurrentStrategy::new(iteration, &genes, predicted, w.unwrap_or(0), i.unwrap_or(0))
-                };
-                self.remember(&s);
-                return Ok(s);
-            }
-        }
         if let Some(x) = self.state.explore.as_mut() {
             if let Some(moved) = x.after_surprise(&self.params, self.task, &genes, surprise) {
                 predicted = self.venv.predict(perception, &moved, 1)?[0];
@@ -446,36 +422,6 @@ mod tests {
         }
         assert!(!agree(&chain.propose(3, &[1.0]).unwrap()), "without explore_once, another exploration");
         assert!(agree(&once.propose(3, &[1.0]).unwrap()), "with it, back to where the members agree");
-    }
-
-    /// With `local_every`, every such iteration sends the gait the models predict best among
-    /// gaits drawn close around the last one sent, with the models' prediction for it; the other
-    /// iterations are as without it (the strategy memory evolves the same).
-    #[test]
-    fn a_local_step_every_k_iterations_stays_near_the_last_strategy() {
-        let mut cfg = Config::paper(Task::Walk);
-        (cfg.strategy.local_every, cfg.strategy.local_sigma) = (2, 0.02);
-        let (mut local, mut plain) = (with_world(&cfg, &climb()), with_world(&Config::paper(Task::Walk), &climb()));
-        let sd = 0.02 * Task::Walk.gene_range().width();
-        let mut last = local.propose(1, &[1.0]).unwrap();
-        assert_eq!(last, plain.propose(1, &[1.0]).unwrap());
-        for k in 2..=9 {
-            let (a, b) = (local.propose(k, &[1.0]).unwrap(), plain.propose(k, &[1.0]).unwrap());
-            assert!(a.validate().is_ok());
-            if k % 2 == 0 {
-                let gap = a.genes().iter().zip(last.genes()).map(|(x, y)| {
-                    let d = (x - y).abs();
-                    d.min(std::f32::consts::TAU - d)
-                });
-                assert!(gap.fold(0.0, f32::max) < 5.0 * sd, "iteration {k}: near the last strategy");
-                assert_ne!(a, b, "iteration {k}: a local step, not the memory's best");
-                let predicted = local.venv.predict(&[1.0], a.genes(), 1).unwrap()[0];
-                assert!((a.predicted_internal_state - predicted).abs() < 1e-6, "sent with its own prediction");
-            } else {
-                assert_eq!(a, b, "iteration {k}: the memory's best, as without local steps");
-            }
-            last = a;
-        }
     }
 
     #[test]

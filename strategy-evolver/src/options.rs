@@ -51,8 +51,7 @@ impl Explore {
     /// The state of the options that watch the real outcomes, if any is on.
     pub fn new(cfg: &Config) -> Option<Self> {
         let st = &cfg.strategy;
-        let on =
-            st.explore_sigma > 0.0 || st.fallback_surprise > 0.0 || st.optimism_surprise > 0.0 || st.local_every > 0;
+        let on = st.explore_sigma > 0.0 || st.fallback_surprise > 0.0 || st.optimism_surprise > 0.0;
         on.then(|| Self {
             rng: rand::SeedableRng::seed_from_u64(cfg.stream(Stream::Explore)),
             recent: Vec::new(),
@@ -82,28 +81,6 @@ impl Explore {
             Some(s) if it + 1 == k => (real - s.predicted).abs().min(1.0),
             _ => 0.0,
         }
-    }
-
-    /// Every `local_every` iterations, `n` gaits drawn around `from` (the local step's
-    /// candidates); none otherwise.
-    pub fn local_candidates(
-        &mut self,
-        params: &StrategyConfig,
-        task: Task,
-        from: &[f32],
-        k: u64,
-        n: usize,
-    ) -> Option<Vec<f32>> {
-        if params.local_every == 0 || k % params.local_every != 0 || params.local_sigma <= 0.0 {
-            return None;
-        }
-        let range = task.gene_range();
-        let sd = params.local_sigma * range.width();
-        Some(
-            (0..n)
-                .flat_map(|_| from.iter().map(|g| nudge(&range, *g, sd, &mut self.rng)).collect::<Vec<_>>())
-                .collect(),
-        )
     }
 
     /// After a surprise, the strategy to send instead of the models' `best`: a hill-climbing

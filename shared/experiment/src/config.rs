@@ -172,14 +172,6 @@ pub struct StrategyConfig {
     /// sent only if the models score it best.
     #[serde(default)]
     pub immigrants: usize,
-    /// Beyond the paper (0 = off): a local step every `local_every` iterations. The strategy
-    /// sent is the one the models predict best among 120 gaits drawn around the last one sent
-    /// (a Gaussian of `local_sigma` × the gene range in every gene), by the members' mean,
-    /// without pessimism; its outcome counts as an exploration's (`explore_once`).
-    #[serde(default)]
-    pub local_every: u64,
-    #[serde(default)]
-    pub local_sigma: f32,
 }
 
 fn default_fallback_window() -> usize {
@@ -560,8 +552,6 @@ impl Config {
                 explore_once: false,
                 pessimism: 0.0,
                 immigrants: 0,
-                local_every: 0,
-                local_sigma: 0.0,
             },
             gait: GaitConfig {
                 frequency: 0.5,
@@ -683,8 +673,6 @@ impl Config {
         c.int("strategy.generations", s.generations as u64, 0, 100_000);
         c.int("strategy.immigrants", s.immigrants as u64, 0, s.population.saturating_sub(s.elite) as u64);
         c.real("strategy.explore_sigma", s.explore_sigma, 0.0, 1.0);
-        c.int("strategy.local_every", s.local_every, 0, 10_000);
-        c.real("strategy.local_sigma", s.local_sigma, 0.0, 1.0);
         c.real("strategy.fallback_surprise", s.fallback_surprise, 0.0, 100.0);
         c.int("strategy.fallback_window", s.fallback_window as u64, 1, 10_000);
         if s.fallback_surprise > 0.0 && !self.task.walks() {
