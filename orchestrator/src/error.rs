@@ -22,6 +22,12 @@ pub enum Error {
         of: u64,
         dir: PathBuf,
     },
+    /// Ctrl-C or SIGTERM during a sweep: `finished` of its `of` lives are complete in `dir`.
+    SweepInterrupted {
+        finished: usize,
+        of: usize,
+        dir: PathBuf,
+    },
     /// A figure could not be drawn.
     Figure {
         path: PathBuf,
@@ -94,6 +100,12 @@ impl fmt::Display for Error {
                 "interrupted after {done} of {of} iterations; what was recorded is in {d}; continue it with \
                  `orchestrator up --resume {d}`",
                 d = dir.display()
+            ),
+            Self::SweepInterrupted { finished, of, dir } => write!(
+                f,
+                "sweep interrupted: {finished} of {of} lives finished in {}; the same command runs the rest (finished \
+                 lives are kept)",
+                dir.display()
             ),
             Self::Figure { path, problem } => write!(f, "cannot draw {}: {problem}", path.display()),
             Self::Life { dir, source } => write!(f, "the life in {} failed: {source}", dir.display()),

@@ -15,6 +15,7 @@ use plotters::style::RGBColor;
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Mutex;
 
 #[derive(Debug, Clone)]
@@ -59,6 +60,32 @@ impl SweepOptions {
             cycle: self.cycle,
             realtime: self.realtime,
             ..UpOptions::default()
+        }
+    }
+}
+
+impl SweepOptions {
+    /// The life of (`mode`, `seed`) in `dir`: a new one, or, when `dir` holds an unfinished life
+    /// of the same experiment (a sweep interrupted), that life resumed from its checkpoints
+    /// (lock-step: the same life as one run without a break). A life of another experiment
+    /// there is refused, and left as it is.
+    fn resumed(&self, mode: Option<Mode>, seed: u64, dir: &Path) -> Result<UpOptions, Error> {
+        let new = self.life(mode, seed, dir);
+        if !dir.join("run.json").exists() {
+            return Ok(new);
+        }
+        let want = crate::effective_config(&new)?;
+        match mdb_node::files::load_config(&dir.join("config.toml")) {
+            Ok(there) if there == want => Ok(UpOptions {
+                resume: Some(dir.to_path_buf()),
+                in_process: self.in_process,
+                quiet: true,
+                ..UpOptions::default()
+            }),
+            _ => Err(Error::Usage(format!(
+                "{} holds an unfinished life of another experiment: remove it, or sweep into another --dir",
+                dir.display()
+            ))),
         }
     }
 }
@@ -139,24 +166,51 @@ fn finished(dir: &Path) -> bool {
 }
 
 /// Runs `lives` (mode, seed, directory), `jobs` at a time, each `up` on a thread of this
-/// process; returns the (mode, seed) of those that failed, with why.
-fn run_lives(o: &SweepOptions, lives: &[(Option<Mode>, u64, PathBuf)]) -> Vec<(Option<Mode>, u64, String)> {
+/// process; returns the (mode, seed) of those that failed, with why. A life interrupted (Ctrl-C,
+/// SIGTERM: every running life hears it) stops the sweep: no further life is started, and
+/// [`Error::SweepInterrupted`] says how far it got. The finished lives are kept: the same
+/// command runs the rest.
+fn run_lives(
+    o: &SweepOptions,
+    lives: &[(Option<Mode>, u64, PathBuf)],
+) -> Result<Vec<(Option<Mode>, u64, String)>, Error> {
     let queue = Mutex::new(lives.iter().filter(|l| !finished(&l.2)));
     let failures = Mutex::new(Vec::new());
+    let stop = AtomicBool::new(false);
     std::thread::scope(|scope| {
         for _ in 0..o.jobs.clamp(1, 64) {
             scope.spawn(|| loop {
+                if stop.load(Ordering::SeqCst) {
+                    break;
+                }
                 let next = queue.lock().ok().and_then(|mut q| q.next());
                 let Some((mode, seed, dir)) = next else { break };
-                if let Err(e) = crate::up(&o.life(*mode, *seed, dir)) {
-                    if let Ok(mut f) = failures.lock() {
-                        f.push((*mode, *seed, e.to_string()));
+                let life = match o.resumed(*mode, *seed, dir) {
+                    Ok(life) => life,
+                    Err(e) => {
+                        if let Ok(mut f) = failures.lock() {
+                            f.push((*mode, *seed, e.to_string()));
+                        }
+                        continue;
+                    }
+                };
+                match crate::up(&life) {
+                    Ok(_) => {}
+                    Err(Error::Interrupted { .. }) => stop.store(true, Ordering::SeqCst),
+                    Err(e) => {
+                        if let Ok(mut f) = failures.lock() {
+                            f.push((*mode, *seed, e.to_string()));
+                        }
                     }
                 }
             });
         }
     });
-    failures.into_inner().unwrap_or_default()
+    if stop.into_inner() {
+        let done = lives.iter().filter(|l| finished(&l.2)).count();
+        return Err(Error::SweepInterrupted { finished: done, of: lives.len(), dir: o.dir.clone() });
+    }
+    Ok(failures.into_inner().unwrap_or_default())
 }
 
 pub fn sweep(o: &SweepOptions) -> Result<String, Error> {
@@ -194,7 +248,7 @@ pub fn sweep(o: &SweepOptions) -> Result<String, Error> {
     if !o.merge.is_empty() {
         merge_shards(o, &modes, &lives)?;
     }
-    let failures = run_lives(o, &lives);
+    let failures = run_lives(o, &lives)?;
     if let Some((m, seed, why)) = failures.first().filter(|_| failures.len() == lives.len()) {
         let mode = m.map_or(String::new(), |m| format!("{} ", m.name()));
         return Err(Error::Internal(format!("every life failed ({mode}seed {seed}: {why})")));
@@ -227,7 +281,7 @@ fn run_shard(
 ) -> Result<String, Error> {
     let mine: Vec<(Option<Mode>, u64, PathBuf)> =
         lives.iter().enumerate().filter(|(k, _)| k % n == i - 1).map(|(_, l)| l.clone()).collect();
-    let failures = run_lives(o, &mine);
+    let failures = run_lives(o, &mine)?;
     if !failures.is_empty() {
         let why: Vec<String> = failures.iter().map(|(_, seed, e)| format!("seed {seed}: {e}")).collect();
         return Err(Error::Usage(format!("shard {i}/{n}: lives failed: {}", why.join("; "))));
@@ -544,6 +598,9 @@ fn aggregate(
     let mut mses: Vec<Vec<f64>> = Vec::new();
     let mut task = o.task.unwrap_or(Task::Walk);
     for (seed, dir) in o.seeds.iter().zip(dirs) {
+        if failures.iter().any(|f| f.0 == *seed) {
+            continue;
+        }
         let Ok((t, rows)) = read_iterations(&dir.join("iterations.csv")) else { continue };
         task = t;
         let head = crate::report::report(dir)?;

@@ -309,6 +309,47 @@ fn an_unusable_run_directory_is_named() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("/proc/mdb-cannot-be-here"));
 }
 
+/// A sweep hears SIGTERM (or Ctrl-C): the running life stops, no further life starts, and the
+/// sweep fails saying how far it got. The same command then resumes the interrupted life from
+/// its checkpoints and runs the rest; every life is the one an unbroken sweep makes.
+#[test]
+fn a_sweep_stops_on_sigterm_and_the_same_command_finishes_it() {
+    let dir = scratch("sweep-sigterm");
+    let (agg, whole) = (dir.join("agg"), dir.join("whole"));
+    let sweep = |into: &Path| {
+        let mut c = Command::new(bin("orchestrator"));
+        c.args(["sweep", "--seeds", "1..3", "--iterations", "100", "--jobs", "1", "--in-process", "--dir"]).arg(into);
+        c
+    };
+    let child = sweep(&agg).stdout(std::process::Stdio::null()).stderr(std::process::Stdio::piped()).spawn().unwrap();
+    let first = agg.join("seed-1/iterations.csv");
+    wait_for("seed 1's fifth iteration", || std::fs::read_to_string(&first).is_ok_and(|t| t.lines().count() > 5));
+    // SAFETY: a signal to the sweep this test started.
+    unsafe { libc::kill(child.id() as i32, libc::SIGTERM) };
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("sweep interrupted: 0 of 3 lives finished"), "{err}");
+    let (_, rows) = csv(&first);
+    assert!(rows.len() < 100, "seed 1 was stopped ({} iterations)", rows.len());
+    assert!(!agg.join("seed-2").exists(), "no life starts after the signal");
+    assert_ok(&sweep(&agg).output().unwrap());
+    assert_ok(&sweep(&whole).output().unwrap());
+    for seed in 1..=3 {
+        let life = |d: &Path| std::fs::read(d.join(format!("seed-{seed}/iterations.csv"))).unwrap();
+        assert_eq!(life(&agg), life(&whole), "seed {seed}: the resumed sweep's life is the unbroken one");
+    }
+    // A life of another experiment in the way is refused, named, and left as it is.
+    let cfg = agg.join("seed-2/config.toml");
+    let before = std::fs::read_to_string(&cfg).unwrap();
+    std::fs::write(&cfg, before.replace("seed = 2\n", "seed = 7\n")).unwrap();
+    std::fs::write(agg.join("seed-2/summary.json"), "{}").unwrap();
+    let out = sweep(&agg).output().unwrap();
+    let text = String::from_utf8_lossy(&out.stdout).to_string() + &String::from_utf8_lossy(&out.stderr);
+    assert!(text.contains("seed-2 holds an unfinished life of another experiment"), "{text}");
+    assert!(std::fs::read_to_string(&cfg).unwrap().contains("seed = 7\n"), "left as it is");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// A sweep in shards (issue 15: an array job on a cluster) and their merge equal the sweep
 /// run in one go: every life byte for byte, and the aggregate except its wall times.
 #[test]

@@ -19,6 +19,7 @@ use mdb_wire::topics::Topic;
 use mdb_wire::{Role, Validate};
 use std::error::Error;
 use std::fmt;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 /// Publishers, subscribers and nodes a service admits: room for every role plus restarts.
@@ -63,6 +64,9 @@ impl Error for TransportError {
 }
 
 use TransportError as TE;
+
+/// A termination signal seen by any role of this process (see `termination_requested`).
+static TERMINATION: AtomicBool = AtomicBool::new(false);
 
 /// Why [`Endpoint::wait`] returned.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -172,9 +176,22 @@ impl<S: Service> Endpoint<S> {
         }
     }
 
-    /// True once SIGINT or SIGTERM has been received.
+    /// True once SIGINT or SIGTERM has been received. iceoryx2 reports a signal to the first
+    /// thread that asks (it swaps its record out), so the answer is kept here for every role
+    /// of the process: in-process, all roles and the orchestrator must hear it, not the one that
+    /// happened to look first (the others then saw a role thread end "unexpectedly").
     pub fn termination_requested(&self) -> bool {
-        matches!(self.node.wait(Duration::ZERO), Err(NodeWaitFailure::TerminationRequest | NodeWaitFailure::Interrupt))
+        if TERMINATION.load(Ordering::SeqCst) {
+            return true;
+        }
+        let now = matches!(
+            self.node.wait(Duration::ZERO),
+            Err(NodeWaitFailure::TerminationRequest | NodeWaitFailure::Interrupt)
+        );
+        if now {
+            TERMINATION.store(true, Ordering::SeqCst);
+        }
+        now
     }
 
     pub fn role(&self) -> Role {
