@@ -166,12 +166,15 @@ pub struct Summary {
     /// Iterations recorded.
     pub iterations: u64,
     /// Median efficiency of the last 20 iterations.
+    #[serde(deserialize_with = "nan_if_null")]
     pub final_efficiency: f64,
     pub last_efficiency: Option<f64>,
     pub final_strategy: Vec<f32>,
     pub final_gait_class: Option<String>,
     /// First iteration after which every 20-iteration median efficiency is ≥ 0.9.
     pub efficiency_settled_at: Option<u64>,
+    /// NaN (`null` in the file) in the modes without models.
+    #[serde(deserialize_with = "nan_if_null")]
     pub final_world_model_mse: f64,
     pub wall_seconds: f64,
     pub run_dir: String,
@@ -182,6 +185,13 @@ pub struct Summary {
     /// process's garbage), by the role that received them, the orchestrator included.
     #[serde(default)]
     pub invalid_messages: BTreeMap<String, u64>,
+}
+
+/// JSON has no NaN: serde_json writes one as `null`, and this reads `null` back as NaN (a
+/// baseline's summary, with no world model, could not be read back, so `sweep` took its
+/// finished lives for unfinished ones).
+fn nan_if_null<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
 }
 
 /// Cones reached and lost in a window of iterations (turn task), in [`Headline`].
@@ -711,6 +721,34 @@ pub fn read_processes(path: &Path) -> Result<Vec<ProcessRow>, RunFileError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_summary_without_a_world_model_reads_back() {
+        let s = Summary {
+            task: Task::Walk,
+            seed: 3,
+            iterations: 8,
+            final_efficiency: f64::NAN,
+            last_efficiency: None,
+            final_strategy: vec![0.0; 6],
+            final_gait_class: None,
+            efficiency_settled_at: None,
+            final_world_model_mse: f64::NAN,
+            wall_seconds: 1.5,
+            run_dir: "r".into(),
+            transport: "local".into(),
+            interrupted: false,
+            processes: BTreeMap::new(),
+            invalid_messages: BTreeMap::new(),
+        };
+        let text = serde_json::to_string(&s).unwrap();
+        assert!(text.contains("\"final_world_model_mse\":null"), "{text}");
+        let back: Summary = serde_json::from_str(&text).unwrap();
+        assert!(back.final_world_model_mse.is_nan() && back.final_efficiency.is_nan());
+        assert_eq!((back.iterations, back.wall_seconds), (8, 1.5));
+        let bad = text.replace("\"final_world_model_mse\":null", "\"final_world_model_mse\":\"x\"");
+        assert!(serde_json::from_str::<Summary>(&bad).is_err(), "a wrong value is still refused");
+    }
 
     fn row(k: u64) -> IterationRow {
         IterationRow {

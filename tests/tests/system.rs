@@ -788,10 +788,17 @@ fn a_sweep_over_modes_runs_in_one_command_and_keeps_finished_lives() {
     }
     let png = std::fs::read(agg.join("modes_efficiency.png")).unwrap();
     assert!(png.starts_with(b"\x89PNG"));
-    let life = agg.join("mdb/seed-1/iterations.csv");
-    let before = std::fs::metadata(&life).unwrap().modified().unwrap();
+    // Every mode's finished lives are kept (a baseline's summary, whose world-model error is
+    // NaN, was not read back, so its lives were taken for unfinished ones).
+    let lives = ["mdb/seed-1", "hill-climb/seed-1", "hill-climb/seed-2"].map(|l| agg.join(l).join("iterations.csv"));
+    let mtime = |p: &Path| std::fs::metadata(p).unwrap().modified().unwrap();
+    let before = lives.clone().map(|l| mtime(&l));
     assert_ok(&sweep());
-    assert_eq!(std::fs::metadata(&life).unwrap().modified().unwrap(), before, "a finished life is kept");
+    assert_eq!(lives.map(|l| mtime(&l)), before, "a finished life is kept");
+    for mode in ["mdb", "hill-climb"] {
+        let s = std::fs::read_to_string(agg.join(mode).join("sweep.md")).unwrap();
+        assert!(!s.contains("Lives that failed"), "{mode}: every life counted as finished, none run again:\n{s}");
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }
 
