@@ -337,6 +337,7 @@ pub enum StmForget {
     Oldest,
     Contradicted,
     Redundant,
+    KeepBest,
 }
 
 fn default_tolerance() -> f32 {
