@@ -295,18 +295,10 @@ impl ModelEvolver {
             rows.push((p.iteration, x, y));
         }
         self.data.fill(rows.iter().map(|(_, x, y)| (x.as_slice(), y.as_slice())));
-        let sign = self.codec.task.objective().sign();
-        let best = self
-            .state
-            .stm
-            .iter()
-            .max_by(|a, b| (sign * a.internal_state).total_cmp(&(sign * b.internal_state)))
-            .map(|p| p.iteration);
         for (m, data) in self.member_data.iter_mut().enumerate() {
             let seed = self.bootstrap_seed;
             let resample = rows.iter().flat_map(|(k, x, y)| {
-                let n = bootstrap_count(seed, m + 1, *k).max(usize::from(Some(*k) == best));
-                std::iter::repeat_n((x.as_slice(), y.as_slice()), n)
+                std::iter::repeat_n((x.as_slice(), y.as_slice()), bootstrap_count(seed, m + 1, *k))
             });
             data.fill(resample);
         }

@@ -46,9 +46,6 @@ pub enum Forget {
     /// later MDB: the memory keeps what is novel in action space); the newest `recent` pairs
     /// are never forgotten for it.
     Redundant { task: Task, recent: usize },
-    /// When full, the oldest pair but the one with the best internal state (the task's
-    /// objective): the best outcome the robot has met stays in the memory.
-    KeepBest { task: Task },
 }
 
 fn encoded(task: Task, f: fn(Task, &[f32], &mut [f32]), v: &[f32]) -> Vec<f32> {
@@ -122,7 +119,6 @@ impl ShortTermMemory {
                 differ: cfg.stm_contradiction,
             }),
             StmForget::Redundant => Forget::Redundant { task: cfg.task, recent: cfg.stm_recent },
-            StmForget::KeepBest => Forget::KeepBest { task: cfg.task },
         };
         Self::forgetting(cfg.stm_capacity, forget, cfg.clear_memory_at())
     }
@@ -150,15 +146,6 @@ impl ShortTermMemory {
                 Forget::Redundant { task, recent } => {
                     let all: Vec<&StoredPair> = self.pairs.iter().chain(std::iter::once(&new)).collect();
                     most_redundant(task, &all, recent)
-                }
-                Forget::KeepBest { task } => {
-                    let sign = task.objective().sign();
-                    let best = (0..self.pairs.len())
-                        .max_by(|&a, &b| {
-                            (sign * self.pairs[a].internal_state).total_cmp(&(sign * self.pairs[b].internal_state))
-                        })
-                        .unwrap_or(0);
-                    usize::from(best == 0 && new.internal_state * sign <= self.pairs[0].internal_state * sign)
                 }
                 _ => 0,
             };

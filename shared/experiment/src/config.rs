@@ -337,7 +337,6 @@ pub enum StmForget {
     Oldest,
     Contradicted,
     Redundant,
-    KeepBest,
 }
 
 fn default_tolerance() -> f32 {
