@@ -62,9 +62,7 @@ impl SweepOptions {
             ..UpOptions::default()
         }
     }
-}
 
-impl SweepOptions {
     /// The life of (`mode`, `seed`) in `dir`: a new one, or, when `dir` holds an unfinished life
     /// of the same experiment (a sweep interrupted), that life resumed from its checkpoints
     /// (lock-step: the same life as one run without a break). A life of another experiment
@@ -185,16 +183,7 @@ fn run_lives(
                 }
                 let next = queue.lock().ok().and_then(|mut q| q.next());
                 let Some((mode, seed, dir)) = next else { break };
-                let life = match o.resumed(*mode, *seed, dir) {
-                    Ok(life) => life,
-                    Err(e) => {
-                        if let Ok(mut f) = failures.lock() {
-                            f.push((*mode, *seed, e.to_string()));
-                        }
-                        continue;
-                    }
-                };
-                match crate::up(&life) {
+                match o.resumed(*mode, *seed, dir).and_then(|life| crate::up(&life)) {
                     Ok(_) => {}
                     Err(Error::Interrupted { .. }) => stop.store(true, Ordering::SeqCst),
                     Err(e) => {
