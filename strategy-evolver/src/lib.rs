@@ -184,7 +184,7 @@ impl StrategyEvolver {
             direct::observe(self.task, &mut self.state.population, d, p, stale);
         }
         if let Some(x) = &mut self.state.explore {
-            x.remember(p, &self.params, self.task);
+            x.remember(p, self.params.fallback_window);
         }
     }
 
@@ -250,7 +250,6 @@ impl StrategyEvolver {
     /// but sent with their mean.
     fn evolve(&mut self, perception: &[f32], optimism: f32) -> Result<(Vec<f32>, f32), StrategyError> {
         let sign = self.task.objective().sign();
-        let region = self.state.explore.as_ref().and_then(|x| x.trust.as_ref()).and_then(|t| t.region(self.task));
         let (pop, venv) = (&mut self.state.population, &mut self.venv);
         let n = pop.len();
         let mut evaluate = |pop: &mut Population| -> Result<(), VenvError> {
@@ -267,15 +266,9 @@ impl StrategyEvolver {
         };
         pop.immigrate(self.params.immigrants);
         pop.invalidate();
-        if let Some((centre, half)) = region {
-            pop.confine(centre, half);
-        }
         evaluate(pop)?;
         for _ in 0..self.params.generations {
             pop.breed();
-            if let Some((centre, half)) = region {
-                pop.confine(centre, half);
-            }
             evaluate(pop)?;
         }
         let best = pop.best();
@@ -456,53 +449,6 @@ mod tests {
         let mut turn = Config::paper(Task::Turn);
         turn.strategy.fallback_surprise = 0.1;
         assert_eq!(turn.validate().unwrap_err().field, "strategy.fallback_surprise");
-    }
-
-    /// The trust region: strategies are evolved within a box around the best real outcome
-    /// met, which doubles after 3 improvements in a row, halves after 6 iterations without
-    /// one, and opens again to `trust_region` once it has collapsed.
-    #[test]
-    fn the_trust_region_keeps_strategies_near_the_best_outcome_and_adapts() {
-        let mut cfg = Config::paper(Task::Walk);
-        (cfg.strategy.trust_region, cfg.strategy.trust_min, cfg.strategy.trust_max) = (0.05, 0.0125, 0.1);
-        let mut s = with_world(&cfg, &climb());
-        let half = |s: &StrategyEvolver| s.state.explore.as_ref().and_then(|x| x.trust.as_ref()).map(|t| t.half);
-        let pair = |iteration, genes: &[f32], d: f32| StoredPair {
-            iteration,
-            before: vec![1.0],
-            genes: genes.to_vec(),
-            after: vec![d],
-            internal_state: d,
-        };
-        let centre = [1.0f32; 6];
-        s.observe(&pair(1, &centre, 0.5), false);
-        let width = Task::Walk.gene_range().width();
-        let st = s.propose(2, &[1.0]).unwrap();
-        let off = st.genes().iter().map(|g| (g - 1.0).abs()).fold(0.0, f32::max);
-        assert!(off <= 0.05 * width + 1e-5, "within the box around the best: {:?}", st.genes());
-        assert!(st.genes()[0] > 1.0 + 0.04 * width, "and up the models' slope inside it: {:?}", st.genes());
-        for (k, d) in [(2, 0.4), (3, 0.3)] {
-            s.observe(&pair(k, &centre, d), false);
-        }
-        assert_eq!(half(&s), Some(0.1), "3 improvements in a row double it (up to trust_max)");
-        for k in 4..10 {
-            s.observe(&pair(k, &[3.0; 6], 0.3), false);
-        }
-        assert_eq!(half(&s), Some(0.05), "6 iterations without one halve it");
-        for k in 10..22 {
-            s.observe(&pair(k, &[3.0; 6], 0.9), false);
-        }
-        assert_eq!(half(&s), Some(0.0125), "down to trust_min");
-        for k in 22..28 {
-            s.observe(&pair(k, &[3.0; 6], 0.9), false);
-        }
-        assert_eq!(half(&s), Some(0.05), "collapsed: open again");
-        let st = s.propose(28, &[1.0]).unwrap();
-        let off = st.genes().iter().map(|g| (g - 1.0).abs()).fold(0.0, f32::max);
-        assert!(off <= 0.05 * width + 1e-5, "still around the best (0.3 m at [1; 6]): {:?}", st.genes());
-        let mut bad = Config::paper(Task::Walk);
-        (bad.strategy.trust_region, bad.strategy.trust_min) = (0.1, 0.2);
-        assert_eq!(bad.validate().unwrap_err().field, "strategy.trust_min");
     }
 
     #[test]

@@ -45,90 +45,25 @@ pub struct Explore {
     /// The last iteration whose strategy was chosen optimistic (an exploration).
     #[serde(default)]
     pub explored: Option<u64>,
-    /// The trust region (`strategy.trust_region`), if on.
-    #[serde(default)]
-    pub trust: Option<Trust>,
-}
-
-/// The trust region: the best real outcome met and the box around it that strategies are
-/// evolved in, with its runs of iterations with and without an improvement (TuRBO's rule).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Trust {
-    /// Genes and real internal state of the best outcome met.
-    pub best: Option<(Vec<f32>, f32)>,
-    /// Half-width of the box, as a fraction of the gene range.
-    pub half: f32,
-    pub successes: u32,
-    pub failures: u32,
-}
-
-/// Improvements in a row that double the trust region.
-const TRUST_SUCCESSES: u32 = 3;
-/// Iterations in a row without an improvement that halve it.
-const TRUST_FAILURES: u32 = 6;
-/// The least gain in internal state that counts as an improvement.
-const TRUST_GAIN: f32 = 1e-3;
-
-impl Trust {
-    /// Judges the real outcome `internal_state` of `genes` (`sign`: the objective's).
-    fn judge(&mut self, params: &StrategyConfig, sign: f32, genes: &[f32], internal_state: f32) {
-        let improved = self.best.as_ref().is_none_or(|b| sign * internal_state > sign * b.1 + TRUST_GAIN);
-        if improved {
-            self.best = Some((genes.to_vec(), internal_state));
-            self.successes += 1;
-            self.failures = 0;
-        } else {
-            self.failures += 1;
-            self.successes = 0;
-        }
-        if self.successes >= TRUST_SUCCESSES {
-            self.half = (2.0 * self.half).min(params.trust_max);
-            self.successes = 0;
-        }
-        if self.failures >= TRUST_FAILURES {
-            // Collapsed: TuRBO's restart, around the same best.
-            self.half = if self.half <= params.trust_min {
-                params.trust_region
-            } else {
-                (0.5 * self.half).max(params.trust_min)
-            };
-            self.failures = 0;
-        }
-    }
-
-    /// The box strategies are evolved in: its centre and half-width, in gene units.
-    pub fn region(&self, task: Task) -> Option<(&[f32], f32)> {
-        self.best.as_ref().map(|b| (b.0.as_slice(), self.half * task.gene_range().width()))
-    }
 }
 
 impl Explore {
     /// The state of the options that watch the real outcomes, if any is on.
     pub fn new(cfg: &Config) -> Option<Self> {
         let st = &cfg.strategy;
-        let on =
-            st.explore_sigma > 0.0 || st.fallback_surprise > 0.0 || st.optimism_surprise > 0.0 || st.trust_region > 0.0;
+        let on = st.explore_sigma > 0.0 || st.fallback_surprise > 0.0 || st.optimism_surprise > 0.0;
         on.then(|| Self {
             rng: rand::SeedableRng::seed_from_u64(cfg.stream(Stream::Explore)),
             recent: Vec::new(),
             explored: None,
-            trust: (st.trust_region > 0.0).then(|| Trust {
-                best: None,
-                half: st.trust_region,
-                successes: 0,
-                failures: 0,
-            }),
         })
     }
 
     /// Remembers the real outcome of a strategy (each iteration once).
-    pub fn remember(&mut self, p: &StoredPair, params: &StrategyConfig, task: Task) {
+    pub fn remember(&mut self, p: &StoredPair, window: usize) {
         if self.recent.last().is_none_or(|r| p.iteration > r.0) {
-            if let Some(t) = &mut self.trust {
-                t.judge(params, task.objective().sign(), &p.genes, p.internal_state);
-            }
             self.recent.push((p.iteration, p.genes.clone(), p.internal_state));
-            if self.recent.len() > params.fallback_window {
+            if self.recent.len() > window {
                 self.recent.remove(0);
             }
         }

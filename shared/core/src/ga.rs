@@ -245,25 +245,6 @@ impl Population {
         }
     }
 
-    /// Keeps every individual within `half` of `centre` in every gene (round the circle for
-    /// a wrapping gene; within the gene bounds); a moved individual must be evaluated again.
-    pub fn confine(&mut self, centre: &[f32], half: f32) {
-        let g = self.n_genes;
-        for i in 0..self.params.population {
-            for ((gene, r), c) in self.genes[i * g..(i + 1) * g].iter_mut().zip(&self.ranges).zip(centre) {
-                let d = if r.wrap {
-                    (*gene - c + r.width() / 2.0).rem_euclid(r.width()) - r.width() / 2.0
-                } else {
-                    *gene - c
-                };
-                if d.abs() > half {
-                    *gene = r.confine(c + d.clamp(-half, half));
-                    self.evaluated[i] = false;
-                }
-            }
-        }
-    }
-
     /// Breeds the next generation from the current, evaluated one: elites survive with their
     /// fitness; the rest are children of tournament winners, recombined and mutated.
     pub fn breed(&mut self) {
@@ -422,38 +403,6 @@ mod tests {
         }
         assert!(last > first * 0.05, "{first} -> {last}");
         assert_eq!(p.generation(), 50);
-    }
-
-    #[test]
-    fn confine_keeps_every_gene_near_the_centre_round_the_circle() {
-        use std::f32::consts::TAU;
-        let r = [GeneRange::circular(0.0, TAU), GeneRange::clamped(-1.0, 1.0)];
-        let mut p = Population::random(params(50), 2, &r, &r, 3);
-        p.evaluate(|g| g[0]);
-        let (centre, half) = ([0.1f32, 0.9], 0.5);
-        let far = |g: &[f32]| {
-            let d = (g[0] - centre[0] + TAU / 2.0).rem_euclid(TAU) - TAU / 2.0;
-            d.abs() > half + 1e-5 || (g[1] - centre[1]).abs() > half + 1e-5
-        };
-        let moved: Vec<bool> = (0..p.len()).map(|i| far(p.individual(i))).collect();
-        assert!(moved.iter().any(|m| *m) && !moved.iter().all(|m| *m), "some individuals start outside");
-        p.confine(&centre, half);
-        for (i, was_far) in moved.iter().enumerate() {
-            let g = p.individual(i);
-            assert!(!far(g), "individual {i} at {g:?} is outside the box");
-            assert!((0.0..TAU).contains(&g[0]) && (-1.0..=1.0).contains(&g[1]), "{g:?} within the bounds");
-            assert_eq!(
-                p.first_unevaluated().is_some_and(|_| !p.evaluated[i]),
-                *was_far,
-                "only the moved are unevaluated"
-            );
-        }
-        // Across the seam: 6.2 is 0.18 rad from 0.1 and stays; 5.0 goes to 0.1 − 0.5 = 5.88.
-        let mut q = Population::random(params(2), 1, &r[..1], &r[..1], 1);
-        q.genes = vec![6.2, 5.0];
-        q.confine(&[0.1], 0.5);
-        assert_eq!(q.genes[0], 6.2);
-        assert!((q.genes[1] - (TAU - 0.4)).abs() < 1e-5, "{}", q.genes[1]);
     }
 
     #[test]

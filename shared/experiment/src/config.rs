@@ -172,17 +172,6 @@ pub struct StrategyConfig {
     /// sent only if the models score it best.
     #[serde(default)]
     pub immigrants: usize,
-    /// Beyond the paper (0 = off; walk tasks): a trust region (TuRBO, Eriksson et al. 2019).
-    /// Strategies are evolved in the models only within a box around the best real outcome
-    /// met so far, of half-width `trust_region` × the gene range at first; the box doubles
-    /// after 3 improvements in a row (up to `trust_max`) and halves after 6 iterations in a
-    /// row without one (down to `trust_min`).
-    #[serde(default)]
-    pub trust_region: f32,
-    #[serde(default)]
-    pub trust_min: f32,
-    #[serde(default)]
-    pub trust_max: f32,
 }
 
 fn default_fallback_window() -> usize {
@@ -563,9 +552,6 @@ impl Config {
                 explore_once: false,
                 pessimism: 0.0,
                 immigrants: 0,
-                trust_region: 0.0,
-                trust_min: 0.0,
-                trust_max: 0.0,
             },
             gait: GaitConfig {
                 frequency: 0.5,
@@ -717,9 +703,6 @@ impl Config {
                 "0 unless strategy.optimism or strategy.pessimism > 0 (it switches between them)".into(),
             );
         }
-        c.real("strategy.trust_region", s.trust_region, 0.0, 1.0);
-        c.real("strategy.trust_min", s.trust_min, 0.0, s.trust_region);
-        c.real("strategy.trust_max", s.trust_max, s.trust_region, 1.0);
         if s.explore_once && s.optimism_surprise == 0.0 {
             c.fail(
                 "strategy.explore_once",
