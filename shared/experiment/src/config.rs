@@ -172,14 +172,6 @@ pub struct StrategyConfig {
     /// sent only if the models score it best.
     #[serde(default)]
     pub immigrants: usize,
-    /// Beyond the paper (0 = off; with `optimism`): a warm-up of explorations. Every
-    /// `explore_every`-th iteration up to `explore_until` is chosen fully optimistic, as after
-    /// a surprise, so that early on the robot tries what its models do not know; after it, only
-    /// surprises explore.
-    #[serde(default)]
-    pub explore_every: u64,
-    #[serde(default)]
-    pub explore_until: u64,
 }
 
 fn default_fallback_window() -> usize {
@@ -560,8 +552,6 @@ impl Config {
                 explore_once: false,
                 pessimism: 0.0,
                 immigrants: 0,
-                explore_every: 0,
-                explore_until: 0,
             },
             gait: GaitConfig {
                 frequency: 0.5,
@@ -711,14 +701,6 @@ impl Config {
                 "strategy.optimism_surprise",
                 s.optimism_surprise.to_string(),
                 "0 unless strategy.optimism or strategy.pessimism > 0 (it switches between them)".into(),
-            );
-        }
-        c.int("strategy.explore_every", s.explore_every, 0, 1_000_000);
-        if s.explore_every > 0 && (s.optimism == 0.0 || s.optimism_surprise == 0.0) {
-            c.fail(
-                "strategy.explore_every",
-                s.explore_every.to_string(),
-                "0 unless strategy.optimism and strategy.optimism_surprise > 0 (what an exploration is)".into(),
             );
         }
         if s.explore_once && s.optimism_surprise == 0.0 {
