@@ -9,7 +9,7 @@ use crate::files::{read_iterations, read_json, write_json, Summary};
 use crate::report::{event_marks, line_chart_marked, png_beside};
 use crate::UpOptions;
 use mdb_experiment::config::{Config, Mode};
-use mdb_experiment::stats::{median, quantile, sliding_median};
+use mdb_experiment::stats::{median, quantile, sliding_median, wilson};
 use mdb_wire::Task;
 use plotters::style::RGBColor;
 use serde::{Deserialize, Serialize};
@@ -680,14 +680,16 @@ fn aggregate(
     if task.walks() {
         let _ = writeln!(
             md,
-            "| seeds whose final gait is a tripod | {tripods} of {} | the tripod, at iteration 300 (one robot) |",
-            per_seed.len()
+            "| seeds whose final gait is a tripod | {tripods} of {} ({}) | the tripod, at iteration 300 (one robot) |",
+            per_seed.len(),
+            rate_interval(tripods, per_seed.len())
         );
         let _ = writeln!(
             md,
-            "| seeds settled at efficiency ≥ 0.9 | {} of {} (median iteration {med_settled}) | tends to 1 by ~300 |",
+            "| seeds settled at efficiency ≥ 0.9 | {} of {} (median iteration {med_settled}; {}) | tends to 1 by ~300 |",
             settled.len(),
-            per_seed.len()
+            per_seed.len(),
+            rate_interval(settled.len(), per_seed.len())
         );
         let m: Vec<f64> = per_seed.iter().filter_map(|s| s.mse_180).collect();
         let q = median(&m);
@@ -778,6 +780,12 @@ fn n_iterations(per_mode: &[(Mode, Vec<Vec<f64>>)]) -> usize {
 }
 
 /// A median of iterations, or "> n" when it lies beyond the life.
+/// What `k` of `n` lives say about the rate: its 95 % interval, in per cent.
+fn rate_interval(k: usize, n: usize) -> String {
+    let (lo, hi) = wilson(k, n);
+    format!("rate {:.0}–{:.0} %, 95 % interval", 100.0 * lo, 100.0 * hi)
+}
+
 fn finite_or_beyond(v: f64, n: usize) -> String {
     if v.is_finite() {
         format!("{v:.0}")

@@ -31,6 +31,21 @@ pub fn sliding_median(values: &[f64], window: usize) -> Vec<f64> {
     (0..values.len()).map(|k| median(&values[(k + 1).saturating_sub(w)..=k])).collect()
 }
 
+/// The 95 % Wilson score interval of a rate seen `k` times in `n` draws, as fractions: what
+/// "15 of 20 lives settled" says about the rate a 21st life would settle at. (0, 1) for no
+/// draws.
+pub fn wilson(k: usize, n: usize) -> (f64, f64) {
+    if n == 0 {
+        return (0.0, 1.0);
+    }
+    const Z: f64 = 1.959_963_984_540_054;
+    let (n, p) = (n as f64, k.min(n) as f64 / n as f64);
+    let scale = 1.0 + Z * Z / n;
+    let centre = (p + Z * Z / (2.0 * n)) / scale;
+    let half = Z * (p * (1.0 - p) / n + Z * Z / (4.0 * n * n)).sqrt() / scale;
+    ((centre - half).max(0.0), (centre + half).min(1.0))
+}
+
 /// Quartiles, extremes and mean of a set of values.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Spread {
@@ -72,5 +87,17 @@ mod tests {
         assert_eq!(sliding_median(&[1.0, 9.0, 2.0, 8.0], 3), vec![1.0, 9.0, 2.0, 8.0]);
         let s = Spread::of(&[1.0, 2.0, 3.0, 4.0, 10.0]);
         assert_eq!((s.min, s.q1, s.median, s.q3, s.max, s.mean), (1.0, 2.0, 3.0, 4.0, 10.0, 4.0));
+    }
+
+    #[test]
+    fn wilson_intervals() {
+        let near = |(a, b): (f64, f64), (x, y): (f64, f64)| (a - x).abs() < 5e-4 && (b - y).abs() < 5e-4;
+        // 15 of 20: 0.531–0.888 (Wilson 1927; e.g. R's prop.test without continuity correction).
+        assert!(near(wilson(15, 20), (0.5313, 0.8881)), "{:?}", wilson(15, 20));
+        assert!(near(wilson(0, 10), (0.0, 0.2775)), "{:?}", wilson(0, 10));
+        assert!(near(wilson(10, 10), (0.7225, 1.0)), "{:?}", wilson(10, 10));
+        assert_eq!(wilson(0, 0), (0.0, 1.0));
+        let (lo, hi) = wilson(75, 100);
+        assert!(lo > 0.65 && hi < 0.83 && lo < 0.75 && hi > 0.75, "more draws, a narrower interval around the rate");
     }
 }
