@@ -14,7 +14,7 @@ use crate::error::Error;
 use iceoryx2::prelude::ipc;
 use iceoryx2::prelude::ZeroCopySend;
 use mdb_node::checkpoint::append_pair;
-use mdb_node::transport::{Inlet, Outlet, Proxy, TransportError};
+use mdb_node::transport::{self, Inlet, Outlet, Proxy, TransportError};
 use mdb_wire::topics::{self, Topic};
 use mdb_wire::{ActionPerceptionPair, Plain, Role, StoredPair, Validate};
 use std::fmt::Debug;
@@ -22,12 +22,8 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::mpsc;
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
-use std::time::Duration;
 use zenoh::qos::CongestionControl;
 use zenoh::Wait;
-
-/// How often the bridge's threads look at their stop flag while nothing happens.
-const LOOK: Duration = Duration::from_millis(200);
 
 /// Which way a topic crosses this host's border.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -68,17 +64,25 @@ pub fn topic_key(key: &str, topic: &str) -> String {
 pub struct Bridge {
     stop: Arc<AtomicBool>,
     replay: Arc<AtomicBool>,
+    /// Tells the inward thread to stop (it sleeps on its channel).
+    inward: mpsc::Sender<Inward>,
+    /// The run's prefix and a role elsewhere, whose inbox the outward thread waits on: how
+    /// another thread wakes it (to stop, or to replay).
+    prefix: String,
+    away: Role,
     threads: Vec<JoinHandle<()>>,
     failure: Arc<Mutex<Option<String>>>,
     dropped: Arc<AtomicU64>,
     _subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
 }
 
-/// What the inward thread is told: a sample for topic `i`, or to hand the history of every
-/// inward topic to subscribers that joined since (a restarted role; see `Outlet::resync`).
+/// What the inward thread is told: a sample for topic `i`, to hand the history of every
+/// inward topic to subscribers that joined since (a restarted role; see `Outlet::resync`), or
+/// to stop.
 enum Inward {
     Sample(usize, Vec<u8>),
     Resync,
+    Stop,
 }
 
 /// A message type the bridge carries.
@@ -273,8 +277,8 @@ impl Bridge {
 
         // Inward: zenoh → this host's shared memory.
         {
-            let (stop, failure, dropped, prefix, ready) =
-                (stop.clone(), failure.clone(), dropped.clone(), prefix.to_string(), ready_tx.clone());
+            let (failure, dropped, prefix, ready) =
+                (failure.clone(), dropped.clone(), prefix.to_string(), ready_tx.clone());
             threads.push(std::thread::spawn(move || {
                 let ports = match Proxy::open(&[], &prefix).and_then(|p| Ok((ends::<Publishers>(&p, &dirs)?, p))) {
                     Ok(p) => p,
@@ -289,8 +293,8 @@ impl Bridge {
                     ports.iter().flatten().try_for_each(|p| p.resync()).map_err(|e| e.to_string())
                 };
                 let run = || -> Result<(), String> {
-                    while !stop.load(Ordering::Relaxed) {
-                        match rx.recv_timeout(LOOK) {
+                    loop {
+                        match rx.recv() {
                             Ok(Inward::Sample(i, bytes)) => {
                                 if let (PAIRS, Some(m)) = (i, &mirror) {
                                     m.append(&bytes).map_err(|e| format!("the pair log's mirror: {e}"))?;
@@ -307,11 +311,9 @@ impl Bridge {
                                 }
                             }
                             Ok(Inward::Resync) => resync(&ports)?,
-                            Err(mpsc::RecvTimeoutError::Timeout) => {}
-                            Err(mpsc::RecvTimeoutError::Disconnected) => break,
+                            Ok(Inward::Stop) | Err(_) => return Ok(()),
                         }
                     }
-                    Ok(())
                 };
                 if let Err(e) = run() {
                     fail(&failure, format!("bridge (inward): {e}"));
@@ -321,6 +323,9 @@ impl Bridge {
 
         // Outward: this host's shared memory → zenoh.
         let away: Vec<Role> = roles.iter().copied().filter(|r| !local.contains(r)).collect();
+        let Some(&waker) = away.first() else {
+            return Err(Error::Usage("bridge: every role of the run is on this host: nothing to bridge".into()));
+        };
         {
             let (stop, failure, prefix, ready) = (stop.clone(), failure.clone(), prefix.to_string(), ready_tx);
             let replay = replay.clone();
@@ -371,7 +376,7 @@ impl Bridge {
                 };
                 let mut run = || -> Result<(), String> {
                     while !stop.load(Ordering::Relaxed) {
-                        proxy.wait(LOOK).map_err(|e| e.to_string())?;
+                        proxy.wait(None).map_err(|e| e.to_string())?;
                         pass(&mut ports)?;
                     }
                     // What was sent just before the stop (the orchestrator's shutdown) goes too.
@@ -384,7 +389,17 @@ impl Bridge {
         }
 
         let mut subscribers = Vec::new();
-        let mut me = Self { stop, replay, threads, failure, dropped, _subscribers: Vec::new() };
+        let mut me = Self {
+            stop,
+            replay,
+            inward: tx.clone(),
+            prefix: prefix.to_string(),
+            away: waker,
+            threads,
+            failure,
+            dropped,
+            _subscribers: Vec::new(),
+        };
         for _ in 0..2 {
             match ready_rx.recv() {
                 Ok(Ok(())) => {}
@@ -407,11 +422,17 @@ impl Bridge {
         Ok(me)
     }
 
-    /// Sends the last sample of every outward topic that keeps one again (within 0.2 s): what a
-    /// host whose roles all started anew needs, as a local role that restarts gets it from
-    /// shared memory. Subscribers that had it already see a repeat of an old iteration.
-    pub fn replay(&self) {
+    /// Sends the last sample of every outward topic that keeps one again: what a host whose
+    /// roles all started anew needs, as a local role that restarts gets it from shared memory.
+    /// Subscribers that had it already see a repeat of an old iteration.
+    pub fn replay(&self) -> Result<(), Error> {
         self.replay.store(true, Ordering::Relaxed);
+        self.wake()
+    }
+
+    /// Wakes the outward thread (it sleeps until a local publisher, or this, notifies it).
+    fn wake(&self) -> Result<(), Error> {
+        transport::wake(self.away, &self.prefix).map_err(|e| Error::Usage(format!("bridge: cannot wake it: {e}")))
     }
 
     /// The first failure of either direction, if any.
@@ -431,6 +452,13 @@ impl Bridge {
 impl Drop for Bridge {
     fn drop(&mut self) {
         self.stop.store(true, Ordering::Relaxed);
+        let _ = self.inward.send(Inward::Stop);
+        if let Err(e) = self.wake() {
+            // Its shared memory gone (the run's files removed under it): the thread waits on
+            // an inbox nobody will notify, so it is left behind rather than joined.
+            eprintln!("{e}; its outward thread is left behind");
+            self.threads.truncate(1);
+        }
         for t in self.threads.drain(..) {
             let _ = t.join();
         }

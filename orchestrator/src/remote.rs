@@ -24,7 +24,7 @@ use mdb_wire::{Plain, Role};
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, HashMap};
 use std::path::Path;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicI32, Ordering};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 use zenoh::sample::SampleKind;
@@ -388,7 +388,7 @@ impl Hosts {
                 self.hosts[i].lost = None;
                 rec.event(RunEvent::HostBack { host: self.hosts[i].name.clone(), pids: pids.clone() });
                 if let Some(b) = &self.bridge {
-                    b.replay();
+                    b.replay()?;
                 }
                 self.started(i, pids, rec);
             }
@@ -467,9 +467,38 @@ impl Supervisor for Split<'_> {
 
 /// Set by SIGINT or SIGTERM: the agent stops after the current run's roles are stopped.
 static TERMINATE: AtomicBool = AtomicBool::new(false);
+/// The writing end of the pipe that wakes the idle agent on SIGINT or SIGTERM (−1: none yet).
+static WAKE_FD: AtomicI32 = AtomicI32::new(-1);
 
 extern "C" fn on_terminate(_: libc::c_int) {
     TERMINATE.store(true, Ordering::Relaxed);
+    let fd = WAKE_FD.load(Ordering::Relaxed);
+    if fd >= 0 {
+        let b = 1u8;
+        // SAFETY: write(2) is async-signal-safe; one byte from a live local.
+        unsafe { libc::write(fd, (&b as *const u8).cast(), 1) };
+    }
+}
+
+/// A thread that sleeps on a pipe until SIGINT or SIGTERM writes to it (the handler can only
+/// store and write), then sends `stop` on `tx`: how the idle agent, which sleeps on its
+/// channel of start requests, hears a signal without waking to look.
+fn on_signal_send<T: Send + 'static>(tx: mpsc::Sender<T>, stop: T) -> Result<(), Error> {
+    let mut fds = [0; 2];
+    // SAFETY: fds has room for the two descriptors pipe2 writes.
+    if unsafe { libc::pipe2(fds.as_mut_ptr(), libc::O_CLOEXEC) } != 0 {
+        return Err(Error::Usage(format!("agent: cannot make its signal pipe: {}", std::io::Error::last_os_error())));
+    }
+    WAKE_FD.store(fds[1], Ordering::Relaxed);
+    std::thread::spawn(move || {
+        let mut b = 0u8;
+        // SAFETY: reads one byte into a live local; retried only when a signal interrupts it.
+        while unsafe { libc::read(fds[0], (&mut b as *mut u8).cast(), 1) } < 0
+            && std::io::Error::last_os_error().kind() == std::io::ErrorKind::Interrupted
+        {}
+        let _ = tx.send(stop);
+    });
+    Ok(())
 }
 
 /// What an agent hears during a run.
@@ -495,23 +524,28 @@ pub fn agent(listen: &str, name: Option<&str>, work: &Path, tls: Option<&TlsConf
             return Err(Error::Usage(format!("--host {n:?}: a host name is 1-32 characters of [A-Za-z0-9_-]")));
         }
     }
-    // SAFETY: the handler only stores into an atomic.
+    let (qtx, queries) = mpsc::channel::<Option<zenoh::query::Query>>();
+    on_signal_send(qtx.clone(), None)?;
+    // SAFETY: the handler only stores into an atomic and writes to a pipe.
     unsafe {
         libc::signal(libc::SIGINT, on_terminate as *const () as libc::sighandler_t);
         libc::signal(libc::SIGTERM, on_terminate as *const () as libc::sighandler_t);
     }
     let session = open_session(&[listen.to_string()], &[], tls)?;
-    let (qtx, queries) = mpsc::channel::<zenoh::query::Query>();
     let _queryable = session
         .declare_queryable(format!("mdb/agent/{}/start", name.unwrap_or("*")))
         .callback(move |q| {
-            let _ = qtx.send(q);
+            let _ = qtx.send(Some(q));
         })
         .wait()
         .map_err(zerr("cannot serve start requests"))?;
     eprintln!("agent: listening on {listen} for {}", name.map_or("any host".to_string(), |n| format!("host {n}")));
-    while !TERMINATE.load(Ordering::Relaxed) {
-        let Ok(q) = queries.recv_timeout(Duration::from_millis(200)) else { continue };
+    // Sleeps until a start request comes, or the signal (`None`); a request that waited behind
+    // a run the signal ended is not served.
+    while let Ok(Some(q)) = queries.recv() {
+        if TERMINATE.load(Ordering::Relaxed) {
+            break;
+        }
         match serve(&session, q, work) {
             Ok(key) => eprintln!("agent: run {key} ended"),
             Err(e) => eprintln!("agent: {e}"),

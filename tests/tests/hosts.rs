@@ -156,6 +156,29 @@ fn a_missing_agent_is_named_with_its_endpoint_and_how_to_start_it() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// Voluntary context switches of a process's main thread: how often it woke.
+fn wakeups(pid: u32) -> u64 {
+    let status = std::fs::read_to_string(format!("/proc/{pid}/task/{pid}/status")).expect("the agent's status");
+    let line = status.lines().find(|l| l.starts_with("voluntary_ctxt_switches:")).expect("its switches");
+    line.split_whitespace().nth(1).and_then(|v| v.parse().ok()).expect("a count")
+}
+
+#[test]
+fn an_idle_agent_sleeps_until_asked_and_sigterm_ends_it() {
+    let dir = scratch("agent-idle");
+    let agent = Agent::start(&[], &format!("tcp/127.0.0.1:{}", free_port()), &dir.join("agent"), &[]);
+    let pid = agent.child.id();
+    let before = wakeups(pid);
+    std::thread::sleep(Duration::from_millis(1500));
+    let woke = wakeups(pid) - before;
+    // It sleeps on its channel of start requests (it looked at a stop flag 5 times a second).
+    assert!(woke <= 1, "the idle agent's main thread woke {woke} times in 1.5 s");
+    // SAFETY: signalling our own child, not yet reaped.
+    assert_eq!(unsafe { libc::kill(pid as i32, libc::SIGTERM) }, 0);
+    wait_for("the agent to stop on SIGTERM", || agent.said("agent: stopped"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn a_life_with_the_environment_in_another_network_namespace_is_the_same_life() {
     if !netns::available() {

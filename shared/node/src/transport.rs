@@ -317,11 +317,12 @@ impl Proxy {
         outlet(&self.node, topic)
     }
 
-    /// Sleeps until one of the inboxes is notified or `timeout` passes; true if notified.
+    /// Sleeps until one of the inboxes is notified or `timeout` passes (`None`: until
+    /// notified, by a publisher or by [`wake`]); true if notified.
     /// The wait set is made for each call: its attachments borrow the inboxes, so it cannot be
     /// kept beside them in the proxy; making one is a few system calls (an epoll descriptor and
     /// one registration per inbox), small against a bridged round trip of ≈ 350 µs.
-    pub fn wait(&self, timeout: Duration) -> Result<bool, TransportError> {
+    pub fn wait(&self, timeout: Option<Duration>) -> Result<bool, TransportError> {
         let waitset = WaitSetBuilder::new()
             .signal_handling_mode(SignalHandlingMode::Disabled)
             .create::<ipc::Service>()
@@ -337,7 +338,7 @@ impl Proxy {
                     notified = true;
                     CallbackProgression::Stop
                 },
-                timeout,
+                timeout.unwrap_or(Duration::MAX),
             )
             .map_err(|e| TE::iox("the bridge's wait failed", e))?;
         drop(guards);
@@ -346,6 +347,28 @@ impl Proxy {
         }
         Ok(notified)
     }
+}
+
+/// Notifies the inbox of `role` in the run `prefix` once: what ends a [`Proxy::wait`] on that
+/// inbox from another thread (a proxy's ports stay in the thread that made them). A node of
+/// its own for the one notification: for rare events (a bridge's stop or replay), not for
+/// every message.
+pub fn wake(role: Role, prefix: &str) -> Result<(), TransportError> {
+    let cfg = run_config(prefix)?;
+    let name = NodeName::new("mdb-waker").map_err(|e| TE::iox("node name", e))?;
+    let node = NodeBuilder::new()
+        .name(&name)
+        .config(&cfg)
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<ipc::Service>()
+        .map_err(|e| TE::iox("cannot create a waker node", e))?;
+    event_service(&node, &inbox_name(role))?
+        .notifier_builder()
+        .create()
+        .map_err(|e| TE::iox(format!("cannot notify the {} inbox", role.name()), e))?
+        .notify()
+        .map_err(|e| TE::iox(format!("cannot notify the {} inbox", role.name()), e))?;
+    Ok(())
 }
 
 /// The sending end of a topic.
