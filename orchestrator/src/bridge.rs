@@ -454,8 +454,9 @@ impl Drop for Bridge {
         self.stop.store(true, Ordering::Relaxed);
         let _ = self.inward.send(Inward::Stop);
         if let Err(e) = self.wake() {
-            // Its shared memory gone (the run's files removed under it): the thread waits on
-            // an inbox nobody will notify, so it is left behind rather than joined.
+            // iceoryx2 refused the notification: the thread waits on an inbox nobody will
+            // notify, so it is left behind rather than joined. (The run's files are removed
+            // only after the bridge is dropped, so they are still there to notify through.)
             eprintln!("{e}; its outward thread is left behind");
             self.threads.truncate(1);
         }
