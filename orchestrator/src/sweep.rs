@@ -154,6 +154,25 @@ pub struct SweepRecord {
     pub task: Task,
     pub seeds: Vec<SeedResult>,
     pub adaptation: Vec<(u64, Adaptation)>,
+    /// Lives settled at efficiency ≥ 0.9, and lives whose final gait is a tripod.
+    pub settled: Rate,
+    pub tripods: Rate,
+}
+
+/// `count` of `lives`, and the 95 % (Wilson) interval of the rate they were drawn at.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Rate {
+    pub count: usize,
+    pub lives: usize,
+    pub low: f64,
+    pub high: f64,
+}
+
+impl Rate {
+    fn of(count: usize, lives: usize) -> Self {
+        let (low, high) = wilson(count, lives);
+        Self { count, lives, low, high }
+    }
 }
 
 /// Whether `dir` holds a life that ran to its planned end (kept when a sweep is run again).
@@ -392,7 +411,7 @@ fn compare_modes(o: &SweepOptions, per_mode: &[(Mode, Vec<Vec<f64>>)], cfg: Opti
     let mut series = Vec::new();
     let mut applied = Vec::new();
     let mut md = format!(
-        "# Modes against real iterations: seeds {:?}\n\nReal iterations (episodes in the environment) until an episode first reaches efficiency 0.9; `settled` is the first iteration after which the median of 20 stays ≥ 0.9.\n\n| mode | reached 0.9 (median) | seeds that reached it | per seed | settled (median) | best efficiency (median) | efficiency of the episodes (median) |\n|---|---|---|---|---|---|---|\n",
+        "# Modes against real iterations: seeds {:?}\n\nReal iterations (episodes in the environment) until an episode first reaches efficiency 0.9; `settled` is the first iteration after which the median of 20 stays ≥ 0.9.\n\n| mode | reached 0.9 (median) | seeds that reached it (rate at 95 %) | per seed | settled (median) | best efficiency (median) | efficiency of the episodes (median) |\n|---|---|---|---|---|---|---|\n",
         o.seeds
     );
     let mut medians = Vec::new();
@@ -412,11 +431,12 @@ fn compare_modes(o: &SweepOptions, per_mode: &[(Mode, Vec<Vec<f64>>)], cfg: Opti
         let best_final: Vec<f64> = bests.iter().filter_map(|b| b.last().copied()).collect();
         let _ = writeln!(
             md,
-            "| {} | {} | {} of {} | {} | {} | {:.3} | {:.3} |",
+            "| {} | {} | {} of {} ({}) | {} | {} | {:.3} | {:.3} |",
             mode.name(),
             med(&firsts),
             firsts.iter().flatten().count(),
             firsts.len(),
+            rate_interval(firsts.iter().flatten().count(), firsts.len()),
             firsts.iter().map(|f| f.map_or("-".into(), |x| x.to_string())).collect::<Vec<_>>().join(" "),
             med(&settled),
             median(&best_final),
@@ -680,13 +700,13 @@ fn aggregate(
     if task.walks() {
         let _ = writeln!(
             md,
-            "| seeds whose final gait is a tripod | {tripods} of {} ({}) | the tripod, at iteration 300 (one robot) |",
+            "| seeds whose final gait is a tripod | {tripods} of {} (rate {} at 95 %) | the tripod, at iteration 300 (one robot) |",
             per_seed.len(),
             rate_interval(tripods, per_seed.len())
         );
         let _ = writeln!(
             md,
-            "| seeds settled at efficiency ≥ 0.9 | {} of {} (median iteration {med_settled}; {}) | tends to 1 by ~300 |",
+            "| seeds settled at efficiency ≥ 0.9 | {} of {} (median iteration {med_settled}; rate {} at 95 %) | tends to 1 by ~300 |",
             settled.len(),
             per_seed.len(),
             rate_interval(settled.len(), per_seed.len())
@@ -769,7 +789,13 @@ fn aggregate(
     }
     crate::files::write_json(
         &out_dir.join("sweep.json"),
-        &SweepRecord { task, seeds: per_seed, adaptation: recoveries },
+        &SweepRecord {
+            task,
+            settled: Rate::of(settled.len(), per_seed.len()),
+            tripods: Rate::of(tripods, per_seed.len()),
+            seeds: per_seed,
+            adaptation: recoveries,
+        },
     )?;
     Ok((md + &format!("\nsweep in {}", out_dir.display()), curves))
 }
@@ -779,13 +805,13 @@ fn n_iterations(per_mode: &[(Mode, Vec<Vec<f64>>)]) -> usize {
     per_mode.iter().flat_map(|m| m.1.iter().map(Vec::len)).max().unwrap_or(0)
 }
 
-/// A median of iterations, or "> n" when it lies beyond the life.
 /// What `k` of `n` lives say about the rate: its 95 % interval, in per cent.
 fn rate_interval(k: usize, n: usize) -> String {
-    let (lo, hi) = wilson(k, n);
-    format!("rate {:.0}–{:.0} %, 95 % interval", 100.0 * lo, 100.0 * hi)
+    let r = Rate::of(k, n);
+    format!("{:.0}–{:.0} %", 100.0 * r.low, 100.0 * r.high)
 }
 
+/// A median of iterations, or "> n" when it lies beyond the life.
 fn finite_or_beyond(v: f64, n: usize) -> String {
     if v.is_finite() {
         format!("{v:.0}")

@@ -392,6 +392,15 @@ fn a_sweep_in_shards_merged_equals_the_sweep_in_one_go() {
         v
     };
     assert_eq!(aggregate("whole"), aggregate("merged"));
+    // The counts of lives come with the interval of the rate they say.
+    let v = json(&dir.join("whole").join("sweep.json"));
+    let settled = v["seeds"].as_array().unwrap().iter().filter(|s| !s["settled_at"].is_null()).count();
+    let rate = &v["settled"];
+    assert_eq!((rate["count"].as_u64(), rate["lives"].as_u64()), (Some(settled as u64), Some(3)), "{rate}");
+    let (low, high) = (rate["low"].as_f64().unwrap(), rate["high"].as_f64().unwrap());
+    assert!(low <= settled as f64 / 3.0 && settled as f64 / 3.0 <= high && high - low > 0.3, "{rate}");
+    let md = std::fs::read_to_string(dir.join("whole").join("sweep.md")).unwrap();
+    assert!(md.contains(&format!("{settled} of 3 (median iteration")) && md.contains("at 95 %"), "{md}");
     let _ = std::fs::remove_dir_all(&dir);
 }
 

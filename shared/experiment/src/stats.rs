@@ -39,11 +39,14 @@ pub fn wilson(k: usize, n: usize) -> (f64, f64) {
         return (0.0, 1.0);
     }
     const Z: f64 = 1.959_963_984_540_054;
-    let (n, p) = (n as f64, k.min(n) as f64 / n as f64);
-    let scale = 1.0 + Z * Z / n;
-    let centre = (p + Z * Z / (2.0 * n)) / scale;
-    let half = Z * (p * (1.0 - p) / n + Z * Z / (4.0 * n * n)).sqrt() / scale;
-    ((centre - half).max(0.0), (centre + half).min(1.0))
+    let (m, p) = (n as f64, k.min(n) as f64 / n as f64);
+    let scale = 1.0 + Z * Z / m;
+    let centre = (p + Z * Z / (2.0 * m)) / scale;
+    let half = Z * (p * (1.0 - p) / m + Z * Z / (4.0 * m * m)).sqrt() / scale;
+    // At the ends the bound is the end itself (the formula leaves a rounding error there).
+    let low = if k == 0 { 0.0 } else { (centre - half).max(0.0) };
+    let high = if k >= n { 1.0 } else { (centre + half).min(1.0) };
+    (low, high)
 }
 
 /// Quartiles, extremes and mean of a set of values.
@@ -97,6 +100,7 @@ mod tests {
         assert!(near(wilson(0, 10), (0.0, 0.2775)), "{:?}", wilson(0, 10));
         assert!(near(wilson(10, 10), (0.7225, 1.0)), "{:?}", wilson(10, 10));
         assert_eq!(wilson(0, 0), (0.0, 1.0));
+        assert_eq!((wilson(0, 3).0, wilson(3, 3).1), (0.0, 1.0), "exactly the ends, not a rounding off them");
         let (lo, hi) = wilson(75, 100);
         assert!(lo > 0.65 && hi < 0.83 && lo < 0.75 && hi > 0.75, "more draws, a narrower interval around the rate");
     }
