@@ -276,14 +276,7 @@ pub struct Proxy {
 impl Proxy {
     /// Joins the run `prefix` for `roles` (none: a proxy that only publishes).
     pub fn open(roles: &[Role], prefix: &str) -> Result<Self, TransportError> {
-        let cfg = run_config(prefix)?;
-        let name = NodeName::new("mdb-bridge").map_err(|e| TE::iox("node name", e))?;
-        let node = NodeBuilder::new()
-            .name(&name)
-            .config(&cfg)
-            .signal_handling_mode(SignalHandlingMode::Disabled)
-            .create::<ipc::Service>()
-            .map_err(|e| TE::iox("cannot create the bridge node", e))?;
+        let node = helper_node(prefix, "mdb-bridge")?;
         let mut inboxes = Vec::with_capacity(roles.len());
         for role in roles {
             let l = event_service(&node, &inbox_name(*role))?
@@ -354,21 +347,26 @@ impl Proxy {
 /// its own for the one notification: for rare events (a bridge's stop or replay), not for
 /// every message.
 pub fn wake(role: Role, prefix: &str) -> Result<(), TransportError> {
-    let cfg = run_config(prefix)?;
-    let name = NodeName::new("mdb-waker").map_err(|e| TE::iox("node name", e))?;
-    let node = NodeBuilder::new()
-        .name(&name)
-        .config(&cfg)
-        .signal_handling_mode(SignalHandlingMode::Disabled)
-        .create::<ipc::Service>()
-        .map_err(|e| TE::iox("cannot create a waker node", e))?;
-    event_service(&node, &inbox_name(role))?
+    event_service(&helper_node(prefix, "mdb-waker")?, &inbox_name(role))?
         .notifier_builder()
         .create()
         .map_err(|e| TE::iox(format!("cannot notify the {} inbox", role.name()), e))?
         .notify()
         .map_err(|e| TE::iox(format!("cannot notify the {} inbox", role.name()), e))?;
     Ok(())
+}
+
+/// A node of the run `prefix` that is not a role (the bridge's, a waker's): it leaves signals
+/// to its process.
+fn helper_node(prefix: &str, name: &str) -> Result<Node<ipc::Service>, TransportError> {
+    let cfg = run_config(prefix)?;
+    let node_name = NodeName::new(name).map_err(|e| TE::iox("node name", e))?;
+    NodeBuilder::new()
+        .name(&node_name)
+        .config(&cfg)
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<ipc::Service>()
+        .map_err(|e| TE::iox(format!("cannot create the {name} node"), e))
 }
 
 /// The sending end of a topic.
