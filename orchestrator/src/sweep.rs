@@ -175,6 +175,13 @@ impl Rate {
     }
 }
 
+/// The interval, in per cent: `53–89 %`.
+impl std::fmt::Display for Rate {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{:.0}–{:.0} %", 100.0 * self.low, 100.0 * self.high)
+    }
+}
+
 /// Whether `dir` holds a life that ran to its planned end (kept when a sweep is run again).
 fn finished(dir: &Path) -> bool {
     let summary: Option<Summary> = read_json(&dir.join("summary.json")).ok();
@@ -429,14 +436,15 @@ fn compare_modes(o: &SweepOptions, per_mode: &[(Mode, Vec<Vec<f64>>)], cfg: Opti
             |v: &[Option<u64>]| -> Vec<f64> { v.iter().map(|x| x.map_or(f64::INFINITY, |x| x as f64)).collect() };
         let med = |v: &[Option<u64>]| finite_or_beyond(median(&beyond(v)), n);
         let best_final: Vec<f64> = bests.iter().filter_map(|b| b.last().copied()).collect();
+        let reached = Rate::of(firsts.iter().flatten().count(), firsts.len());
         let _ = writeln!(
             md,
             "| {} | {} | {} of {} ({}) | {} | {} | {:.3} | {:.3} |",
             mode.name(),
             med(&firsts),
-            firsts.iter().flatten().count(),
-            firsts.len(),
-            rate_interval(firsts.iter().flatten().count(), firsts.len()),
+            reached.count,
+            reached.lives,
+            reached,
             firsts.iter().map(|f| f.map_or("-".into(), |x| x.to_string())).collect::<Vec<_>>().join(" "),
             med(&settled),
             median(&best_final),
@@ -673,6 +681,7 @@ fn aggregate(
     }
     let settled: Vec<f64> = per_seed.iter().filter_map(|s| s.settled_at.map(|x| x as f64)).collect();
     let tripods = per_seed.iter().filter(|s| s.final_gait_class.as_deref() == Some("tripod")).count();
+    let (settled_rate, tripod_rate) = (Rate::of(settled.len(), per_seed.len()), Rate::of(tripods, per_seed.len()));
     let mut md = format!("# Sweep: task {}, seeds {:?}\n\n", task.name(), o.seeds);
     let _ = writeln!(md, "| seed | settled at (eff. ≥ 0.9) | final efficiency | final gait | late cones reached | MSE at 180 | in the MuJoCo peer: forward (share of its tripod), lateral | wall s |\n|---|---|---|---|---|---|---|---|");
     for s in &per_seed {
@@ -700,16 +709,13 @@ fn aggregate(
     if task.walks() {
         let _ = writeln!(
             md,
-            "| seeds whose final gait is a tripod | {tripods} of {} (rate {} at 95 %) | the tripod, at iteration 300 (one robot) |",
-            per_seed.len(),
-            rate_interval(tripods, per_seed.len())
+            "| seeds whose final gait is a tripod | {} of {} (rate {} at 95 %) | the tripod, at iteration 300 (one robot) |",
+            tripod_rate.count, tripod_rate.lives, tripod_rate
         );
         let _ = writeln!(
             md,
             "| seeds settled at efficiency ≥ 0.9 | {} of {} (median iteration {med_settled}; rate {} at 95 %) | tends to 1 by ~300 |",
-            settled.len(),
-            per_seed.len(),
-            rate_interval(settled.len(), per_seed.len())
+            settled_rate.count, settled_rate.lives, settled_rate
         );
         let m: Vec<f64> = per_seed.iter().filter_map(|s| s.mse_180).collect();
         let q = median(&m);
@@ -789,13 +795,7 @@ fn aggregate(
     }
     crate::files::write_json(
         &out_dir.join("sweep.json"),
-        &SweepRecord {
-            task,
-            settled: Rate::of(settled.len(), per_seed.len()),
-            tripods: Rate::of(tripods, per_seed.len()),
-            seeds: per_seed,
-            adaptation: recoveries,
-        },
+        &SweepRecord { task, settled: settled_rate, tripods: tripod_rate, seeds: per_seed, adaptation: recoveries },
     )?;
     Ok((md + &format!("\nsweep in {}", out_dir.display()), curves))
 }
@@ -803,12 +803,6 @@ fn aggregate(
 /// The longest life of the modes' curves.
 fn n_iterations(per_mode: &[(Mode, Vec<Vec<f64>>)]) -> usize {
     per_mode.iter().flat_map(|m| m.1.iter().map(Vec::len)).max().unwrap_or(0)
-}
-
-/// What `k` of `n` lives say about the rate: its 95 % interval, in per cent.
-fn rate_interval(k: usize, n: usize) -> String {
-    let r = Rate::of(k, n);
-    format!("{:.0}–{:.0} %", 100.0 * r.low, 100.0 * r.high)
 }
 
 /// A median of iterations, or "> n" when it lies beyond the life.
