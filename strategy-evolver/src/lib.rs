@@ -184,7 +184,7 @@ impl StrategyEvolver {
             direct::observe(self.task, &mut self.state.population, d, p, stale);
         }
         if let Some(x) = &mut self.state.explore {
-            x.remember(p, self.params.fallback_window.max(self.params.recall));
+            x.remember(p, self.params.fallback_window);
         }
     }
 
@@ -265,10 +265,6 @@ impl StrategyEvolver {
             result
         };
         pop.immigrate(self.params.immigrants);
-        if let Some(x) = self.state.explore.as_ref().filter(|_| self.params.recall > 0) {
-            let from = x.recent.len().saturating_sub(self.params.recall);
-            pop.recall(x.recent[from..].iter().map(|r| r.1.as_slice())).map_err(StrategyError::Shape)?;
-        }
         pop.invalidate();
         evaluate(pop)?;
         for _ in 0..self.params.generations {

@@ -51,7 +51,7 @@ impl Explore {
     /// The state of the options that watch the real outcomes, if any is on.
     pub fn new(cfg: &Config) -> Option<Self> {
         let st = &cfg.strategy;
-        let on = st.explore_sigma > 0.0 || st.fallback_surprise > 0.0 || st.optimism_surprise > 0.0 || st.recall > 0;
+        let on = st.explore_sigma > 0.0 || st.fallback_surprise > 0.0 || st.optimism_surprise > 0.0;
         on.then(|| Self {
             rng: rand::SeedableRng::seed_from_u64(cfg.stream(Stream::Explore)),
             recent: Vec::new(),

@@ -225,42 +225,24 @@ impl Population {
         standard_normal(&mut self.rng)
     }
 
-    /// The `k` least fit individuals, the unevaluated first.
-    fn least_fit(&self, k: usize) -> Vec<usize> {
-        let score = |i: usize| if self.evaluated[i] { self.fitness[i] } else { f32::NEG_INFINITY };
-        let mut order: Vec<usize> = (0..self.params.population).collect();
-        order.sort_by(|&a, &b| score(a).total_cmp(&score(b)).then(a.cmp(&b)));
-        order.truncate(k);
-        order
-    }
-
     /// Replaces the `k` least fit individuals (the unevaluated first) by genomes uniform in the
     /// gene bounds, unevaluated: random immigrants, so a population that has collapsed onto
     /// one genome keeps offering others.
     pub fn immigrate(&mut self, k: usize) {
-        let g = self.n_genes;
-        for i in self.least_fit(k) {
+        if k == 0 {
+            return;
+        }
+        let (n, g) = (self.params.population, self.n_genes);
+        let score = |i: usize| if self.evaluated[i] { self.fitness[i] } else { f32::NEG_INFINITY };
+        let mut order: Vec<usize> = (0..n).collect();
+        order.sort_by(|&a, &b| score(a).total_cmp(&score(b)).then(a.cmp(&b)));
+        for &i in order.iter().take(k.min(n)) {
             for (gene, r) in self.genes[i * g..(i + 1) * g].iter_mut().zip(&self.ranges) {
                 *gene = self.rng.random_range(r.min..r.max);
             }
             self.fitness[i] = f32::NEG_INFINITY;
             self.evaluated[i] = false;
         }
-    }
-
-    /// Replaces the least fit individuals (the unevaluated first) by `genomes`, one each,
-    /// unevaluated. Genomes of another length are refused.
-    pub fn recall<'a>(&mut self, genomes: impl ExactSizeIterator<Item = &'a [f32]>) -> Result<(), String> {
-        let g = self.n_genes;
-        for (i, genome) in self.least_fit(genomes.len()).into_iter().zip(genomes) {
-            if genome.len() != g {
-                return Err(format!("a recalled genome has {} genes, the population {g}", genome.len()));
-            }
-            self.genes[i * g..(i + 1) * g].copy_from_slice(genome);
-            self.fitness[i] = f32::NEG_INFINITY;
-            self.evaluated[i] = false;
-        }
-        Ok(())
     }
 
     /// Breeds the next generation from the current, evaluated one: elites survive with their
@@ -476,25 +458,6 @@ mod tests {
             }
         }
         assert_eq!(p.best(), before.best(), "the best stays");
-    }
-
-    #[test]
-    fn recalled_genomes_replace_the_least_fit_and_a_wrong_length_is_refused() {
-        let r = [GeneRange::clamped(0.0, 1.0)];
-        let mut p = Population::random(params(6), 2, &r, &r, 5);
-        p.evaluate(|x| x.iter().sum());
-        let order = p.best_k(6);
-        let before = p.clone();
-        let (a, b) = ([0.25, 0.5], [0.75, 1.0]);
-        p.recall([a.as_slice(), b.as_slice()].into_iter()).unwrap();
-        // The two least fit, the worst first, now hold the recalled genomes, unevaluated.
-        assert_eq!((p.individual(order[5]), p.individual(order[4])), (a.as_slice(), b.as_slice()));
-        for &i in &order[..4] {
-            assert_eq!(p.individual(i), before.individual(i), "individual {i} is not among the least fit");
-        }
-        assert_eq!(p.first_unevaluated(), Some(order[4].min(order[5])));
-        let err = p.recall([[0.5].as_slice()].into_iter()).unwrap_err();
-        assert!(err.contains("1 genes") && err.contains("population 2"), "{err}");
     }
 
     #[test]

@@ -172,12 +172,6 @@ pub struct StrategyConfig {
     /// sent only if the models score it best.
     #[serde(default)]
     pub immigrants: usize,
-    /// Beyond the paper (0 = off): the robot recalls what it did. Before each new strategy is
-    /// evolved, the gaits of the last `recall` real episodes replace the least fit of the
-    /// strategy memory, so a gait that walked well stays among what the models choose from
-    /// after the population has moved on; one is sent only if the models score it best.
-    #[serde(default)]
-    pub recall: usize,
 }
 
 fn default_fallback_window() -> usize {
@@ -558,7 +552,6 @@ impl Config {
                 explore_once: false,
                 pessimism: 0.0,
                 immigrants: 0,
-                recall: 0,
             },
             gait: GaitConfig {
                 frequency: 0.5,
@@ -679,7 +672,6 @@ impl Config {
         c.int("strategy.elite", s.elite as u64, 0, s.population as u64 - 1);
         c.int("strategy.generations", s.generations as u64, 0, 100_000);
         c.int("strategy.immigrants", s.immigrants as u64, 0, s.population.saturating_sub(s.elite) as u64);
-        c.int("strategy.recall", s.recall as u64, 0, s.population.saturating_sub(s.elite + s.immigrants) as u64);
         c.real("strategy.explore_sigma", s.explore_sigma, 0.0, 1.0);
         c.real("strategy.fallback_surprise", s.fallback_surprise, 0.0, 100.0);
         c.int("strategy.fallback_window", s.fallback_window as u64, 1, 10_000);
@@ -1064,7 +1056,6 @@ mod tests {
             ("[world_model]\nbootstrap = 0\n", "world_model.bootstrap", "1..=64"),
             ("[strategy]\nexplore_once = true\n", "strategy.explore_once", "optimism_surprise > 0"),
             ("[strategy]\nimmigrants = 119\n", "strategy.immigrants", "0..=118"),
-            ("[strategy]\nrecall = 119\n", "strategy.recall", "0..=118"),
             ("cycle = \"concurrent\"\n[strategy]\ngenerations = 0\n", "strategy.generations", "concurrent"),
             ("cycle = \"concurrent\"\nmode = \"cmaes\"\n", "cycle", "baseline"),
             ("realtime = 1.0\n", "realtime", "lock-step"),
