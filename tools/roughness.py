@@ -1,0 +1,76 @@
+#!/usr/bin/env python3
+"""How rough the walk landscape is at a small scale, at several physics rates: from each
+start gait, a straight line of POINTS gaits over LENGTH rad (Euclidean, in a random
+direction of the six phases), each walked by `environment try-gait --hz HZ` (real rapier
+episodes). Per line and rate it prints the noise of the efficiency along the line (the
+root mean square of its second differences over sqrt(6): the deviation of white noise on a
+smooth trend), the largest jump between neighbours, and the median efficiency. Standard
+library only; build the environment first (cargo build --release).
+
+    tools/roughness.py --hz 30,60,120,480 --gaits tripod,0.00:3.29:5.48:6.27:3.83:1.38
+"""
+import argparse
+import json
+import math
+import random
+import statistics
+import subprocess
+import sys
+
+
+def walk(env, phases, hz):
+    arg = ",".join(f"{p % (2 * math.pi):.6f}" for p in phases)
+    cmd = [env, "try-gait", "--phases", arg, "--hz", str(hz), "--json"]
+    out = subprocess.run(cmd, capture_output=True, text=True)
+    if out.returncode != 0:
+        sys.exit(f"{' '.join(cmd)}: {out.stderr.strip()}")
+    return json.loads(out.stdout)["efficiency"]
+
+
+def gait(text):
+    named = {"tripod": [0.0, math.pi, 0.0, math.pi, 0.0, math.pi]}
+    if text in named:
+        return named[text]
+    try:
+        phases = [float(x) for x in text.split(":")]
+    except ValueError:
+        sys.exit(f"--gaits: {text!r} is neither 'tripod' nor six phases joined by ':'")
+    if len(phases) != 6 or not all(math.isfinite(p) for p in phases):
+        sys.exit(f"--gaits: {text!r} must be six finite phases (rad), L1:L2:L3:R1:R2:R3")
+    return phases
+
+
+def noise(e):
+    d2 = [e[i + 1] - 2 * e[i] + e[i - 1] for i in range(1, len(e) - 1)]
+    return math.sqrt(sum(x * x for x in d2) / len(d2) / 6)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--gaits", required=True, help="start gaits, comma-separated: 'tripod' or L1:L2:L3:R1:R2:R3 (rad)")
+    ap.add_argument("--hz", default="30,60,120,480", help="physics rates, comma-separated (steps per second)")
+    ap.add_argument("--length", type=float, default=0.2, help="length of each line (rad)")
+    ap.add_argument("--points", type=int, default=21)
+    ap.add_argument("--seed", type=int, default=7)
+    ap.add_argument("--env", default="target/release/environment")
+    a = ap.parse_args()
+    if a.points < 3 or not (a.length > 0):
+        sys.exit("--points must be at least 3 and --length positive")
+    try:
+        rates = [int(h) for h in a.hz.split(",")]
+    except ValueError:
+        sys.exit(f"--hz: {a.hz!r} is not a list of whole numbers")
+    rng = random.Random(a.seed)
+    print("gait  rate  noise  largest-jump  median-efficiency")
+    for k, start in enumerate(gait(g) for g in a.gaits.split(",")):
+        d = [rng.gauss(0, 1) for _ in range(6)]
+        n = math.sqrt(sum(x * x for x in d))
+        step = [a.length * x / n / (a.points - 1) for x in d]
+        for hz in rates:
+            e = [walk(a.env, [s + i * t for s, t in zip(start, step)], hz) for i in range(a.points)]
+            jump = max(abs(e[i + 1] - e[i]) for i in range(len(e) - 1))
+            print(f"{k + 1:>4}  {hz:>4}  {noise(e):.4f}  {jump:.3f}  {statistics.median(e):.3f}")
+
+
+if __name__ == "__main__":
+    main()
