@@ -92,3 +92,14 @@ fn the_immigrants_file_is_the_explore_once_file_with_random_immigrants() {
     back.strategy.immigrants = 0;
     assert_eq!(back, once, "otherwise walk-explore-once.toml");
 }
+
+#[test]
+fn the_60_hz_file_is_the_explore_once_file_with_a_finer_physics_step() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../experiments");
+    let once = mdb_node::files::load_config(&root.join("walk-explore-once.toml")).unwrap();
+    let fine = mdb_node::files::load_config(&root.join("walk-explore-once-60hz.toml")).unwrap();
+    assert_eq!(fine.physics.steps_per_second, 60);
+    let mut back = fine.clone();
+    back.physics.steps_per_second = once.physics.steps_per_second;
+    assert_eq!(back, once, "otherwise walk-explore-once.toml");
+}
