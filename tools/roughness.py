@@ -52,7 +52,7 @@ def main():
     ap.add_argument("--length", type=float, default=0.2, help="length of each line (rad)")
     ap.add_argument("--points", type=int, default=21)
     ap.add_argument("--seed", type=int, default=7)
-    ap.add_argument("--env", default="target/release/environment")
+    ap.add_argument("--environment", default="./target/release/environment")
     a = ap.parse_args()
     if a.points < 3 or not (a.length > 0):
         sys.exit("--points must be at least 3 and --length positive")
@@ -67,7 +67,7 @@ def main():
         n = math.sqrt(sum(x * x for x in d))
         step = [a.length * x / n / (a.points - 1) for x in d]
         for hz in rates:
-            e = [walk(a.env, [s + i * t for s, t in zip(start, step)], hz) for i in range(a.points)]
+            e = [walk(a.environment, [s + i * t for s, t in zip(start, step)], hz) for i in range(a.points)]
             jump = max(abs(e[i + 1] - e[i]) for i in range(len(e) - 1))
             print(f"{k + 1:>4}  {hz:>4}  {noise(e):.4f}  {jump:.3f}  {statistics.median(e):.3f}")
 

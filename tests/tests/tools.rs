@@ -1,0 +1,56 @@
+//! The README's landscape tools (`tools/*.py`, Python's standard library) run on this build's
+//! `environment` and print what they say they do.
+
+use mdb_tests::bin;
+use std::path::Path;
+use std::process::Command;
+
+fn tool(name: &str, args: &[&str]) -> String {
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tools").join(name);
+    let env = bin("environment");
+    let out = Command::new("python3")
+        .arg(&script)
+        .args(args)
+        .arg("--environment")
+        .arg(&env)
+        .output()
+        .expect("python3 runs (a fresh machine: .ci/run installs it)");
+    let (stdout, stderr) = (String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    assert!(out.status.success(), "{name} {args:?} failed: {stderr}");
+    stdout.into_owned()
+}
+
+/// Each row: gait, rate, noise, largest jump, median efficiency. The tripod walks well at
+/// every rate, and the noise of a line is never more than its largest jump.
+#[test]
+fn roughness_walks_a_line_of_gaits_at_each_rate() {
+    let out = tool("roughness.py", &["--gaits", "tripod", "--hz", "30,60", "--points", "4"]);
+    let rows: Vec<Vec<f64>> =
+        out.lines().skip(1).map(|l| l.split_whitespace().map(|x| x.parse().unwrap_or(f64::NAN)).collect()).collect();
+    assert_eq!(rows.len(), 2, "one row per rate:\n{out}");
+    for (row, hz) in rows.iter().zip([30.0, 60.0]) {
+        assert_eq!((row.len(), row[0], row[1]), (5, 1.0, hz), "{out}");
+        let (noise, jump, median) = (row[2], row[3], row[4]);
+        assert!(noise >= 0.0 && noise <= jump && jump < 0.2, "{out}");
+        assert!(median > 0.9, "the tripod and its near neighbours walk: {out}");
+    }
+    let bad = Command::new("python3")
+        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("../tools/roughness.py"))
+        .args(["--gaits", "1:2:3"])
+        .output()
+        .unwrap();
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("six finite phases"), "a short gait is named");
+}
+
+#[test]
+fn phase_noise_walks_a_gait_and_its_noisy_copies() {
+    let out = tool("phase-noise.py", &["--phases", "0,3.14159,0,3.14159,0,3.14159", "--sigma", "0", "--draws", "2"]);
+    let number = |key: &str| -> f64 {
+        let at = out.find(key).unwrap_or_else(|| panic!("{key} in {out}")) + key.len();
+        out[at..].trim_start().split(|c: char| c == ',' || c.is_whitespace()).next().unwrap().parse().unwrap()
+    };
+    let (gait, median) = (number("efficiency"), number("median"));
+    assert!(gait > 0.9, "the tripod walks: {out}");
+    assert_eq!(gait, median, "moved by 0 rad, the copies are the gait: {out}");
+}
