@@ -103,3 +103,14 @@ fn the_60_hz_file_is_the_explore_once_file_with_a_finer_physics_step() {
     back.physics.steps_per_second = once.physics.steps_per_second;
     assert_eq!(back, once, "otherwise walk-explore-once.toml");
 }
+
+#[test]
+fn the_fine_60_hz_file_is_the_60_hz_file_with_a_finer_strategy_mutation() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../experiments");
+    let coarse = mdb_node::files::load_config(&root.join("walk-explore-once-60hz.toml")).unwrap();
+    let fine = mdb_node::files::load_config(&root.join("walk-explore-once-60hz-fine.toml")).unwrap();
+    assert_eq!((fine.strategy.mutation_sigma, coarse.strategy.mutation_sigma), (0.05, 0.1));
+    let mut back = fine.clone();
+    back.strategy.mutation_sigma = coarse.strategy.mutation_sigma;
+    assert_eq!(back, coarse, "otherwise walk-explore-once-60hz.toml");
+}
