@@ -93,11 +93,15 @@ fn the_immigrants_file_is_the_explore_once_file_with_random_immigrants() {
     assert_eq!(back, once, "otherwise walk-explore-once.toml");
 }
 
+/// A shipped experiment file, loaded as `--config` loads it.
+fn experiment(file: &str) -> Config {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../experiments");
+    mdb_node::files::load_config(&root.join(file)).unwrap()
+}
+
 #[test]
 fn the_60_hz_file_is_the_explore_once_file_with_a_finer_physics_step() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../experiments");
-    let once = mdb_node::files::load_config(&root.join("walk-explore-once.toml")).unwrap();
-    let fine = mdb_node::files::load_config(&root.join("walk-explore-once-60hz.toml")).unwrap();
+    let (once, fine) = (experiment("walk-explore-once.toml"), experiment("walk-explore-once-60hz.toml"));
     assert_eq!(fine.physics.steps_per_second, 60);
     let mut back = fine.clone();
     back.physics.steps_per_second = once.physics.steps_per_second;
@@ -106,9 +110,7 @@ fn the_60_hz_file_is_the_explore_once_file_with_a_finer_physics_step() {
 
 #[test]
 fn the_fine_60_hz_file_is_the_60_hz_file_with_a_finer_strategy_mutation() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../experiments");
-    let coarse = mdb_node::files::load_config(&root.join("walk-explore-once-60hz.toml")).unwrap();
-    let fine = mdb_node::files::load_config(&root.join("walk-explore-once-60hz-fine.toml")).unwrap();
+    let (coarse, fine) = (experiment("walk-explore-once-60hz.toml"), experiment("walk-explore-once-60hz-fine.toml"));
     assert_eq!((fine.strategy.mutation_sigma, coarse.strategy.mutation_sigma), (0.05, 0.1));
     let mut back = fine.clone();
     back.strategy.mutation_sigma = coarse.strategy.mutation_sigma;

@@ -3,18 +3,22 @@
 
 use mdb_tests::bin;
 use std::path::Path;
-use std::process::Command;
+use std::process::{Command, Output};
 
-fn tool(name: &str, args: &[&str]) -> String {
-    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tools").join(name);
-    let env = bin("environment");
-    let out = Command::new("python3")
-        .arg(&script)
+/// `tools/<name> <args>`, as a user runs it.
+fn run(name: &str, args: &[&str]) -> Output {
+    Command::new("python3")
+        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("../tools").join(name))
         .args(args)
-        .arg("--environment")
-        .arg(&env)
         .output()
-        .expect("python3 runs (a fresh machine: .ci/run installs it)");
+        .expect("python3 runs (a fresh machine: .ci/run installs it)")
+}
+
+/// What `tools/<name>` prints, walking with this build's `environment`; it must succeed.
+fn tool(name: &str, args: &[&str]) -> String {
+    let env = bin("environment");
+    let env = env.to_str().expect("a UTF-8 target directory");
+    let out = run(name, &[args, &["--environment", env]].concat());
     let (stdout, stderr) = (String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
     assert!(out.status.success(), "{name} {args:?} failed: {stderr}");
     stdout.into_owned()
@@ -34,11 +38,7 @@ fn roughness_walks_a_line_of_gaits_at_each_rate() {
         assert!(noise >= 0.0 && noise <= jump && jump < 0.2, "{out}");
         assert!(median > 0.9, "the tripod and its near neighbours walk: {out}");
     }
-    let bad = Command::new("python3")
-        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("../tools/roughness.py"))
-        .args(["--gaits", "1:2:3"])
-        .output()
-        .unwrap();
+    let bad = run("roughness.py", &["--gaits", "1:2:3"]);
     assert!(!bad.status.success());
     assert!(String::from_utf8_lossy(&bad.stderr).contains("six finite phases"), "a short gait is named");
 }
