@@ -1,10 +1,14 @@
 #!/usr/bin/env python3
-"""How steep the walk landscape is around one gait: the gait, then DRAWS copies of it with
-every leg's phase moved by a Gaussian of SIGMA rad, each walked by `environment try-gait`
-(real rapier episodes). Prints the efficiency of the gait and the median, min and max of the
-moved ones. Standard library only; build the environment first (cargo build --release).
+"""How steep the walk landscape is around one gait: the gait, then, for each SIGMA, DRAWS
+copies of it with every leg's phase moved by a Gaussian of SIGMA rad, each walked by
+`environment try-gait` (real rapier episodes; `--config FILE` for an experiment's task and
+physics, e.g. walk-tilt at 60 Hz). Prints the efficiency of the gait and the median, min and
+max of the moved ones, with their median peak tilt and median internal state (walk: the
+distance left; walk-tilt: distance + walk.tilt_cost x tilt). Standard library only; build the
+environment first (cargo build --release).
 
     tools/phase-noise.py --phases 0.0024,6.2695,3.0638,2.9674,0.0000,0.0009 --sigma 0.02
+    tools/phase-noise.py --phases tripod --sigma 0.1,0.2,0.4,0.6 --config experiments/walk-tilt.toml
 """
 import argparse
 import json
@@ -15,38 +19,51 @@ import subprocess
 import sys
 
 
-def walk(env, phases):
+def walk(env, config, phases):
     arg = ",".join(f"{p % (2 * math.pi):.6f}" for p in phases)
-    out = subprocess.run([env, "try-gait", "--phases", arg, "--json"], capture_output=True, text=True)
+    cmd = [env, "try-gait", "--phases", arg, "--json"] + (["--config", config] if config else [])
+    out = subprocess.run(cmd, capture_output=True, text=True)
     if out.returncode != 0:
-        sys.exit(f"{env} try-gait --phases {arg}: {out.stderr.strip()}")
-    return json.loads(out.stdout)["efficiency"]
+        sys.exit(f"{' '.join(cmd)}: {out.stderr.strip()}")
+    return json.loads(out.stdout)
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--phases", required=True, help="six phases in rad, comma-separated (L1 L2 L3 R1 R2 R3)")
-    ap.add_argument("--sigma", type=float, required=True, help="deviation of the noise on every phase (rad)")
+    ap.add_argument("--phases", required=True, help="six phases in rad, comma-separated (L1 L2 L3 R1 R2 R3), or 'tripod'")
+    ap.add_argument("--sigma", required=True, help="deviations of the noise on every phase (rad), comma-separated")
     ap.add_argument("--draws", type=int, default=20)
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--config", help="experiment file for try-gait (task, physics); default: the walk")
     ap.add_argument("--environment", default="./target/release/environment")
     a = ap.parse_args()
-    try:
-        base = [float(x) for x in a.phases.split(",")]
-    except ValueError:
-        sys.exit(f"--phases {a.phases!r}: six numbers, comma-separated")
+    if a.phases == "tripod":
+        base = [0.0, math.pi, 0.0, math.pi, 0.0, math.pi]
+    else:
+        try:
+            base = [float(x) for x in a.phases.split(",")]
+        except ValueError:
+            sys.exit(f"--phases {a.phases!r}: six numbers, comma-separated, or 'tripod'")
     if len(base) != 6 or not all(math.isfinite(x) for x in base):
         sys.exit(f"--phases {a.phases!r}: six finite numbers, comma-separated")
-    if not (a.sigma >= 0 and math.isfinite(a.sigma)) or a.draws < 1:
+    try:
+        sigmas = [float(x) for x in a.sigma.split(",")]
+    except ValueError:
+        sys.exit(f"--sigma {a.sigma!r}: numbers, comma-separated")
+    if not all(s >= 0 and math.isfinite(s) for s in sigmas) or a.draws < 1:
         sys.exit("--sigma must be >= 0 and --draws >= 1")
     rng = random.Random(a.seed)
-    e0 = walk(a.environment, base)
-    moved = [walk(a.environment, [p + rng.gauss(0, a.sigma) for p in base]) for _ in range(a.draws)]
-    print(f"gait: efficiency {e0:.3f}")
-    print(
-        f"moved by {a.sigma} rad in every leg ({a.draws} draws): median {statistics.median(moved):.3f}, "
-        f"min {min(moved):.3f}, max {max(moved):.3f}"
-    )
+    g = walk(a.environment, a.config, base)
+    print(f"gait: efficiency {g['efficiency']:.3f}, peak tilt {g['max_tilt_deg']:.1f} deg, internal state {g['internal_state']:.4f}")
+    for sigma in sigmas:
+        moved = [walk(a.environment, a.config, [p + rng.gauss(0, sigma) for p in base]) for _ in range(a.draws)]
+        eff = [m["efficiency"] for m in moved]
+        tilt = statistics.median(m["max_tilt_deg"] for m in moved)
+        state = statistics.median(m["internal_state"] for m in moved)
+        print(
+            f"moved by {sigma} rad in every leg ({a.draws} draws): median {statistics.median(eff):.3f}, "
+            f"min {min(eff):.3f}, max {max(eff):.3f}; peak tilt median {tilt:.1f} deg; internal state median {state:.4f}"
+        )
 
 
 if __name__ == "__main__":

@@ -42,7 +42,7 @@ pub struct Sample {
     pub heading_change_deg: f32,
     pub max_tilt_deg: f32,
     /// The internal state of the experiment's task (walk: the distance; walk-tilt: the
-    /// distance and the tilt as `tasks::TILT_COST` weighs them), minimised.
+    /// distance and the tilt as `walk.tilt_cost` weighs them), minimised.
     pub internal_state: f32,
 }
 
@@ -60,7 +60,7 @@ pub fn score(cfg: &Config, at: u64, phases: [f32; 6], kind: &str) -> Result<Samp
         phases,
         distance_to_cone: d,
         internal_state: match cfg.task {
-            mdb_wire::Task::WalkTilt => d + crate::tasks::TILT_COST * ep.max_tilt_deg,
+            mdb_wire::Task::WalkTilt => crate::tasks::tilt_internal_state(cfg, d, ep.max_tilt_deg),
             _ => d,
         },
         efficiency: efficiency(&ep.path(), cone, world.cone_distance),

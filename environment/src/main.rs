@@ -276,6 +276,13 @@ fn try_gait(a: TryGait) -> Result<(), String> {
     let e = ep.end;
     let dist = ((cone[0] - e.x).powi(2) + (cone[1] - e.y).powi(2)).sqrt();
     let eff = efficiency(&ep.path(), cone, cfg.walk.cone_distance);
+    // The task's internal state of this episode, as a life would obtain it (without the
+    // sensor's noise); the turn task's depends on where its cone is, so it has none here.
+    let internal_state = match task {
+        Task::Walk => Some(dist),
+        Task::WalkTilt => Some(mdb_environment::tasks::tilt_internal_state(&cfg, dist, ep.max_tilt_deg)),
+        Task::Turn => None,
+    };
     let out = serde_json::json!({
         "task": task.name(),
         "phases": phases,
@@ -290,6 +297,7 @@ fn try_gait(a: TryGait) -> Result<(), String> {
         "distance_to_cone": dist,
         "efficiency": eff,
         "max_tilt_deg": ep.max_tilt_deg,
+        "internal_state": internal_state,
         "min_body_height": ep.min_height,
         "wall_seconds": wall,
         "sim_s_per_wall_s": seconds as f64 / wall,

@@ -41,11 +41,14 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use std::f32::consts::PI;
 
-/// Walk-tilt's internal state is `distance + TILT_COST × peak tilt` (m, with the tilt in
-/// degrees): a robot that cares about staying level values a degree of rocking like 5 mm of
-/// distance still to go. The gaits that tie with the tripod by distance rock 9–15° (they pay
-/// 4.5–7.5 cm); the tripod tilts about 1° (0.5 cm). Minimised, like the walk's distance.
-pub const TILT_COST: f32 = 0.005;
+/// Walk-tilt's internal state, `distance + walk.tilt_cost × peak tilt` (m, with the tilt in
+/// degrees; the default 0.005: a robot that cares about staying level values a degree of
+/// rocking like 5 mm of distance still to go). The gaits that tie with the tripod by distance
+/// rock 9–15° (at 0.005 they pay 4.5–7.5 cm); the tripod tilts about 1° (0.5 cm). Minimised,
+/// like the walk's distance.
+pub fn tilt_internal_state(cfg: &Config, distance: f32, tilt_deg: f32) -> f32 {
+    distance + cfg.walk.tilt_cost * tilt_deg
+}
 
 /// What an environment must remember to resume exactly where it was.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -221,7 +224,7 @@ impl Environment {
         match self.cfg.task {
             Task::Walk => sensed[0],
             Task::Turn => 1.0 - sensed[0] / self.cfg.turn.lose_radius - sensed[1].abs() / PI,
-            Task::WalkTilt => sensed[0] + TILT_COST * sensed[1],
+            Task::WalkTilt => tilt_internal_state(&self.cfg, sensed[0], sensed[1]),
         }
     }
 
@@ -349,12 +352,31 @@ mod tests {
         let rocking = env.apply(&[0.0, 0.0, PI, PI, PI, 0.0]).unwrap();
         for o in [&tripod, &rocking] {
             assert!((o.after[1] - o.episode.max_tilt_deg).abs() < 1e-6, "sensed tilt {:?}", o.after);
-            assert!((o.internal_state - (o.after[0] + TILT_COST * o.after[1])).abs() < 1e-6);
+            assert!((o.internal_state - (o.after[0] + 0.005 * o.after[1])).abs() < 1e-6);
         }
         assert!(rocking.distance_to_cone < 0.1 && tripod.distance_to_cone < 0.1);
         assert!(rocking.after[1] > 3.0 * tripod.after[1], "tilt {} vs {}", rocking.after[1], tripod.after[1]);
         assert!(tripod.internal_state < rocking.internal_state);
         assert_eq!(env.perception(), &[1.0, 0.0], "back at the start, standing");
+    }
+
+    /// `walk.tilt_cost` is the price of a degree in the internal state: the same episode, the
+    /// same senses, a different internal state.
+    #[test]
+    fn walk_tilt_weighs_the_tilt_by_the_configured_cost() {
+        let mut cfg = Config::paper(Task::WalkTilt);
+        let rocking = [0.0, 0.0, PI, PI, PI, 0.0];
+        let cheap = Environment::new(&cfg).apply(&rocking).unwrap();
+        cfg.walk.tilt_cost = 0.02;
+        let dear = Environment::new(&cfg).apply(&rocking).unwrap();
+        assert_eq!(cheap.after, dear.after, "the senses do not depend on the cost");
+        assert!((dear.internal_state - (dear.after[0] + 0.02 * dear.after[1])).abs() < 1e-6);
+        assert!(
+            dear.internal_state > cheap.internal_state + 0.01,
+            "{} vs {}",
+            dear.internal_state,
+            cheap.internal_state
+        );
     }
 
     #[test]

@@ -20,11 +20,19 @@ fn try_gait_prints_one_json_object_with_the_promised_fields() {
     assert!(ok);
     let w: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
     assert!((w["final_x"].as_f64().unwrap() - v["final_x"].as_f64().unwrap()).abs() < 0.05);
+    assert_eq!(v["internal_state"], v["distance_to_cone"], "the walk's internal state is the distance");
+    let (ok, out, _) = env(&["try-gait", "--task", "walk-tilt", "--phases", "0,0,3.14159,3.14159,3.14159,0", "--json"]);
+    assert!(ok);
+    let t: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    let f = |k: &str| t[k].as_f64().unwrap_or_else(|| panic!("{k} missing in {out}"));
+    let tilt_priced = f("distance_to_cone") + 0.005 * f("max_tilt_deg");
+    assert!(f("max_tilt_deg") > 3.0, "a rocking gait: {out}");
+    assert!((f("internal_state") - tilt_priced).abs() < 1e-5, "walk-tilt prices the tilt: {out}");
     let (ok, out, _) = env(&["try-gait", "--task", "turn", "--turn", "0.3", "--json"]);
     assert!(ok);
-    assert!(
-        serde_json::from_str::<serde_json::Value>(out.trim()).unwrap()["heading_change_deg"].as_f64().unwrap() > 1.0
-    );
+    let turn: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    assert!(turn["heading_change_deg"].as_f64().unwrap() > 1.0);
+    assert!(turn["internal_state"].is_null(), "the turn's internal state needs a cone: {out}");
 }
 
 #[test]

@@ -59,6 +59,38 @@ pub fn settled_at(eff: &[f64], threshold: f64, window: usize) -> Option<u64> {
     (good > 0).then(|| (medians.len() - good) as u64 + 1)
 }
 
+/// How a life ends against a threshold, judged by its medians of `window` (as [`settled_at`]
+/// judges): a sweep counts its unsettled lives by this, to tell a top that was held and lost
+/// from a plateau below it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Ending {
+    /// Every median from some iteration to the end is at the threshold.
+    Settled,
+    /// A median was at the threshold once, and the life ends below it.
+    Lost,
+    /// Some episode reached the threshold; no median did.
+    Touched,
+    /// No episode reached it.
+    Never,
+}
+
+/// The [`Ending`] of a life with per-iteration efficiencies `eff`.
+pub fn ending(eff: &[f64], threshold: f64, window: usize) -> Ending {
+    if settled_at(eff, threshold, window).is_some() {
+        Ending::Settled
+    } else if window > 0
+        && eff.len() >= window
+        && sliding_median(eff, window)[window - 1..].iter().any(|m| *m >= threshold)
+    {
+        Ending::Lost
+    } else if first_reaching(eff, threshold).is_some() {
+        Ending::Touched
+    } else {
+        Ending::Never
+    }
+}
+
 /// The first iteration (1-based) whose episode reaches `threshold`: what a mode needs to find
 /// a strategy that good at all, counted in real iterations.
 pub fn first_reaching(eff: &[f64], threshold: f64) -> Option<u64> {
@@ -110,6 +142,12 @@ mod tests {
         assert_eq!(settled_at(&e, 0.9, 20), Some(21), "one bad iteration does not move the median");
         assert_eq!(settled_at(&[0.1; 50], 0.9, 20), None);
         assert_eq!(settled_at(&[0.95; 20], 0.9, 20), Some(1));
+        assert_eq!(ending(&e, 0.9, 20), Ending::Settled);
+        let lost = [vec![0.95; 30], vec![0.8; 30]].concat();
+        assert_eq!((settled_at(&lost, 0.9, 20), ending(&lost, 0.9, 20)), (None, Ending::Lost));
+        let touched = [vec![0.8; 30], vec![0.95; 5], vec![0.8; 30]].concat();
+        assert_eq!(ending(&touched, 0.9, 20), Ending::Touched, "five good episodes are no median of 20");
+        assert_eq!(ending(&[0.85; 50], 0.9, 20), Ending::Never);
     }
 
     #[test]

@@ -2,7 +2,7 @@
 //! as median with interquartile band, the iteration each seed settled at, the final gait
 //! class per seed, and `sweep.md` beside the paper's numbers.
 
-use crate::adapt::{adaptation, best_so_far, first_reaching, settled_at, Adaptation};
+use crate::adapt::{adaptation, best_so_far, ending, first_reaching, settled_at, Adaptation, Ending};
 use crate::diagnose::{DiagnoseOptions, DiagnoseRow};
 use crate::error::Error;
 use crate::files::{read_iterations, read_json, write_json, Summary};
@@ -146,6 +146,9 @@ pub struct SeedResult {
     /// The final gait in the MuJoCo peer (`--peer-python`).
     #[serde(default)]
     pub peer: Option<crate::peer::PeerWalk>,
+    /// How the life ends against efficiency 0.9 (medians of 20, as `settled_at`).
+    #[serde(default)]
+    pub ending: Option<Ending>,
 }
 
 /// `sweep.json`.
@@ -622,7 +625,9 @@ fn aggregate(
         task = t;
         let head = crate::report::report(dir)?;
         let s: Option<Summary> = read_json(&dir.join("summary.json")).ok();
-        curves.push(rows.iter().map(|r| r.efficiency as f64).collect());
+        let eff: Vec<f64> = rows.iter().map(|r| r.efficiency as f64).collect();
+        let end = ending(&eff, 0.9, 20);
+        curves.push(eff);
         mses.push(rows.iter().map(|r| r.world_model_mse as f64).collect());
         per_seed.push(SeedResult {
             seed: *seed,
@@ -634,6 +639,7 @@ fn aggregate(
             wall_seconds: s.as_ref().map_or(f64::NAN, |s| s.wall_seconds),
             final_strategy: s.as_ref().map(|s| s.final_strategy.clone()).unwrap_or_default(),
             peer: None,
+            ending: Some(end),
         });
     }
     let cfg = dirs.iter().find_map(|d| mdb_node::files::load_config(&d.join("config.toml")).ok());
@@ -716,6 +722,14 @@ fn aggregate(
             md,
             "| seeds settled at efficiency ≥ 0.9 | {} of {} (median iteration {med_settled}; rate {} at 95 %) | tends to 1 by ~300 |",
             settled_rate.count, settled_rate.lives, settled_rate
+        );
+        let count = |k: Ending| per_seed.iter().filter(|s| s.ending == Some(k)).count();
+        let _ = writeln!(
+            md,
+            "| how the unsettled lives end | {} lost a median of 20 ≥ 0.9 they had held, {} reached 0.9 in episodes only, {} never reached it | – |",
+            count(Ending::Lost),
+            count(Ending::Touched),
+            count(Ending::Never)
         );
         let m: Vec<f64> = per_seed.iter().filter_map(|s| s.mse_180).collect();
         let q = median(&m);

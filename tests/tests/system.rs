@@ -401,6 +401,13 @@ fn a_sweep_in_shards_merged_equals_the_sweep_in_one_go() {
     assert!(low <= settled as f64 / 3.0 && settled as f64 / 3.0 <= high && high - low > 0.3, "{rate}");
     let md = std::fs::read_to_string(dir.join("whole").join("sweep.md")).unwrap();
     assert!(md.contains(&format!("{settled} of 3 (median iteration")) && md.contains("at 95 %"), "{md}");
+    // Every unsettled life is counted once by how it ends, in sweep.md and in sweep.json.
+    let row = md.lines().find(|l| l.starts_with("| how the unsettled lives end")).unwrap_or_else(|| panic!("{md}"));
+    let counts: Vec<usize> = row.split(['|', ',']).filter_map(|w| w.split_whitespace().next()?.parse().ok()).collect();
+    assert_eq!((counts.len(), counts.iter().sum::<usize>()), (3, 3 - settled), "{row}");
+    let endings: Vec<&str> = v["seeds"].as_array().unwrap().iter().filter_map(|s| s["ending"].as_str()).collect();
+    assert_eq!(endings.len(), 3, "{v}");
+    assert_eq!(endings.iter().filter(|e| **e == "settled").count(), settled, "{endings:?}");
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -24,6 +24,13 @@ fn tool(name: &str, args: &[&str]) -> String {
     stdout.into_owned()
 }
 
+/// The number after the first `key` in `text` (the tools print `key value, ...`).
+fn after(text: &str, key: &str) -> f64 {
+    let at = text.find(key).unwrap_or_else(|| panic!("{key} in {text}")) + key.len();
+    let word = text[at..].trim_start().split(|c: char| c == ',' || c == ';' || c.is_whitespace()).next();
+    word.and_then(|w| w.parse().ok()).unwrap_or_else(|| panic!("a number after {key} in {text}"))
+}
+
 /// Each row: gait, rate, noise, largest jump, median efficiency. The tripod walks well at
 /// every rate, and the noise of a line is never more than its largest jump.
 #[test]
@@ -46,11 +53,23 @@ fn roughness_walks_a_line_of_gaits_at_each_rate() {
 #[test]
 fn phase_noise_walks_a_gait_and_its_noisy_copies() {
     let out = tool("phase-noise.py", &["--phases", "0,3.14159,0,3.14159,0,3.14159", "--sigma", "0", "--draws", "2"]);
-    let number = |key: &str| -> f64 {
-        let at = out.find(key).unwrap_or_else(|| panic!("{key} in {out}")) + key.len();
-        out[at..].trim_start().split(|c: char| c == ',' || c.is_whitespace()).next().unwrap().parse().unwrap()
-    };
-    let (gait, median) = (number("efficiency"), number("median"));
+    let (gait, median) = (after(&out, "efficiency"), after(&out, "median"));
     assert!(gait > 0.9, "the tripod walks: {out}");
     assert_eq!(gait, median, "moved by 0 rad, the copies are the gait: {out}");
+}
+
+/// With an experiment's task: walk-tilt prices the tilt, and the tripod is the level gait.
+/// Moved by 0.6 rad in every leg, its copies rock more and score worse.
+#[test]
+fn phase_noise_reports_the_tilt_and_the_internal_state_of_an_experiment() {
+    let cfg = Path::new(env!("CARGO_MANIFEST_DIR")).join("../experiments/walk-tilt.toml");
+    let cfg = cfg.to_str().expect("a UTF-8 checkout");
+    let out = tool("phase-noise.py", &["--phases", "tripod", "--sigma", "0,0.6", "--draws", "3", "--config", cfg]);
+    let lines: Vec<&str> = out.lines().collect();
+    assert_eq!(lines.len(), 3, "the gait and one line per sigma:\n{out}");
+    let (gait, still, moved) = (lines[0], lines[1], lines[2]);
+    assert_eq!(after(gait, "internal state"), after(still, "internal state median"), "{out}");
+    assert!(after(gait, "peak tilt") < 3.0, "the tripod is level: {out}");
+    assert!(after(moved, "peak tilt median") > after(gait, "peak tilt") + 1.0, "{out}");
+    assert!(after(moved, "internal state median") > after(gait, "internal state"), "{out}");
 }

@@ -209,6 +209,15 @@ pub struct WalkConfig {
     pub episode_seconds: f32,
     /// Sec. 4.2: the cone is at (0, 1) m.
     pub cone_distance: f32,
+    /// Walk-tilt (beyond the paper): what a degree of peak tilt costs in the internal state,
+    /// `distance + tilt_cost × tilt` (m per degree). 0.005: a robot that cares about staying
+    /// level values a degree of rocking like 5 mm of distance still to go.
+    #[serde(default = "default_tilt_cost")]
+    pub tilt_cost: f32,
+}
+
+fn default_tilt_cost() -> f32 {
+    0.005
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -560,7 +569,7 @@ impl Config {
                 swing: SwingShape::Triangle,
                 ramp_seconds: 0.5,
             },
-            walk: WalkConfig { episode_seconds: 13.0, cone_distance: 1.0 },
+            walk: WalkConfig { episode_seconds: 13.0, cone_distance: 1.0, tilt_cost: default_tilt_cost() },
             turn: TurnConfig {
                 bout_seconds: 4.0,
                 min_distance: 0.5,
@@ -717,6 +726,7 @@ impl Config {
         c.real("gait.ramp_seconds", g.ramp_seconds, 0.0, 10.0);
         c.real("walk.episode_seconds", self.walk.episode_seconds, 0.1, 600.0);
         c.real("walk.cone_distance", self.walk.cone_distance, 0.05, 100.0);
+        c.real("walk.tilt_cost", self.walk.tilt_cost, 0.0, 1.0);
         let t = &self.turn;
         c.real("turn.bout_seconds", t.bout_seconds, 0.1, 600.0);
         c.real("turn.min_distance", t.min_distance, 0.0, 100.0);
@@ -1012,6 +1022,8 @@ mod tests {
         assert!(msg.contains("x.toml") && msg.contains("= 0") && msg.contains("2..=1000000"), "{msg}");
         let e = Config::from_toml_str("[strategy]\nmutation = 1.5\n", None).unwrap_err();
         assert_eq!(e.field, "strategy.mutation");
+        let e = Config::from_toml_str("[walk]\ntilt_cost = -0.01\n", None).unwrap_err();
+        assert_eq!(e.field, "walk.tilt_cost");
     }
 
     #[test]
