@@ -80,8 +80,13 @@ impl SweepOptions {
                 quiet: true,
                 ..UpOptions::default()
             }),
-            _ => Err(Error::Usage(format!(
+            Ok(_) => Err(Error::Usage(format!(
                 "{} holds an unfinished life of another experiment: remove it, or sweep into another --dir",
+                dir.display()
+            ))),
+            // Written by another build (an option since removed) or damaged: say which.
+            Err(e) => Err(Error::Usage(format!(
+                "{} holds a life this build cannot read ({e}): remove it, or sweep into another --dir",
                 dir.display()
             ))),
         }

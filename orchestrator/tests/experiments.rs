@@ -116,3 +116,11 @@ fn the_fine_60_hz_file_is_the_60_hz_file_with_a_finer_strategy_mutation() {
     back.strategy.mutation_sigma = coarse.strategy.mutation_sigma;
     assert_eq!(back, coarse, "otherwise walk-explore-once-60hz.toml");
 }
+
+#[test]
+fn the_fine_60_hz_tilt_file_is_the_fine_60_hz_file_on_walk_tilt() {
+    let (walk, tilt) = (experiment("walk-explore-once-60hz-fine.toml"), experiment("walk-tilt-60hz-fine.toml"));
+    let paper_tilt = Config::paper(Task::WalkTilt);
+    assert_eq!((tilt.task, &tilt.internal_model), (Task::WalkTilt, &paper_tilt.internal_model));
+    assert_eq!(Config { task: walk.task, internal_model: walk.internal_model.clone(), ..tilt }, walk);
+}
