@@ -124,3 +124,14 @@ fn the_fine_60_hz_tilt_file_is_the_fine_60_hz_file_on_walk_tilt() {
     assert_eq!((tilt.task, &tilt.internal_model), (Task::WalkTilt, &paper_tilt.internal_model));
     assert_eq!(Config { task: walk.task, internal_model: walk.internal_model.clone(), ..tilt }, walk);
 }
+
+#[test]
+fn the_warm_file_is_the_fine_60_hz_file_with_a_warm_up_of_explorations() {
+    let (fine, warm) =
+        (experiment("walk-explore-once-60hz-fine.toml"), experiment("walk-explore-once-60hz-fine-warm.toml"));
+    assert_eq!((warm.strategy.explore_every, warm.strategy.explore_until), (5, 150));
+    assert_eq!((fine.strategy.explore_every, fine.strategy.explore_until), (0, 0), "off unless asked");
+    let mut back = warm.clone();
+    (back.strategy.explore_every, back.strategy.explore_until) = (0, 0);
+    assert_eq!(back, fine, "otherwise walk-explore-once-60hz-fine.toml");
+}

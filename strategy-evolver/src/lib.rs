@@ -218,7 +218,10 @@ impl StrategyEvolver {
         }
         let surprise =
             self.state.explore.as_ref().map_or(0.0, |x| x.surprise(&self.params, &self.state.last, iteration));
-        let optimism = options::optimism(&self.params, surprise);
+        let warm = self.params.explore_every > 0
+            && iteration % self.params.explore_every == 0
+            && iteration <= self.params.explore_until;
+        let optimism = options::optimism(&self.params, if warm { f32::INFINITY } else { surprise });
         if let Some(x) = self.state.explore.as_mut() {
             if optimism > 0.0 {
                 x.explored = Some(iteration);
@@ -304,6 +307,15 @@ mod tests {
         CurrentModel::network(ModelKind::World, 0, &[7, 1], &[1.0, 0.0, -0.5, 0.0, 0.0, 0.0, 0.0, 0.0], 0.0, 0)
     }
 
+    /// Two world-model members that disagree about phase L1 (distance = ±0.3 × its encoded
+    /// value): their mean is 0 everywhere, their spread grows toward the ends of the range
+    /// (0 = 2π), and they agree at π.
+    fn disagreeing() -> CurrentModel {
+        let (a, b) = ([0.0, 0.0, 0.3, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, -0.3, 0.0, 0.0, 0.0, 0.0, 0.0]);
+        let both: Vec<f32> = a.iter().chain(&b).copied().collect();
+        CurrentModel::ensemble(ModelKind::World, 0, &[7, 1], &both, 2, 0.0, 0)
+    }
+
     /// A walk strategy evolver given `world` and the identity internal model.
     fn with_world(cfg: &Config, world: &CurrentModel) -> StrategyEvolver {
         let mut s = StrategyEvolver::new(cfg);
@@ -325,17 +337,14 @@ mod tests {
         assert!(s.set_model(&bad).is_err(), "a turn-task model is refused by a walk evolver");
     }
 
-    /// Two world-model members that disagree about phase L1 (distance = ±0.3 × its encoded
-    /// value): their mean is 0 everywhere, their spread grows toward the ends of the range.
-    /// Optimism goes where they disagree, and the strategy is sent with their mean.
+    /// Two members that disagree ([`disagreeing`]): optimism goes where they disagree, and the
+    /// strategy is sent with their mean.
     #[test]
     fn optimism_seeks_where_the_members_disagree_and_sends_their_mean() {
         let mut cfg = Config::paper(Task::Walk);
         cfg.world_model.bootstrap = 2;
         cfg.strategy.optimism = 1.0;
-        let (a, b) = ([0.0, 0.0, 0.3, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, -0.3, 0.0, 0.0, 0.0, 0.0, 0.0]);
-        let both: Vec<f32> = a.iter().chain(&b).copied().collect();
-        let mut s = with_world(&cfg, &CurrentModel::ensemble(ModelKind::World, 0, &[7, 1], &both, 2, 0.0, 0));
+        let mut s = with_world(&cfg, &disagreeing());
         let st = s.propose(1, &[1.0]).unwrap();
         let l1 = st.genes()[0];
         let to_seam = l1.min(std::f32::consts::TAU - l1);
@@ -353,9 +362,7 @@ mod tests {
         let mut cfg = Config::paper(Task::Walk);
         cfg.world_model.bootstrap = 2;
         cfg.strategy.pessimism = 1.0;
-        let (a, b) = ([0.0, 0.0, 0.3, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, -0.3, 0.0, 0.0, 0.0, 0.0, 0.0]);
-        let both: Vec<f32> = a.iter().chain(&b).copied().collect();
-        let mut s = with_world(&cfg, &CurrentModel::ensemble(ModelKind::World, 0, &[7, 1], &both, 2, 0.0, 0));
+        let mut s = with_world(&cfg, &disagreeing());
         let l1 = s.propose(1, &[1.0]).unwrap().genes()[0];
         assert!((l1 - std::f32::consts::PI).abs() < 0.3, "phase L1 where the members agree (π), got {l1}");
         cfg.strategy.optimism = 2.0;
@@ -397,9 +404,7 @@ mod tests {
         let mut cfg = Config::paper(Task::Walk);
         cfg.world_model.bootstrap = 2;
         (cfg.strategy.optimism, cfg.strategy.optimism_surprise, cfg.strategy.pessimism) = (1.0, 0.1, 1.0);
-        let (a, b) = ([0.0, 0.0, 0.3, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, -0.3, 0.0, 0.0, 0.0, 0.0, 0.0]);
-        let both: Vec<f32> = a.iter().chain(&b).copied().collect();
-        let world = CurrentModel::ensemble(ModelKind::World, 0, &[7, 1], &both, 2, 0.0, 0);
+        let world = disagreeing();
         let outcome = |k: u64, s: &CurrentStrategy, real: f32| StoredPair {
             iteration: k,
             before: vec![1.0],
@@ -422,6 +427,23 @@ mod tests {
         }
         assert!(!agree(&chain.propose(3, &[1.0]).unwrap()), "without explore_once, another exploration");
         assert!(agree(&once.propose(3, &[1.0]).unwrap()), "with it, back to where the members agree");
+    }
+
+    /// A warm-up of explorations (`explore_every` 5, `explore_until` 10): iterations 5 and 10
+    /// are chosen fully optimistic, with no surprise at all; the others, and every one after
+    /// the warm-up, keep to where the members agree.
+    #[test]
+    fn a_warm_up_explores_every_kth_iteration_until_it_ends() {
+        let mut cfg = Config::paper(Task::Walk);
+        cfg.world_model.bootstrap = 2;
+        (cfg.strategy.optimism, cfg.strategy.optimism_surprise, cfg.strategy.pessimism) = (1.0, 0.1, 1.0);
+        (cfg.strategy.explore_every, cfg.strategy.explore_until) = (5, 10);
+        let mut s = with_world(&cfg, &disagreeing());
+        for k in 1..=16 {
+            let l1 = s.propose(k, &[1.0]).unwrap().genes()[0];
+            let agrees = (l1 - std::f32::consts::PI).abs() < 0.3;
+            assert_eq!(agrees, k != 5 && k != 10, "iteration {k}: phase L1 {l1}");
+        }
     }
 
     #[test]

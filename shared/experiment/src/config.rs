@@ -172,6 +172,14 @@ pub struct StrategyConfig {
     /// sent only if the models score it best.
     #[serde(default)]
     pub immigrants: usize,
+    /// Beyond the paper (0 = off; with `optimism`): a warm-up of explorations. Every
+    /// `explore_every`-th iteration up to `explore_until` is chosen fully optimistic, as after
+    /// a surprise, so that early on the robot tries what its models do not know; after it, only
+    /// surprises explore.
+    #[serde(default)]
+    pub explore_every: u64,
+    #[serde(default)]
+    pub explore_until: u64,
 }
 
 fn default_fallback_window() -> usize {
@@ -561,6 +569,8 @@ impl Config {
                 explore_once: false,
                 pessimism: 0.0,
                 immigrants: 0,
+                explore_every: 0,
+                explore_until: 0,
             },
             gait: GaitConfig {
                 frequency: 0.5,
@@ -710,6 +720,15 @@ impl Config {
                 "strategy.optimism_surprise",
                 s.optimism_surprise.to_string(),
                 "0 unless strategy.optimism or strategy.pessimism > 0 (it switches between them)".into(),
+            );
+        }
+        c.int("strategy.explore_every", s.explore_every, 0, 1_000_000);
+        c.int("strategy.explore_until", s.explore_until, 0, 1_000_000);
+        if s.explore_every > 0 && (s.optimism == 0.0 || s.optimism_surprise == 0.0) {
+            c.fail(
+                "strategy.explore_every",
+                s.explore_every.to_string(),
+                "0 unless strategy.optimism and strategy.optimism_surprise > 0 (what an exploration is)".into(),
             );
         }
         if s.explore_once && s.optimism_surprise == 0.0 {
@@ -1024,6 +1043,8 @@ mod tests {
         assert_eq!(e.field, "strategy.mutation");
         let e = Config::from_toml_str("[walk]\ntilt_cost = -0.01\n", None).unwrap_err();
         assert_eq!(e.field, "walk.tilt_cost");
+        let e = Config::from_toml_str("[strategy]\nexplore_every = 5\nexplore_until = 100\n", None).unwrap_err();
+        assert_eq!(e.field, "strategy.explore_every", "a warm-up of explorations needs what an exploration is");
     }
 
     #[test]
