@@ -219,7 +219,7 @@ impl StrategyEvolver {
         let surprise =
             self.state.explore.as_ref().map_or(0.0, |x| x.surprise(&self.params, &self.state.last, iteration));
         let warm = self.params.explore_every > 0
-            && iteration % self.params.explore_every == 0
+            && iteration.is_multiple_of(self.params.explore_every)
             && iteration <= self.params.explore_until;
         let optimism = options::optimism(&self.params, if warm { f32::INFINITY } else { surprise });
         if let Some(x) = self.state.explore.as_mut() {
