@@ -66,12 +66,13 @@ pub struct UpOptions {
     pub watchdog_seconds: Option<f32>,
 }
 
-/// The experiment of a run: the file (or the paper's default), then the command-line overrides.
+/// The experiment of a run: the file (or `Config::default_experiment`), then the command-line
+/// overrides.
 pub fn effective_config(o: &UpOptions) -> Result<Config, Error> {
     let mut cfg = match &o.config {
         // Checked after the overrides: `--iterations 400` may make an event at 350 valid.
         Some(p) => mdb_node::files::load_config_unchecked(p)?,
-        None => Config::paper(o.task.unwrap_or(Task::Walk)),
+        None => Config::default_experiment(o.task.unwrap_or(Task::Walk)),
     };
     if let Some(t) = o.task {
         if o.config.is_some() && t != cfg.task {

@@ -22,7 +22,8 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Start every role, run the cycle for N iterations, record the run. Defaults: the paper's walk experiment.
+    /// Start every role, run the cycle for N iterations, record the run. Defaults: experiments/walk.toml (the
+    /// paper's mechanism with issue 13's options; experiments/walk-2002.toml is the paper's own).
     #[command(allow_negative_numbers = true)]
     Up {
         /// walk (Sec. 4.2), turn (Sec. 4.3) or walk-tilt (beyond the paper) [default: the file's, else walk].
@@ -38,7 +39,7 @@ enum Command {
         /// The seed that determines the whole run [default: the file's, else 1].
         #[arg(long)]
         seed: Option<u64>,
-        /// Experiment file (TOML); values not in it are the paper's.
+        /// Experiment file (TOML); values not in it are the paper's (walk-2002.toml) [default: walk.toml].
         #[arg(long)]
         config: Option<PathBuf>,
         /// Run directory (default: runs/<time>-<task>-seed<S>/).
@@ -87,7 +88,7 @@ enum Command {
         /// Seed of the kill schedule.
         #[arg(long, default_value_t = 1)]
         chaos_seed: u64,
-        /// Experiment file of both lives (default: the paper's walk).
+        /// Experiment file of both lives (default: as `up`'s).
         #[arg(long)]
         config: Option<PathBuf>,
         /// Directory for both lives (default: runs/chaos-<pid>).

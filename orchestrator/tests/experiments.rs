@@ -1,4 +1,5 @@
-//! The shipped experiment files are valid and are the paper's defaults.
+//! The shipped experiment files are valid and are what they say: the default, the paper's
+//! mechanism, or one of them with the options named.
 
 use mdb_experiment::Config;
 use mdb_wire::Task;
@@ -8,9 +9,15 @@ use std::path::Path;
 fn the_walk_files_are_the_default_and_the_paper_and_the_turn_file_is_the_papers_turn() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../experiments");
     let walk = mdb_node::files::load_config(&root.join("walk.toml")).unwrap();
-    assert_eq!(walk, Config::paper(Task::Walk), "experiments/walk.toml is what `orchestrator up` runs");
+    assert_eq!(walk, Config::default_experiment(Task::Walk), "experiments/walk.toml is what `orchestrator up` runs");
     let paper = mdb_node::files::load_config(&root.join("walk-2002.toml")).unwrap();
     assert_eq!(paper, Config::paper(Task::Walk), "experiments/walk-2002.toml is the paper's mechanism");
+    assert_ne!(walk, paper, "the default is not the paper's mechanism (README: issue 13)");
+    let warm = mdb_node::files::load_config(&root.join("walk-explore-once-60hz-fine-warm.toml")).unwrap();
+    assert_eq!(walk, warm, "the default is the setting issue 13 chose and held out");
+    for task in [Task::Turn, Task::WalkTilt] {
+        assert_eq!(Config::default_experiment(task), Config::paper(task), "{}: the paper's experiment", task.name());
+    }
     let tilt = mdb_node::files::load_config(&root.join("walk-tilt.toml")).unwrap();
     assert_eq!(tilt, Config::paper(Task::WalkTilt), "walk-tilt.toml is the walk with the inclinometer, nothing else");
     let turn = mdb_node::files::load_config(&root.join("turn.toml")).unwrap();

@@ -984,17 +984,36 @@ fn a_sweep_diagnoses_its_lives_and_walks_their_final_gaits_in_the_peer() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// `experiments/walk-2002.toml`, the paper's mechanism, lives the same life as `orchestrator
-/// up` with no file, byte for byte.
+/// `experiments/walk-2002.toml`, the paper's mechanism, lives the life `orchestrator up` lived
+/// with no file before the default became issue 13's (build 0e6d3ef, seed 1, 15 iterations,
+/// recorded in `tests/golden/`), byte for byte: the paper's mechanism does not drift when the
+/// default moves. The network kernels give the same bits on every x86-64 (nn.rs); a machine whose
+/// libm differs in the physics' sin/cos would fail here, and that is worth knowing too.
 #[test]
-fn the_papers_mechanism_file_lives_the_default_life() {
-    let (a, b) = (scratch("paper-file"), scratch("paper-default"));
+fn the_papers_mechanism_file_lives_the_former_default_life() {
+    let a = scratch("paper-file");
     let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("../experiments/walk-2002.toml");
+    assert_ok(&up(&a, &["--iterations", "15", "--config", file.to_str().unwrap(), "--in-process"]));
+    let golden = Path::new(env!("CARGO_MANIFEST_DIR")).join("golden/walk-2002-seed1-15-iterations.csv");
+    assert!(
+        std::fs::read(a.join("iterations.csv")).unwrap() == std::fs::read(golden).unwrap(),
+        "iterations.csv differs from the paper's recorded life"
+    );
+    let _ = std::fs::remove_dir_all(&a);
+}
+
+/// `orchestrator up` with no file lives `experiments/walk.toml`'s life, byte for byte.
+#[test]
+fn the_default_file_lives_the_default_life() {
+    let (a, b) = (scratch("default-file"), scratch("default-none"));
+    let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("../experiments/walk.toml");
     assert_ok(&up(&a, &["--iterations", "15", "--config", file.to_str().unwrap(), "--in-process"]));
     assert_ok(&up(&b, &["--iterations", "15", "--in-process"]));
     for f in ["iterations.csv", "trajectory.csv"] {
         assert!(std::fs::read(a.join(f)).unwrap() == std::fs::read(b.join(f)).unwrap(), "{f} differs");
     }
+    let cfg = std::fs::read_to_string(b.join("config.toml")).unwrap();
+    assert!(cfg.contains("explore_every = 5") && cfg.contains("steps_per_second = 60"), "{cfg}");
     for d in [a, b] {
         let _ = std::fs::remove_dir_all(&d);
     }

@@ -1,6 +1,7 @@
 //! One TOML file holds every parameter of a run. `Config::paper(task)` is exactly the paper
 //! where the paper says something (Sec. 4.2 and 4.3) and our documented choice where it is
-//! silent; a file only needs to say what differs. Every value is range-checked and an error
+//! silent; a file only needs to say what differs from it. `Config::default_experiment(task)` is
+//! what `orchestrator up` runs without a file. Every value is range-checked and an error
 //! names the file, the field, the value and what is allowed. This module parses text; reading
 //! the file is the node layer's (`mdb_node::files`).
 
@@ -609,6 +610,33 @@ impl Config {
             placement: BTreeMap::new(),
             tls: None,
         }
+    }
+
+    /// What `orchestrator up` runs without a file (`experiments/walk.toml`). For the walk, the
+    /// paper's mechanism with issue 13's options: 3-way tournaments in both GAs, a world model of
+    /// 5 bootstrap members at 3 % mutation, strategies chosen optimistic after a surprise (one
+    /// exploration, then back) and pessimistic where the members disagree, a strategy mutation of
+    /// 5 % of the range, a warm-up of explorations (every 5th iteration up to 150), and the
+    /// physics at 60 Hz. The paper's own mechanism is [`Config::paper`] (`walk-2002.toml`); the
+    /// other tasks run the paper's.
+    pub fn default_experiment(task: Task) -> Self {
+        let mut c = Self::paper(task);
+        if task == Task::Walk {
+            c.world_model.tournament = 3;
+            c.world_model.mutation_sigma = 0.03;
+            c.world_model.bootstrap = 5;
+            let s = &mut c.strategy;
+            s.tournament = 3;
+            s.mutation_sigma = 0.05;
+            s.optimism = 1.0;
+            s.optimism_surprise = 0.1;
+            s.pessimism = 1.0;
+            s.explore_once = true;
+            s.explore_every = 5;
+            s.explore_until = 150;
+            c.physics.steps_per_second = 60;
+        }
+        c
     }
 
     /// Parses TOML text: the file's values over [`Config::paper`] of the file's task
