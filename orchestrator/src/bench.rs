@@ -1,7 +1,8 @@
 //! `orchestrator bench`: the cost of a whole life and of its parts, in one run.
 //!
-//! * the wall time of a full default life over `ipc::Service` and in-process, medians of
-//!   repeated runs, and their ratio (the price of separate processes);
+//! * the wall time of a full life (the default experiment, or `--config`'s) over
+//!   `ipc::Service` and in-process, medians of repeated runs, and their ratio (the price of
+//!   separate processes);
 //! * CPU per iteration of every process, and the physics time per episode;
 //! * event-driven round-trip latency between two processes over our transport;
 //! * peak resident memory of every process.
@@ -20,11 +21,8 @@ use std::path::{Path, PathBuf};
 use std::process::{Command as Proc, Stdio};
 use std::time::{Duration, Instant};
 
-/// One life of the benchmark: its wall time and what its processes used.
-fn life(dir: &Path, iterations: u64, in_process: bool) -> Result<(f64, BTreeMap<String, ProcessTotal>), Error> {
-    life_of(dir, iterations, in_process, None)
-}
-
+/// One life of the benchmark (the experiment of `config`, or the default): its wall time and
+/// what its processes used.
 fn life_of(
     dir: &Path,
     iterations: u64,
@@ -159,7 +157,13 @@ pub struct HostsReport {
     pub split_identical: bool,
 }
 
-pub fn bench(dir: &Path, repeats: usize, iterations: u64, messages: usize) -> Result<String, Error> {
+pub fn bench(
+    dir: &Path,
+    repeats: usize,
+    iterations: u64,
+    messages: usize,
+    config: Option<&Path>,
+) -> Result<String, Error> {
     if repeats == 0 || iterations == 0 || messages == 0 {
         return Err(Error::Usage("--repeats, --iterations and --messages must each be at least 1".into()));
     }
@@ -173,16 +177,17 @@ pub fn bench(dir: &Path, repeats: usize, iterations: u64, messages: usize) -> Re
     let mut physics = Vec::new();
     for r in 0..repeats {
         let d: PathBuf = dir.join(format!("ipc-{r}"));
-        let (wall, processes) = life(&d, iterations, false)?;
+        let (wall, processes) = life_of(&d, iterations, false, config.map(Path::to_path_buf))?;
         ipc_walls.push(wall);
         physics.extend(read_timings(&d.join("timings.csv"))?.iter().map(|t| t.physics_seconds));
         last_ipc = processes;
-        local_walls.push(life(&dir.join(format!("local-{r}")), iterations, true)?.0);
+        local_walls.push(life_of(&dir.join(format!("local-{r}")), iterations, true, config.map(Path::to_path_buf))?.0);
     }
     let rtt = latency(messages)?;
     let (wi, wl) = (median(&ipc_walls), median(&local_walls));
     let mut out = format!(
-        "orchestrator bench: {repeats} repeats of a {iterations}-iteration walk life, {messages} round trips\n\n"
+        "orchestrator bench: {repeats} repeats of a {iterations}-iteration life of {}, {messages} round trips\n\n",
+        config.map_or("the default walk (experiments/walk.toml)".into(), |p| p.display().to_string())
     );
     out += "| what | median | detail |\n|---|---|---|\n";
     out += &format!("| full life, 5 processes over ipc | {wi:.2} s | runs {ipc_walls:.2?} |\n");
@@ -319,7 +324,8 @@ pub mod hosts {
     }
 
     /// Split lives: the environment behind an `orchestrator agent` on loopback, `repeats`
-    /// times; their wall times, and whether each life's records equal `reference`'s.
+    /// times, each the experiment of `reference` (its `config.toml`); their wall times, and
+    /// whether each life's records equal `reference`'s.
     pub fn split_lives(
         dir: &Path,
         repeats: usize,
@@ -329,7 +335,13 @@ pub mod hosts {
         let port = free_port()?;
         let endpoint = format!("tcp/127.0.0.1:{port}");
         let cfg = dir.join("split.toml");
-        let text = format!("[hosts.robot]\nendpoint = \"{endpoint}\"\n[placement]\nenvironment = \"robot\"\n");
+        let experiment = reference.join("config.toml");
+        let base = std::fs::read_to_string(&experiment).map_err(|source| crate::files::RunFileError::Io {
+            path: experiment.clone(),
+            action: "read",
+            source,
+        })?;
+        let text = format!("{base}\n[hosts.robot]\nendpoint = \"{endpoint}\"\n[placement]\nenvironment = \"robot\"\n");
         std::fs::write(&cfg, text).map_err(|source| crate::files::RunFileError::Io {
             path: cfg.clone(),
             action: "write",

@@ -161,6 +161,9 @@ enum Command {
         /// Where the lives are recorded.
         #[arg(long, default_value = "runs/bench")]
         dir: PathBuf,
+        /// Experiment file of the lives (default: as `up`'s).
+        #[arg(long)]
+        config: Option<PathBuf>,
     },
     /// (internal) The echo process of `bench`.
     #[command(hide = true)]
@@ -465,8 +468,8 @@ fn main() -> ExitCode {
                 },
             )
         }
-        Command::Bench { repeats, iterations, messages, dir } => {
-            mdb_orchestrator::bench::bench(&dir, repeats, iterations, messages)
+        Command::Bench { repeats, iterations, messages, dir, config } => {
+            mdb_orchestrator::bench::bench(&dir, repeats, iterations, messages, config.as_deref())
         }
         Command::BenchEcho { prefix, listen, key } => {
             mdb_node::shell::die_with_parent();

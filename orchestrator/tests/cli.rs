@@ -83,3 +83,22 @@ fn bad_input_is_named_and_nothing_starts() {
     assert!(!ok && err.contains("short.toml") && err.contains("events[0].at"), "{err}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// `bench --config` benchmarks that experiment's lives (both transports), not the default's.
+#[test]
+fn bench_runs_the_experiment_it_is_given() {
+    let dir = std::env::temp_dir().join(format!("mdb-cli-bench-{}", std::process::id()));
+    let paper = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../experiments/walk-2002.toml");
+    let d = dir.to_str().unwrap();
+    let args = ["bench", "--repeats", "1", "--iterations", "2", "--messages", "20", "--dir", d, "--config"];
+    let (ok, out, err) = orch(&[&args[..], &[paper.to_str().unwrap()]].concat());
+    assert!(ok, "{err}");
+    assert!(out.contains("walk-2002.toml") && out.contains("in-process / multi-process"), "{out}");
+    for life in ["ipc-0", "local-0"] {
+        let cfg = std::fs::read_to_string(dir.join(life).join("config.toml")).unwrap();
+        assert!(cfg.contains("steps_per_second = 30") && !cfg.contains("explore_every = 5"), "{life}: {cfg}");
+    }
+    let (ok, _, err) = orch(&["bench", "--dir", d, "--config", "/nonexistent.toml"]);
+    assert!(!ok && err.contains("/nonexistent.toml"), "{err}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
