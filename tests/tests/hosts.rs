@@ -66,6 +66,12 @@ fn free_port() -> u16 {
     std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
 }
 
+/// The paper's walk (`experiments/walk-2002.toml`): what a split config's values are over, and so
+/// the experiment of the single-host lives it is compared with.
+fn paper_file() -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../experiments/walk-2002.toml").to_string_lossy().into_owned()
+}
+
 fn split_config(dir: &Path, endpoint: &str, iterations: u32, extra: &str) -> PathBuf {
     std::fs::create_dir_all(dir).unwrap();
     let p = dir.join("split.toml");
@@ -133,7 +139,7 @@ fn a_life_with_the_environment_behind_an_agent_is_the_same_life() {
     assert_ok(&up(&split, &["--config", split_config(&dir, &endpoint, 60, "").to_str().unwrap()]));
     let split_s = t0.elapsed();
     let local = dir.join("local");
-    assert_ok(&up(&local, &["--iterations", "60", "--seed", "5"]));
+    assert_ok(&up(&local, &["--iterations", "60", "--seed", "5", "--config", &paper_file()]));
     assert_same_life(&split, &local);
     check_split_records(&split, &work);
     assert!(agent.said("ended"), "the agent saw its run end");
@@ -198,7 +204,7 @@ fn a_life_with_the_environment_in_another_network_namespace_is_the_same_life() {
     assert_ok(&up(&split, &["--config", split_config(&dir, endpoint, 60, "").to_str().unwrap()]));
     let split_s = t0.elapsed();
     let local = dir.join("local");
-    assert_ok(&up(&local, &["--iterations", "60", "--seed", "5"]));
+    assert_ok(&up(&local, &["--iterations", "60", "--seed", "5", "--config", &paper_file()]));
     assert_same_life(&split, &local);
     check_split_records(&split, &work);
     eprintln!("split life across namespaces: {:.1} s", split_s.as_secs_f64());
@@ -315,7 +321,7 @@ fn over_mutual_tls_the_run_admits_only_peers_signed_by_its_authority() {
     std::fs::write(&cfg, std::fs::read_to_string(&cfg).unwrap() + &tls("orchestrator")).unwrap();
     assert_ok(&up(&good.join("run"), &["--config", cfg.to_str().unwrap()]));
     let local = dir.join("local");
-    assert_ok(&up(&local, &["--iterations", "60", "--seed", "5"]));
+    assert_ok(&up(&local, &["--iterations", "60", "--seed", "5", "--config", &paper_file()]));
     assert_same_life(&good.join("run"), &local);
     // Peers without the certificate: one signed by another authority, and one without TLS.
     // Neither joins: no agent answers them, and the agent starts no run for them.
@@ -352,7 +358,7 @@ fn a_role_killed_behind_the_agent_or_here_is_restarted_and_the_life_is_unchanged
     let status = finish(&mut up_split);
     assert!(status.success(), "the split life failed after the kills: see {}", split.display());
     let local = dir.join("local");
-    assert_ok(&up(&local, &["--iterations", "120", "--seed", "5"]));
+    assert_ok(&up(&local, &["--iterations", "120", "--seed", "5", "--config", &paper_file()]));
     for f in ["iterations.csv", "trajectory.csv"] {
         assert!(std::fs::read(split.join(f)).unwrap() == std::fs::read(local.join(f)).unwrap(), "{f} differs");
     }
@@ -429,7 +435,7 @@ fn a_killed_agent_that_comes_back_resumes_its_roles_and_the_life_is_unchanged() 
     let status = finish(&mut up_split);
     assert!(status.success(), "the split life failed after its agent was killed: see {}", split.display());
     let local = dir.join("local");
-    assert_ok(&up(&local, &["--iterations", "120", "--seed", "5"]));
+    assert_ok(&up(&local, &["--iterations", "120", "--seed", "5", "--config", &paper_file()]));
     for f in ["iterations.csv", "trajectory.csv"] {
         assert!(std::fs::read(split.join(f)).unwrap() == std::fs::read(local.join(f)).unwrap(), "{f} differs");
     }
