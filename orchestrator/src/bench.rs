@@ -27,7 +27,7 @@ fn life_of(
     dir: &Path,
     iterations: u64,
     in_process: bool,
-    config: Option<PathBuf>,
+    config: Option<&Path>,
 ) -> Result<(f64, BTreeMap<String, ProcessTotal>), Error> {
     let _ = std::fs::remove_dir_all(dir);
     let o = UpOptions {
@@ -35,7 +35,7 @@ fn life_of(
         run_dir: Some(dir.to_path_buf()),
         in_process,
         quiet: true,
-        config,
+        config: config.map(Path::to_path_buf),
         ..UpOptions::default()
     };
     let life = crate::up(&o).map_err(|e| Error::Life { dir: dir.to_path_buf(), source: Box::new(e) })?;
@@ -177,11 +177,11 @@ pub fn bench(
     let mut physics = Vec::new();
     for r in 0..repeats {
         let d: PathBuf = dir.join(format!("ipc-{r}"));
-        let (wall, processes) = life_of(&d, iterations, false, config.map(Path::to_path_buf))?;
+        let (wall, processes) = life_of(&d, iterations, false, config)?;
         ipc_walls.push(wall);
         physics.extend(read_timings(&d.join("timings.csv"))?.iter().map(|t| t.physics_seconds));
         last_ipc = processes;
-        local_walls.push(life_of(&dir.join(format!("local-{r}")), iterations, true, config.map(Path::to_path_buf))?.0);
+        local_walls.push(life_of(&dir.join(format!("local-{r}")), iterations, true, config)?.0);
     }
     let rtt = latency(messages)?;
     let (wi, wl) = (median(&ipc_walls), median(&local_walls));
@@ -363,7 +363,7 @@ pub mod hosts {
         let mut result = Ok(());
         for r in 0..repeats {
             let d = dir.join(format!("split-{r}"));
-            match life_of(&d, iterations, false, Some(cfg.clone())) {
+            match life_of(&d, iterations, false, Some(&cfg)) {
                 Ok((wall, _)) => walls.push(wall),
                 Err(e) => {
                     result = Err(e);
