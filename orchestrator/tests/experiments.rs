@@ -3,11 +3,16 @@
 
 use mdb_experiment::Config;
 use mdb_wire::Task;
-use std::path::Path;
+use std::path::{Path, PathBuf};
+
+/// The shipped experiment files, `experiments/` at the top of the repository.
+fn shipped() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../experiments")
+}
 
 #[test]
 fn the_walk_files_are_the_default_and_the_paper_and_the_turn_file_is_the_papers_turn() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../experiments");
+    let root = shipped();
     let walk = mdb_node::files::load_config(&root.join("walk.toml")).unwrap();
     assert_eq!(walk, Config::default_experiment(Task::Walk), "experiments/walk.toml is what `orchestrator up` runs");
     let paper = mdb_node::files::load_config(&root.join("walk-2002.toml")).unwrap();
@@ -26,7 +31,7 @@ fn the_walk_files_are_the_default_and_the_paper_and_the_turn_file_is_the_papers_
 
 #[test]
 fn the_damage_file_is_the_walk_with_a_leg_locked_at_150() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../experiments");
+    let root = shipped();
     let d = mdb_node::files::load_config(&root.join("damage.toml")).unwrap();
     assert_eq!(d.events.len(), 1);
     assert_eq!((d.events[0].at, d.events[0].label()), (150, "lock-leg L2".to_string()));
@@ -35,7 +40,7 @@ fn the_damage_file_is_the_walk_with_a_leg_locked_at_150() {
 
 #[test]
 fn the_clear_memory_file_is_the_damage_file_with_the_memories_emptied_at_150() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../experiments");
+    let root = shipped();
     let d = mdb_node::files::load_config(&root.join("damage.toml")).unwrap();
     let c = mdb_node::files::load_config(&root.join("damage-clear-memory.toml")).unwrap();
     let labels: Vec<(u64, String)> = c.events.iter().map(|e| (e.at, e.label())).collect();
@@ -46,7 +51,7 @@ fn the_clear_memory_file_is_the_damage_file_with_the_memories_emptied_at_150() {
 
 #[test]
 fn the_optimism_files_are_the_walk_and_the_damage_with_bootstrap_and_optimism() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../experiments");
+    let root = shipped();
     let walk = mdb_node::files::load_config(&root.join("walk-optimism.toml")).unwrap();
     assert_eq!((walk.world_model.bootstrap, walk.strategy.optimism, walk.strategy.optimism_surprise), (5, 1.0, 0.1));
     let mut paper = walk.clone();
@@ -60,7 +65,7 @@ fn the_optimism_files_are_the_walk_and_the_damage_with_bootstrap_and_optimism() 
 
 #[test]
 fn the_explore_exploit_variants_carry_its_mechanism_unchanged_and_the_concurrent_file_only_its_cycle() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../experiments");
+    let root = shipped();
     let load = |f: &str| mdb_node::files::load_config(&root.join(f)).unwrap();
     let ee = load("walk-explore-exploit.toml");
     let tilt = load("walk-tilt-explore-exploit.toml");
@@ -80,7 +85,7 @@ fn the_explore_exploit_variants_carry_its_mechanism_unchanged_and_the_concurrent
 
 #[test]
 fn the_explore_once_file_is_the_candidate_with_one_exploration_per_surprise() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../experiments");
+    let root = shipped();
     let candidate = mdb_node::files::load_config(&root.join("walk-explore-exploit.toml")).unwrap();
     let once = mdb_node::files::load_config(&root.join("walk-explore-once.toml")).unwrap();
     assert!(once.strategy.explore_once && once.strategy.pessimism == 1.0);
@@ -91,7 +96,7 @@ fn the_explore_once_file_is_the_candidate_with_one_exploration_per_surprise() {
 
 #[test]
 fn the_immigrants_file_is_the_explore_once_file_with_random_immigrants() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../experiments");
+    let root = shipped();
     let once = mdb_node::files::load_config(&root.join("walk-explore-once.toml")).unwrap();
     let imm = mdb_node::files::load_config(&root.join("walk-immigrants.toml")).unwrap();
     assert_eq!(imm.strategy.immigrants, 12);
@@ -102,7 +107,7 @@ fn the_immigrants_file_is_the_explore_once_file_with_random_immigrants() {
 
 /// A shipped experiment file, loaded as `--config` loads it.
 fn experiment(file: &str) -> Config {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../experiments");
+    let root = shipped();
     mdb_node::files::load_config(&root.join(file)).unwrap()
 }
 

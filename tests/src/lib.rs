@@ -20,6 +20,11 @@ pub fn bin(name: &str) -> PathBuf {
     p
 }
 
+/// A shipped experiment file, `experiments/<name>` at the top of the repository.
+pub fn shipped(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../experiments").join(name)
+}
+
 /// "1", "2", …, "n": the `iteration` column of a life of n iterations with no gap.
 pub fn one_to(n: u64) -> Vec<String> {
     (1..=n).map(|i| i.to_string()).collect()

@@ -69,7 +69,7 @@ fn free_port() -> u16 {
 /// The paper's walk (`experiments/walk-2002.toml`): what a split config's values are over, and so
 /// the experiment of the single-host lives it is compared with.
 fn paper_file() -> String {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../experiments/walk-2002.toml").to_string_lossy().into_owned()
+    shipped("walk-2002.toml").to_string_lossy().into_owned()
 }
 
 fn split_config(dir: &Path, endpoint: &str, iterations: u32, extra: &str) -> PathBuf {

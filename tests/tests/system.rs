@@ -690,7 +690,7 @@ fn the_model_free_baseline_is_reproducible_across_transports_and_kills() {
 #[test]
 fn the_optimistic_bootstrap_mechanism_is_unchanged_by_kills() {
     let (a, c) = (scratch("opt-calm"), scratch("opt-kill"));
-    let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("../experiments/walk-optimism.toml");
+    let file = shipped("walk-optimism.toml");
     let args = ["--iterations", "40", "--seed", "3", "--config", file.to_str().unwrap()];
     assert_ok(&up(&a, &args));
     let mut child = spawn_up(&c, &args);
@@ -714,7 +714,7 @@ fn the_optimistic_bootstrap_mechanism_is_unchanged_by_kills() {
 #[test]
 fn the_walk_with_tilt_records_and_learns_its_internal_state() {
     let run = scratch("walk-tilt");
-    let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("../experiments/walk-tilt.toml");
+    let file = shipped("walk-tilt.toml");
     assert_ok(&up(&run, &["--iterations", "12", "--seed", "2", "--config", file.to_str().unwrap()]));
     let (h, rows) = csv(&run.join("iterations.csv"));
     assert_eq!(rows.len(), 12);
@@ -934,7 +934,7 @@ fn a_sweep_diagnoses_its_lives_and_walks_their_final_gaits_in_the_peer() {
         "case \"$*\" in *--batch*--hz\\ 480*) test -s \"$2\" && echo '{answer}';; *) echo \"bad args: $*\" >&2; exit 2;; esac\n"
     );
     std::fs::write(&peer, script).unwrap();
-    let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("../experiments/walk-optimism.toml");
+    let file = shipped("walk-optimism.toml");
     let agg = dir.join("agg");
     let out = Command::new(bin("orchestrator"))
         .args(["sweep", "--seeds", "1..2", "--iterations", "30", "--diagnose", "10", "--in-process"])
@@ -992,7 +992,7 @@ fn a_sweep_diagnoses_its_lives_and_walks_their_final_gaits_in_the_peer() {
 #[test]
 fn the_papers_mechanism_file_lives_the_former_default_life() {
     let a = scratch("paper-file");
-    let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("../experiments/walk-2002.toml");
+    let file = shipped("walk-2002.toml");
     assert_ok(&up(&a, &["--iterations", "15", "--config", file.to_str().unwrap(), "--in-process"]));
     let golden = Path::new(env!("CARGO_MANIFEST_DIR")).join("golden/walk-2002-seed1-15-iterations.csv");
     assert!(
@@ -1006,7 +1006,7 @@ fn the_papers_mechanism_file_lives_the_former_default_life() {
 #[test]
 fn the_default_file_lives_the_default_life() {
     let (a, b) = (scratch("default-file"), scratch("default-none"));
-    let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("../experiments/walk.toml");
+    let file = shipped("walk.toml");
     assert_ok(&up(&a, &["--iterations", "15", "--config", file.to_str().unwrap(), "--in-process"]));
     assert_ok(&up(&b, &["--iterations", "15", "--in-process"]));
     for f in ["iterations.csv", "trajectory.csv"] {

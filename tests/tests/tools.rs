@@ -1,7 +1,7 @@
 //! The README's landscape tools (`tools/*.py`, Python's standard library) run on this build's
 //! `environment` and print what they say they do.
 
-use mdb_tests::bin;
+use mdb_tests::{bin, shipped};
 use std::path::Path;
 use std::process::{Command, Output};
 
@@ -62,7 +62,7 @@ fn phase_noise_walks_a_gait_and_its_noisy_copies() {
 /// Moved by 0.6 rad in every leg, its copies rock more and score worse.
 #[test]
 fn phase_noise_reports_the_tilt_and_the_internal_state_of_an_experiment() {
-    let cfg = Path::new(env!("CARGO_MANIFEST_DIR")).join("../experiments/walk-tilt.toml");
+    let cfg = shipped("walk-tilt.toml");
     let cfg = cfg.to_str().expect("a UTF-8 checkout");
     let out = tool("phase-noise.py", &["--phases", "tripod", "--sigma", "0,0.6", "--draws", "3", "--config", cfg]);
     let lines: Vec<&str> = out.lines().collect();
