@@ -73,3 +73,24 @@ fn phase_noise_reports_the_tilt_and_the_internal_state_of_an_experiment() {
     assert!(after(moved, "peak tilt median") > after(gait, "peak tilt") + 1.0, "{out}");
     assert!(after(moved, "internal state median") > after(gait, "internal state"), "{out}");
 }
+
+/// From a rocking binary gait, the line to its nearest tripod (π/2 away in the largest leg)
+/// ends level; a run directory without a life is named.
+#[test]
+fn toward_tripod_walks_the_line_from_a_gait_to_its_nearest_tripod() {
+    let cfg = shipped("walk-tilt.toml");
+    let cfg = cfg.to_str().expect("a UTF-8 checkout");
+    let out =
+        tool("toward-tripod.py", &["--phases", "0,0,3.14159,3.14159,3.14159,0", "--points", "2", "--config", cfg]);
+    assert!((after(&out, "gait") - 1.57).abs() < 0.01, "{out}");
+    let rows: Vec<Vec<f64>> =
+        out.lines().skip(2).map(|l| l.split_whitespace().map(|x| x.parse().unwrap_or(f64::NAN)).collect()).collect();
+    assert_eq!(rows.len(), 3, "the gait, one step, the tripod:\n{out}");
+    let (start, end) = (&rows[0], &rows[2]);
+    assert_eq!((start[0], end[0]), (0.0, 1.0), "{out}");
+    assert!(end[2] < 3.0 && start[2] > end[2] + 3.0, "the tripod is level, the rocking gait is not: {out}");
+    assert!(end[3] < start[3], "walk-tilt prefers the tripod: {out}");
+    let bad = run("toward-tripod.py", &["--run", "/proc/mdb-no-such-run"]);
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("iterations.csv"), "the missing file is named");
+}

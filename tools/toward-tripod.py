@@ -1,0 +1,99 @@
+#!/usr/bin/env python3
+"""Whether a gait sits in the tripod's basin: walks the straight line of phases from the gait to
+its nearest tripod (the common shift that brings every leg closest to L1 L3 R2 at s and L2 R1
+R3 at s + pi), POINTS + 1 gaits with `environment try-gait` (real rapier episodes; `--config
+FILE` for an experiment's task and physics, e.g. walk-tilt), and prints for each the share of
+the way, its efficiency, peak tilt and internal state. `--run DIR` takes the last strategy of a
+life (DIR/iterations.csv) and also says how many of its strategies came within 0.5 rad (every
+leg) of a tripod, and when first. Standard library only; build the environment first.
+
+    tools/toward-tripod.py --phases 0,0,3.1416,3.1416,3.1416,0 --config experiments/walk-tilt.toml
+    tools/toward-tripod.py --run runs/seed-13 --config runs/seed-13/config.toml --points 10
+"""
+import argparse
+import csv
+import json
+import math
+import subprocess
+import sys
+
+TRIPOD = [0.0, math.pi, 0.0, math.pi, 0.0, math.pi]
+LEGS = ["L1", "L2", "L3", "R1", "R2", "R3"]
+
+
+def wrap(x):
+    return (x + math.pi) % (2 * math.pi) - math.pi
+
+
+def nearest_tripod(phases):
+    """(largest leg distance, the tripod's phases) over common shifts in steps of 0.5 degree."""
+    best = None
+    for k in range(720):
+        s = k * 2 * math.pi / 720
+        d = max(abs(wrap(p - s - t)) for p, t in zip(phases, TRIPOD))
+        if best is None or d < best[0]:
+            best = (d, [s + t for t in TRIPOD])
+    return best
+
+
+def walk(env, config, phases):
+    arg = ",".join(f"{p % (2 * math.pi):.6f}" for p in phases)
+    cmd = [env, "try-gait", "--phases", arg, "--json"] + (["--config", config] if config else [])
+    out = subprocess.run(cmd, capture_output=True, text=True)
+    if out.returncode != 0:
+        sys.exit(f"{' '.join(cmd)}: {out.stderr.strip()}")
+    return json.loads(out.stdout)
+
+
+def life(run_dir):
+    """The strategies of a life, in order, from its iterations.csv."""
+    path = f"{run_dir}/iterations.csv"
+    try:
+        with open(path, newline="") as f:
+            rows = list(csv.DictReader(f))
+        gaits = [[float(r["phase_" + leg]) for leg in LEGS] for r in rows]
+    except (OSError, KeyError, ValueError) as e:
+        sys.exit(f"{path}: not a walk life's iterations.csv ({e})")
+    if not gaits:
+        sys.exit(f"{path}: no iterations")
+    return gaits
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    which = ap.add_mutually_exclusive_group(required=True)
+    which.add_argument("--phases", help="six phases in rad, comma-separated (L1 L2 L3 R1 R2 R3)")
+    which.add_argument("--run", help="a life's run directory: its last strategy")
+    ap.add_argument("--points", type=int, default=10, help="steps along the line")
+    ap.add_argument("--config", help="experiment file for try-gait (task, physics); default: the walk")
+    ap.add_argument("--environment", default="./target/release/environment")
+    a = ap.parse_args()
+    if a.points < 1:
+        sys.exit("--points must be >= 1")
+    if a.run:
+        gaits = life(a.run)
+        near = [i + 1 for i, g in enumerate(gaits) if nearest_tripod(g)[0] < 0.5]
+        first = near[0] if near else "never"
+        print(f"life: {len(gaits)} strategies, {len(near)} within 0.5 rad of a tripod, the first at iteration {first}")
+        base = gaits[-1]
+    else:
+        try:
+            base = [float(x) for x in a.phases.split(",")]
+        except ValueError:
+            sys.exit(f"--phases {a.phases!r}: six numbers, comma-separated")
+        if len(base) != 6 or not all(math.isfinite(x) for x in base):
+            sys.exit(f"--phases {a.phases!r}: six finite numbers, comma-separated")
+    dist, tripod = nearest_tripod(base)
+    step = [wrap(t - p) for p, t in zip(base, tripod)]
+    print(f"gait {dist:.2f} rad from its nearest tripod (largest leg)")
+    print("share efficiency peak_tilt_deg internal_state")
+    for i in range(a.points + 1):
+        share = i / a.points
+        g = walk(a.environment, a.config, [p + share * s for p, s in zip(base, step)])
+        state = g["internal_state"]
+        state = "-" if state is None else f"{state:.4f}"
+        print(f"{share:.2f} {g['efficiency']:.3f} {g['max_tilt_deg']:.1f} {state}")
+
+
+if __name__ == "__main__":
+    main()
