@@ -60,7 +60,7 @@ pub fn score(cfg: &Config, at: u64, phases: [f32; 6], kind: &str) -> Result<Samp
         phases,
         distance_to_cone: d,
         internal_state: match cfg.task {
-            mdb_wire::Task::WalkTilt => crate::tasks::tilt_internal_state(cfg, d, crate::tasks::sensed_tilt(cfg, &ep)),
+            mdb_wire::Task::WalkTilt => crate::tasks::tilt_internal_state(cfg, d, ep.max_tilt_deg),
             _ => d,
         },
         efficiency: efficiency(&ep.path(), cone, world.cone_distance),

@@ -280,11 +280,7 @@ fn try_gait(a: TryGait) -> Result<(), String> {
     // sensor's noise); the turn task's depends on where its cone is, so it has none here.
     let internal_state = match task {
         Task::Walk => Some(dist),
-        Task::WalkTilt => Some(mdb_environment::tasks::tilt_internal_state(
-            &cfg,
-            dist,
-            mdb_environment::tasks::sensed_tilt(&cfg, &ep),
-        )),
+        Task::WalkTilt => Some(mdb_environment::tasks::tilt_internal_state(&cfg, dist, ep.max_tilt_deg)),
         Task::Turn => None,
     };
     let out = serde_json::json!({
@@ -301,7 +297,6 @@ fn try_gait(a: TryGait) -> Result<(), String> {
         "distance_to_cone": dist,
         "efficiency": eff,
         "max_tilt_deg": ep.max_tilt_deg,
-        "mean_tilt_deg": ep.mean_tilt_deg,
         "internal_state": internal_state,
         "min_body_height": ep.min_height,
         "wall_seconds": wall,

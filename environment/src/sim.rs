@@ -53,8 +53,6 @@ pub struct Episode {
     pub trajectory: Vec<[f32; 4]>,
     pub end: Pose2,
     pub max_tilt_deg: f32,
-    /// The body's tilt averaged over the steps run.
-    pub mean_tilt_deg: f32,
     pub min_height: f32,
     /// Simulated seconds actually run (less than asked if `stop` ended it early).
     pub seconds: f32,
@@ -127,7 +125,7 @@ fn run(
     if let Some(f) = film.as_deref_mut() {
         f.push(robot.frame(&world, 0.0));
     }
-    let (mut max_tilt, mut sum_tilt, mut min_height) = (0.0f32, 0.0f64, f32::INFINITY);
+    let (mut max_tilt, mut min_height) = (0.0f32, f32::INFINITY);
     let mut heading_turns = 0.0f32;
     let mut last_heading = start.heading;
     let mut ran = steps;
@@ -136,9 +134,7 @@ fn run(
         robot.set_targets(&mut world, &gait.targets(t));
         world.step();
         check(&world, &robot, t)?;
-        let tilt = robot.tilt_deg(&world);
-        max_tilt = max_tilt.max(tilt);
-        sum_tilt += f64::from(tilt);
+        max_tilt = max_tilt.max(robot.tilt_deg(&world));
         min_height = min_height.min(robot.height(&world));
         if k % every == 0 || k == steps {
             let mut s = sample(&world, t);
@@ -164,7 +160,6 @@ fn run(
         end: Pose2 { x: last[1], y: last[2], heading: last[3] },
         trajectory,
         max_tilt_deg: max_tilt,
-        mean_tilt_deg: if ran == 0 { 0.0 } else { (sum_tilt / ran as f64) as f32 },
         min_height,
         seconds: ran as f32 * dt,
     })

@@ -33,7 +33,7 @@ use crate::gait::{wrap_pi, Gait};
 use crate::robot::{Pose2, RobotSpec};
 use crate::sim::{film_episode, run_episode, Diverged, Episode, Frame};
 use mdb_experiment::events::Conditions;
-use mdb_experiment::{Config, TiltMeasure};
+use mdb_experiment::Config;
 use mdb_wire::messages::ConeEvent;
 use mdb_wire::Task;
 use rand::{Rng, SeedableRng};
@@ -48,15 +48,6 @@ use std::f32::consts::PI;
 /// like the walk's distance.
 pub fn tilt_internal_state(cfg: &Config, distance: f32, tilt_deg: f32) -> f32 {
     distance + cfg.walk.tilt_cost * tilt_deg
-}
-
-/// The tilt walk-tilt's inclinometer senses for an episode (degrees): its peak or its mean
-/// over the steps, as `walk.tilt_measure` says.
-pub fn sensed_tilt(cfg: &Config, episode: &Episode) -> f32 {
-    match cfg.walk.tilt_measure {
-        TiltMeasure::Peak => episode.max_tilt_deg,
-        TiltMeasure::Mean => episode.mean_tilt_deg,
-    }
 }
 
 /// What an environment must remember to resume exactly where it was.
@@ -295,7 +286,7 @@ impl Environment {
         };
         let (true_d, _) = self.geometry(end);
         // Sense at the end of the episode, from where the robot stopped.
-        let after = self.sense(end, sensed_tilt(&self.cfg, &episode));
+        let after = self.sense(end, episode.max_tilt_deg);
         let internal_state = self.internal_state(&after);
         let mut cone_event = ConeEvent::None;
         if self.cfg.task == Task::Turn {
@@ -386,31 +377,6 @@ mod tests {
             dear.internal_state,
             cheap.internal_state
         );
-    }
-
-    /// `walk.tilt_measure = "mean"`: the same episode, its mean tilt sensed instead of its
-    /// peak. The rocking gait's peak sits on the plateau of ≈ 15° that most rocking gaits share;
-    /// its mean says how much of the episode it spends tilted, below the peak and above the
-    /// tripod's.
-    #[test]
-    fn walk_tilt_can_sense_the_mean_tilt_instead_of_the_peak() {
-        let mut cfg = Config::paper(Task::WalkTilt);
-        let rocking = [0.0, 0.0, PI, PI, PI, 0.0];
-        let peak = Environment::new(&cfg).apply(&rocking).unwrap();
-        cfg.walk.tilt_measure = TiltMeasure::Mean;
-        let mean = Environment::new(&cfg).apply(&rocking).unwrap();
-        let tripod = Environment::new(&cfg).apply(&crate::gait::NAMED_GAITS[0].phases).unwrap();
-        assert_eq!(peak.episode, mean.episode, "the measure changes what is sensed, not the episode");
-        assert!((mean.after[1] - mean.episode.mean_tilt_deg).abs() < 1e-6, "sensed {:?}", mean.after);
-        assert!((peak.after[1] - peak.episode.max_tilt_deg).abs() < 1e-6, "sensed {:?}", peak.after);
-        assert!(
-            mean.after[1] > 0.0 && mean.after[1] < 0.8 * peak.after[1],
-            "mean {} peak {}",
-            mean.after[1],
-            peak.after[1]
-        );
-        assert!(tripod.after[1] < 0.5 * mean.after[1], "tripod {} rocking {}", tripod.after[1], mean.after[1]);
-        assert!((mean.internal_state - (mean.after[0] + cfg.walk.tilt_cost * mean.after[1])).abs() < 1e-6);
     }
 
     #[test]

@@ -223,22 +223,6 @@ pub struct WalkConfig {
     /// level values a degree of rocking like 5 mm of distance still to go.
     #[serde(default = "default_tilt_cost")]
     pub tilt_cost: f32,
-    /// Walk-tilt (beyond the paper): which tilt the inclinometer senses over an episode, its
-    /// peak (issue 13's experiment) or its mean over the episode's steps.
-    #[serde(default)]
-    pub tilt_measure: TiltMeasure,
-}
-
-/// What walk-tilt's inclinometer reports for an episode (degrees from level).
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum TiltMeasure {
-    /// The largest tilt of any step: one moment of rocking counts as much as a whole episode.
-    #[default]
-    Peak,
-    /// The mean tilt over the steps: how much of the episode the body spends tilted, and by
-    /// how much, so a gait that rocks less often scores better than one that rocks always.
-    Mean,
 }
 
 fn default_tilt_cost() -> f32 {
@@ -596,12 +580,7 @@ impl Config {
                 swing: SwingShape::Triangle,
                 ramp_seconds: 0.5,
             },
-            walk: WalkConfig {
-                episode_seconds: 13.0,
-                cone_distance: 1.0,
-                tilt_cost: default_tilt_cost(),
-                tilt_measure: TiltMeasure::Peak,
-            },
+            walk: WalkConfig { episode_seconds: 13.0, cone_distance: 1.0, tilt_cost: default_tilt_cost() },
             turn: TurnConfig {
                 bout_seconds: 4.0,
                 min_distance: 0.5,
@@ -1092,15 +1071,6 @@ mod tests {
         assert_eq!(e.field, "strategy.mutation");
         let e = Config::from_toml_str("[walk]\ntilt_cost = -0.01\n", None).unwrap_err();
         assert_eq!(e.field, "walk.tilt_cost");
-        let mean = Config::from_toml_str("task = \"walk-tilt\"\n[walk]\ntilt_measure = \"mean\"\n", None).unwrap();
-        assert_eq!(mean.walk.tilt_measure, TiltMeasure::Mean);
-        assert_eq!(
-            Config::paper(Task::WalkTilt).walk.tilt_measure,
-            TiltMeasure::Peak,
-            "issue 13's inclinometer: the peak"
-        );
-        let e = Config::from_toml_str("[walk]\ntilt_measure = \"median\"\n", None).unwrap_err();
-        assert!(e.to_string().contains("tilt_measure"), "{e}");
         let e = Config::from_toml_str("[strategy]\nexplore_every = 5\nexplore_until = 100\n", None).unwrap_err();
         assert_eq!(e.field, "strategy.explore_every", "a warm-up of explorations needs what an exploration is");
     }

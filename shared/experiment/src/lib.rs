@@ -9,5 +9,5 @@ pub mod events;
 pub mod seeds;
 pub mod stats;
 
-pub use config::{Config, ConfigError, Cycle, Mode, TiltMeasure};
+pub use config::{Config, ConfigError, Cycle, Mode};
 pub use seeds::Stream;
