@@ -17,7 +17,6 @@ use mdb_experiment::config::{Config, Mode, StrategyConfig};
 use mdb_experiment::Stream;
 use mdb_wire::messages::{CurrentModel, CurrentStrategy};
 use mdb_wire::{StoredPair, Task};
-use rand::Rng;
 use serde::{Deserialize, Serialize};
 use std::fmt;
 
@@ -228,13 +227,7 @@ impl StrategyEvolver {
                 x.explored = Some(iteration);
             }
         }
-        // Thompson sampling (beyond the paper): an exploration follows one member's world.
-        let members = self.venv.world_members();
-        let member = match self.state.explore.as_mut() {
-            Some(x) if self.params.thompson && optimism > 0.0 && members > 1 => Some(x.rng.random_range(0..members)),
-            _ => None,
-        };
-        let (mut genes, mut predicted) = self.evolve(perception, optimism, member)?;
+        let (mut genes, mut predicted) = self.evolve(perception, optimism)?;
         if let Some(x) = self.state.explore.as_mut() {
             if let Some(moved) = x.after_surprise(&self.params, self.task, &genes, surprise) {
                 predicted = self.venv.predict(perception, &moved, 1)?[0];
@@ -257,36 +250,19 @@ impl StrategyEvolver {
     /// Sec. 3: the strategy memory evolves in the virtual environment; the fittest individual
     /// and the internal state the models predict for it. With `optimism` (beyond the paper) a
     /// strategy is scored toward the objective by the spread of the world model's members,
-    /// but sent with their mean. With `member` (Thompson sampling) it is scored by that member
-    /// of the world model alone, and sent with the members' mean.
-    fn evolve(
-        &mut self,
-        perception: &[f32],
-        optimism: f32,
-        member: Option<usize>,
-    ) -> Result<(Vec<f32>, f32), StrategyError> {
+    /// but sent with their mean.
+    fn evolve(&mut self, perception: &[f32], optimism: f32) -> Result<(Vec<f32>, f32), StrategyError> {
         let sign = self.task.objective().sign();
         let (pop, venv) = (&mut self.state.population, &mut self.venv);
         let n = pop.len();
         let mut evaluate = |pop: &mut Population| -> Result<(), VenvError> {
             let mut result = Ok(());
-            let predict = |venv: &mut VirtualEnvironment, genes: &[f32]| match member {
-                Some(m) => venv.predict_member(perception, genes, n, m).map(|_| ()),
-                None => venv.predict(perception, genes, n).map(|_| ()),
-            };
-            pop.evaluate_batch(|genes, fit| match predict(venv, genes) {
-                Ok(_) if member.is_some() => {
-                    let (state, _) = venv.last_prediction();
-                    fit.iter_mut().zip(state).for_each(|(f, i)| *f = sign * i)
-                }
+            pop.evaluate_batch(|genes, fit| match venv.predict(perception, genes, n) {
                 Ok(_) if optimism != 0.0 => {
                     let (mean, spread) = venv.last_prediction();
                     fit.iter_mut().zip(mean.iter().zip(spread)).for_each(|(f, (i, sd))| *f = sign * i + optimism * sd)
                 }
-                Ok(_) => {
-                    let (predicted, _) = venv.last_prediction();
-                    fit.iter_mut().zip(predicted).for_each(|(f, i)| *f = sign * i)
-                }
+                Ok(predicted) => fit.iter_mut().zip(predicted).for_each(|(f, i)| *f = sign * i),
                 Err(e) => result = Err(e),
             });
             result
@@ -300,11 +276,8 @@ impl StrategyEvolver {
         }
         let best = pop.best();
         let genes = pop.individual(best).to_vec();
-        let predicted = if optimism != 0.0 || member.is_some() {
-            self.venv.predict(perception, &genes, 1)?[0]
-        } else {
-            sign * pop.fitness(best)
-        };
+        let predicted =
+            if optimism != 0.0 { self.venv.predict(perception, &genes, 1)?[0] } else { sign * pop.fitness(best) };
         Ok((genes, predicted))
     }
 
@@ -379,48 +352,6 @@ mod tests {
         assert!(st.predicted_internal_state.abs() < 1e-6, "sent with the mean, {}", st.predicted_internal_state);
         let (_, spread) = s.venv.last_prediction();
         assert!(spread[0] > 0.2, "the chosen strategy is one they disagree on: {}", spread[0]);
-    }
-
-    /// Two members that disagree unevenly about phase L1 (distance = 0.3 × and −0.1 × its
-    /// encoded value): their mean favours L1 near 0, and so does the mean plus their spread.
-    fn lopsided() -> CurrentModel {
-        let (a, b) = ([0.0, 0.0, 0.3, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, -0.1, 0.0, 0.0, 0.0, 0.0, 0.0]);
-        let both: Vec<f32> = a.iter().chain(&b).copied().collect();
-        CurrentModel::ensemble(ModelKind::World, 0, &[7, 1], &both, 2, 0.0, 0)
-    }
-
-    /// Thompson sampling over [`lopsided`] members: each exploration follows one of them, so
-    /// phase L1 goes to 0 when it follows the first and to 2π when it follows the second;
-    /// optimism (the mean moved by the spread) goes to 0 every time. Each strategy is sent
-    /// with the members' mean.
-    #[test]
-    fn thompson_sampling_follows_one_member_at_a_time_and_sends_their_mean() {
-        let mut cfg = Config::paper(Task::Walk);
-        cfg.world_model.bootstrap = 2;
-        (cfg.strategy.optimism, cfg.strategy.optimism_surprise, cfg.strategy.pessimism) = (1.0, 0.1, 1.0);
-        (cfg.strategy.explore_every, cfg.strategy.explore_until) = (1, 100);
-        let ends = |thompson: bool| {
-            let mut cfg = cfg.clone();
-            cfg.strategy.thompson = thompson;
-            assert!(cfg.validate().is_ok(), "{:?}", cfg.validate());
-            let mut s = with_world(&cfg, &lopsided());
-            let (mut low, mut high) = (0, 0);
-            for k in 1..=12 {
-                let st = s.propose(k, &[1.0]).unwrap();
-                let l1 = st.genes()[0];
-                let mean = s.venv.predict(&[1.0], st.genes(), 1).unwrap()[0];
-                assert!((st.predicted_internal_state - mean).abs() < 1e-6, "sent with the mean");
-                low += usize::from(l1 < 1.0);
-                high += usize::from(l1 > std::f32::consts::TAU - 1.0);
-            }
-            (low, high)
-        };
-        let (low, high) = ends(true);
-        assert!(low > 0 && high > 0 && low + high == 12, "each exploration at one member's best: {low} + {high}");
-        assert_eq!(ends(false), (12, 0), "optimism goes where the mean and the spread point");
-        let mut off = cfg.clone();
-        (off.strategy.thompson, off.strategy.optimism_surprise, off.strategy.explore_every) = (true, 0.0, 0);
-        assert_eq!(off.validate().map_err(|e| e.field), Err("strategy.thompson".to_string()));
     }
 
     /// The same two members: pessimism keeps to where they agree (phase L1 = π, encoded 0),

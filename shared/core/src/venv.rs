@@ -27,11 +27,6 @@ pub enum VenvError {
     Topology(TopologyError),
     /// Strategies asked for before both current models came in.
     NoModels,
-    /// A prediction by a member the world model does not have.
-    Member {
-        member: usize,
-        members: usize,
-    },
 }
 
 impl fmt::Display for VenvError {
@@ -46,9 +41,6 @@ impl fmt::Display for VenvError {
             Self::Identity(kind) => write!(f, "a {kind} model cannot be an identity"),
             Self::Topology(e) => e.fmt(f),
             Self::NoModels => f.write_str("no current world or internal model yet"),
-            Self::Member { member, members } => {
-                write!(f, "a prediction by world-model member {member}, of {members}")
-            }
         }
     }
 }
@@ -174,36 +166,6 @@ impl VirtualEnvironment {
     /// the mean over them of what the internal model makes of each member's prediction
     /// ([`VirtualEnvironment::spread`] is how much they disagree).
     pub fn predict(&mut self, perception: &[f32], genes: &[f32], n: usize) -> Result<&[f32], VenvError> {
-        self.predict_by(perception, genes, n, None)
-    }
-
-    /// Members of the current world model (0 before one arrives).
-    pub fn world_members(&self) -> usize {
-        match &self.world {
-            Some((Model::Network { members, .. }, ..)) => *members,
-            _ => 0,
-        }
-    }
-
-    /// [`VirtualEnvironment::predict`] by one member of the world model (`member` <
-    /// [`VirtualEnvironment::world_members`]): its prediction, with no spread.
-    pub fn predict_member(
-        &mut self,
-        perception: &[f32],
-        genes: &[f32],
-        n: usize,
-        member: usize,
-    ) -> Result<&[f32], VenvError> {
-        self.predict_by(perception, genes, n, Some(member))
-    }
-
-    fn predict_by(
-        &mut self,
-        perception: &[f32],
-        genes: &[f32],
-        n: usize,
-        one: Option<usize>,
-    ) -> Result<&[f32], VenvError> {
         let (Some((world, ..)), Some((internal, ..))) = (&self.world, &self.internal) else {
             return Err(VenvError::NoModels);
         };
@@ -225,13 +187,7 @@ impl VirtualEnvironment {
         self.mean.resize(n, 0.0);
         self.spread.clear();
         self.spread.resize(n, 0.0);
-        let chosen = match one {
-            Some(m) if m < *members => m..m + 1,
-            Some(m) => return Err(VenvError::Member { member: m, members: *members }),
-            None => 0..*members,
-        };
-        let k = chosen.len();
-        for m in chosen {
+        for m in 0..*members {
             let sensed = self.eval_w.forward(topo, &weights[m * per..(m + 1) * per], &self.inputs, n);
             let state = match internal {
                 Model::Identity => &sensed[..n],
@@ -244,8 +200,8 @@ impl VirtualEnvironment {
                 *q += i * i;
             }
         }
-        if k > 1 {
-            let k = k as f32;
+        if *members > 1 {
+            let k = *members as f32;
             for (a, q) in self.mean.iter_mut().zip(self.spread.iter_mut()) {
                 *a /= k;
                 *q = (*q / k - *a * *a).max(0.0).sqrt();

@@ -181,13 +181,6 @@ pub struct StrategyConfig {
     pub explore_every: u64,
     #[serde(default)]
     pub explore_until: u64,
-    /// Beyond the paper (false = off; with `optimism` and `optimism_surprise`): Thompson
-    /// sampling over the world model's members. An exploration scores strategies by one member
-    /// drawn at random instead of by the members' mean moved by `optimism` × their spread, so
-    /// it goes where one plausible model of the world says the best is, not where the models
-    /// disagree most; it is sent with the members' mean, as every strategy.
-    #[serde(default)]
-    pub thompson: bool,
 }
 
 fn default_fallback_window() -> usize {
@@ -579,7 +572,6 @@ impl Config {
                 immigrants: 0,
                 explore_every: 0,
                 explore_until: 0,
-                thompson: false,
             },
             gait: GaitConfig {
                 frequency: 0.5,
@@ -756,13 +748,6 @@ impl Config {
                 "strategy.optimism_surprise",
                 s.optimism_surprise.to_string(),
                 "0 unless strategy.optimism or strategy.pessimism > 0 (it switches between them)".into(),
-            );
-        }
-        if s.thompson && (s.optimism == 0.0 || s.optimism_surprise == 0.0) {
-            c.fail(
-                "strategy.thompson",
-                s.thompson.to_string(),
-                "false unless strategy.optimism and strategy.optimism_surprise > 0 (what an exploration is)".into(),
             );
         }
         c.int("strategy.explore_every", s.explore_every, 0, 1_000_000);
