@@ -11,21 +11,12 @@ environment first (cargo build --release).
     tools/phase-noise.py --phases tripod --sigma 0.1,0.2,0.4,0.6 --config experiments/walk-tilt.toml
 """
 import argparse
-import json
 import math
 import random
 import statistics
-import subprocess
 import sys
 
-
-def walk(env, config, phases):
-    arg = ",".join(f"{p % (2 * math.pi):.6f}" for p in phases)
-    cmd = [env, "try-gait", "--phases", arg, "--json"] + (["--config", config] if config else [])
-    out = subprocess.run(cmd, capture_output=True, text=True)
-    if out.returncode != 0:
-        sys.exit(f"{' '.join(cmd)}: {out.stderr.strip()}")
-    return json.loads(out.stdout)
+from trygait import phases_arg, walk
 
 
 def main():
@@ -37,15 +28,7 @@ def main():
     ap.add_argument("--config", help="experiment file for try-gait (task, physics); default: the walk")
     ap.add_argument("--environment", default="./target/release/environment")
     a = ap.parse_args()
-    if a.phases == "tripod":
-        base = [0.0, math.pi, 0.0, math.pi, 0.0, math.pi]
-    else:
-        try:
-            base = [float(x) for x in a.phases.split(",")]
-        except ValueError:
-            sys.exit(f"--phases {a.phases!r}: six numbers, comma-separated, or 'tripod'")
-    if len(base) != 6 or not all(math.isfinite(x) for x in base):
-        sys.exit(f"--phases {a.phases!r}: six finite numbers, comma-separated")
+    base = phases_arg(a.phases)
     try:
         sigmas = [float(x) for x in a.sigma.split(",")]
     except ValueError:
@@ -53,10 +36,10 @@ def main():
     if not all(s >= 0 and math.isfinite(s) for s in sigmas) or a.draws < 1:
         sys.exit("--sigma must be >= 0 and --draws >= 1")
     rng = random.Random(a.seed)
-    g = walk(a.environment, a.config, base)
+    g = walk(a.environment, base, a.config)
     print(f"gait: efficiency {g['efficiency']:.3f}, peak tilt {g['max_tilt_deg']:.1f} deg, internal state {g['internal_state']:.4f}")
     for sigma in sigmas:
-        moved = [walk(a.environment, a.config, [p + rng.gauss(0, sigma) for p in base]) for _ in range(a.draws)]
+        moved = [walk(a.environment, [p + rng.gauss(0, sigma) for p in base], a.config) for _ in range(a.draws)]
         eff = [m["efficiency"] for m in moved]
         tilt = statistics.median(m["max_tilt_deg"] for m in moved)
         state = statistics.median(m["internal_state"] for m in moved)

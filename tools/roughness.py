@@ -10,25 +10,16 @@ library only; build the environment first (cargo build --release).
     tools/roughness.py --hz 30,60,120,480 --gaits tripod,0.00:3.29:5.48:6.27:3.83:1.38
 """
 import argparse
-import json
 import math
 import random
 import statistics
-import subprocess
 import sys
 
-
-def walk(env, phases, hz):
-    arg = ",".join(f"{p % (2 * math.pi):.6f}" for p in phases)
-    cmd = [env, "try-gait", "--phases", arg, "--hz", str(hz), "--json"]
-    out = subprocess.run(cmd, capture_output=True, text=True)
-    if out.returncode != 0:
-        sys.exit(f"{' '.join(cmd)}: {out.stderr.strip()}")
-    return json.loads(out.stdout)["efficiency"]
+from trygait import TRIPOD, walk
 
 
 def gait(text):
-    named = {"tripod": [0.0, math.pi, 0.0, math.pi, 0.0, math.pi]}
+    named = {"tripod": TRIPOD}
     if text in named:
         return named[text]
     try:
@@ -67,7 +58,7 @@ def main():
         n = math.sqrt(sum(x * x for x in d))
         step = [a.length * x / n / (a.points - 1) for x in d]
         for hz in rates:
-            e = [walk(a.environment, [s + i * t for s, t in zip(start, step)], hz) for i in range(a.points)]
+            e = [walk(a.environment, [s + i * t for s, t in zip(start, step)], hz=hz)["efficiency"] for i in range(a.points)]
             jump = max(abs(e[i + 1] - e[i]) for i in range(len(e) - 1))
             print(f"{k + 1:>4}  {hz:>4}  {noise(e):.4f}  {jump:.3f}  {statistics.median(e):.3f}")
 

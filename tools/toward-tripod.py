@@ -12,12 +12,11 @@ leg) of a tripod, and when first. Standard library only; build the environment f
 """
 import argparse
 import csv
-import json
 import math
-import subprocess
 import sys
 
-TRIPOD = [0.0, math.pi, 0.0, math.pi, 0.0, math.pi]
+from trygait import TRIPOD, phases_arg, walk
+
 LEGS = ["L1", "L2", "L3", "R1", "R2", "R3"]
 
 
@@ -34,15 +33,6 @@ def nearest_tripod(phases):
         if best is None or d < best[0]:
             best = (d, [s + t for t in TRIPOD])
     return best
-
-
-def walk(env, config, phases):
-    arg = ",".join(f"{p % (2 * math.pi):.6f}" for p in phases)
-    cmd = [env, "try-gait", "--phases", arg, "--json"] + (["--config", config] if config else [])
-    out = subprocess.run(cmd, capture_output=True, text=True)
-    if out.returncode != 0:
-        sys.exit(f"{' '.join(cmd)}: {out.stderr.strip()}")
-    return json.loads(out.stdout)
 
 
 def life(run_dir):
@@ -62,7 +52,7 @@ def life(run_dir):
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     which = ap.add_mutually_exclusive_group(required=True)
-    which.add_argument("--phases", help="six phases in rad, comma-separated (L1 L2 L3 R1 R2 R3)")
+    which.add_argument("--phases", help="six phases in rad, comma-separated (L1 L2 L3 R1 R2 R3), or 'tripod'")
     which.add_argument("--run", help="a life's run directory: its last strategy")
     ap.add_argument("--points", type=int, default=10, help="steps along the line")
     ap.add_argument("--config", help="experiment file for try-gait (task, physics); default: the walk")
@@ -77,19 +67,14 @@ def main():
         print(f"life: {len(gaits)} strategies, {len(near)} within 0.5 rad of a tripod, the first at iteration {first}")
         base = gaits[-1]
     else:
-        try:
-            base = [float(x) for x in a.phases.split(",")]
-        except ValueError:
-            sys.exit(f"--phases {a.phases!r}: six numbers, comma-separated")
-        if len(base) != 6 or not all(math.isfinite(x) for x in base):
-            sys.exit(f"--phases {a.phases!r}: six finite numbers, comma-separated")
+        base = phases_arg(a.phases)
     dist, tripod = nearest_tripod(base)
     step = [wrap(t - p) for p, t in zip(base, tripod)]
     print(f"gait {dist:.2f} rad from its nearest tripod (largest leg)")
     print("share efficiency peak_tilt_deg internal_state")
     for i in range(a.points + 1):
         share = i / a.points
-        g = walk(a.environment, a.config, [p + share * s for p, s in zip(base, step)])
+        g = walk(a.environment, [p + share * s for p, s in zip(base, step)], a.config)
         state = g["internal_state"]
         state = "-" if state is None else f"{state:.4f}"
         print(f"{share:.2f} {g['efficiency']:.3f} {g['max_tilt_deg']:.1f} {state}")

@@ -1,0 +1,33 @@
+"""What the landscape tools share: one episode of a gait with `environment try-gait`, the
+tripod's phases, and six phases read from the command line. Standard library only."""
+import json
+import math
+import subprocess
+import sys
+
+TRIPOD = [0.0, math.pi, 0.0, math.pi, 0.0, math.pi]
+
+
+def walk(env, phases, config=None, hz=None):
+    """The JSON object `env try-gait --json` prints for `phases` (rad), with an experiment file
+    and a physics rate if given; exits naming the command if it fails."""
+    arg = ",".join(f"{p % (2 * math.pi):.6f}" for p in phases)
+    cmd = [env, "try-gait", "--phases", arg, "--json"]
+    cmd += (["--config", config] if config else []) + (["--hz", str(hz)] if hz else [])
+    out = subprocess.run(cmd, capture_output=True, text=True)
+    if out.returncode != 0:
+        sys.exit(f"{' '.join(cmd)}: {out.stderr.strip()}")
+    return json.loads(out.stdout)
+
+
+def phases_arg(text):
+    """`--phases`: six phases in rad, comma-separated, or 'tripod'; exits naming the value."""
+    if text == "tripod":
+        return list(TRIPOD)
+    try:
+        phases = [float(x) for x in text.split(",")]
+    except ValueError:
+        sys.exit(f"--phases {text!r}: six numbers, comma-separated, or 'tripod'")
+    if len(phases) != 6 or not all(math.isfinite(x) for x in phases):
+        sys.exit(f"--phases {text!r}: six finite numbers, comma-separated")
+    return phases
