@@ -1,7 +1,7 @@
 //! How the tasks' sensed values and genes become network units: the world model's input rows
 //! and targets, the internal model's inputs.
 
-use mdb_experiment::config::{Config, GeneInputs};
+use mdb_experiment::config::{Config, GeneInputs, NEIGHBOURS};
 use mdb_wire::Task;
 use serde::{Deserialize, Serialize};
 use std::f32::consts::PI;
@@ -56,7 +56,13 @@ impl Codec {
     pub fn world_input(&self, sensed: &[f32], genes: &[f32], out: &mut [f32]) {
         let n = self.task.n_sensed();
         encode_sensed(self.task, sensed, &mut out[..n]);
-        if self.genes.circular(self.task) {
+        if self.genes.relative(self.task) {
+            for (i, &(a, b)) in NEIGHBOURS.iter().enumerate() {
+                let d = genes[a] - genes[b];
+                out[n + 2 * i] = d.cos();
+                out[n + 2 * i + 1] = d.sin();
+            }
+        } else if self.genes.circular(self.task) {
             for (i, g) in genes.iter().enumerate() {
                 out[n + 2 * i] = g.cos();
                 out[n + 2 * i + 1] = g.sin();
@@ -86,6 +92,15 @@ mod tests {
         let mut e = [0.0; 2];
         encode_sensed(Task::Turn, &[0.7, -PI / 2.0], &mut e);
         assert_eq!(e, [0.7, -0.5], "the angle in units of π");
+        let rel = |task| Codec { task, genes: GeneInputs::Relative };
+        assert_eq!((rel(Task::WalkTilt).world_inputs(), rel(Task::Turn).world_inputs()), (16, 3));
+        let (mut a, mut b) = ([0.0; 16], [0.0; 16]);
+        let tripod = [0.0, PI, 0.0, PI, 0.0, PI];
+        rel(Task::WalkTilt).world_input(&[1.0, 0.3], &tripod, &mut a);
+        rel(Task::WalkTilt).world_input(&[1.0, 0.3], &tripod.map(|p| (p + 1.0) % TAU), &mut b);
+        assert!(a.iter().zip(&b).all(|(x, y)| (x - y).abs() < 1e-5), "a common shift is the same gait: {a:?} {b:?}");
+        let cos: Vec<f32> = a[2..].iter().step_by(2).map(|c| c.round()).collect();
+        assert_eq!(cos, [-1.0; 7], "in a tripod every neighbour is half a cycle away");
         let mut row = [0.0; 7];
         Codec::paper(Task::Walk).world_input(&[1.0], &[0.0, PI, 0.0, PI, 0.0, PI], &mut row);
         assert_eq!(row, [1.0, -1.0, 0.0, -1.0, 0.0, -1.0, 0.0]);

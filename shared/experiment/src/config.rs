@@ -37,16 +37,35 @@ pub enum GeneInputs {
     /// Beyond the paper: two inputs per circular gene, (cos φ, sin φ): no seam at 0 = 2π,
     /// at the cost of 6 more inputs (13 for walk). Genes that are not circular stay linear.
     Circular,
+    /// Beyond the paper: the walk's phases enter as (cos Δ, sin Δ) of the phase difference Δ
+    /// of each pair of neighbouring legs ([`NEIGHBOURS`]: 7 pairs, 16 inputs for walk-tilt).
+    /// A prior on the body, not on a gait: how legs lift against their neighbours is what
+    /// holds the body up, and a common shift of every phase (the same gait started later)
+    /// is the same input. A one-gene strategy (turn) stays linear.
+    Relative,
 }
+
+/// The leg pairs that [`GeneInputs::Relative`] compares, as indices into the phases (L1 L2 L3
+/// R1 R2 R3): front to back on each side, then across.
+pub const NEIGHBOURS: [(usize, usize); 7] = [(0, 1), (1, 2), (3, 4), (4, 5), (0, 3), (1, 4), (2, 5)];
 
 impl GeneInputs {
     /// Whether a task's genes enter as (cos, sin) pairs.
     pub fn circular(self, task: Task) -> bool {
         self == GeneInputs::Circular && task.gene_range().wrap
     }
+    /// Whether a task's genes enter as the neighbouring legs' phase differences.
+    pub fn relative(self, task: Task) -> bool {
+        self == GeneInputs::Relative && matches!(task, Task::Walk | Task::WalkTilt)
+    }
     /// Width of the world model's input layer for `task`: sensed values then genes (Sec. 4.2: 7).
     pub fn world_inputs(self, task: Task) -> usize {
-        task.n_sensed() + task.n_genes() * if self.circular(task) { 2 } else { 1 }
+        let genes = if self.relative(task) {
+            2 * NEIGHBOURS.len()
+        } else {
+            task.n_genes() * if self.circular(task) { 2 } else { 1 }
+        };
+        task.n_sensed() + genes
     }
 }
 
@@ -448,8 +467,9 @@ pub struct Config {
     /// window of recent pairs beside a memory of novel ones); 0: any pair may be.
     #[serde(default)]
     pub stm_recent: usize,
-    /// How phases enter the world model: `linear` (one input each, the paper's 7 inputs) or
-    /// `circular` ((cos, sin) each, beyond the paper).
+    /// How phases enter the world model: `linear` (one input each, the paper's 7 inputs),
+    /// `circular` ((cos, sin) each) or `relative` ((cos, sin) of neighbouring legs' phase
+    /// differences); the last two beyond the paper.
     #[serde(default)]
     pub gene_inputs: GeneInputs,
     /// `contradicted`: two pairs apply the same action when every gene and sensed value is
