@@ -147,3 +147,16 @@ fn the_warm_file_is_the_fine_60_hz_file_with_a_warm_up_of_explorations() {
     (back.strategy.explore_every, back.strategy.explore_until) = (0, 0);
     assert_eq!(back, fine, "otherwise walk-explore-once-60hz-fine.toml");
 }
+
+#[test]
+fn the_relative_tilt_file_is_the_fine_60_hz_tilt_file_with_relative_inputs_the_warm_up_and_a_dearer_degree() {
+    let (fine, rel) = (experiment("walk-tilt-60hz-fine.toml"), experiment("walk-tilt-relative.toml"));
+    assert_eq!(rel.gene_inputs, mdb_experiment::config::GeneInputs::Relative);
+    assert_eq!((rel.strategy.explore_every, rel.strategy.explore_until, rel.walk.tilt_cost), (5, 150, 0.02));
+    let mut back = rel.clone();
+    back.gene_inputs = fine.gene_inputs;
+    (back.strategy.explore_every, back.strategy.explore_until) = (0, 0);
+    back.walk.tilt_cost = fine.walk.tilt_cost;
+    assert_eq!(back, fine, "otherwise walk-tilt-60hz-fine.toml");
+    assert_eq!(rel.world_layers(), vec![16, 4, 4, 2], "2 sensed values and 7 leg pairs in, distance and tilt out");
+}
