@@ -15,20 +15,7 @@ import random
 import statistics
 import sys
 
-from trygait import TRIPOD, walk
-
-
-def gait(text):
-    named = {"tripod": TRIPOD}
-    if text in named:
-        return named[text]
-    try:
-        phases = [float(x) for x in text.split(":")]
-    except ValueError:
-        sys.exit(f"--gaits: {text!r} is neither 'tripod' nor six phases joined by ':'")
-    if len(phases) != 6 or not all(math.isfinite(p) for p in phases):
-        sys.exit(f"--gaits: {text!r} must be six finite phases (rad), L1:L2:L3:R1:R2:R3")
-    return phases
+from trygait import phases_arg, walk
 
 
 def noise(e):
@@ -53,7 +40,7 @@ def main():
         sys.exit(f"--hz: {a.hz!r} is not a list of whole numbers")
     rng = random.Random(a.seed)
     print("gait  rate  noise  largest-jump  median-efficiency")
-    for k, start in enumerate(gait(g) for g in a.gaits.split(",")):
+    for k, start in enumerate(phases_arg(g, ":", "--gaits") for g in a.gaits.split(",")):
         d = [rng.gauss(0, 1) for _ in range(6)]
         n = math.sqrt(sum(x * x for x in d))
         step = [a.length * x / n / (a.points - 1) for x in d]

@@ -20,14 +20,14 @@ def walk(env, phases, config=None, hz=None):
     return json.loads(out.stdout)
 
 
-def phases_arg(text):
-    """`--phases`: six phases in rad, comma-separated, or 'tripod'; exits naming the value."""
+def phases_arg(text, sep=",", option="--phases"):
+    """Six phases in rad joined by `sep`, or 'tripod'; exits naming `option` and the value."""
     if text == "tripod":
         return list(TRIPOD)
     try:
-        phases = [float(x) for x in text.split(",")]
+        phases = [float(x) for x in text.split(sep)]
     except ValueError:
-        sys.exit(f"--phases {text!r}: six numbers, comma-separated, or 'tripod'")
+        sys.exit(f"{option}: {text!r} is neither 'tripod' nor six phases joined by {sep!r}")
     if len(phases) != 6 or not all(math.isfinite(x) for x in phases):
-        sys.exit(f"--phases {text!r}: six finite numbers, comma-separated")
+        sys.exit(f"{option}: {text!r} must be six finite phases (rad), L1 L2 L3 R1 R2 R3 joined by {sep!r}")
     return phases
