@@ -18,7 +18,11 @@
 //!   gaits within a Gaussian of 0.3 rad in every leg, each scored by a real episode in the
 //!   world of that iteration: how much better the best of them is (is the life at a local
 //!   optimum of the true landscape, or is a better gait within reach?) and how well the models
-//!   rank them (do they know which way is up, where the robot is?).
+//!   rank them (do they know which way is up, where the robot is?);
+//! * **the way to the tripod**: the straight line of phases from the gait applied to its
+//!   nearest tripod (after the common shift that aligns them), as the models see it — whether
+//!   they believe the tripod is better, and whether a rim on the way or the members'
+//!   disagreement (what pessimism charges) keeps the strategy search from it.
 //!
 //! Written to `RUN_DIR/diagnose/diagnose.csv` and drawn in `diagnose.svg`/`.png`.
 
@@ -26,7 +30,7 @@ use crate::error::Error;
 use crate::files::{read_iterations, RunFileError};
 use crate::report::{line_chart, png_beside};
 use mdb_core::{Codec, VirtualEnvironment};
-use mdb_environment::gait::phase_distance;
+use mdb_environment::gait::{phase_distance, wrap_pi, NAMED_GAITS};
 use mdb_environment::landscape::{evaluate, phase_sets};
 use mdb_experiment::config::{Config, Mode};
 use mdb_internal_evolver::InternalEvolver;
@@ -66,13 +70,25 @@ pub struct DiagnoseRow {
     pub local_efficiency_gain: f64,
     /// Spearman correlation of the models' predictions with the truth over the neighbours.
     pub local_rank_correlation: f64,
+    /// How far the gait applied is from the nearest tripod (rad, largest leg, after the shift).
+    pub tripod_distance: f64,
+    /// The tripod's true internal state (the probe) minus the gait applied's real one (< 0: the
+    /// tripod is better).
+    pub tripod_true_gap: f64,
+    /// The same as the models predict it (the members' mean; < 0: they believe it is better).
+    pub tripod_predicted_gap: f64,
+    /// The most the models' prediction rises on the straight line to the tripod above the
+    /// gait applied's (≥ 0; > 0: a rim the search must cross).
+    pub tripod_predicted_rim: f64,
+    /// The members' spread at the tripod minus at the gait applied (what pessimism charges).
+    pub tripod_spread_gap: f64,
 }
 
 impl DiagnoseRow {
-    pub const HEADER: &'static str = "iteration,probe_rank_correlation,stm_rank_correlation,stm_diversity,population_diversity,best_efficiency_so_far,chosen_error,probe_predicted_best,probe_true_best,local_headroom,local_efficiency_gain,local_rank_correlation";
+    pub const HEADER: &'static str = "iteration,probe_rank_correlation,stm_rank_correlation,stm_diversity,population_diversity,best_efficiency_so_far,chosen_error,probe_predicted_best,probe_true_best,local_headroom,local_efficiency_gain,local_rank_correlation,tripod_distance,tripod_true_gap,tripod_predicted_gap,tripod_predicted_rim,tripod_spread_gap";
     fn to_line(&self) -> String {
         format!(
-            "{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4}",
+            "{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4}",
             self.iteration,
             self.probe_rank_correlation,
             self.stm_rank_correlation,
@@ -84,7 +100,12 @@ impl DiagnoseRow {
             self.probe_true_best,
             self.local_headroom,
             self.local_efficiency_gain,
-            self.local_rank_correlation
+            self.local_rank_correlation,
+            self.tripod_distance,
+            self.tripod_true_gap,
+            self.tripod_predicted_gap,
+            self.tripod_predicted_rim,
+            self.tripod_spread_gap
         )
     }
 }
@@ -142,6 +163,8 @@ fn diversity<'a>(gaits: impl Iterator<Item = &'a [f32]>) -> f64 {
 /// How far a neighbour's leg is moved alone (rad), and the spread of the neighbours moved in
 /// every leg.
 const STEP: f32 = 0.1;
+/// The tripod, the first named gait (and the first probe).
+const TRIPOD: mdb_environment::gait::NamedGait = NAMED_GAITS[0];
 const NEAR_SD: f32 = 0.3;
 const NEAR: usize = 12;
 
@@ -163,6 +186,27 @@ fn neighbours(gait: [f32; 6], iteration: u64) -> Vec<(String, [f32; 6])> {
         out.push(("near".into(), gait.map(|p| mdb_core::ga::nudge(&range, p, NEAR_SD, &mut rng))));
     }
     out
+}
+
+/// How many steps the straight line to the tripod is cut into.
+const WAY: usize = 10;
+
+/// The straight line of phases from `gait` to its nearest tripod: `WAY` + 1 gaits, `gait`
+/// first, the tripod shifted to align with it last (the shift is the circular mean of the
+/// differences, as in `phase_distance`), each leg moved the short way round.
+fn toward_tripod(gait: [f32; 6]) -> Vec<[f32; 6]> {
+    let range = mdb_wire::Task::Walk.gene_range();
+    let tripod = TRIPOD.phases;
+    let (s, c) =
+        gait.iter().zip(&tripod).fold((0.0f32, 0.0f32), |(s, c), (p, t)| (s + (p - t).sin(), c + (p - t).cos()));
+    let shift = s.atan2(c);
+    let step: [f32; 6] = std::array::from_fn(|leg| wrap_pi(tripod[leg] + shift - gait[leg]));
+    (0..=WAY)
+        .map(|i| {
+            let l = i as f32 / WAY as f32;
+            std::array::from_fn(|leg| range.confine(gait[leg] + l * step[leg]))
+        })
+        .collect()
 }
 
 /// The probe set of a run's robot and its true outcomes (the task's internal state), cached
@@ -289,6 +333,7 @@ pub fn diagnose(o: &DiagnoseOptions) -> Result<Vec<DiagnoseRow>, Error> {
             let best_probe =
                 (0..predicted.len()).min_by(|&a, &b| predicted[a].total_cmp(&predicted[b])).unwrap_or_default();
             let local = local(&cfg, k, p, &mut venv)?;
+            let way = way(k, p, &probes, &mut venv)?;
             out.push(DiagnoseRow {
                 iteration: k,
                 probe_rank_correlation: spearman(&predicted, &truth),
@@ -302,6 +347,11 @@ pub fn diagnose(o: &DiagnoseOptions) -> Result<Vec<DiagnoseRow>, Error> {
                 local_headroom: local.headroom,
                 local_efficiency_gain: local.efficiency_gain,
                 local_rank_correlation: local.rank_correlation,
+                tripod_distance: way.distance,
+                tripod_true_gap: way.true_gap,
+                tripod_predicted_gap: way.predicted_gap,
+                tripod_predicted_rim: way.rim,
+                tripod_spread_gap: way.spread_gap,
             });
         }
         let msg = p.to_message_stale(stale);
@@ -350,6 +400,37 @@ fn local(cfg: &Config, k: u64, p: &StoredPair, venv: &mut VirtualEnvironment) ->
         headroom: (applied.internal_state - best.internal_state) as f64,
         efficiency_gain: (best_eff - applied.efficiency) as f64,
         rank_correlation: spearman(&predicted, &truth),
+    })
+}
+
+/// The way to the tripod from the gait applied in pair `p` (iteration `k`), as the models see it.
+struct Way {
+    distance: f64,
+    true_gap: f64,
+    predicted_gap: f64,
+    rim: f64,
+    spread_gap: f64,
+}
+
+fn way(k: u64, p: &StoredPair, probes: &Probes, venv: &mut VirtualEnvironment) -> Result<Way, Error> {
+    let Ok(gait) = <[f32; 6]>::try_from(p.genes.as_slice()) else {
+        return Err(Error::Usage(format!("pairs.log: pair {k} has {} genes, a walk has 6", p.genes.len())));
+    };
+    if probes.phases.first() != Some(&TRIPOD.phases) {
+        return Err(Error::Internal("the probe set does not start with the tripod".into()));
+    }
+    let line = toward_tripod(gait);
+    let flat: Vec<f32> = line.iter().flatten().copied().collect();
+    venv.predict(&p.before, &flat, line.len())
+        .map_err(|e| Error::Internal(format!("the replayed virtual environment: {e}")))?;
+    let (mean, spread) = venv.last_prediction();
+    let (first, last) = (mean[0] as f64, mean[WAY] as f64);
+    Ok(Way {
+        distance: phase_distance(&gait, &TRIPOD.phases) as f64,
+        true_gap: (probes.internal_state[0] - p.internal_state) as f64,
+        predicted_gap: last - first,
+        rim: mean.iter().map(|&m| m as f64 - first).fold(0.0, f64::max),
+        spread_gap: (spread[WAY] - spread[0]) as f64,
     })
 }
 
@@ -423,6 +504,11 @@ pub fn median_table(lives: &[Vec<DiagnoseRow>], step: u64) -> String {
                 local_headroom: med(|r| r.local_headroom),
                 local_efficiency_gain: med(|r| r.local_efficiency_gain),
                 local_rank_correlation: med(|r| r.local_rank_correlation),
+                tripod_distance: med(|r| r.tripod_distance),
+                tripod_true_gap: med(|r| r.tripod_true_gap),
+                tripod_predicted_gap: med(|r| r.tripod_predicted_gap),
+                tripod_predicted_rim: med(|r| r.tripod_predicted_rim),
+                tripod_spread_gap: med(|r| r.tripod_spread_gap),
             })
         })
         .collect();
@@ -432,13 +518,13 @@ pub fn median_table(lives: &[Vec<DiagnoseRow>], step: u64) -> String {
 /// A short table of the rows every `step` iterations, for people.
 pub fn table(rows: &[DiagnoseRow], step: u64) -> String {
     let mut t = String::from(
-        "| iteration | rank corr. probes | rank corr. STM | STM diversity (rad) | strategy diversity (rad) | best eff. so far | |pred − real| of the chosen | best neighbour: eff. gain | rank corr. neighbours |\n|---|---|---|---|---|---|---|---|---|\n",
+        "| iteration | rank corr. probes | rank corr. STM | STM diversity (rad) | strategy diversity (rad) | best eff. so far | |pred − real| of the chosen | best neighbour: eff. gain | rank corr. neighbours | to the tripod (rad) | tripod: predicted gap, rim |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     let last = rows.last().map(|r| r.iteration);
     for r in rows.iter().filter(|r| r.iteration % step == 0 || Some(r.iteration) == last) {
         let _ = writeln!(
             t,
-            "| {} | {:.2} | {:.2} | {:.2} | {:.2} | {:.3} | {:.3} | {:+.3} | {:.2} |",
+            "| {} | {:.2} | {:.2} | {:.2} | {:.2} | {:.3} | {:.3} | {:+.3} | {:.2} | {:.2} | {:+.3}, {:.3} |",
             r.iteration,
             r.probe_rank_correlation,
             r.stm_rank_correlation,
@@ -447,7 +533,10 @@ pub fn table(rows: &[DiagnoseRow], step: u64) -> String {
             r.best_efficiency_so_far,
             r.chosen_error,
             r.local_efficiency_gain,
-            r.local_rank_correlation
+            r.local_rank_correlation,
+            r.tripod_distance,
+            r.tripod_predicted_gap,
+            r.tripod_predicted_rim
         );
     }
     t
@@ -456,6 +545,7 @@ pub fn table(rows: &[DiagnoseRow], step: u64) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::f32::consts::TAU;
 
     #[test]
     fn spearman_ranks_and_ties() {
@@ -486,5 +576,24 @@ mod tests {
         assert!(mean > 0.1 && mean < 0.4, "within about {NEAR_SD} rad: mean gap {mean}");
         assert_eq!(neighbours(gait, 40), n, "the same replay, the same neighbours");
         assert_ne!(neighbours(gait, 41)[13..], n[13..], "another iteration, other nearby gaits");
+    }
+
+    #[test]
+    fn the_way_to_the_tripod_ends_on_a_shifted_tripod_and_moves_each_leg_the_short_way() {
+        // A tripod a few tenths off, its legs L1, L3, R2 on both sides of the seam at 0 = 2π.
+        let gait = [6.1, 3.0, 0.2, 3.5, 5.9, 2.9];
+        let line = toward_tripod(gait);
+        assert_eq!(line.len(), WAY + 1);
+        assert_eq!(line[0], gait, "from the gait applied");
+        let end = line[WAY];
+        assert!(phase_distance(&end, &TRIPOD.phases) < 1e-4, "to a tripod: {end:?}");
+        let d0 = phase_distance(&gait, &TRIPOD.phases);
+        assert!(d0 > 0.2 && d0 < 0.5, "{d0}");
+        for w in line.windows(2) {
+            let step = w[0].iter().zip(&w[1]).map(|(a, b)| wrap_pi(b - a).abs()).fold(0.0, f32::max);
+            assert!(step <= d0 / WAY as f32 + 1e-4, "even steps, none longer than the way / {WAY}: {step}");
+            assert!(w[1].iter().all(|p| (0.0..TAU).contains(p)), "wrapped into [0, 2π): {:?}", w[1]);
+        }
+        assert_eq!(toward_tripod(TRIPOD.phases), vec![TRIPOD.phases; WAY + 1], "a tripod is there already");
     }
 }

@@ -966,6 +966,13 @@ fn a_sweep_diagnoses_its_lives_and_walks_their_final_gaits_in_the_peer() {
         for g in column(&h, &rows, "local_efficiency_gain") {
             assert!((-1.0..=1.0).contains(&g.parse::<f64>().unwrap()), "seed {seed}: {g}");
         }
+        for (d, rim) in column(&h, &rows, "tripod_distance").iter().zip(column(&h, &rows, "tripod_predicted_rim")) {
+            assert!(
+                (0.0..=std::f64::consts::PI + 1e-3).contains(&d.parse::<f64>().unwrap()),
+                "seed {seed}: tripod {d} rad away"
+            );
+            assert!(rim.parse::<f64>().unwrap() >= 0.0, "seed {seed}: a rim is a rise, {rim}");
+        }
     }
     let md = std::fs::read_to_string(agg.join("sweep.md")).unwrap();
     assert!(md.contains("Where the lives stall") && md.contains("| 30 |") && md.contains("best neighbour"), "{md}");
