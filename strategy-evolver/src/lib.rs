@@ -117,8 +117,6 @@ impl SavedStrategy {
 pub struct StrategyEvolver {
     task: Task,
     mode: Mode,
-    /// The life's last iteration (`iterations`).
-    iterations: u64,
     params: StrategyConfig,
     state: StrategyEvolverState,
     venv: VirtualEnvironment,
@@ -135,7 +133,6 @@ impl StrategyEvolver {
         Self {
             task: cfg.task,
             mode: cfg.mode,
-            iterations: cfg.iterations,
             params: cfg.strategy.clone(),
             state: StrategyEvolverState { population, iteration: 0, last: Vec::new(), direct, explore },
             venv: VirtualEnvironment::new(Codec::of(cfg)),
@@ -232,10 +229,7 @@ impl StrategyEvolver {
         }
         let (mut genes, mut predicted) = self.evolve(perception, optimism)?;
         if let Some(x) = self.state.explore.as_mut() {
-            let moved = x
-                .after_surprise(&self.params, self.task, &genes, surprise)
-                .or_else(|| x.jitter(&self.params, self.task, &genes, iteration, self.iterations));
-            if let Some(moved) = moved {
+            if let Some(moved) = x.after_surprise(&self.params, self.task, &genes, surprise) {
                 predicted = self.venv.predict(perception, &moved, 1)?[0];
                 genes = moved;
             }
@@ -450,35 +444,6 @@ mod tests {
             let agrees = (l1 - std::f32::consts::PI).abs() < 0.3;
             assert_eq!(agrees, k != 5 && k != 10, "iteration {k}: phase L1 {l1}");
         }
-    }
-
-    /// A step around the pick (`jitter_every` 3, `jitter_sigma` 0.05): iterations 3 and 6 send
-    /// the models' best moved (with the prediction for what is sent), every other iteration,
-    /// and the life's last (9), the models' best itself; the strategy memory is not changed.
-    #[test]
-    fn a_step_around_the_pick_moves_every_kth_strategy_but_the_last() {
-        let mut cfg = Config::paper(Task::Walk);
-        cfg.iterations = 9;
-        let plain_cfg = cfg.clone();
-        (cfg.strategy.jitter_every, cfg.strategy.jitter_sigma) = (3, 0.05);
-        assert!(cfg.validate().is_ok());
-        let (mut jit, mut plain) = (with_world(&cfg, &climb()), with_world(&plain_cfg, &climb()));
-        for k in 1..=9 {
-            let (a, b) = (jit.propose(k, &[1.0]).unwrap(), plain.propose(k, &[1.0]).unwrap());
-            let gaps: Vec<f32> = a
-                .genes()
-                .iter()
-                .zip(b.genes())
-                .map(|(x, y)| (x - y).abs().min(std::f32::consts::TAU - (x - y).abs()))
-                .collect();
-            let moved: f32 = gaps.iter().sum();
-            assert_eq!(moved > 0.0, k == 3 || k == 6, "iteration {k}: moved {gaps:?}");
-            assert!(gaps.iter().all(|g| *g < 4.0 * 0.05 * std::f32::consts::TAU), "a step, not a jump: {gaps:?}");
-            let sent = jit.venv.predict(&[1.0], a.genes(), 1).unwrap()[0];
-            assert!((a.predicted_internal_state - sent).abs() < 1e-6, "iteration {k}: sent with its own prediction");
-            assert!(a.validate().is_ok());
-        }
-        assert_eq!(jit.state().population, plain.state().population, "the strategy memory is the same");
     }
 
     #[test]

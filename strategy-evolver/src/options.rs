@@ -10,8 +10,6 @@
 //! * **fallback on surprise** (`fallback_surprise`, walk only): after a surprise above the
 //!   threshold, a hill-climbing step from the best of the last `fallback_window` real outcomes
 //!   instead of the models' pick.
-//! * **a step around the pick** (`jitter_every`, `jitter_sigma`): every K-th iteration the
-//!   models' best moved by a Gaussian in every gene, its outcome no surprise.
 //!
 //! The surprise is |real − predicted internal state| of the last strategy, at most 1.
 
@@ -53,8 +51,7 @@ impl Explore {
     /// The state of the options that watch the real outcomes, if any is on.
     pub fn new(cfg: &Config) -> Option<Self> {
         let st = &cfg.strategy;
-        let on =
-            st.explore_sigma > 0.0 || st.fallback_surprise > 0.0 || st.optimism_surprise > 0.0 || st.jitter_sigma > 0.0;
+        let on = st.explore_sigma > 0.0 || st.fallback_surprise > 0.0 || st.optimism_surprise > 0.0;
         on.then(|| Self {
             rng: rand::SeedableRng::seed_from_u64(cfg.stream(Stream::Explore)),
             recent: Vec::new(),
@@ -110,20 +107,5 @@ impl Explore {
             _ => (best.to_vec(), params.explore_sigma * range.width() * surprise),
         };
         Some(from.iter().map(|g| nudge(&range, *g, sd, &mut self.rng)).collect())
-    }
-
-    /// The step around the models' pick of iteration `k` (`jitter_every`, `jitter_sigma`):
-    /// `best` moved by a Gaussian of `jitter_sigma` × the gene range in every gene, on every
-    /// `jitter_every`-th iteration that is not a warm-up exploration and not the life's
-    /// `last`; remembered as an exploration (its outcome is no surprise). `None`: send `best`.
-    pub fn jitter(&mut self, params: &StrategyConfig, task: Task, best: &[f32], k: u64, last: u64) -> Option<Vec<f32>> {
-        let warm = params.explore_every > 0 && k.is_multiple_of(params.explore_every) && k <= params.explore_until;
-        if params.jitter_every == 0 || !k.is_multiple_of(params.jitter_every) || warm || k >= last {
-            return None;
-        }
-        let range = task.gene_range();
-        let sd = params.jitter_sigma * range.width();
-        self.explored = Some(k);
-        Some(best.iter().map(|g| nudge(&range, *g, sd, &mut self.rng)).collect())
     }
 }

@@ -200,16 +200,6 @@ pub struct StrategyConfig {
     pub explore_every: u64,
     #[serde(default)]
     pub explore_until: u64,
-    /// Beyond the paper (0 = off): a step around the models' pick. Every `jitter_every`-th
-    /// iteration (but a warm-up exploration, and never the life's last), the strategy sent is
-    /// the models' best moved by a Gaussian of `jitter_sigma` × the gene range in every gene,
-    /// and its outcome is no surprise. A network fitted to near-copies of one gait predicts
-    /// every gait a few tenths of a radian away worse than it (`diagnose`: the way to the
-    /// tripod), and a strategy chosen by it never goes to see; the step shows it.
-    #[serde(default)]
-    pub jitter_every: u64,
-    #[serde(default)]
-    pub jitter_sigma: f32,
 }
 
 fn default_fallback_window() -> usize {
@@ -602,8 +592,6 @@ impl Config {
                 immigrants: 0,
                 explore_every: 0,
                 explore_until: 0,
-                jitter_every: 0,
-                jitter_sigma: 0.0,
             },
             gait: GaitConfig {
                 frequency: 0.5,
@@ -789,15 +777,6 @@ impl Config {
                 "strategy.explore_every",
                 s.explore_every.to_string(),
                 "0 unless strategy.optimism and strategy.optimism_surprise > 0 (what an exploration is)".into(),
-            );
-        }
-        c.int("strategy.jitter_every", s.jitter_every, 0, 1_000_000);
-        c.real("strategy.jitter_sigma", s.jitter_sigma, 0.0, 1.0);
-        if (s.jitter_every > 0) != (s.jitter_sigma > 0.0) {
-            c.fail(
-                "strategy.jitter_every",
-                s.jitter_every.to_string(),
-                format!("set with strategy.jitter_sigma (now {}): both 0, or both above 0", s.jitter_sigma),
             );
         }
         if s.explore_once && s.optimism_surprise == 0.0 {
@@ -1153,8 +1132,6 @@ mod tests {
             ("[strategy]\npessimism = 0.5\n", "strategy.pessimism", "bootstrap"),
             ("[world_model]\nbootstrap = 5\n[strategy]\npessimism = -1\n", "strategy.pessimism", "0..=100"),
             ("task = \"walk-tilt\"\n[strategy]\nexplore_sigma = 2\n", "strategy.explore_sigma", "0..=1"),
-            ("[strategy]\njitter_every = 5\n", "strategy.jitter_every", "jitter_sigma"),
-            ("[strategy]\njitter_every = 5\njitter_sigma = 1.5\n", "strategy.jitter_sigma", "0..=1"),
             ("[world_model]\nbootstrap = 3\nensemble = 2\n", "world_model.bootstrap", "ensemble"),
             ("[world_model]\nbootstrap = 10\n", "world_model.bootstrap", "at most 8 networks of 57"),
             ("[world_model]\nbootstrap = 0\n", "world_model.bootstrap", "1..=64"),
