@@ -113,12 +113,18 @@ pub fn wrap_pi(a: f32) -> f32 {
     }
 }
 
-/// Largest per-leg phase difference (rad) between `phases` and `gait`, after the common shift
-/// that best aligns them (the circular mean of the differences).
-pub fn phase_distance(phases: &[f32; 6], gait: &[f32; 6]) -> f32 {
+/// The common shift of `gait` that best aligns it with `phases` (rad): the circular mean of
+/// the differences.
+pub fn aligning_shift(phases: &[f32; 6], gait: &[f32; 6]) -> f32 {
     let (s, c) =
         phases.iter().zip(gait).fold((0.0f32, 0.0f32), |(s, c), (p, g)| (s + (p - g).sin(), c + (p - g).cos()));
-    let shift = s.atan2(c);
+    s.atan2(c)
+}
+
+/// Largest per-leg phase difference (rad) between `phases` and `gait`, after the common shift
+/// that best aligns them ([`aligning_shift`]).
+pub fn phase_distance(phases: &[f32; 6], gait: &[f32; 6]) -> f32 {
+    let shift = aligning_shift(phases, gait);
     phases.iter().zip(gait).map(|(p, g)| wrap_pi(p - g - shift).abs()).fold(0.0, f32::max)
 }
 

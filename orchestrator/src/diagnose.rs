@@ -30,7 +30,7 @@ use crate::error::Error;
 use crate::files::{read_iterations, RunFileError};
 use crate::report::{line_chart, png_beside};
 use mdb_core::{Codec, VirtualEnvironment};
-use mdb_environment::gait::{phase_distance, wrap_pi, NAMED_GAITS};
+use mdb_environment::gait::{aligning_shift, phase_distance, wrap_pi, NAMED_GAITS};
 use mdb_environment::landscape::{evaluate, phase_sets};
 use mdb_experiment::config::{Config, Mode};
 use mdb_internal_evolver::InternalEvolver;
@@ -163,8 +163,6 @@ fn diversity<'a>(gaits: impl Iterator<Item = &'a [f32]>) -> f64 {
 /// How far a neighbour's leg is moved alone (rad), and the spread of the neighbours moved in
 /// every leg.
 const STEP: f32 = 0.1;
-/// The tripod, the first named gait (and the first probe).
-const TRIPOD: mdb_environment::gait::NamedGait = NAMED_GAITS[0];
 const NEAR_SD: f32 = 0.3;
 const NEAR: usize = 12;
 
@@ -188,18 +186,18 @@ fn neighbours(gait: [f32; 6], iteration: u64) -> Vec<(String, [f32; 6])> {
     out
 }
 
+/// The tripod, the first named gait (and the first probe).
+const TRIPOD: mdb_environment::gait::NamedGait = NAMED_GAITS[0];
 /// How many steps the straight line to the tripod is cut into.
 const WAY: usize = 10;
 
 /// The straight line of phases from `gait` to its nearest tripod: `WAY` + 1 gaits, `gait`
-/// first, the tripod shifted to align with it last (the shift is the circular mean of the
-/// differences, as in `phase_distance`), each leg moved the short way round.
+/// first, the tripod shifted to align with it last ([`aligning_shift`], as `phase_distance`
+/// aligns them), each leg moved the short way round.
 fn toward_tripod(gait: [f32; 6]) -> Vec<[f32; 6]> {
     let range = mdb_wire::Task::Walk.gene_range();
     let tripod = TRIPOD.phases;
-    let (s, c) =
-        gait.iter().zip(&tripod).fold((0.0f32, 0.0f32), |(s, c), (p, t)| (s + (p - t).sin(), c + (p - t).cos()));
-    let shift = s.atan2(c);
+    let shift = aligning_shift(&gait, &tripod);
     let step: [f32; 6] = std::array::from_fn(|leg| wrap_pi(tripod[leg] + shift - gait[leg]));
     (0..=WAY)
         .map(|i| {
@@ -290,6 +288,10 @@ pub fn diagnose(o: &DiagnoseOptions) -> Result<Vec<DiagnoseRow>, Error> {
     let mut venv = VirtualEnvironment::new(Codec::of(&cfg));
     let flat: Vec<f32> = probes.phases.iter().flatten().copied().collect();
     let true_best = probes.internal_state.iter().copied().fold(f32::INFINITY, f32::min) as f64;
+    let tripod_truth = match (probes.phases.first(), probes.internal_state.first()) {
+        (Some(first), Some(&truth)) if *first == TRIPOD.phases => truth,
+        _ => return Err(Error::Internal("the probe set does not start with the tripod".into())),
+    };
     let mut best_eff = f64::NEG_INFINITY;
     let mut out = Vec::new();
     let venv_err = |e: mdb_core::VenvError| Error::Internal(format!("the replayed virtual environment: {e}"));
@@ -332,8 +334,11 @@ pub fn diagnose(o: &DiagnoseOptions) -> Result<Vec<DiagnoseRow>, Error> {
             let pop = &strategy.state().population;
             let best_probe =
                 (0..predicted.len()).min_by(|&a, &b| predicted[a].total_cmp(&predicted[b])).unwrap_or_default();
-            let local = local(&cfg, k, p, &mut venv)?;
-            let way = way(k, p, &probes, &mut venv)?;
+            let Ok(gait) = <[f32; 6]>::try_from(p.genes.as_slice()) else {
+                return Err(Error::Usage(format!("pairs.log: pair {k} has {} genes, a walk has 6", p.genes.len())));
+            };
+            let local = local(&cfg, k, gait, p, &mut venv)?;
+            let way = way(gait, tripod_truth, p, &mut venv)?;
             out.push(DiagnoseRow {
                 iteration: k,
                 probe_rank_correlation: spearman(&predicted, &truth),
@@ -372,10 +377,7 @@ struct Local {
     rank_correlation: f64,
 }
 
-fn local(cfg: &Config, k: u64, p: &StoredPair, venv: &mut VirtualEnvironment) -> Result<Local, Error> {
-    let Ok(gait) = <[f32; 6]>::try_from(p.genes.as_slice()) else {
-        return Err(Error::Usage(format!("pairs.log: pair {k} has {} genes, a walk has 6", p.genes.len())));
-    };
+fn local(cfg: &Config, k: u64, gait: [f32; 6], p: &StoredPair, venv: &mut VirtualEnvironment) -> Result<Local, Error> {
     let sets = neighbours(gait, k);
     let jobs = crate::children::available_cpus();
     let scored = evaluate(cfg, k, &sets, jobs).map_err(|e| Error::Usage(format!("the neighbours of {k}: {e}")))?;
@@ -403,7 +405,8 @@ fn local(cfg: &Config, k: u64, p: &StoredPair, venv: &mut VirtualEnvironment) ->
     })
 }
 
-/// The way to the tripod from the gait applied in pair `p` (iteration `k`), as the models see it.
+/// The way to the tripod from `gait`, applied in pair `p`, as the models see it; `tripod_truth`
+/// is the tripod probe's true internal state.
 struct Way {
     distance: f64,
     true_gap: f64,
@@ -412,13 +415,7 @@ struct Way {
     spread_gap: f64,
 }
 
-fn way(k: u64, p: &StoredPair, probes: &Probes, venv: &mut VirtualEnvironment) -> Result<Way, Error> {
-    let Ok(gait) = <[f32; 6]>::try_from(p.genes.as_slice()) else {
-        return Err(Error::Usage(format!("pairs.log: pair {k} has {} genes, a walk has 6", p.genes.len())));
-    };
-    if probes.phases.first() != Some(&TRIPOD.phases) {
-        return Err(Error::Internal("the probe set does not start with the tripod".into()));
-    }
+fn way(gait: [f32; 6], tripod_truth: f32, p: &StoredPair, venv: &mut VirtualEnvironment) -> Result<Way, Error> {
     let line = toward_tripod(gait);
     let flat: Vec<f32> = line.iter().flatten().copied().collect();
     venv.predict(&p.before, &flat, line.len())
@@ -427,7 +424,7 @@ fn way(k: u64, p: &StoredPair, probes: &Probes, venv: &mut VirtualEnvironment) -
     let (first, last) = (mean[0] as f64, mean[WAY] as f64);
     Ok(Way {
         distance: phase_distance(&gait, &TRIPOD.phases) as f64,
-        true_gap: (probes.internal_state[0] - p.internal_state) as f64,
+        true_gap: (tripod_truth - p.internal_state) as f64,
         predicted_gap: last - first,
         rim: mean.iter().map(|&m| m as f64 - first).fold(0.0, f64::max),
         spread_gap: (spread[WAY] - spread[0]) as f64,
