@@ -14,7 +14,7 @@ use crate::codec::Codec;
 use crate::ga::{GaParams, GeneRange, Population};
 use crate::nn::{BatchEvaluator, Dataset, Topology, TopologyError};
 use crate::stm::ShortTermMemory;
-use mdb_experiment::config::ModelConfig;
+use mdb_experiment::config::{mirror, ModelConfig};
 use mdb_wire::messages::{CurrentModel, ModelKind, MAX_WEIGHTS};
 use mdb_wire::{ActionPerceptionPair, StoredPair};
 use serde::{Deserialize, Serialize};
@@ -128,6 +128,8 @@ pub struct ModelEvolver {
     eval: BatchEvaluator,
     /// Where the bootstrap members' resamples come from, and their training rows.
     bootstrap_seed: u64,
+    /// Every pair also teaches its mirror image (`world_model.mirror`).
+    mirror: bool,
     member_data: Vec<Dataset>,
 }
 
@@ -173,6 +175,7 @@ impl ModelEvolver {
             eval: BatchEvaluator::new(),
             bootstrap_seed: seed,
             member_data,
+            mirror: cfg.mirror,
         })
     }
 
@@ -199,6 +202,7 @@ impl ModelEvolver {
             data,
             eval: BatchEvaluator::new(),
             bootstrap_seed: 0,
+            mirror: false,
             member_data: Vec::new(),
         })
     }
@@ -285,14 +289,18 @@ impl ModelEvolver {
     }
 
     /// The training rows of the short-term memory: the whole of it for the model memory of
-    /// the paper, and each bootstrap member's resample of it.
+    /// the paper, and each bootstrap member's resample of it (with `mirror`, each pair and its
+    /// mirror image, resampled together).
     fn rebuild_dataset(&mut self) {
         let (ni, no) = (self.topo.inputs(), self.topo.outputs());
         let mut rows = Vec::with_capacity(self.state.stm.len());
         for p in self.state.stm.iter() {
-            let (mut x, mut y) = (vec![0.0; ni], vec![0.0; no]);
-            (self.row)(&self.codec, p, &mut x, &mut y);
-            rows.push((p.iteration, x, y));
+            let mirrored = self.mirror.then(|| StoredPair { genes: mirror(&p.genes), ..p.clone() });
+            for p in std::iter::once(p).chain(&mirrored) {
+                let (mut x, mut y) = (vec![0.0; ni], vec![0.0; no]);
+                (self.row)(&self.codec, p, &mut x, &mut y);
+                rows.push((p.iteration, x, y));
+            }
         }
         self.data.fill(rows.iter().map(|(_, x, y)| (x.as_slice(), y.as_slice())));
         for (m, data) in self.member_data.iter_mut().enumerate() {
@@ -485,6 +493,34 @@ mod tests {
     fn synthetic_row(c: &Codec, p: &StoredPair, x: &mut [f32], y: &mut [f32]) {
         c.world_input(&p.before, &p.genes, x);
         encode_sensed(c.task, &p.after, y);
+    }
+
+    /// With `mirror`, a pair teaches its mirror image too: two rows per pair, the second the
+    /// left legs' and right legs' phases swapped, with the same sensed values; and a bootstrap
+    /// member resamples the two together.
+    #[test]
+    fn a_mirrored_memory_teaches_each_pair_and_its_mirror_image() {
+        let mut cfg = Config::paper(Task::Walk).world_model;
+        (cfg.mirror, cfg.bootstrap) = (true, 3);
+        let mut w = walk_world(&[7, 4, 4, 1], &cfg, 5, synthetic_row);
+        let genes = [0.1, 0.2, 0.3, 4.0, 5.0, 6.0];
+        for k in 1..=3 {
+            w.push(&ActionPerceptionPair::new(k, &[1.0], &genes, &[0.7], 0.7, false));
+        }
+        assert_eq!(w.data.len(), 6, "three pairs, six rows");
+        let st = crate::nn::stride(6);
+        let feature = |f: usize, s: usize| w.data.inputs()[f * st + s];
+        let mut want = [0.0; 7];
+        Codec::paper(Task::Walk).world_input(&[1.0], &[4.0, 5.0, 6.0, 0.1, 0.2, 0.3], &mut want);
+        assert!((0..7).all(|f| (feature(f, 1) - want[f]).abs() < 1e-6), "the second row is the mirror image");
+        assert_eq!(w.data.targets()[1], w.data.targets()[0], "with the same distance");
+        for member in &w.member_data {
+            assert!(member.len() % 2 == 0, "a pair and its mirror are resampled together: {}", member.len());
+        }
+        cfg.mirror = false;
+        let mut plain = walk_world(&[7, 4, 4, 1], &cfg, 5, synthetic_row);
+        plain.push(&ActionPerceptionPair::new(1, &[1.0], &genes, &[0.7], 0.7, false));
+        assert_eq!(plain.data.len(), 1);
     }
 
     #[test]

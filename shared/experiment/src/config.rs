@@ -49,6 +49,13 @@ pub enum GeneInputs {
 /// R1 R2 R3): front to back on each side, then across.
 pub const NEIGHBOURS: [(usize, usize); 7] = [(0, 1), (1, 2), (3, 4), (4, 5), (0, 3), (1, 4), (2, 5)];
 
+/// A walk's phases (L1 L2 L3 R1 R2 R3) mirrored left to right: each left leg takes its right
+/// neighbour's phase and back. The robot is symmetric, so the mirrored gait walks as far and
+/// tilts as much (`environment try-gait`: within 0.02 of efficiency and 0.6° of peak tilt).
+pub fn mirror(phases: &[f32]) -> Vec<f32> {
+    phases[3..6].iter().chain(&phases[..3]).copied().collect()
+}
+
 impl GeneInputs {
     /// Whether a task's genes enter as (cos, sin) pairs.
     pub fn circular(self, task: Task) -> bool {
@@ -129,6 +136,12 @@ pub struct ModelConfig {
     /// current model is the ensemble of their best, whose disagreement measures what the
     /// models do not know (`strategy.optimism`).
     pub bootstrap: usize,
+    /// Beyond the paper (false = off; the world model of a walk only): every pair of the
+    /// short-term memory also teaches its mirror image ([`mirror`]: the left legs take the
+    /// right legs' phases and back, with the same distance and tilt), a prior on the body —
+    /// it is symmetric left to right — that tells the model of gaits the robot has not tried.
+    #[serde(default)]
+    pub mirror: bool,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -556,6 +569,7 @@ impl Config {
             init_range: 1.0,
             ensemble: 1,
             bootstrap: 1,
+            mirror: false,
         };
         let (wm_pop, im_kind) = match task {
             Task::Walk => (700, InternalKind::Identity),
@@ -743,6 +757,20 @@ impl Config {
         c.real("stm_contradiction", self.stm_contradiction, 0.0, 100.0);
         c.model("world_model", &self.world_model, &self.world_layers());
         c.model("internal_model.network", &self.internal_model.network, &self.internal_layers());
+        if self.world_model.mirror && !self.task.walks() {
+            c.fail(
+                "world_model.mirror",
+                "true".into(),
+                "false for task turn: its one gene has no left and right".into(),
+            );
+        }
+        if self.internal_model.network.mirror {
+            c.fail(
+                "internal_model.network.mirror",
+                "true".into(),
+                "false: the internal model sees sensed values, not the legs' phases".into(),
+            );
+        }
         let s = &self.strategy;
         c.int("strategy.population", s.population as u64, 2, 1_000_000);
         c.real("strategy.crossover", s.crossover, 0.0, 1.0);
@@ -1169,6 +1197,8 @@ mod tests {
             ("[strategy]\nimmigrants = 119\n", "strategy.immigrants", "0..=118"),
             ("task = \"turn\"\n[strategy]\nrevert_scale = 1\nrevert_sd = 0.1\n", "strategy.revert_scale", "turn"),
             ("[strategy]\nrevert_scale = 1\n", "strategy.revert_sd", "revert_scale > 0"),
+            ("task = \"turn\"\n[world_model]\nmirror = true\n", "world_model.mirror", "turn"),
+            ("[internal_model.network]\nmirror = true\n", "internal_model.network.mirror", "phases"),
             ("[strategy]\nrevert_scale = -1\nrevert_sd = 0.1\n", "strategy.revert_scale", "0..=100"),
             ("cycle = \"concurrent\"\n[strategy]\ngenerations = 0\n", "strategy.generations", "concurrent"),
             ("cycle = \"concurrent\"\nmode = \"cmaes\"\n", "cycle", "baseline"),
