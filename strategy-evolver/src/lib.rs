@@ -120,9 +120,6 @@ pub struct StrategyEvolver {
     params: StrategyConfig,
     state: StrategyEvolverState,
     venv: VirtualEnvironment,
-    codec: Codec,
-    /// How many tried strategies the prior remembers (`revert_scale`; 0 = off).
-    tried: usize,
 }
 
 impl StrategyEvolver {
@@ -139,8 +136,6 @@ impl StrategyEvolver {
             params: cfg.strategy.clone(),
             state: StrategyEvolverState { population, iteration: 0, last: Vec::new(), direct, explore },
             venv: VirtualEnvironment::new(Codec::of(cfg)),
-            codec: Codec::of(cfg),
-            tried: if cfg.strategy.revert_scale > 0.0 { cfg.stm_capacity } else { 0 },
         }
     }
 
@@ -189,7 +184,7 @@ impl StrategyEvolver {
             direct::observe(self.task, &mut self.state.population, d, p, stale);
         }
         if let Some(x) = &mut self.state.explore {
-            x.remember(p, self.params.fallback_window, self.tried);
+            x.remember(p, self.params.fallback_window);
         }
     }
 
@@ -255,25 +250,14 @@ impl StrategyEvolver {
     /// Sec. 3: the strategy memory evolves in the virtual environment; the fittest individual
     /// and the internal state the models predict for it. With `optimism` (beyond the paper) a
     /// strategy is scored toward the objective by the spread of the world model's members,
-    /// but sent with their mean; with `revert_scale`, by what the prior makes of them
-    /// ([`options::Revert`]).
+    /// but sent with their mean.
     fn evolve(&mut self, perception: &[f32], optimism: f32) -> Result<(Vec<f32>, f32), StrategyError> {
         let sign = self.task.objective().sign();
-        let mut revert =
-            self.state.explore.as_ref().and_then(|x| options::Revert::new(&self.params, self.codec, &x.tried));
         let (pop, venv) = (&mut self.state.population, &mut self.venv);
         let n = pop.len();
-        let g = self.task.n_genes();
         let mut evaluate = |pop: &mut Population| -> Result<(), VenvError> {
             let mut result = Ok(());
             pop.evaluate_batch(|genes, fit| match venv.predict(perception, genes, n) {
-                Ok(_) if revert.is_some() => {
-                    let (mean, _) = venv.last_prediction();
-                    for ((f, i), genes) in fit.iter_mut().zip(mean).zip(genes.chunks_exact(g)) {
-                        let (belief, unknown) = revert.as_mut().map_or((*i, 0.0), |r| r.belief(genes, *i));
-                        *f = sign * belief + optimism * unknown;
-                    }
-                }
                 Ok(_) if optimism != 0.0 => {
                     let (mean, spread) = venv.last_prediction();
                     fit.iter_mut().zip(mean.iter().zip(spread)).for_each(|(f, (i, sd))| *f = sign * i + optimism * sd)
@@ -292,11 +276,8 @@ impl StrategyEvolver {
         }
         let best = pop.best();
         let genes = pop.individual(best).to_vec();
-        let predicted = match revert.as_mut() {
-            Some(r) => r.belief(&genes, self.venv.predict(perception, &genes, 1)?[0]).0,
-            None if optimism != 0.0 => self.venv.predict(perception, &genes, 1)?[0],
-            None => sign * pop.fitness(best),
-        };
+        let predicted =
+            if optimism != 0.0 { self.venv.predict(perception, &genes, 1)?[0] } else { sign * pop.fitness(best) };
         Ok((genes, predicted))
     }
 
@@ -490,48 +471,6 @@ mod tests {
         let mut turn = Config::paper(Task::Turn);
         turn.strategy.fallback_surprise = 0.1;
         assert_eq!(turn.validate().unwrap_err().field, "strategy.fallback_surprise");
-    }
-
-    /// A prior away from what was tried (`revert_scale`): one strategy tried (every phase π,
-    /// real 1.0). At it the belief is the models' prediction and nothing is unknown; far from
-    /// it, the tried outcome and `revert_sd`; in between, a blend. Pessimism keeps the next
-    /// strategy near it, optimism takes it away, and either is sent with the belief.
-    #[test]
-    fn the_prior_reverts_to_what_was_tried_away_from_it() {
-        use std::f32::consts::PI;
-        let mut cfg = Config::paper(Task::Walk);
-        (cfg.strategy.revert_scale, cfg.strategy.revert_sd) = (0.3, 0.5);
-        let tried = [PI; 6];
-        let prior = cfg.clone();
-        let belief = |genes: &[f32], mean| {
-            let mut r = options::Revert::new(&prior.strategy, Codec::of(&prior), &[(tried.to_vec(), 1.0)]).unwrap();
-            r.belief(genes, mean)
-        };
-        assert_eq!(belief(&tried, 0.4), (0.4, 0.0), "at what was tried: the models' prediction");
-        let (far, unknown) = belief(&[0.0; 6], 0.4);
-        assert!((far - 1.0).abs() < 1e-3 && (unknown - 0.5).abs() < 1e-3, "far: the prior, {far} {unknown}");
-        let (mid, some) = belief(&[PI + 0.3 * PI, PI, PI, PI, PI, PI], 0.4);
-        assert!(0.4 < mid && mid < 1.0 && 0.0 < some && some < 0.5, "in between: {mid} {some}");
-        assert!(options::Revert::new(&prior.strategy, Codec::of(&prior), &[]).is_none(), "nothing tried: no prior");
-        let pair = StoredPair {
-            iteration: 1,
-            before: vec![1.0],
-            genes: tried.to_vec(),
-            after: vec![1.0],
-            internal_state: 1.0,
-        };
-        let mut unknowns = Vec::new();
-        for (optimism, pessimism) in [(0.0, 1.0), (1.0, 0.0)] {
-            (cfg.strategy.optimism, cfg.strategy.pessimism) = (optimism, pessimism);
-            let mut s = with_world(&cfg, &climb());
-            s.observe(&pair, false);
-            let st = s.propose(2, &[1.0]).unwrap();
-            let mean = s.venv.predict(&[1.0], st.genes(), 1).unwrap()[0];
-            let (b, u) = belief(st.genes(), mean);
-            assert!((st.predicted_internal_state - b).abs() < 1e-6, "sent with the belief");
-            unknowns.push(u);
-        }
-        assert!(unknowns[0] < 0.2 && unknowns[1] > 0.4, "pessimism near what was tried, optimism away: {unknowns:?}");
     }
 
     #[test]

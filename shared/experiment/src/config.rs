@@ -213,17 +213,6 @@ pub struct StrategyConfig {
     pub explore_every: u64,
     #[serde(default)]
     pub explore_until: u64,
-    /// Beyond the paper (0 = off; walk only): a prior the models revert to away from what the
-    /// robot has tried, as a Gaussian process's mean does. A strategy's predicted internal
-    /// state becomes k·(the models' mean) + (1 − k)·(the mean real internal state of the
-    /// last `stm_capacity` strategies tried), k = exp(−d²/2ℓ²), d the distance in the world
-    /// model's gene inputs to the nearest of them, ℓ = `revert_scale`; and what the models
-    /// do not know, for `optimism` and `pessimism`, is `revert_sd` × √(1 − k²) instead of
-    /// the members' spread.
-    #[serde(default)]
-    pub revert_scale: f32,
-    #[serde(default)]
-    pub revert_sd: f32,
 }
 
 fn default_fallback_window() -> usize {
@@ -617,8 +606,6 @@ impl Config {
                 immigrants: 0,
                 explore_every: 0,
                 explore_until: 0,
-                revert_scale: 0.0,
-                revert_sd: 0.0,
             },
             gait: GaitConfig {
                 frequency: 0.5,
@@ -794,30 +781,13 @@ impl Config {
         c.real("strategy.optimism", s.optimism, 0.0, 100.0);
         c.real("strategy.pessimism", s.pessimism, 0.0, 100.0);
         c.real("strategy.optimism_surprise", s.optimism_surprise, 0.0, 100.0);
-        c.real("strategy.revert_scale", s.revert_scale, 0.0, 100.0);
-        c.real("strategy.revert_sd", s.revert_sd, 0.0, 100.0);
-        if s.revert_scale > 0.0 && !self.task.walks() {
-            c.fail(
-                "strategy.revert_scale",
-                s.revert_scale.to_string(),
-                "0 for task turn: a past outcome only says how good a strategy is from the same perception (walk)"
-                    .into(),
-            );
-        }
-        if (s.revert_scale > 0.0) != (s.revert_sd > 0.0) {
-            c.fail(
-                "strategy.revert_sd",
-                s.revert_sd.to_string(),
-                "> 0 exactly when strategy.revert_scale > 0 (the prior's spread and its length scale)".into(),
-            );
-        }
         let wm = &self.world_model;
         for (field, value) in [("strategy.optimism", s.optimism), ("strategy.pessimism", s.pessimism)] {
-            if value > 0.0 && wm.bootstrap < 2 && wm.ensemble < 2 && s.revert_scale == 0.0 {
+            if value > 0.0 && wm.bootstrap < 2 && wm.ensemble < 2 {
                 c.fail(
                     field,
                     value.to_string(),
-                    "0 unless world_model.bootstrap (or ensemble) > 1 or strategy.revert_scale > 0: one network has no spread to weigh".into(),
+                    "0 unless world_model.bootstrap (or ensemble) > 1: one network has no spread to weigh".into(),
                 );
             }
         }
@@ -1195,11 +1165,8 @@ mod tests {
             ("[world_model]\nbootstrap = 0\n", "world_model.bootstrap", "1..=64"),
             ("[strategy]\nexplore_once = true\n", "strategy.explore_once", "optimism_surprise > 0"),
             ("[strategy]\nimmigrants = 119\n", "strategy.immigrants", "0..=118"),
-            ("task = \"turn\"\n[strategy]\nrevert_scale = 1\nrevert_sd = 0.1\n", "strategy.revert_scale", "turn"),
-            ("[strategy]\nrevert_scale = 1\n", "strategy.revert_sd", "revert_scale > 0"),
             ("task = \"turn\"\n[world_model]\nmirror = true\n", "world_model.mirror", "turn"),
             ("[internal_model.network]\nmirror = true\n", "internal_model.network.mirror", "phases"),
-            ("[strategy]\nrevert_scale = -1\nrevert_sd = 0.1\n", "strategy.revert_scale", "0..=100"),
             ("cycle = \"concurrent\"\n[strategy]\ngenerations = 0\n", "strategy.generations", "concurrent"),
             ("cycle = \"concurrent\"\nmode = \"cmaes\"\n", "cycle", "baseline"),
             ("realtime = 1.0\n", "realtime", "lock-step"),
