@@ -51,7 +51,7 @@ pub const NEIGHBOURS: [(usize, usize); 7] = [(0, 1), (1, 2), (3, 4), (4, 5), (0,
 
 /// A walk's phases (L1 L2 L3 R1 R2 R3) mirrored left to right: each left leg takes its right
 /// neighbour's phase and back. The robot is symmetric, so the mirrored gait walks as far and
-/// tilts as much (`environment try-gait`: within 0.02 of efficiency and 0.6° of peak tilt).
+/// tilts as much (`environment try-gait` on three gaits: within 0.012 of efficiency and 0.6° of peak tilt).
 pub fn mirror(phases: &[f32]) -> Vec<f32> {
     phases[3..6].iter().chain(&phases[..3]).copied().collect()
 }
