@@ -160,3 +160,12 @@ fn the_relative_tilt_file_is_the_fine_60_hz_tilt_file_with_relative_inputs_the_w
     assert_eq!(back, fine, "otherwise walk-tilt-60hz-fine.toml");
     assert_eq!(rel.world_layers(), vec![16, 4, 4, 2], "2 sensed values and 7 leg pairs in, distance and tilt out");
 }
+
+#[test]
+fn the_mirror_tilt_file_is_the_relative_tilt_file_with_mirror_images() {
+    let (rel, mirror) = (experiment("walk-tilt-relative.toml"), experiment("walk-tilt-mirror.toml"));
+    assert!(mirror.world_model.mirror && !rel.world_model.mirror);
+    let mut back = mirror.clone();
+    back.world_model.mirror = false;
+    assert_eq!(back, rel, "otherwise walk-tilt-relative.toml");
+}
