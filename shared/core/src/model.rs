@@ -128,9 +128,9 @@ pub struct ModelEvolver {
     eval: BatchEvaluator,
     /// Where the bootstrap members' resamples come from, and their training rows.
     bootstrap_seed: u64,
+    member_data: Vec<Dataset>,
     /// Every pair also teaches its mirror image (`world_model.mirror`).
     mirror: bool,
-    member_data: Vec<Dataset>,
 }
 
 impl ModelEvolver {
@@ -293,7 +293,7 @@ impl ModelEvolver {
     /// mirror image, resampled together).
     fn rebuild_dataset(&mut self) {
         let (ni, no) = (self.topo.inputs(), self.topo.outputs());
-        let mut rows = Vec::with_capacity(self.state.stm.len());
+        let mut rows = Vec::with_capacity(self.state.stm.len() * if self.mirror { 2 } else { 1 });
         for p in self.state.stm.iter() {
             let mirrored = self.mirror.then(|| StoredPair { genes: mirror(&p.genes), ..p.clone() });
             for p in std::iter::once(p).chain(&mirrored) {
