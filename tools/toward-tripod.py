@@ -11,42 +11,9 @@ leg) of a tripod, and when first. Standard library only; build the environment f
     tools/toward-tripod.py --run runs/seed-13 --config runs/seed-13/config.toml --points 10
 """
 import argparse
-import csv
-import math
 import sys
 
-from trygait import TRIPOD, phases_arg, walk
-
-LEGS = ["L1", "L2", "L3", "R1", "R2", "R3"]
-
-
-def wrap(x):
-    return (x + math.pi) % (2 * math.pi) - math.pi
-
-
-def nearest_tripod(phases):
-    """(largest leg distance, the tripod's phases) over common shifts in steps of 0.5 degree."""
-    best = None
-    for k in range(720):
-        s = k * 2 * math.pi / 720
-        d = max(abs(wrap(p - s - t)) for p, t in zip(phases, TRIPOD))
-        if best is None or d < best[0]:
-            best = (d, [s + t for t in TRIPOD])
-    return best
-
-
-def life(run_dir):
-    """The strategies of a life, in order, from its iterations.csv."""
-    path = f"{run_dir}/iterations.csv"
-    try:
-        with open(path, newline="") as f:
-            rows = list(csv.DictReader(f))
-        gaits = [[float(r["phase_" + leg]) for leg in LEGS] for r in rows]
-    except (OSError, KeyError, ValueError) as e:
-        sys.exit(f"{path}: not a walk life's iterations.csv ({e})")
-    if not gaits:
-        sys.exit(f"{path}: no iterations")
-    return gaits
+from trygait import life, nearest_tripod, phases_arg, walk, wrap
 
 
 def main():
@@ -61,11 +28,11 @@ def main():
     if a.points < 1:
         sys.exit("--points must be >= 1")
     if a.run:
-        gaits = life(a.run)
-        near = [i + 1 for i, g in enumerate(gaits) if nearest_tripod(g)[0] < 0.5]
+        steps = life(a.run)
+        near = [s["iteration"] for s in steps if nearest_tripod(s["gait"])[0] < 0.5]
         first = near[0] if near else "never"
-        print(f"life: {len(gaits)} strategies, {len(near)} within 0.5 rad of a tripod, the first at iteration {first}")
-        base = gaits[-1]
+        print(f"life: {len(steps)} strategies, {len(near)} within 0.5 rad of a tripod, the first at iteration {first}")
+        base = steps[-1]["gait"]
     else:
         base = phases_arg(a.phases)
     dist, tripod = nearest_tripod(base)

@@ -1,5 +1,7 @@
 """What the landscape tools share: one episode of a gait with `environment try-gait`, the
-tripod's phases, and six phases read from the command line. Standard library only."""
+tripod's phases and the distance to the nearest, six phases read from the command line, and a
+life's strategies. Standard library only."""
+import csv
 import json
 import math
 import subprocess
@@ -31,3 +33,43 @@ def phases_arg(text, sep=",", option="--phases"):
     if len(phases) != 6 or not all(math.isfinite(x) for x in phases):
         sys.exit(f"{option}: {text!r} must be six finite phases (rad), L1 L2 L3 R1 R2 R3 joined by {sep!r}")
     return phases
+
+
+LEGS = ["L1", "L2", "L3", "R1", "R2", "R3"]
+
+
+def wrap(x):
+    return (x + math.pi) % (2 * math.pi) - math.pi
+
+
+def nearest_tripod(phases):
+    """(largest leg distance, the tripod's phases) over common shifts in steps of 0.5 degree."""
+    best = None
+    for k in range(720):
+        s = k * 2 * math.pi / 720
+        d = max(abs(wrap(p - s - t)) for p, t in zip(phases, TRIPOD))
+        if best is None or d < best[0]:
+            best = (d, [s + t for t in TRIPOD])
+    return best
+
+
+def life(run_dir):
+    """The strategies of a life, in order, from its iterations.csv: dicts of the iteration, the
+    gait (six phases) and the real internal state."""
+    path = f"{run_dir}/iterations.csv"
+    try:
+        with open(path, newline="") as f:
+            rows = list(csv.DictReader(f))
+        steps = [
+            {
+                "iteration": int(r["iteration"]),
+                "gait": [float(r["phase_" + leg]) for leg in LEGS],
+                "internal_state": float(r["internal_state"]),
+            }
+            for r in rows
+        ]
+    except (OSError, KeyError, ValueError) as e:
+        sys.exit(f"{path}: not a walk life's iterations.csv ({e})")
+    if not steps:
+        sys.exit(f"{path}: no iterations")
+    return steps

@@ -94,3 +94,57 @@ fn toward_tripod_walks_the_line_from_a_gait_to_its_nearest_tripod() {
     assert!(!bad.status.success());
     assert!(String::from_utf8_lossy(&bad.stderr).contains("iterations.csv"), "the missing file is named");
 }
+
+/// A sweep of two made-up lives of 10 iterations (the warm-up every 2nd up to 10): one ends on
+/// a tripod and explored on it, the other explored π/2 away (one leg) and walked 0.5 rad away.
+/// `explorations.py` measures each group; `toward-tripod.py --run` reads the same life.
+#[test]
+fn explorations_measures_how_far_a_warm_up_went_from_the_tripod() {
+    let dir = mdb_tests::scratch("explorations");
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(
+        dir.join("sweep.json"),
+        r#"{"seeds": [{"seed": 1, "final_gait_class": "tripod"}, {"seed": 2, "final_gait_class": "ripple"}]}"#,
+    )
+    .unwrap();
+    let pi = std::f64::consts::PI;
+    let gait = |l1: f64| format!("{l1},{pi},0,{pi},0,{pi}");
+    for (seed, explored, other, state) in [(1, 0.0, 1.0, 0.1), (2, pi / 2.0, 0.5, 0.4)] {
+        let mut csv = String::from("iteration,phase_L1,phase_L2,phase_L3,phase_R1,phase_R2,phase_R3,internal_state\n");
+        for k in 1..=10 {
+            let l1 = if k % 2 == 0 { explored } else { other };
+            csv += &format!("{k},{},{state}\n", gait(l1));
+        }
+        let life = dir.join(format!("seed-{seed}"));
+        std::fs::create_dir_all(&life).unwrap();
+        std::fs::write(life.join("iterations.csv"), csv).unwrap();
+    }
+    let sweep = dir.to_str().expect("a UTF-8 temp dir");
+    let out = run("explorations.py", &[sweep, "--every", "2", "--until", "10"]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let tripod = text.lines().find(|l| l.contains("ending on a tripod")).unwrap_or_else(|| panic!("{text}"));
+    let other = text.lines().find(|l| l.contains("ending elsewhere")).unwrap_or_else(|| panic!("{text}"));
+    assert!(tripod.starts_with("1 lives") && other.starts_with("1 lives"), "{text}");
+    // Every leg's distance after the best common shift: L1 off by x puts the largest at x/2.
+    assert!(
+        after(tripod, "explorations").abs() < 0.01 && (after(other, "explorations") - pi / 4.0).abs() < 0.01,
+        "{text}"
+    );
+    assert!(after(tripod, "nearest") == 0.0 && (after(other, "nearest") - pi / 4.0).abs() < 0.01, "{text}");
+    assert!(
+        (after(tripod, "internal state") - 0.1).abs() < 1e-9 && (after(other, "other iterations") - 0.25).abs() < 0.01,
+        "{text}"
+    );
+    let bad = run("explorations.py", &[sweep, "--until", "20"]);
+    assert!(
+        !bad.status.success() && String::from_utf8_lossy(&bad.stderr).contains("fewer than 20"),
+        "a short life is named"
+    );
+    let walked = tool("toward-tripod.py", &["--run", &format!("{sweep}/seed-2"), "--points", "1"]);
+    assert!(
+        walked.starts_with("life: 10 strategies, 5 within 0.5 rad of a tripod, the first at iteration 1"),
+        "{walked}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
