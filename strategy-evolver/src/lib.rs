@@ -17,7 +17,6 @@ use mdb_experiment::config::{Config, Mode, StrategyConfig};
 use mdb_experiment::Stream;
 use mdb_wire::messages::{CurrentModel, CurrentStrategy};
 use mdb_wire::{StoredPair, Task};
-use rand::Rng;
 use serde::{Deserialize, Serialize};
 use std::fmt;
 
@@ -228,11 +227,7 @@ impl StrategyEvolver {
                 x.explored = Some(iteration);
             }
         }
-        let (mut genes, mut predicted) = if warm && self.params.explore_fresh > 0 {
-            self.explore_fresh(perception, optimism)?
-        } else {
-            self.evolve(perception, optimism, self.params.generations)?
-        };
+        let (mut genes, mut predicted) = self.evolve(perception, optimism)?;
         if let Some(x) = self.state.explore.as_mut() {
             if let Some(moved) = x.after_surprise(&self.params, self.task, &genes, surprise) {
                 predicted = self.venv.predict(perception, &moved, 1)?[0];
@@ -256,12 +251,7 @@ impl StrategyEvolver {
     /// and the internal state the models predict for it. With `optimism` (beyond the paper) a
     /// strategy is scored toward the objective by the spread of the world model's members,
     /// but sent with their mean.
-    fn evolve(
-        &mut self,
-        perception: &[f32],
-        optimism: f32,
-        generations: usize,
-    ) -> Result<(Vec<f32>, f32), StrategyError> {
+    fn evolve(&mut self, perception: &[f32], optimism: f32) -> Result<(Vec<f32>, f32), StrategyError> {
         let sign = self.task.objective().sign();
         let (pop, venv) = (&mut self.state.population, &mut self.venv);
         let n = pop.len();
@@ -280,7 +270,7 @@ impl StrategyEvolver {
         pop.immigrate(self.params.immigrants);
         pop.invalidate();
         evaluate(pop)?;
-        for _ in 0..generations {
+        for _ in 0..self.params.generations {
             pop.breed();
             evaluate(pop)?;
         }
@@ -288,24 +278,6 @@ impl StrategyEvolver {
         let genes = pop.individual(best).to_vec();
         let predicted =
             if optimism != 0.0 { self.venv.predict(perception, &genes, 1)?[0] } else { sign * pop.fitness(best) };
-        Ok((genes, predicted))
-    }
-
-    /// A warm-up exploration in a fresh random population (`explore_fresh`, beyond the
-    /// paper): evolved for `explore_fresh` generations against the optimistic score alone, so
-    /// it goes where the models allow the most anywhere, not near the gaits the strategy memory
-    /// has converged on; the memory is left as it was but for the exploration, which joins it
-    /// in place of its least fit.
-    fn explore_fresh(&mut self, perception: &[f32], optimism: f32) -> Result<(Vec<f32>, f32), StrategyError> {
-        let seed = self.state.explore.as_mut().map_or(0, |x| x.rng.random());
-        let range = [self.task.gene_range()];
-        let params = self.state.population.params().clone();
-        let fresh = Population::random(params, self.task.n_genes(), &range, &range, seed);
-        let memory = std::mem::replace(&mut self.state.population, fresh);
-        let explored = self.evolve(perception, optimism, self.params.explore_fresh);
-        self.state.population = memory;
-        let (genes, predicted) = explored?;
-        self.state.population.adopt(&genes);
         Ok((genes, predicted))
     }
 
@@ -472,31 +444,6 @@ mod tests {
             let agrees = (l1 - std::f32::consts::PI).abs() < 0.3;
             assert_eq!(agrees, k != 5 && k != 10, "iteration {k}: phase L1 {l1}");
         }
-    }
-
-    /// With `explore_fresh`, a warm-up exploration is evolved in a fresh population: it still
-    /// goes where the members disagree, the strategy memory is left as it was but for the
-    /// exploration, which takes the place of its least fit, and the next iteration exploits.
-    #[test]
-    fn a_fresh_exploration_leaves_the_memory_as_it_was_and_joins_it() {
-        let mut cfg = Config::paper(Task::Walk);
-        cfg.world_model.bootstrap = 2;
-        (cfg.strategy.optimism, cfg.strategy.optimism_surprise, cfg.strategy.pessimism) = (1.0, 0.1, 1.0);
-        (cfg.strategy.explore_every, cfg.strategy.explore_until, cfg.strategy.explore_fresh) = (5, 10, 40);
-        let mut s = with_world(&cfg, &disagreeing());
-        for k in 1..=4 {
-            s.propose(k, &[1.0]).unwrap();
-        }
-        let before = s.state.population.clone();
-        let explored = s.propose(5, &[1.0]).unwrap();
-        assert!((explored.genes()[0] - std::f32::consts::PI).abs() > 0.3, "an exploration where they disagree");
-        let after = &s.state.population;
-        assert_eq!(after.generation(), before.generation(), "the memory did not evolve");
-        let changed: Vec<usize> = (0..after.len()).filter(|&i| after.individual(i) != before.individual(i)).collect();
-        assert_eq!(changed.len(), 1, "one individual replaced: {changed:?}");
-        assert_eq!(after.individual(changed[0]), explored.genes());
-        let l1 = s.propose(6, &[1.0]).unwrap().genes()[0];
-        assert!((l1 - std::f32::consts::PI).abs() < 0.3, "then back to where they agree: {l1}");
     }
 
     #[test]

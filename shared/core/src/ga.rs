@@ -232,35 +232,17 @@ impl Population {
         if k == 0 {
             return;
         }
-        let g = self.n_genes;
-        for i in self.least_fit(k) {
+        let (n, g) = (self.params.population, self.n_genes);
+        let score = |i: usize| if self.evaluated[i] { self.fitness[i] } else { f32::NEG_INFINITY };
+        let mut order: Vec<usize> = (0..n).collect();
+        order.sort_by(|&a, &b| score(a).total_cmp(&score(b)).then(a.cmp(&b)));
+        for &i in order.iter().take(k.min(n)) {
             for (gene, r) in self.genes[i * g..(i + 1) * g].iter_mut().zip(&self.ranges) {
                 *gene = self.rng.random_range(r.min..r.max);
             }
             self.fitness[i] = f32::NEG_INFINITY;
             self.evaluated[i] = false;
         }
-    }
-
-    /// Replaces the least fit individual (the unevaluated first) by `genes`, kept within the
-    /// bounds, unevaluated: a genome found elsewhere joins the population.
-    pub fn adopt(&mut self, genes: &[f32]) {
-        let g = self.n_genes;
-        let Some(i) = self.least_fit(1).pop() else { return };
-        for ((gene, v), r) in self.genes[i * g..(i + 1) * g].iter_mut().zip(genes).zip(&self.ranges) {
-            *gene = r.confine(*v);
-        }
-        self.fitness[i] = f32::NEG_INFINITY;
-        self.evaluated[i] = false;
-    }
-
-    /// The `k` least fit individuals (the unevaluated first; lowest index among equals).
-    fn least_fit(&self, k: usize) -> Vec<usize> {
-        let score = |i: usize| if self.evaluated[i] { self.fitness[i] } else { f32::NEG_INFINITY };
-        let mut order: Vec<usize> = (0..self.params.population).collect();
-        order.sort_by(|&a, &b| score(a).total_cmp(&score(b)).then(a.cmp(&b)));
-        order.truncate(k);
-        order
     }
 
     /// Breeds the next generation from the current, evaluated one: elites survive with their
@@ -476,21 +458,6 @@ mod tests {
             }
         }
         assert_eq!(p.best(), before.best(), "the best stays");
-    }
-
-    #[test]
-    fn an_adopted_genome_replaces_the_least_fit_within_the_bounds() {
-        let r = [GeneRange::circular(0.0, 1.0)];
-        let mut p = Population::random(params(5), 2, &r, &r, 3);
-        p.evaluate(|x| x[0]);
-        let worst = (0..5).min_by(|&a, &b| p.fitness(a).total_cmp(&p.fitness(b))).unwrap();
-        let before = p.clone();
-        p.adopt(&[1.25, 0.5]);
-        for i in 0..5 {
-            assert_eq!(p.individual(i) == before.individual(i), i != worst, "individual {i}");
-        }
-        assert_eq!(p.individual(worst), &[0.25, 0.5], "wrapped into the circular bounds");
-        assert_eq!(p.first_unevaluated(), Some(worst));
     }
 
     #[test]

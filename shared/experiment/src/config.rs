@@ -213,13 +213,6 @@ pub struct StrategyConfig {
     pub explore_every: u64,
     #[serde(default)]
     pub explore_until: u64,
-    /// Beyond the paper (0 = off; with `explore_every`): where the warm-up's explorations
-    /// go. Each is evolved, for this many generations, in a fresh random population instead
-    /// of the strategy memory, so it goes to the best the optimistic score allows anywhere, not
-    /// near the gaits the memory has converged on; its best then joins the memory in place of
-    /// the least fit.
-    #[serde(default)]
-    pub explore_fresh: usize,
 }
 
 fn default_fallback_window() -> usize {
@@ -613,7 +606,6 @@ impl Config {
                 immigrants: 0,
                 explore_every: 0,
                 explore_until: 0,
-                explore_fresh: 0,
             },
             gait: GaitConfig {
                 frequency: 0.5,
@@ -813,14 +805,6 @@ impl Config {
                 "strategy.explore_every",
                 s.explore_every.to_string(),
                 "0 unless strategy.optimism and strategy.optimism_surprise > 0 (what an exploration is)".into(),
-            );
-        }
-        c.int("strategy.explore_fresh", s.explore_fresh as u64, 0, 100_000);
-        if s.explore_fresh > 0 && s.explore_every == 0 {
-            c.fail(
-                "strategy.explore_fresh",
-                s.explore_fresh.to_string(),
-                "0 unless strategy.explore_every > 0 (the warm-up's explorations are what it moves)".into(),
             );
         }
         if s.explore_once && s.optimism_surprise == 0.0 {
@@ -1137,8 +1121,6 @@ mod tests {
         assert_eq!(e.field, "walk.tilt_cost");
         let e = Config::from_toml_str("[strategy]\nexplore_every = 5\nexplore_until = 100\n", None).unwrap_err();
         assert_eq!(e.field, "strategy.explore_every", "a warm-up of explorations needs what an exploration is");
-        let e = Config::from_toml_str("[strategy]\nexplore_fresh = 60\n", None).unwrap_err();
-        assert_eq!(e.field, "strategy.explore_fresh", "fresh explorations need a warm-up");
     }
 
     #[test]
