@@ -3,8 +3,10 @@
 class from SWEEP_DIR/sweep.json), the warm-up's explorations (every EVERY-th iteration up to
 UNTIL, as `[strategy] explore_every`, `explore_until`) and the other iterations up to UNTIL:
 how far each gait is from its nearest tripod (the largest leg's distance after the common
-shift, as `tools/toward-tripod.py`), and the real internal state (walk-tilt: lower is better).
-Prints a line per life and, for the lives that end on a tripod and for the others, the medians.
+shift, as `tools/toward-tripod.py`), and the real internal state (the walks': lower is better);
+and over the whole life, whether a strategy came within 0.5 rad of a tripod, and whether the
+best real episode's was one. Prints a line per life and, for the lives that end on a tripod and
+for the others, the medians and counts.
 Reads the run directories only: no episodes. Standard library only.
 
     tools/explorations.py runs/sweep --every 5 --until 150
@@ -32,12 +34,17 @@ def main():
     except (OSError, ValueError, KeyError, TypeError) as e:
         sys.exit(f"{path}: not a sweep's summary ({e})")
     groups = {True: [], False: []}
-    print("seed final   explorations: median_rad min_rad within_1_rad median_state | others: median_rad min_rad")
+    print(
+        "seed final   explorations: median_rad min_rad within_1_rad median_state | others: median_rad min_rad"
+        " | life: touched best"
+    )
     for seed, tripod in seeds:
-        steps = life(f"{a.sweep}/seed-{seed}")
-        if steps[-1]["iteration"] < a.until:
+        whole = life(f"{a.sweep}/seed-{seed}")
+        if whole[-1]["iteration"] < a.until:
             sys.exit(f"{a.sweep}/seed-{seed}: fewer than {a.until} iterations")
-        steps = [s for s in steps if s["iteration"] <= a.until]
+        touched = any(nearest_tripod(s["gait"])[0] < 0.5 for s in whole)
+        best = nearest_tripod(min(whole, key=lambda s: s["internal_state"])["gait"])[0] < 0.5
+        steps = [s for s in whole if s["iteration"] <= a.until]
         warm = [s for s in steps if s["iteration"] % a.every == 0]
         rest = [s for s in steps if s["iteration"] % a.every != 0]
         dw = [nearest_tripod(s["gait"])[0] for s in warm]
@@ -49,10 +56,13 @@ def main():
             statistics.median(s["internal_state"] for s in warm),
             statistics.median(dr),
             min(dr),
+            touched,
+            best,
         )
         groups[tripod].append(row)
         name = "tripod" if tripod else "other "
-        print(f"{seed:4d} {name}  {row[0]:.2f} {row[1]:.2f} {row[2]:3d} {row[3]:.3f} | {row[4]:.2f} {row[5]:.2f}")
+        marks = " ".join("yes" if m else "no " for m in row[6:])
+        print(f"{seed:4d} {name}  {row[0]:.2f} {row[1]:.2f} {row[2]:3d} {row[3]:.3f} | {row[4]:.2f} {row[5]:.2f} | {marks}")
     for tripod, rows in groups.items():
         if rows:
             med = [statistics.median(r[i] for r in rows) for i in range(6)]
@@ -60,7 +70,8 @@ def main():
             print(
                 f"{len(rows)} lives {name}: explorations {med[0]:.2f} rad from a tripod (median), nearest "
                 f"{med[1]:.2f}, {med[2]:.1f} within 1 rad, internal state {med[3]:.3f}; other iterations "
-                f"{med[4]:.2f} rad, nearest {med[5]:.2f}"
+                f"{med[4]:.2f} rad, nearest {med[5]:.2f}; touched a tripod (0.5 rad) {sum(r[6] for r in rows)}, "
+                f"best episode a tripod {sum(r[7] for r in rows)}"
             )
 
 

@@ -96,8 +96,9 @@ fn toward_tripod_walks_the_line_from_a_gait_to_its_nearest_tripod() {
 }
 
 /// A sweep of two made-up lives of 10 iterations (the warm-up every 2nd up to 10): one ends on
-/// a tripod and explored on it, the other explored π/2 away (one leg) and walked 0.5 rad away.
-/// `explorations.py` measures each group; `toward-tripod.py --run` reads the same life.
+/// a tripod and explored on it, its best episodes, the other explored π/2 away (one leg) and
+/// walked 1.5 rad away, better. `explorations.py` measures each group; `toward-tripod.py --run`
+/// reads the same life.
 #[test]
 fn explorations_measures_how_far_a_warm_up_went_from_the_tripod() {
     let dir = mdb_tests::scratch("explorations");
@@ -109,10 +110,10 @@ fn explorations_measures_how_far_a_warm_up_went_from_the_tripod() {
     .unwrap();
     let pi = std::f64::consts::PI;
     let gait = |l1: f64| format!("{l1},{pi},0,{pi},0,{pi}");
-    for (seed, explored, other, state) in [(1, 0.0, 1.0, 0.1), (2, pi / 2.0, 0.5, 0.4)] {
+    for (seed, explored, other, states) in [(1, 0.0, 1.0, (0.05, 0.1)), (2, pi / 2.0, 1.5, (0.4, 0.3))] {
         let mut csv = String::from("iteration,phase_L1,phase_L2,phase_L3,phase_R1,phase_R2,phase_R3,internal_state\n");
         for k in 1..=10 {
-            let l1 = if k % 2 == 0 { explored } else { other };
+            let (l1, state) = if k % 2 == 0 { (explored, states.0) } else { (other, states.1) };
             csv += &format!("{k},{},{state}\n", gait(l1));
         }
         let life = dir.join(format!("seed-{seed}"));
@@ -133,9 +134,11 @@ fn explorations_measures_how_far_a_warm_up_went_from_the_tripod() {
     );
     assert!(after(tripod, "nearest") == 0.0 && (after(other, "nearest") - pi / 4.0).abs() < 0.01, "{text}");
     assert!(
-        (after(tripod, "internal state") - 0.1).abs() < 1e-9 && (after(other, "other iterations") - 0.25).abs() < 0.01,
+        (after(tripod, "internal state") - 0.05).abs() < 1e-9 && (after(other, "other iterations") - 0.75).abs() < 0.01,
         "{text}"
     );
+    assert!(tripod.ends_with("touched a tripod (0.5 rad) 1, best episode a tripod 1"), "{text}");
+    assert!(other.ends_with("touched a tripod (0.5 rad) 0, best episode a tripod 0"), "{text}");
     let bad = run("explorations.py", &[sweep, "--until", "20"]);
     assert!(
         !bad.status.success() && String::from_utf8_lossy(&bad.stderr).contains("fewer than 20"),
@@ -143,7 +146,7 @@ fn explorations_measures_how_far_a_warm_up_went_from_the_tripod() {
     );
     let walked = tool("toward-tripod.py", &["--run", &format!("{sweep}/seed-2"), "--points", "1"]);
     assert!(
-        walked.starts_with("life: 10 strategies, 5 within 0.5 rad of a tripod, the first at iteration 1"),
+        walked.starts_with("life: 10 strategies, 0 within 0.5 rad of a tripod, the first at iteration never"),
         "{walked}"
     );
     let _ = std::fs::remove_dir_all(&dir);
