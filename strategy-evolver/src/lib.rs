@@ -124,7 +124,6 @@ pub struct StrategyEvolver {
     params: StrategyConfig,
     state: StrategyEvolverState,
     venv: VirtualEnvironment,
-    codec: Codec,
 }
 
 impl StrategyEvolver {
@@ -147,7 +146,6 @@ impl StrategyEvolver {
             params: cfg.strategy.clone(),
             state: StrategyEvolverState { population, iteration: 0, last: Vec::new(), direct, explore, niches },
             venv: VirtualEnvironment::new(Codec::of(cfg)),
-            codec: Codec::of(cfg),
         }
     }
 
@@ -284,41 +282,15 @@ impl StrategyEvolver {
         turn: Option<usize>,
     ) -> Result<(Vec<f32>, f32), StrategyError> {
         let sign = self.task.objective().sign();
-        let (codec, radius, n_genes) = (self.codec, self.params.niche_radius, self.task.n_genes());
-        let width = codec.world_inputs() - self.task.n_sensed();
-        // Where the model sees the bests of the memories evolved before (niche_radius).
-        let mut centres: Vec<Vec<f32>> = Vec::new();
         let mut bests = Vec::with_capacity(1 + self.state.niches.len());
         for pop in std::iter::once(&mut self.state.population).chain(&mut self.state.niches) {
-            let derate = |genes: &[f32], fit: &mut [f32]| {
-                if centres.is_empty() {
-                    return;
-                }
-                let mut x = vec![0.0; width];
-                for (f, g) in fit.iter_mut().zip(genes.chunks(n_genes)) {
-                    codec.gene_input(g, &mut x);
-                    for c in &centres {
-                        let d = x.iter().zip(c).map(|(a, b)| (a - b) * (a - b)).sum::<f32>().sqrt();
-                        *f -= (1.0 - d / radius).max(0.0);
-                    }
-                }
-            };
-            climb(pop, &mut self.venv, &self.params, perception, sign, optimism, &derate)?;
-            let best = pop.individual(pop.best()).to_vec();
-            if radius > 0.0 {
-                let mut x = vec![0.0; width];
-                codec.gene_input(&best, &mut x);
-                centres.push(x);
-            }
-            bests.push((best, pop.fitness(pop.best())));
+            climb(pop, &mut self.venv, &self.params, perception, sign, optimism)?;
+            let best = pop.best();
+            bests.push((pop.individual(best).to_vec(), pop.fitness(best)));
         }
         let pick = turn.unwrap_or_else(|| (0..bests.len()).fold(0, |b, i| if bests[i].1 > bests[b].1 { i } else { b }));
         let (genes, fitness) = bests.swap_remove(pick);
-        let derated = pick > 0 && radius > 0.0;
-        let predicted = match optimism != 0.0 || derated {
-            true => self.venv.predict(perception, &genes, 1)?[0],
-            false => sign * fitness,
-        };
+        let predicted = if optimism != 0.0 { self.venv.predict(perception, &genes, 1)?[0] } else { sign * fitness };
         Ok((genes, predicted))
     }
 
@@ -337,7 +309,7 @@ impl StrategyEvolver {
 
 /// One strategy memory evolved for `generations` in the virtual environment: each strategy
 /// scored by the internal state the models predict (toward the objective), moved by `optimism`
-/// × the world model's members' spread, then by `derate` (the strategies, their scores).
+/// × the world model's members' spread.
 fn climb(
     pop: &mut Population,
     venv: &mut VirtualEnvironment,
@@ -345,21 +317,17 @@ fn climb(
     perception: &[f32],
     sign: f32,
     optimism: f32,
-    derate: &dyn Fn(&[f32], &mut [f32]),
 ) -> Result<(), VenvError> {
     let n = pop.len();
     let mut evaluate = |pop: &mut Population| -> Result<(), VenvError> {
         let mut result = Ok(());
-        pop.evaluate_batch(|genes, fit| {
-            match venv.predict(perception, genes, n) {
-                Ok(_) if optimism != 0.0 => {
-                    let (mean, spread) = venv.last_prediction();
-                    fit.iter_mut().zip(mean.iter().zip(spread)).for_each(|(f, (i, sd))| *f = sign * i + optimism * sd)
-                }
-                Ok(predicted) => fit.iter_mut().zip(predicted).for_each(|(f, i)| *f = sign * i),
-                Err(e) => result = Err(e),
+        pop.evaluate_batch(|genes, fit| match venv.predict(perception, genes, n) {
+            Ok(_) if optimism != 0.0 => {
+                let (mean, spread) = venv.last_prediction();
+                fit.iter_mut().zip(mean.iter().zip(spread)).for_each(|(f, (i, sd))| *f = sign * i + optimism * sd)
             }
-            derate(genes, fit);
+            Ok(predicted) => fit.iter_mut().zip(predicted).for_each(|(f, i)| *f = sign * i),
+            Err(e) => result = Err(e),
         });
         result
     };
@@ -557,36 +525,6 @@ mod tests {
         }
         let err = with_world(&one, &disagreeing()).restore(s.state().clone()).unwrap_err();
         assert!(err.to_string().contains("strategy.niches"), "{err}");
-    }
-
-    /// With `niche_radius`, the second memory is scored down near the first's best, so its
-    /// own best stays about a radius away where the model sees strategies (here the paper's
-    /// inputs: phase / π − 1); without it both climb to the same top. The model: distance =
-    /// 1 − 0.1 × the sum of the encoded phases, best with every phase at the top of its range.
-    #[test]
-    fn a_niche_radius_keeps_the_memories_bests_apart() {
-        let all_up = CurrentModel::network(
-            ModelKind::World,
-            0,
-            &[7, 1],
-            &[1.0, 0.0, -0.1, -0.1, -0.1, -0.1, -0.1, -0.1],
-            0.0,
-            0,
-        );
-        let apart = |radius: f32| {
-            let mut cfg = Config::paper(Task::Walk);
-            (cfg.strategy.niches, cfg.strategy.niche_radius) = (2, radius);
-            let mut s = with_world(&cfg, &all_up);
-            for k in 1..=10 {
-                s.propose(k, &[1.0]).unwrap();
-            }
-            let best = |p: &Population| p.individual(p.best()).to_vec();
-            let (a, b) = (best(&s.state.population), best(&s.state.niches[0]));
-            assert!(a.iter().all(|&g| g > 5.5), "the first memory climbs to the top: {a:?}");
-            a.iter().zip(&b).map(|(x, y)| ((x - y) / std::f32::consts::PI).powi(2)).sum::<f32>().sqrt()
-        };
-        let (together, kept) = (apart(0.0), apart(0.5));
-        assert!(together < 0.2 && kept > 0.45, "the bests {together} apart alone, {kept} with the radius");
     }
 
     #[test]

@@ -56,24 +56,19 @@ impl Codec {
     pub fn world_input(&self, sensed: &[f32], genes: &[f32], out: &mut [f32]) {
         let n = self.task.n_sensed();
         encode_sensed(self.task, sensed, &mut out[..n]);
-        self.gene_input(genes, &mut out[n..]);
-    }
-    /// The strategy's part of the world model's input row (`world_inputs` − the sensed
-    /// values' units): where the model sees a strategy.
-    pub fn gene_input(&self, genes: &[f32], out: &mut [f32]) {
         if self.genes.relative(self.task) {
             for (i, &(a, b)) in NEIGHBOURS.iter().enumerate() {
                 let d = genes[a] - genes[b];
-                out[2 * i] = d.cos();
-                out[2 * i + 1] = d.sin();
+                out[n + 2 * i] = d.cos();
+                out[n + 2 * i + 1] = d.sin();
             }
         } else if self.genes.circular(self.task) {
             for (i, g) in genes.iter().enumerate() {
-                out[2 * i] = g.cos();
-                out[2 * i + 1] = g.sin();
+                out[n + 2 * i] = g.cos();
+                out[n + 2 * i + 1] = g.sin();
             }
         } else {
-            encode_genes(self.task, genes, &mut out[..self.task.n_genes()]);
+            encode_genes(self.task, genes, &mut out[n..n + self.task.n_genes()]);
         }
     }
 }

@@ -220,12 +220,6 @@ pub struct StrategyConfig {
     /// make of more than one basin.
     #[serde(default)]
     pub niches: usize,
-    /// With `niches` (0 = the memories are not kept apart): a strategy of memory k whose
-    /// world-model gene inputs lie within this distance (Euclidean) of the best of an earlier
-    /// memory (0..k) is scored down by up to 1 (1 − distance / radius), so each memory holds a
-    /// basin of its own (sequential niching).
-    #[serde(default)]
-    pub niche_radius: f32,
 }
 
 fn default_fallback_window() -> usize {
@@ -620,7 +614,6 @@ impl Config {
                 explore_every: 0,
                 explore_until: 0,
                 niches: 0,
-                niche_radius: 0.0,
             },
             gait: GaitConfig {
                 frequency: 0.5,
@@ -823,14 +816,6 @@ impl Config {
             );
         }
         c.int("strategy.niches", s.niches as u64, 0, 16);
-        c.real("strategy.niche_radius", s.niche_radius, 0.0, 100.0);
-        if s.niche_radius > 0.0 && s.niches < 2 {
-            c.fail(
-                "strategy.niche_radius",
-                s.niche_radius.to_string(),
-                "0 unless strategy.niches >= 2 (it keeps the memories apart)".into(),
-            );
-        }
         if s.explore_once && s.optimism_surprise == 0.0 {
             c.fail(
                 "strategy.explore_once",
@@ -1147,8 +1132,6 @@ mod tests {
         assert_eq!(e.field, "strategy.explore_every", "a warm-up of explorations needs what an exploration is");
         let e = Config::from_toml_str("[strategy]\nniches = 17\n", None).unwrap_err();
         assert_eq!(e.field, "strategy.niches");
-        let e = Config::from_toml_str("[strategy]\nniche_radius = 1.5\n", None).unwrap_err();
-        assert_eq!(e.field, "strategy.niche_radius", "a radius keeps memories apart: it needs two");
     }
 
     #[test]
