@@ -70,10 +70,6 @@ pub struct StrategyEvolverState {
     /// their random stream and the recent real outcomes.
     #[serde(default)]
     pub explore: Option<Explore>,
-    /// The further strategy memories of `strategy.niches` (beyond the paper), evolved beside
-    /// `population` against the same models.
-    #[serde(default)]
-    pub niches: Vec<Population>,
 }
 
 /// A [`CurrentStrategy`] as kept in a checkpoint.
@@ -131,20 +127,14 @@ impl StrategyEvolver {
     pub fn new(cfg: &Config) -> Self {
         let range = [cfg.task.gene_range()];
         let ga = GaParams::from(&cfg.strategy);
-        let seed = cfg.stream(Stream::Strategy);
-        let memory = |k: u64| Population::random(ga.clone(), cfg.task.n_genes(), &range, &range, seed.wrapping_add(k));
-        let population = memory(0);
+        let population = Population::random(ga, cfg.task.n_genes(), &range, &range, cfg.stream(Stream::Strategy));
         let direct = (!cfg.mode.uses_models()).then(|| DirectState::new(cfg));
         let explore = cfg.mode.uses_models().then(|| Explore::new(cfg)).flatten();
-        let niches = match cfg.mode.uses_models() {
-            true => (1..cfg.strategy.niches as u64).map(memory).collect(),
-            false => Vec::new(),
-        };
         Self {
             task: cfg.task,
             mode: cfg.mode,
             params: cfg.strategy.clone(),
-            state: StrategyEvolverState { population, iteration: 0, last: Vec::new(), direct, explore, niches },
+            state: StrategyEvolverState { population, iteration: 0, last: Vec::new(), direct, explore },
             venv: VirtualEnvironment::new(Codec::of(cfg)),
         }
     }
@@ -158,16 +148,6 @@ impl StrategyEvolver {
                 "saved strategies have {} genes, task {} needs {}",
                 state.population.n_genes(),
                 self.task.name(),
-                self.task.n_genes()
-            )));
-        }
-        let niches = if self.mode.uses_models() { self.params.niches.saturating_sub(1) } else { 0 };
-        if state.niches.len() != niches || state.niches.iter().any(|p| p.n_genes() != self.task.n_genes()) {
-            return Err(StrategyError::Shape(format!(
-                "saved strategies are {} memories of {} genes, strategy.niches asks for {} of {}",
-                1 + state.niches.len(),
-                state.niches.first().map_or(self.task.n_genes(), |p| p.n_genes()),
-                1 + niches,
                 self.task.n_genes()
             )));
         }
@@ -247,10 +227,7 @@ impl StrategyEvolver {
                 x.explored = Some(iteration);
             }
         }
-        // With niches, the warm-up's explorations take each memory's best in turn.
-        let memories = 1 + self.state.niches.len() as u64;
-        let turn = (warm && memories > 1).then(|| ((iteration / self.params.explore_every) % memories) as usize);
-        let (mut genes, mut predicted) = self.evolve(perception, optimism, turn)?;
+        let (mut genes, mut predicted) = self.evolve(perception, optimism)?;
         if let Some(x) = self.state.explore.as_mut() {
             if let Some(moved) = x.after_surprise(&self.params, self.task, &genes, surprise) {
                 predicted = self.venv.predict(perception, &moved, 1)?[0];
@@ -273,24 +250,34 @@ impl StrategyEvolver {
     /// Sec. 3: the strategy memory evolves in the virtual environment; the fittest individual
     /// and the internal state the models predict for it. With `optimism` (beyond the paper) a
     /// strategy is scored toward the objective by the spread of the world model's members,
-    /// but sent with their mean. With niches every memory evolves, and the fittest over them
-    /// is sent, or memory `turn`'s.
-    fn evolve(
-        &mut self,
-        perception: &[f32],
-        optimism: f32,
-        turn: Option<usize>,
-    ) -> Result<(Vec<f32>, f32), StrategyError> {
+    /// but sent with their mean.
+    fn evolve(&mut self, perception: &[f32], optimism: f32) -> Result<(Vec<f32>, f32), StrategyError> {
         let sign = self.task.objective().sign();
-        let mut bests = Vec::with_capacity(1 + self.state.niches.len());
-        for pop in std::iter::once(&mut self.state.population).chain(&mut self.state.niches) {
-            climb(pop, &mut self.venv, &self.params, perception, sign, optimism)?;
-            let best = pop.best();
-            bests.push((pop.individual(best).to_vec(), pop.fitness(best)));
+        let (pop, venv) = (&mut self.state.population, &mut self.venv);
+        let n = pop.len();
+        let mut evaluate = |pop: &mut Population| -> Result<(), VenvError> {
+            let mut result = Ok(());
+            pop.evaluate_batch(|genes, fit| match venv.predict(perception, genes, n) {
+                Ok(_) if optimism != 0.0 => {
+                    let (mean, spread) = venv.last_prediction();
+                    fit.iter_mut().zip(mean.iter().zip(spread)).for_each(|(f, (i, sd))| *f = sign * i + optimism * sd)
+                }
+                Ok(predicted) => fit.iter_mut().zip(predicted).for_each(|(f, i)| *f = sign * i),
+                Err(e) => result = Err(e),
+            });
+            result
+        };
+        pop.immigrate(self.params.immigrants);
+        pop.invalidate();
+        evaluate(pop)?;
+        for _ in 0..self.params.generations {
+            pop.breed();
+            evaluate(pop)?;
         }
-        let pick = turn.unwrap_or_else(|| (0..bests.len()).fold(0, |b, i| if bests[i].1 > bests[b].1 { i } else { b }));
-        let (genes, fitness) = bests.swap_remove(pick);
-        let predicted = if optimism != 0.0 { self.venv.predict(perception, &genes, 1)?[0] } else { sign * fitness };
+        let best = pop.best();
+        let genes = pop.individual(best).to_vec();
+        let predicted =
+            if optimism != 0.0 { self.venv.predict(perception, &genes, 1)?[0] } else { sign * pop.fitness(best) };
         Ok((genes, predicted))
     }
 
@@ -305,40 +292,6 @@ impl StrategyEvolver {
             self.state.last.remove(0);
         }
     }
-}
-
-/// One strategy memory evolved for `generations` in the virtual environment: each strategy
-/// scored by the internal state the models predict (toward the objective), moved by `optimism`
-/// × the world model's members' spread.
-fn climb(
-    pop: &mut Population,
-    venv: &mut VirtualEnvironment,
-    params: &StrategyConfig,
-    perception: &[f32],
-    sign: f32,
-    optimism: f32,
-) -> Result<(), VenvError> {
-    let n = pop.len();
-    let mut evaluate = |pop: &mut Population| -> Result<(), VenvError> {
-        let mut result = Ok(());
-        pop.evaluate_batch(|genes, fit| match venv.predict(perception, genes, n) {
-            Ok(_) if optimism != 0.0 => {
-                let (mean, spread) = venv.last_prediction();
-                fit.iter_mut().zip(mean.iter().zip(spread)).for_each(|(f, (i, sd))| *f = sign * i + optimism * sd)
-            }
-            Ok(predicted) => fit.iter_mut().zip(predicted).for_each(|(f, i)| *f = sign * i),
-            Err(e) => result = Err(e),
-        });
-        result
-    };
-    pop.immigrate(params.immigrants);
-    pop.invalidate();
-    evaluate(pop)?;
-    for _ in 0..params.generations {
-        pop.breed();
-        evaluate(pop)?;
-    }
-    Ok(())
 }
 
 #[cfg(test)]
@@ -491,40 +444,6 @@ mod tests {
             let agrees = (l1 - std::f32::consts::PI).abs() < 0.3;
             assert_eq!(agrees, k != 5 && k != 10, "iteration {k}: phase L1 {l1}");
         }
-    }
-
-    /// With `niches = 2` two strategy memories evolve every iteration from their own random
-    /// starts; an exploitation sends the fittest over them, and the warm-up's explorations each
-    /// memory's best in turn (iteration 5 the second's, 10 the first's). A saved state with
-    /// another number of memories is refused.
-    #[test]
-    fn niches_evolve_side_by_side_and_take_turns_at_the_warm_up() {
-        let mut cfg = Config::paper(Task::Walk);
-        cfg.world_model.bootstrap = 2;
-        (cfg.strategy.optimism, cfg.strategy.optimism_surprise, cfg.strategy.pessimism) = (1.0, 0.1, 1.0);
-        (cfg.strategy.explore_every, cfg.strategy.explore_until) = (5, 10);
-        let one = cfg.clone();
-        cfg.strategy.niches = 2;
-        let mut s = with_world(&cfg, &disagreeing());
-        assert_eq!(s.state.niches.len(), 1);
-        assert_ne!(s.state.population.all_genes(), s.state.niches[0].all_genes(), "their own random starts");
-        assert_eq!(s.state.population, StrategyEvolver::new(&one).state.population, "the first is the paper's");
-        for k in 1..=11 {
-            let sent = s.propose(k, &[1.0]).unwrap();
-            let bests: Vec<(Vec<f32>, f32)> = [&s.state.population, &s.state.niches[0]]
-                .iter()
-                .map(|p| (p.individual(p.best()).to_vec(), p.fitness(p.best())))
-                .collect();
-            let fittest = if bests[1].1 > bests[0].1 { 1 } else { 0 };
-            let expected = match k {
-                5 => 1,
-                10 => 0,
-                _ => fittest,
-            };
-            assert_eq!(sent.genes(), bests[expected].0.as_slice(), "iteration {k}");
-        }
-        let err = with_world(&one, &disagreeing()).restore(s.state().clone()).unwrap_err();
-        assert!(err.to_string().contains("strategy.niches"), "{err}");
     }
 
     #[test]

@@ -213,13 +213,6 @@ pub struct StrategyConfig {
     pub explore_every: u64,
     #[serde(default)]
     pub explore_until: u64,
-    /// Beyond the paper (0 or 1 = the paper's one strategy memory): this many strategy
-    /// memories, each of `population`, evolved side by side against the same models from their
-    /// own random start. The strategy sent is the fittest over them; a warm-up's explorations
-    /// (`explore_every`) take each memory's best in turn, so the robot tries what the models
-    /// make of more than one basin.
-    #[serde(default)]
-    pub niches: usize,
 }
 
 fn default_fallback_window() -> usize {
@@ -613,7 +606,6 @@ impl Config {
                 immigrants: 0,
                 explore_every: 0,
                 explore_until: 0,
-                niches: 0,
             },
             gait: GaitConfig {
                 frequency: 0.5,
@@ -815,7 +807,6 @@ impl Config {
                 "0 unless strategy.optimism and strategy.optimism_surprise > 0 (what an exploration is)".into(),
             );
         }
-        c.int("strategy.niches", s.niches as u64, 0, 16);
         if s.explore_once && s.optimism_surprise == 0.0 {
             c.fail(
                 "strategy.explore_once",
@@ -1130,8 +1121,6 @@ mod tests {
         assert_eq!(e.field, "walk.tilt_cost");
         let e = Config::from_toml_str("[strategy]\nexplore_every = 5\nexplore_until = 100\n", None).unwrap_err();
         assert_eq!(e.field, "strategy.explore_every", "a warm-up of explorations needs what an exploration is");
-        let e = Config::from_toml_str("[strategy]\nniches = 17\n", None).unwrap_err();
-        assert_eq!(e.field, "strategy.niches");
     }
 
     #[test]
