@@ -4,8 +4,9 @@ class from SWEEP_DIR/sweep.json), the warm-up's explorations (every EVERY-th ite
 UNTIL, as `[strategy] explore_every`, `explore_until`) and the other iterations up to UNTIL:
 how far each gait is from its nearest tripod (the largest leg's distance after the common
 shift, as `tools/toward-tripod.py`), and the real internal state (the walks': lower is better);
-and over the whole life, whether a strategy came within 0.5 rad of a tripod, and whether the
-best real episode's was one. Prints a line per life and, for the lives that end on a tripod and
+over the first START iterations, the median distance (where a life starts); and over the whole
+life, whether a strategy came within 0.5 rad of a tripod, and whether the best real episode's
+was one. Prints a line per life and, for the lives that end on a tripod and
 for the others, the medians and counts.
 Reads the run directories only: no episodes. Standard library only.
 
@@ -24,9 +25,12 @@ def main():
     ap.add_argument("sweep", help="a sweep's directory (sweep.json and seed-N/iterations.csv)")
     ap.add_argument("--every", type=int, default=5, help="the warm-up explores every EVERY-th iteration")
     ap.add_argument("--until", type=int, default=150, help="up to this iteration")
+    ap.add_argument("--start", type=int, default=20, help="where a life starts: its first START iterations")
     a = ap.parse_args()
     if a.every < 2 or a.until < a.every:
         sys.exit(f"--every {a.every} --until {a.until}: need 2 <= EVERY <= UNTIL")
+    if not 1 <= a.start <= a.until:
+        sys.exit(f"--start {a.start}: need 1 <= START <= UNTIL ({a.until})")
     path = f"{a.sweep}/sweep.json"
     try:
         with open(path) as f:
@@ -36,7 +40,7 @@ def main():
     groups = {True: [], False: []}
     print(
         "seed final   explorations: median_rad min_rad within_1_rad median_state | others: median_rad min_rad"
-        " | life: touched best"
+        " | start_rad | life: touched best"
     )
     for seed, tripod in seeds:
         whole = life(f"{a.sweep}/seed-{seed}")
@@ -58,11 +62,15 @@ def main():
             min(dr),
             touched,
             best,
+            statistics.median(nearest_tripod(s["gait"])[0] for s in whole[: a.start]),
         )
         groups[tripod].append(row)
         name = "tripod" if tripod else "other "
-        marks = " ".join("yes" if m else "no " for m in row[6:])
-        print(f"{seed:4d} {name}  {row[0]:.2f} {row[1]:.2f} {row[2]:3d} {row[3]:.3f} | {row[4]:.2f} {row[5]:.2f} | {marks}")
+        marks = " ".join("yes" if m else "no " for m in row[6:8])
+        print(
+            f"{seed:4d} {name}  {row[0]:.2f} {row[1]:.2f} {row[2]:3d} {row[3]:.3f} | {row[4]:.2f} {row[5]:.2f}"
+            f" | {row[8]:.2f} | {marks}"
+        )
     for tripod, rows in groups.items():
         if rows:
             med = [statistics.median(r[i] for r in rows) for i in range(6)]
@@ -70,7 +78,8 @@ def main():
             print(
                 f"{len(rows)} lives {name}: explorations {med[0]:.2f} rad from a tripod (median), nearest "
                 f"{med[1]:.2f}, {med[2]:.1f} within 1 rad, internal state {med[3]:.3f}; other iterations "
-                f"{med[4]:.2f} rad, nearest {med[5]:.2f}; touched a tripod (0.5 rad) {sum(r[6] for r in rows)}, "
+                f"{med[4]:.2f} rad, nearest {med[5]:.2f}; the first {a.start} "
+                f"{statistics.median(r[8] for r in rows):.2f} rad; touched a tripod (0.5 rad) {sum(r[6] for r in rows)}, "
                 f"best episode a tripod {sum(r[7] for r in rows)}"
             )
 

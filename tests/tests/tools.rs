@@ -121,7 +121,7 @@ fn explorations_measures_how_far_a_warm_up_went_from_the_tripod() {
         std::fs::write(life.join("iterations.csv"), csv).unwrap();
     }
     let sweep = dir.to_str().expect("a UTF-8 temp dir");
-    let out = run("explorations.py", &[sweep, "--every", "2", "--until", "10"]);
+    let out = run("explorations.py", &[sweep, "--every", "2", "--until", "10", "--start", "4"]);
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let tripod = text.lines().find(|l| l.contains("ending on a tripod")).unwrap_or_else(|| panic!("{text}"));
@@ -138,6 +138,8 @@ fn explorations_measures_how_far_a_warm_up_went_from_the_tripod() {
         "{text}"
     );
     assert!(tripod.ends_with("touched a tripod (0.5 rad) 1, best episode a tripod 1"), "{text}");
+    // The first 4: 0.5, 0, 0.5, 0 rad; and 0.75, π/4, 0.75, π/4.
+    assert!(after(tripod, "the first 4") == 0.25 && (after(other, "the first 4") - 0.77).abs() < 0.01, "{text}");
     assert!(other.ends_with("touched a tripod (0.5 rad) 0, best episode a tripod 0"), "{text}");
     let bad = run("explorations.py", &[sweep, "--until", "20"]);
     assert!(
