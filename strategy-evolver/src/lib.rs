@@ -17,7 +17,6 @@ use mdb_experiment::config::{Config, Mode, StrategyConfig};
 use mdb_experiment::Stream;
 use mdb_wire::messages::{CurrentModel, CurrentStrategy};
 use mdb_wire::{StoredPair, Task};
-use rand::{Rng, SeedableRng};
 use serde::{Deserialize, Serialize};
 use std::fmt;
 
@@ -121,8 +120,6 @@ pub struct StrategyEvolver {
     params: StrategyConfig,
     state: StrategyEvolverState,
     venv: VirtualEnvironment,
-    /// The seed of the initial design's strategies (`strategy.initial_random`).
-    design: u64,
 }
 
 impl StrategyEvolver {
@@ -139,7 +136,6 @@ impl StrategyEvolver {
             params: cfg.strategy.clone(),
             state: StrategyEvolverState { population, iteration: 0, last: Vec::new(), direct, explore },
             venv: VirtualEnvironment::new(Codec::of(cfg)),
-            design: cfg.stream(Stream::Explore) ^ 0x4445_5349_474e,
         }
     }
 
@@ -232,13 +228,6 @@ impl StrategyEvolver {
             }
         }
         let (mut genes, mut predicted) = self.evolve(perception, optimism)?;
-        if iteration <= self.params.initial_random {
-            genes = self.designed(iteration);
-            predicted = self.venv.predict(perception, &genes, 1)?[0];
-            if let Some(x) = self.state.explore.as_mut() {
-                x.explored = Some(iteration);
-            }
-        }
         if let Some(x) = self.state.explore.as_mut() {
             if let Some(moved) = x.after_surprise(&self.params, self.task, &genes, surprise) {
                 predicted = self.venv.predict(perception, &moved, 1)?[0];
@@ -290,14 +279,6 @@ impl StrategyEvolver {
         let predicted =
             if optimism != 0.0 { self.venv.predict(perception, &genes, 1)?[0] } else { sign * pop.fitness(best) };
         Ok((genes, predicted))
-    }
-
-    /// Iteration `k`'s strategy of the initial design: uniform in the gene ranges, a function
-    /// of the seed and `k` alone (so a restarted evolver sends the same).
-    fn designed(&self, k: u64) -> Vec<f32> {
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(self.design ^ k.wrapping_mul(0x9E37_79B9_7F4A_7C15));
-        let range = self.task.gene_range();
-        (0..self.task.n_genes()).map(|_| rng.random_range(range.min..range.max)).collect()
     }
 
     /// Keeps `s` among the last two strategies (what a surprise is measured against): one
@@ -354,33 +335,6 @@ mod tests {
         assert!(st.predicted_internal_state < 0.55, "{}", st.predicted_internal_state);
         let bad = CurrentModel::network(ModelKind::World, 0, &[3, 2], &[0.0; 8], 0.0, 0);
         assert!(s.set_model(&bad).is_err(), "a turn-task model is refused by a walk evolver");
-    }
-
-    /// With `initial_random = 3` the first three iterations send the initial design: uniform
-    /// strategies, the same for the same seed and others for another, each with what the models
-    /// predict for it; the fourth the models' pick.
-    #[test]
-    fn an_initial_design_comes_before_the_models_pick() {
-        let mut cfg = Config::paper(Task::Walk);
-        cfg.strategy.initial_random = 3;
-        let (mut a, mut b) = (with_world(&cfg, &climb()), with_world(&cfg, &climb()));
-        cfg.seed += 1;
-        let mut other = with_world(&cfg, &climb());
-        let mut l1 = Vec::new();
-        for k in 1..=3 {
-            let (x, y, z) =
-                (a.propose(k, &[1.0]).unwrap(), b.propose(k, &[1.0]).unwrap(), other.propose(k, &[1.0]).unwrap());
-            assert_eq!(x.genes(), y.genes(), "iteration {k}: one seed, one design");
-            assert_ne!(x.genes(), z.genes(), "iteration {k}: another seed, another design");
-            let predicted = 1.0 - 0.5 * (x.genes()[0] / std::f32::consts::PI - 1.0);
-            assert!(
-                (x.predicted_internal_state - predicted).abs() < 1e-5,
-                "iteration {k}: sent with the models' prediction"
-            );
-            l1.push(x.genes()[0]);
-        }
-        assert!(l1.iter().any(|&g| g < 5.5), "a uniform design does not climb: {l1:?}");
-        assert!(a.propose(4, &[1.0]).unwrap().genes()[0] > 5.5, "then the models' pick");
     }
 
     /// Two members that disagree ([`disagreeing`]): optimism goes where they disagree, and the

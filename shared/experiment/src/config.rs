@@ -213,12 +213,6 @@ pub struct StrategyConfig {
     pub explore_every: u64,
     #[serde(default)]
     pub explore_until: u64,
-    /// Beyond the paper (0 = off): an initial design. The first `initial_random` iterations
-    /// send a strategy uniform in the gene ranges instead of the models' pick (the strategy
-    /// memory still evolves against the models), so the short-term memory starts spread over
-    /// the space, as a Bayesian optimiser's initial design does.
-    #[serde(default)]
-    pub initial_random: u64,
 }
 
 fn default_fallback_window() -> usize {
@@ -612,7 +606,6 @@ impl Config {
                 immigrants: 0,
                 explore_every: 0,
                 explore_until: 0,
-                initial_random: 0,
             },
             gait: GaitConfig {
                 frequency: 0.5,
@@ -814,7 +807,6 @@ impl Config {
                 "0 unless strategy.optimism and strategy.optimism_surprise > 0 (what an exploration is)".into(),
             );
         }
-        c.int("strategy.initial_random", s.initial_random, 0, 1_000_000);
         if s.explore_once && s.optimism_surprise == 0.0 {
             c.fail(
                 "strategy.explore_once",
