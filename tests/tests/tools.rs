@@ -109,16 +109,10 @@ fn explorations_measures_how_far_a_warm_up_went_from_the_tripod() {
     )
     .unwrap();
     let pi = std::f64::consts::PI;
-    let gait = |l1: f64| format!("{l1},{pi},0,{pi},0,{pi}");
     for (seed, explored, other, states) in [(1, 0.0, 1.0, (0.05, 0.1)), (2, pi / 2.0, 1.5, (0.4, 0.3))] {
-        let mut csv = String::from("iteration,phase_L1,phase_L2,phase_L3,phase_R1,phase_R2,phase_R3,internal_state\n");
-        for k in 1..=10 {
-            let (l1, state) = if k % 2 == 0 { (explored, states.0) } else { (other, states.1) };
-            csv += &format!("{k},{},{state}\n", gait(l1));
-        }
-        let life = dir.join(format!("seed-{seed}"));
-        std::fs::create_dir_all(&life).unwrap();
-        std::fs::write(life.join("iterations.csv"), csv).unwrap();
+        let rows: Vec<(f64, f64)> =
+            (1..=10).map(|k| if k % 2 == 0 { (explored, states.0) } else { (other, states.1) }).collect();
+        write_life(&dir, seed, &rows);
     }
     let sweep = dir.to_str().expect("a UTF-8 temp dir");
     let out = run("explorations.py", &[sweep, "--every", "2", "--until", "10", "--start", "4"]);
@@ -152,4 +146,56 @@ fn explorations_measures_how_far_a_warm_up_went_from_the_tripod() {
         "{walked}"
     );
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A made-up life `dir/seed-N/iterations.csv`: one row per (L1's phase, internal state), the
+/// other legs on a tripod (L1 0 is the tripod; L1 x puts the gait x/2 from it).
+fn write_life(dir: &Path, seed: u64, rows: &[(f64, f64)]) {
+    let pi = std::f64::consts::PI;
+    let mut csv = String::from("iteration,phase_L1,phase_L2,phase_L3,phase_R1,phase_R2,phase_R3,internal_state\n");
+    for (k, (l1, state)) in rows.iter().enumerate() {
+        csv += &format!("{},{l1},{pi},0,{pi},0,{pi},{state}\n", k + 1);
+    }
+    let life = dir.join(format!("seed-{seed}"));
+    std::fs::create_dir_all(&life).unwrap();
+    std::fs::write(life.join("iterations.csv"), csv).unwrap();
+}
+
+/// Two made-up sweeps of two seeds (1, 2 and 101, 102), 4 iterations a life: seed 1's first
+/// start has the better best episode and it is a tripod, seed 2's first start has the better one
+/// and it is not, though the second start found a tripod. `starts.py` keeps the better start.
+#[test]
+fn starts_keeps_the_start_with_the_better_best_episode() {
+    let (a, b) = (mdb_tests::scratch("starts-a"), mdb_tests::scratch("starts-b"));
+    for (dir, first) in [(&a, 1), (&b, 101)] {
+        std::fs::create_dir_all(dir).unwrap();
+        let seeds = format!(r#"{{"seeds": [{{"seed": {first}}}, {{"seed": {}}}]}}"#, first + 1);
+        std::fs::write(dir.join("sweep.json"), seeds).unwrap();
+    }
+    write_life(&a, 1, &[(2.0, 0.3), (0.0, 0.02), (1.5, 0.2), (2.0, 0.3)]);
+    write_life(&b, 101, &[(2.0, 0.3), (2.0, 0.05), (1.5, 0.2), (2.0, 0.3)]);
+    write_life(&a, 2, &[(2.0, 0.3), (2.0, 0.03), (1.5, 0.2), (2.0, 0.3)]);
+    write_life(&b, 102, &[(2.0, 0.3), (1.5, 0.2), (0.0, 0.04), (2.0, 0.3)]);
+    let (sa, sb) = (format!("{}:0", a.display()), format!("{}:100", b.display()));
+    let out = run("starts.py", &["--iterations", "4", &sa, &sb]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(
+        text.trim(),
+        "2 starts of 4 iterations, 2 seeds: best episode a tripod alone [1, 1], in either 2, in the one kept (the lowest best internal state) 1"
+    );
+    let early = run("starts.py", &["--iterations", "2", &sa, &sb]);
+    assert!(
+        String::from_utf8_lossy(&early.stdout)
+            .contains("alone [1, 0], in either 1, in the one kept (the lowest best internal state) 1"),
+        "only the first 2 iterations count"
+    );
+    let long = run("starts.py", &["--iterations", "5", &sa]);
+    assert!(
+        !long.status.success() && String::from_utf8_lossy(&long.stderr).contains("fewer than 5"),
+        "a short life is named"
+    );
+    let bad = run("starts.py", &["--iterations", "4", "no-offset"]);
+    assert!(!bad.status.success() && String::from_utf8_lossy(&bad.stderr).contains("SWEEP_DIR:OFFSET"));
+    let _ = (std::fs::remove_dir_all(&a), std::fs::remove_dir_all(&b));
 }
