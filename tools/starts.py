@@ -10,10 +10,9 @@ directories only: no episodes. Standard library only.
     tools/starts.py --iterations 150 runs/a:0 runs/b:1000
 """
 import argparse
-import json
 import sys
 
-from trygait import life, nearest_tripod
+from trygait import life, nearest_tripod, sweep_seeds
 
 
 def source(text):
@@ -34,12 +33,7 @@ def main():
     a = ap.parse_args()
     if a.iterations < 1:
         sys.exit("--iterations must be >= 1")
-    first = f"{a.starts[0][0]}/sweep.json"
-    try:
-        with open(first) as f:
-            seeds = [s["seed"] - a.starts[0][1] for s in json.load(f)["seeds"]]
-    except (OSError, ValueError, KeyError, TypeError) as e:
-        sys.exit(f"{first}: not a sweep's summary ({e})")
+    seeds = [seed - a.starts[0][1] for seed, _ in sweep_seeds(a.starts[0][0])]
     alone, either, kept = [0] * len(a.starts), 0, 0
     for k in seeds:
         bests = []

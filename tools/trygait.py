@@ -73,3 +73,14 @@ def life(run_dir):
     if not steps:
         sys.exit(f"{path}: no iterations")
     return steps
+
+
+def sweep_seeds(sweep_dir):
+    """The per-seed summaries of a sweep (its sweep.json's `seeds`); exits naming the file."""
+    path = f"{sweep_dir}/sweep.json"
+    try:
+        with open(path) as f:
+            seeds = json.load(f)["seeds"]
+        return [(s["seed"], s) for s in seeds]
+    except (OSError, ValueError, KeyError, TypeError) as e:
+        sys.exit(f"{path}: not a sweep's summary ({e})")
