@@ -34,20 +34,25 @@ pub fn row(c: &Codec, p: &StoredPair, x: &mut [f32], y: &mut [f32]) {
 pub struct InternalEvolver(pub ModelEvolver);
 
 impl InternalEvolver {
+    /// With `[restarts]`, the fresh memories of every later start too.
     pub fn new(cfg: &Config) -> Result<Self, ModelError> {
-        let (codec, stm) = (Codec::of(cfg), ShortTermMemory::of(cfg));
-        match cfg.internal_model.kind {
-            InternalKind::Identity => ModelEvolver::identity(ModelKind::Internal, codec, cfg.task.n_sensed(), stm, row),
-            InternalKind::Network => ModelEvolver::network(
-                ModelKind::Internal,
-                codec,
-                &cfg.internal_layers(),
-                &cfg.internal_model.network,
-                stm,
-                cfg.stream(Stream::Internal),
-                row,
-            ),
-        }
+        ModelEvolver::with_starts(cfg, |cfg| {
+            let (codec, stm) = (Codec::of(cfg), ShortTermMemory::of(cfg));
+            match cfg.internal_model.kind {
+                InternalKind::Identity => {
+                    ModelEvolver::identity(ModelKind::Internal, codec, cfg.task.n_sensed(), stm, row)
+                }
+                InternalKind::Network => ModelEvolver::network(
+                    ModelKind::Internal,
+                    codec,
+                    &cfg.internal_layers(),
+                    &cfg.internal_model.network,
+                    stm,
+                    cfg.stream(Stream::Internal),
+                    row,
+                ),
+            }
+        })
         .map(Self)
     }
 }

@@ -12,9 +12,10 @@
 //! * `node`: the process loop ([`run`]).
 
 use mdb_core::ga::{GaParams, Population};
+use mdb_core::ltm::LongTermMemory;
 use mdb_core::{Codec, VenvError, VirtualEnvironment};
 use mdb_experiment::config::{Config, Mode, StrategyConfig};
-use mdb_experiment::Stream;
+use mdb_experiment::{Phase, Restarts, Stream};
 use mdb_wire::messages::{CurrentModel, CurrentStrategy};
 use mdb_wire::{StoredPair, Task};
 use serde::{Deserialize, Serialize};
@@ -70,6 +71,9 @@ pub struct StrategyEvolverState {
     /// their random stream and the recent real outcomes.
     #[serde(default)]
     pub explore: Option<Explore>,
+    /// A life of several starts (`[restarts]`; beyond the paper): the other starts' memories.
+    #[serde(default)]
+    pub long_term: Option<Box<LongTermMemory<StrategyEvolverState>>>,
 }
 
 /// A [`CurrentStrategy`] as kept in a checkpoint.
@@ -118,31 +122,56 @@ pub struct StrategyEvolver {
     task: Task,
     mode: Mode,
     params: StrategyConfig,
+    restarts: Restarts,
     state: StrategyEvolverState,
     venv: VirtualEnvironment,
 }
 
 impl StrategyEvolver {
-    /// A random strategy memory ("random for the first iteration").
+    /// A random strategy memory ("random for the first iteration"); with `[restarts]`, the
+    /// fresh memories of every later start too (those of the experiment with the start's seed).
     pub fn new(cfg: &Config) -> Self {
+        let mut state = Self::fresh(cfg);
+        if cfg.restarts.on() {
+            let fresh = (1..cfg.restarts.starts).map(|j| Self::fresh(&cfg.for_start(j))).collect();
+            let sign = cfg.task.objective().sign();
+            state.long_term = Some(Box::new(LongTermMemory::new(cfg.restarts, sign, fresh)));
+        }
+        Self {
+            task: cfg.task,
+            mode: cfg.mode,
+            params: cfg.strategy.clone(),
+            restarts: cfg.restarts,
+            state,
+            venv: VirtualEnvironment::new(Codec::of(cfg)),
+        }
+    }
+
+    /// The memories a life of `cfg` begins with.
+    fn fresh(cfg: &Config) -> StrategyEvolverState {
         let range = [cfg.task.gene_range()];
         let ga = GaParams::from(&cfg.strategy);
         let population = Population::random(ga, cfg.task.n_genes(), &range, &range, cfg.stream(Stream::Strategy));
         let direct = (!cfg.mode.uses_models()).then(|| DirectState::new(cfg));
         let explore = cfg.mode.uses_models().then(|| Explore::new(cfg)).flatten();
-        Self {
-            task: cfg.task,
-            mode: cfg.mode,
-            params: cfg.strategy.clone(),
-            state: StrategyEvolverState { population, iteration: 0, last: Vec::new(), direct, explore },
-            venv: VirtualEnvironment::new(Codec::of(cfg)),
-        }
+        StrategyEvolverState { population, iteration: 0, last: Vec::new(), direct, explore, long_term: None }
     }
 
     pub fn state(&self) -> &StrategyEvolverState {
         &self.state
     }
-    pub fn restore(&mut self, state: StrategyEvolverState) -> Result<(), StrategyError> {
+    pub fn restore(&mut self, mut state: StrategyEvolverState) -> Result<(), StrategyError> {
+        match (&mut state.long_term, &mut self.state.long_term) {
+            (None, None) => {}
+            (Some(saved), Some(built)) if saved.schedule() == built.schedule() => saved.adopt_fresh(built),
+            (saved, _) => {
+                return Err(StrategyError::Shape(format!(
+                    "saved strategies are of a life of {} starts, this one has {} (restarts)",
+                    saved.as_ref().map_or(1, |l| l.schedule().starts),
+                    self.restarts.starts
+                )))
+            }
+        }
         if state.population.n_genes() != self.task.n_genes() {
             return Err(StrategyError::Shape(format!(
                 "saved strategies have {} genes, task {} needs {}",
@@ -174,7 +203,7 @@ impl StrategyEvolver {
     /// Whether pairs matter to this evolver: a baseline's scores, or the outcomes the
     /// mechanism explores on. The paper's mechanism ignores them.
     pub fn observes_pairs(&self) -> bool {
-        self.state.direct.is_some() || self.state.explore.is_some()
+        self.state.direct.is_some() || self.state.explore.is_some() || self.state.long_term.is_some()
     }
 
     /// A baseline scores its last trial with pair `p`; the mechanism, when it explores on
@@ -185,6 +214,9 @@ impl StrategyEvolver {
         }
         if let Some(x) = &mut self.state.explore {
             x.remember(p, self.params.fallback_window);
+        }
+        if let Some(l) = &mut self.state.long_term {
+            l.observe(p.iteration, p.internal_state);
         }
     }
 
@@ -216,11 +248,18 @@ impl StrategyEvolver {
             self.remember(&s);
             return Ok(s);
         }
+        self.turn(iteration);
         let surprise =
             self.state.explore.as_ref().map_or(0.0, |x| x.surprise(&self.params, &self.state.last, iteration));
-        let warm = self.params.explore_every > 0
-            && iteration.is_multiple_of(self.params.explore_every)
-            && iteration <= self.params.explore_until;
+        // The warm-up is each start's (counted from its first iteration); the last phase has none.
+        let warm = match self.restarts.phase(iteration) {
+            Phase::Start { local, .. } => {
+                self.params.explore_every > 0
+                    && local.is_multiple_of(self.params.explore_every)
+                    && local <= self.params.explore_until
+            }
+            Phase::Last => false,
+        };
         let optimism = options::optimism(&self.params, if warm { f32::INFINITY } else { surprise });
         if let Some(x) = self.state.explore.as_mut() {
             if optimism > 0.0 {
@@ -245,6 +284,19 @@ impl StrategyEvolver {
         };
         self.remember(&s);
         Ok(s)
+    }
+
+    /// Entering iteration `k` of a life of several starts: a start's first strategy comes
+    /// from a fresh strategy memory, the last phase's from the best start's as it was at that
+    /// start's end. The last two strategies sent stay (what a restart resends).
+    fn turn(&mut self, k: u64) {
+        let Some(mut ltm) = self.state.long_term.take() else { return };
+        if let Some(mut next) = ltm.enter(k, &self.state) {
+            next.iteration = k - 1;
+            next.last = std::mem::take(&mut self.state.last);
+            self.state = next;
+        }
+        self.state.long_term = Some(ltm);
     }
 
     /// Sec. 3: the strategy memory evolves in the virtual environment; the fittest individual
@@ -443,6 +495,60 @@ mod tests {
             let l1 = s.propose(k, &[1.0]).unwrap().genes()[0];
             let agrees = (l1 - std::f32::consts::PI).abs() < 0.3;
             assert_eq!(agrees, k != 5 && k != 10, "iteration {k}: phase L1 {l1}");
+        }
+    }
+
+    /// A life of two starts of 2 (`[restarts]`): the first start is the life of one; strategy
+    /// 3 comes from a fresh strategy memory (start 1's seed); the last phase's first strategy
+    /// from the first start's memory as it stood after strategy 2, since its best outcome was
+    /// the better; a checkpoint of a life of one start is refused.
+    #[test]
+    fn a_life_of_two_starts_turns_its_strategy_memory() {
+        let one = Config::paper(Task::Walk);
+        let cfg = Config { restarts: Restarts { starts: 2, length: 2 }, iterations: 10, ..one.clone() };
+        let outcome = |k: u64, s: &CurrentStrategy, d: f32| StoredPair {
+            iteration: k,
+            before: vec![1.0],
+            genes: s.genes().to_vec(),
+            after: vec![d],
+            internal_state: d,
+        };
+        let (mut two, mut single) = (with_world(&cfg, &climb()), with_world(&one, &climb()));
+        assert!(two.observes_pairs(), "which start was best is in the pairs");
+        let mut sent = Vec::new();
+        for (k, d) in [(1, 0.2), (2, 0.3), (3, 0.5), (4, 0.6)] {
+            let st = two.propose(k, &[1.0]).unwrap();
+            two.observe(&outcome(k, &st, d), false);
+            sent.push(st);
+        }
+        assert_eq!(sent[..2], [single.propose(1, &[1.0]).unwrap(), single.propose(2, &[1.0]).unwrap()]);
+        let fresh = with_world(&Config { restarts: Restarts::default(), ..cfg.for_start(1) }, &climb())
+            .propose(3, &[1.0])
+            .unwrap();
+        assert_eq!(sent[2], fresh, "start 1 begins from the memory of its own seed");
+        assert_ne!(sent[2].genes(), sent[1].genes());
+        let last = two.propose(5, &[1.0]).unwrap();
+        assert_eq!(last, single.propose(5, &[1.0]).unwrap(), "back to the first start's memory");
+        assert_eq!(two.state().long_term.as_ref().and_then(|l| l.returned()), Some(0));
+        let err = single.restore(two.state().clone()).unwrap_err().to_string();
+        assert!(err.contains("2 starts"), "{err}");
+    }
+
+    /// The warm-up is each start's: with `explore_every` 2 and `explore_until` 2 in starts of
+    /// 3, iterations 2 and 5 explore (the second of each start), the last phase never does.
+    #[test]
+    fn each_start_has_its_warm_up_and_the_last_phase_none() {
+        let mut cfg = Config::paper(Task::Walk);
+        cfg.world_model.bootstrap = 2;
+        (cfg.strategy.optimism, cfg.strategy.optimism_surprise, cfg.strategy.pessimism) = (1.0, 0.1, 1.0);
+        (cfg.strategy.explore_every, cfg.strategy.explore_until) = (2, 2);
+        (cfg.restarts, cfg.iterations) = (Restarts { starts: 2, length: 3 }, 12);
+        assert!(cfg.validate().is_ok());
+        let mut s = with_world(&cfg, &disagreeing());
+        for k in 1..=12 {
+            let l1 = s.propose(k, &[1.0]).unwrap().genes()[0];
+            let agrees = (l1 - std::f32::consts::PI).abs() < 0.3;
+            assert_eq!(agrees, k != 2 && k != 5, "iteration {k}: phase L1 {l1}");
         }
     }
 

@@ -708,6 +708,64 @@ fn the_optimistic_bootstrap_mechanism_is_unchanged_by_kills() {
     }
 }
 
+/// A life of two starts of 12 (`[restarts]`, issue 13) over five processes: up to the turn it
+/// is the life of one start; iteration 12's world model is a fresh memory's (generation 0) and
+/// strategy 13 a fresh strategy memory's; the last phase's first model (iteration 24) is the
+/// first start's as it stood at its end, since its best episode was the better (a fact of seed
+/// 3: if the physics changes, pick a seed whose first start wins). Every role turns on its own,
+/// from the pairs; SIGKILLs of the world evolver, the strategy evolver (in the second start,
+/// with the first one's memories in their checkpoints) and the internal evolver (in the last
+/// phase) change nothing.
+#[test]
+fn a_life_of_two_starts_turns_every_role_at_once_and_is_unchanged_by_kills() {
+    let (one, calm, killed, cfg) =
+        (scratch("starts-one"), scratch("starts-calm"), scratch("starts-kill"), scratch("starts-cfg"));
+    let base = std::fs::read_to_string(shipped("walk-optimism.toml")).unwrap();
+    std::fs::create_dir_all(&cfg).unwrap();
+    let two = cfg.join("two.toml");
+    std::fs::write(&two, format!("{base}\n[restarts]\nstarts = 2\nlength = 12\n")).unwrap();
+    let args =
+        |file: &Path| ["--iterations", "30", "--seed", "3", "--config", file.to_str().unwrap()].map(String::from);
+    let (a1, a2) = (args(&shipped("walk-optimism.toml")), args(&two));
+    let a2: Vec<&str> = a2.iter().map(String::as_str).collect();
+    assert_ok(&up(&one, &a1.iter().map(String::as_str).collect::<Vec<_>>()));
+    assert_ok(&up(&calm, &a2));
+    let mut child = spawn_up(&killed, &a2);
+    for (at, role) in [(5, "world-evolver"), (16, "strategy-evolver"), (26, "internal-evolver")] {
+        kill_after(&killed, at, role);
+    }
+    assert!(child.wait().unwrap().success(), "the disturbed run completes");
+    let life = |d: &Path| std::fs::read_to_string(d.join("iterations.csv")).unwrap();
+    assert!(life(&calm) == life(&killed), "three SIGKILLs changed the life of two starts");
+    assert_eq!(
+        life(&one).lines().take(12).collect::<Vec<_>>(),
+        life(&calm).lines().take(12).collect::<Vec<_>>(),
+        "up to iteration 11, the life of one start"
+    );
+    let (h, rows) = csv(&calm.join("iterations.csv"));
+    let (_, alone) = csv(&one.join("iterations.csv"));
+    let at = |rows: &[Vec<String>], name: &str, k: usize| column(&h, rows, name)[k - 1].to_string();
+    assert_eq!(at(&rows, "world_model_generation", 12), "0", "iteration 12: the second start's fresh world model");
+    assert_ne!(at(&rows, "phase_L1", 13), at(&alone, "phase_L1", 13), "strategy 13 from a fresh strategy memory");
+    let best = |from: usize, to: usize| -> f32 {
+        column(&h, &rows, "internal_state")[from - 1..to]
+            .iter()
+            .map(|v| v.parse::<f32>().unwrap())
+            .fold(f32::INFINITY, f32::min)
+    };
+    assert!(best(1, 12) < best(13, 24), "seed 3: the first start's best episode is the better");
+    for name in ["world_model_mse", "world_model_generation"] {
+        assert_eq!(
+            at(&rows, name, 24),
+            at(&alone, name, 12),
+            "iteration 24: back to the first start's world model ({name})"
+        );
+    }
+    for d in [one, calm, killed, cfg] {
+        let _ = std::fs::remove_dir_all(&d);
+    }
+}
+
 /// The walk with an inclinometer (`experiments/walk-tilt.toml`) runs its five processes: the
 /// tilt is sensed and recorded, the internal model is evolved and predicts the internal state,
 /// and the report reads the file back.

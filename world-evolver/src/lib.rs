@@ -31,17 +31,19 @@ pub struct WorldEvolver(pub ModelEvolver);
 
 impl WorldEvolver {
     /// A random initial population (the paper: "the contents of these memories are random
-    /// for the first iteration").
+    /// for the first iteration"); with `[restarts]`, the fresh memories of every later start too.
     pub fn new(cfg: &Config) -> Result<Self, ModelError> {
-        ModelEvolver::network(
-            ModelKind::World,
-            Codec::of(cfg),
-            &cfg.world_layers(),
-            &cfg.world_model,
-            ShortTermMemory::of(cfg),
-            cfg.stream(Stream::World),
-            row,
-        )
+        ModelEvolver::with_starts(cfg, |cfg| {
+            ModelEvolver::network(
+                ModelKind::World,
+                Codec::of(cfg),
+                &cfg.world_layers(),
+                &cfg.world_model,
+                ShortTermMemory::of(cfg),
+                cfg.stream(Stream::World),
+                row,
+            )
+        })
         .map(Self)
     }
 }
@@ -122,6 +124,56 @@ mod tests {
             .to_string();
         assert!(err.contains("world-evolver.ckpt") && err.contains("truncated"), "{err}");
         assert_eq!(std::fs::read(&ck).unwrap().len(), bytes.len() / 2);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+    /// A life of two starts of 3 (`[restarts]`): up to the turn it is the life of one; the
+    /// model of iteration 3 (the one strategy 4 is evolved on) is the fresh memory's, drawn
+    /// from start 1's seed; the model of iteration 6 is the first start's as it stood at its
+    /// end, because its best pair had the lower internal state. Killed in the second start, the
+    /// evolver resumes from its checkpoint (which holds the first start's memories) and the
+    /// pair log to the same models; a checkpoint of a life of one start is refused.
+    #[test]
+    fn a_life_of_two_starts_goes_on_from_the_start_with_the_better_episode() {
+        use mdb_experiment::Restarts;
+        use mdb_node::checkpoint;
+        let one = Config::paper(Task::Walk);
+        let cfg = Config { restarts: Restarts { starts: 2, length: 3 }, iterations: 10, ..one.clone() };
+        // The first start's pairs reach 0.2 m, the second's 0.4 m at best.
+        let pairs: Vec<ActionPerceptionPair> = (1..=8u64)
+            .map(|k| {
+                let d = if k <= 3 { 0.1 + 0.1 * k as f32 } else { 0.4 + 0.01 * k as f32 };
+                ActionPerceptionPair::new(k, &[1.0], &[k as f32, 1.0, 2.0, 3.0, 4.0, 5.0], &[d], d, false)
+            })
+            .collect();
+        let (mut two, mut single) = (WorldEvolver::new(&cfg).unwrap(), WorldEvolver::new(&one).unwrap());
+        let models: Vec<CurrentModel> = pairs.iter().map(|p| two.learn(p)).collect();
+        let alone: Vec<CurrentModel> = pairs[..3].iter().map(|p| single.learn(p)).collect();
+        assert_eq!(models[..2], alone[..2], "the first start is the life of one");
+        let fresh = WorldEvolver::new(&cfg.for_start(1)).unwrap().current();
+        assert_eq!((models[2].iteration, models[2].weights()), (3, fresh.weights()), "start 1: fresh memories");
+        assert_ne!(fresh.weights(), alone[0].weights(), "drawn from another seed");
+        assert_eq!((models[5].iteration, models[5].weights()), (6, alone[2].weights()), "back to start 0's end");
+        assert_eq!((models[5].mse, models[5].generation), (alone[2].mse, alone[2].generation));
+        assert_ne!(models[6].weights(), models[5].weights(), "and on from there");
+
+        let dir = std::env::temp_dir().join(format!("mdb-world-starts-{}", std::process::id()));
+        std::fs::create_dir_all(dir.join("checkpoints")).unwrap();
+        let files = checkpoint::RunFiles::new(&dir, &cfg);
+        let _ = std::fs::remove_file(files.pairs_log());
+        let mut killed = WorldEvolver::new(&cfg).unwrap();
+        for p in &pairs[..4] {
+            killed.learn(p);
+        }
+        mdb_node::learner::save(&killed, files, Role::WorldEvolver).unwrap();
+        for p in &pairs {
+            checkpoint::append_pair(&files.pairs_log(), files.experiment, &StoredPair::from(p)).unwrap();
+        }
+        let mut again = WorldEvolver::new(&cfg).unwrap();
+        assert!(mdb_node::learner::restore(&mut again, files, Role::WorldEvolver).unwrap());
+        let published = mdb_node::learner::catch_up(&mut again, files, u64::MAX).unwrap();
+        assert_eq!(published, models[4..], "resumed in the second start: the same turn, the same models");
+        let err = single.restore(two.state().clone()).unwrap_err().to_string();
+        assert!(err.contains("2 starts") && err.contains("1"), "{err}");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

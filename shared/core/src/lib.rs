@@ -10,9 +10,11 @@
 //! | World / Internal Model Evolver (their common core) | [`model::ModelEvolver`]   |
 //! | the strategies' virtual environment   | [`venv::VirtualEnvironment`]           |
 //! | network units of sensed values and genes | [`codec::Codec`]                    |
+//! | a long-term memory of starts (beyond the paper) | [`ltm::LongTermMemory`]       |
 
 pub mod codec;
 pub mod ga;
+pub mod ltm;
 pub mod model;
 pub mod nn;
 pub mod stm;

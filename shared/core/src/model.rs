@@ -12,9 +12,11 @@
 
 use crate::codec::Codec;
 use crate::ga::{GaParams, GeneRange, Population};
+use crate::ltm::LongTermMemory;
 use crate::nn::{BatchEvaluator, Dataset, Topology, TopologyError};
 use crate::stm::ShortTermMemory;
 use mdb_experiment::config::{mirror, ModelConfig};
+use mdb_experiment::Config;
 use mdb_wire::messages::{CurrentModel, ModelKind, MAX_WEIGHTS};
 use mdb_wire::{ActionPerceptionPair, StoredPair};
 use serde::{Deserialize, Serialize};
@@ -84,6 +86,9 @@ pub struct ModelEvolverState {
     /// The other model memories of a bootstrap ensemble (`bootstrap` > 1; beyond the paper).
     #[serde(default)]
     pub members: Vec<Member>,
+    /// A life of several starts (`[restarts]`; beyond the paper): the other starts' memories.
+    #[serde(default)]
+    pub long_term: Option<Box<LongTermMemory<ModelEvolverState>>>,
 }
 
 /// One more model memory of a bootstrap ensemble, evolved against its own resample of the
@@ -156,7 +161,15 @@ impl ModelEvolver {
             })
             .collect();
         let member_data = members.iter().map(|_| Dataset::new(topo.inputs(), topo.outputs())).collect();
-        let state = ModelEvolverState { population: Some(population), stm, iteration: 0, best: 0, mse: 0.0, members };
+        let state = ModelEvolverState {
+            population: Some(population),
+            stm,
+            iteration: 0,
+            best: 0,
+            mse: 0.0,
+            members,
+            long_term: None,
+        };
         let data = Dataset::new(topo.inputs(), topo.outputs());
         let networks = cfg.ensemble.max(cfg.bootstrap);
         if networks * topo.n_weights() > MAX_WEIGHTS {
@@ -188,7 +201,15 @@ impl ModelEvolver {
         row: RowFn,
     ) -> Result<Self, ModelError> {
         let topo = Topology::new(&[width, width])?;
-        let state = ModelEvolverState { population: None, stm, iteration: 0, best: 0, mse: 0.0, members: Vec::new() };
+        let state = ModelEvolverState {
+            population: None,
+            stm,
+            iteration: 0,
+            best: 0,
+            mse: 0.0,
+            members: Vec::new(),
+            long_term: None,
+        };
         let data = Dataset::new(width, width);
         Ok(Self {
             kind,
@@ -207,8 +228,36 @@ impl ModelEvolver {
         })
     }
 
+    /// The evolver `build` makes of `cfg`, for a life of `cfg.restarts` starts: start 0 is
+    /// `build(cfg)`, and the fresh memories of each later start `j` are those of
+    /// `build(cfg.for_start(j))` (the same experiment, another seed).
+    pub fn with_starts(cfg: &Config, build: impl Fn(&Config) -> Result<Self, ModelError>) -> Result<Self, ModelError> {
+        let mut first = build(cfg)?;
+        if cfg.restarts.on() {
+            let fresh = (1..cfg.restarts.starts)
+                .map(|j| Ok(build(&cfg.for_start(j))?.state))
+                .collect::<Result<Vec<_>, ModelError>>()?;
+            let sign = first.codec.task.objective().sign();
+            first.state.long_term = Some(Box::new(LongTermMemory::new(cfg.restarts, sign, fresh)));
+        }
+        Ok(first)
+    }
+
     /// Replaces the state with a saved one, checking that it fits this evolver.
-    pub fn restore(&mut self, state: ModelEvolverState) -> Result<(), ModelError> {
+    pub fn restore(&mut self, mut state: ModelEvolverState) -> Result<(), ModelError> {
+        match (&mut state.long_term, &mut self.state.long_term) {
+            (None, None) => {}
+            (Some(saved), Some(built)) if saved.schedule() == built.schedule() => saved.adopt_fresh(built),
+            (saved, built) => {
+                let starts =
+                    |l: &Option<Box<LongTermMemory<ModelEvolverState>>>| l.as_ref().map_or(1, |l| l.schedule().starts);
+                return Err(ModelError::Shape(format!(
+                    "saved state is of a life of {} starts, this one has {} (restarts)",
+                    starts(saved),
+                    starts(built)
+                )));
+            }
+        }
         match (&state.population, self.form) {
             (Some(p), Form::Network) if p.n_genes() == self.topo.n_weights() => {}
             (None, Form::Identity) => {}
@@ -314,9 +363,36 @@ impl ModelEvolver {
 
     /// Sec. 3: a new pair enters the short-term memory; the population evolves against it;
     /// the best individual becomes the current model of this iteration.
+    /// In a life of several starts, the pair's outcome counts for its start, and the pair
+    /// that ends a start turns the memories ([`ModelEvolver::turn`]).
     pub fn learn(&mut self, pair: &ActionPerceptionPair) -> CurrentModel {
+        if let Some(l) = self.state.long_term.as_mut() {
+            l.observe(pair.iteration, pair.internal_state);
+        }
         self.push(pair);
-        self.evolve(self.generations)
+        let m = self.evolve(self.generations);
+        self.turn(pair.iteration + 1).unwrap_or(m)
+    }
+
+    /// Entering iteration `k` of a life of several starts: the memories of a start's first
+    /// iteration are fresh, and those of the last phase the best start's; the current model,
+    /// named for iteration `k − 1` (the models strategy `k` is evolved on), is theirs.
+    fn turn(&mut self, k: u64) -> Option<CurrentModel> {
+        let mut ltm = self.state.long_term.take()?;
+        let next = ltm.enter(k, &self.state);
+        match next {
+            Some(mut state) => {
+                state.iteration = k - 1;
+                state.long_term = Some(ltm);
+                self.state = state;
+                self.rebuild_dataset();
+                Some(self.current())
+            }
+            None => {
+                self.state.long_term = Some(ltm);
+                None
+            }
+        }
     }
 
     /// A new pair enters the short-term memory (the concurrent cycle: then [`Self::evolve`]

@@ -6,6 +6,7 @@
 //! the file is the node layer's (`mdb_node::files`).
 
 use crate::events::Event;
+use crate::restarts::Restarts;
 use mdb_wire::messages::{network_weights, MAX_LAYERS, MAX_WEIGHTS};
 use mdb_wire::{Role, Task};
 use serde::{Deserialize, Serialize};
@@ -505,6 +506,10 @@ pub struct Config {
     /// Changes of the world during the life (see [`crate::events`]); none in the paper.
     #[serde(default)]
     pub events: Vec<Event>,
+    /// A life of several starts, each from fresh memories, and a last phase from the best
+    /// ([`crate::restarts`]); one start, the paper's life, by default.
+    #[serde(default)]
+    pub restarts: Restarts,
     /// Hosts other than the orchestrator's, by name, each with its `orchestrator agent`
     /// (issue 15); none in the paper, and none by default: then no socket is opened.
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
@@ -640,6 +645,7 @@ impl Config {
                 backoff_max_seconds: 2.0,
             },
             events: Vec::new(),
+            restarts: Restarts::default(),
             hosts: BTreeMap::new(),
             placement: BTreeMap::new(),
             tls: None,
@@ -876,10 +882,61 @@ impl Config {
                 );
             }
         }
+        self.check_restarts(&mut c);
         match c.first {
             Some(e) => Err(e),
             None => Ok(()),
         }
+    }
+
+    /// `[restarts]`: each start must fit, with its warm-up, and leave a last phase.
+    fn check_restarts(&self, c: &mut Checker) {
+        let r = &self.restarts;
+        c.int("restarts.starts", r.starts, 1, 64);
+        if !r.on() {
+            return;
+        }
+        let most = self.iterations.saturating_sub(1) / r.starts;
+        if r.length < 1 || r.length > most {
+            c.fail(
+                "restarts.length",
+                r.length.to_string(),
+                format!(
+                    "1..={most}: {} starts of it must leave at least one of the {} iterations for the last phase",
+                    r.starts, self.iterations
+                ),
+            );
+            return;
+        }
+        let s = &self.strategy;
+        if s.explore_every > 0 && s.explore_until >= r.length {
+            c.fail(
+                "strategy.explore_until",
+                s.explore_until.to_string(),
+                format!("below restarts.length = {}: the warm-up is each start's, and must end before it", r.length),
+            );
+        }
+        if self.mode != Mode::Mdb {
+            c.fail(
+                "restarts.starts",
+                r.starts.to_string(),
+                format!("1 with mode {}: a baseline has no memories to restart", self.mode.name()),
+            );
+        }
+        if self.cycle == Cycle::Concurrent {
+            c.fail(
+                "restarts.starts",
+                r.starts.to_string(),
+                "1 with cycle = \"concurrent\": the roles turn at an iteration, which only lock-step shares".into(),
+            );
+        }
+    }
+
+    /// The experiment as start `index` of a life of several sees it: the same but for the
+    /// seed ([`crate::restarts::start_seed`]), so that every memory is drawn afresh. Start 0 is
+    /// the experiment itself.
+    pub fn for_start(&self, index: u64) -> Config {
+        Config { seed: crate::restarts::start_seed(self.seed, index), ..self.clone() }
     }
 
     /// The iterations whose pair finds the models' short-term memories emptied first
@@ -1121,6 +1178,28 @@ mod tests {
         assert_eq!(e.field, "walk.tilt_cost");
         let e = Config::from_toml_str("[strategy]\nexplore_every = 5\nexplore_until = 100\n", None).unwrap_err();
         assert_eq!(e.field, "strategy.explore_every", "a warm-up of explorations needs what an exploration is");
+    }
+
+    #[test]
+    fn restarts_must_fit_their_warm_up_and_leave_a_last_phase() {
+        let ok = Config::from_toml_str("[restarts]\nstarts = 2\nlength = 140\n", None).unwrap();
+        assert_eq!(
+            (ok.restarts.starts, ok.restarts.length, ok.for_start(0), ok.for_start(1).seed),
+            (2, 140, ok.clone(), ok.for_start(1).seed)
+        );
+        assert_ne!(ok.for_start(1).seed, ok.seed);
+        let field = |text: &str| Config::from_toml_str(text, None).unwrap_err();
+        let e = field("[restarts]\nstarts = 2\nlength = 150\n");
+        assert_eq!(e.field, "restarts.length", "two starts of 150 leave nothing of 300 for the last phase");
+        assert!(e.to_string().contains("1..=149"), "{e}");
+        let e = field("[restarts]\nstarts = 2\nlength = 140\n[strategy]\noptimism = 1.0\noptimism_surprise = 0.1\nexplore_every = 5\nexplore_until = 150\n[world_model]\nbootstrap = 2\n");
+        assert_eq!(e.field, "strategy.explore_until", "a warm-up longer than a start");
+        let e = field("mode = \"model-free\"\n[restarts]\nstarts = 2\nlength = 100\n");
+        assert_eq!(e.field, "restarts.starts");
+        let e = field("cycle = \"concurrent\"\n[restarts]\nstarts = 2\nlength = 100\n");
+        assert!(e.field == "restarts.starts" && e.to_string().contains("concurrent"), "{e}");
+        assert_eq!(field("[restarts]\nstarts = 0\nlength = 100\n").field, "restarts.starts");
+        assert_eq!(field("[restarts]\nstarts = 2\n").field, "restarts.length", "two starts need a length");
     }
 
     #[test]

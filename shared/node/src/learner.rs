@@ -52,6 +52,9 @@ macro_rules! learner_newtype {
         impl $crate::learner::Learner for $t {
             type State = $state;
             const CHECKPOINT: &'static str = $kind;
+            fn learn(&mut self, pair: &$crate::wire::ActionPerceptionPair) -> $crate::wire::CurrentModel {
+                self.0.learn(pair)
+            }
             fn push(&mut self, pair: &$crate::wire::ActionPerceptionPair) {
                 self.0.push(pair)
             }
