@@ -11,6 +11,7 @@
 use crate::adapt::{adaptation, best_so_far, first_reaching, settled_at};
 use crate::error::Error;
 use crate::files::{read_iterations, read_json, read_processes, read_trajectory, ConeWindow, Headline, Summary};
+use mdb_core::ltm::LongTermMemory;
 use mdb_environment::gait::classify;
 use mdb_experiment::config::{Config, Mode};
 use mdb_experiment::events::LEGS;
@@ -506,6 +507,23 @@ pub fn report(dir: &Path) -> Result<Headline, Error> {
     }
     if let Some(c) = &headline.final_gait_class {
         let _ = writeln!(md, "| final gait class | {c} |");
+    }
+    if let Some(r) = cfg.as_ref().map(|c| c.restarts).filter(|r| r.on()) {
+        // The roles' choice, made again from the record: the same pure function of the pairs.
+        let mut ltm = LongTermMemory::new(r, task.objective().sign(), vec![(); r.starts as usize - 1]);
+        for row in &rows {
+            ltm.observe(row.iteration, row.internal_state);
+            let _ = ltm.enter(row.iteration + 1, &());
+        }
+        let bests: Vec<String> = ltm.bests().iter().map(|b| format!("{b:.3}")).collect();
+        let back = ltm.returned().map_or("(not reached)".into(), |b| format!("start {b}"));
+        let _ = writeln!(
+            md,
+            "| best real internal state of each start ({} of {} iterations); the last phase went on from | {}; {back} |",
+            r.starts,
+            r.length,
+            bests.join(", ")
+        );
     }
     let med = |f: fn(&crate::files::ConcurrentColumns) -> u64| {
         let v: Vec<f64> = rows.iter().filter_map(|r| r.concurrent.as_ref().map(|c| f(c) as f64)).collect();

@@ -761,6 +761,9 @@ fn a_life_of_two_starts_turns_every_role_at_once_and_is_unchanged_by_kills() {
             "iteration 24: back to the first start's world model ({name})"
         );
     }
+    let md = std::fs::read_to_string(calm.join("report.md")).unwrap();
+    let line = md.lines().find(|l| l.contains("the last phase went on from")).unwrap_or_else(|| panic!("{md}"));
+    assert!(line.contains(&format!("{:.3}, {:.3}; start 0", best(1, 12), best(13, 24))), "{line}");
     for d in [one, calm, killed, cfg] {
         let _ = std::fs::remove_dir_all(&d);
     }

@@ -68,6 +68,11 @@ impl<T: Clone> LongTermMemory<T> {
         }
     }
 
+    /// The best real internal state of each start so far (±∞ for a start with none).
+    pub fn bests(&self) -> Vec<f32> {
+        self.best.iter().map(|b| b * self.sign).collect()
+    }
+
     /// The start with the best real episode (the first of equals).
     pub fn best_start(&self) -> u64 {
         let mut at = 0;
@@ -137,6 +142,7 @@ mod tests {
             ltm.observe(k, real);
         }
         assert_eq!((ltm.best_start(), ltm.returned()), (1, Some(1)));
+        assert_eq!(ltm.bests(), [0.5, 0.2, 0.5]);
         ltm.observe(3, f32::NAN);
         assert_eq!(ltm.best_start(), 1, "a NaN outcome is no outcome");
     }
