@@ -368,6 +368,17 @@ mod tests {
         CurrentModel::ensemble(ModelKind::World, 0, &[7, 1], &both, 2, 0.0, 0)
     }
 
+    /// The real outcome of strategy `s` at iteration `k`: distance (and internal state) `real`.
+    fn outcome(k: u64, s: &CurrentStrategy, real: f32) -> StoredPair {
+        StoredPair {
+            iteration: k,
+            before: vec![1.0],
+            genes: s.genes().to_vec(),
+            after: vec![real],
+            internal_state: real,
+        }
+    }
+
     /// A walk strategy evolver given `world` and the identity internal model.
     fn with_world(cfg: &Config, world: &CurrentModel) -> StrategyEvolver {
         let mut s = StrategyEvolver::new(cfg);
@@ -457,13 +468,6 @@ mod tests {
         cfg.world_model.bootstrap = 2;
         (cfg.strategy.optimism, cfg.strategy.optimism_surprise, cfg.strategy.pessimism) = (1.0, 0.1, 1.0);
         let world = disagreeing();
-        let outcome = |k: u64, s: &CurrentStrategy, real: f32| StoredPair {
-            iteration: k,
-            before: vec![1.0],
-            genes: s.genes().to_vec(),
-            after: vec![real],
-            internal_state: real,
-        };
         let (mut chain, mut once) = (with_world(&cfg, &world), {
             cfg.strategy.explore_once = true;
             with_world(&cfg, &world)
@@ -483,19 +487,30 @@ mod tests {
 
     /// A warm-up of explorations (`explore_every` 5, `explore_until` 10): iterations 5 and 10
     /// are chosen fully optimistic, with no surprise at all; the others, and every one after
-    /// the warm-up, keep to where the members agree.
+    /// the warm-up, keep to where the members agree; in a life of several starts, in each.
     #[test]
     fn a_warm_up_explores_every_kth_iteration_until_it_ends() {
         let mut cfg = Config::paper(Task::Walk);
         cfg.world_model.bootstrap = 2;
         (cfg.strategy.optimism, cfg.strategy.optimism_surprise, cfg.strategy.pessimism) = (1.0, 0.1, 1.0);
         (cfg.strategy.explore_every, cfg.strategy.explore_until) = (5, 10);
-        let mut s = with_world(&cfg, &disagreeing());
-        for k in 1..=16 {
-            let l1 = s.propose(k, &[1.0]).unwrap().genes()[0];
-            let agrees = (l1 - std::f32::consts::PI).abs() < 0.3;
-            assert_eq!(agrees, k != 5 && k != 10, "iteration {k}: phase L1 {l1}");
-        }
+        let explores = |cfg: &Config, n: u64| -> Vec<u64> {
+            let mut s = with_world(cfg, &disagreeing());
+            let mut at = Vec::new();
+            for k in 1..=n {
+                let l1 = s.propose(k, &[1.0]).unwrap().genes()[0];
+                if (l1 - std::f32::consts::PI).abs() >= 0.3 {
+                    at.push(k);
+                }
+            }
+            at
+        };
+        assert_eq!(explores(&cfg, 16), [5, 10]);
+        // The warm-up is each start's (`[restarts]`, starts of 12): iterations 5 and 10 of
+        // each; the last phase has none.
+        (cfg.restarts, cfg.iterations) = (Restarts { starts: 2, length: 12 }, 40);
+        assert!(cfg.validate().is_ok());
+        assert_eq!(explores(&cfg, 40), [5, 10, 17, 22]);
     }
 
     /// A life of two starts of 2 (`[restarts]`): the first start is the life of one; strategy
@@ -506,13 +521,6 @@ mod tests {
     fn a_life_of_two_starts_turns_its_strategy_memory() {
         let one = Config::paper(Task::Walk);
         let cfg = Config { restarts: Restarts { starts: 2, length: 2 }, iterations: 10, ..one.clone() };
-        let outcome = |k: u64, s: &CurrentStrategy, d: f32| StoredPair {
-            iteration: k,
-            before: vec![1.0],
-            genes: s.genes().to_vec(),
-            after: vec![d],
-            internal_state: d,
-        };
         let (mut two, mut single) = (with_world(&cfg, &climb()), with_world(&one, &climb()));
         assert!(two.observes_pairs(), "which start was best is in the pairs");
         let mut sent = Vec::new();
@@ -532,24 +540,6 @@ mod tests {
         assert_eq!(two.state().long_term.as_ref().and_then(|l| l.returned()), Some(0));
         let err = single.restore(two.state().clone()).unwrap_err().to_string();
         assert!(err.contains("2 starts"), "{err}");
-    }
-
-    /// The warm-up is each start's: with `explore_every` 2 and `explore_until` 2 in starts of
-    /// 3, iterations 2 and 5 explore (the second of each start), the last phase never does.
-    #[test]
-    fn each_start_has_its_warm_up_and_the_last_phase_none() {
-        let mut cfg = Config::paper(Task::Walk);
-        cfg.world_model.bootstrap = 2;
-        (cfg.strategy.optimism, cfg.strategy.optimism_surprise, cfg.strategy.pessimism) = (1.0, 0.1, 1.0);
-        (cfg.strategy.explore_every, cfg.strategy.explore_until) = (2, 2);
-        (cfg.restarts, cfg.iterations) = (Restarts { starts: 2, length: 3 }, 12);
-        assert!(cfg.validate().is_ok());
-        let mut s = with_world(&cfg, &disagreeing());
-        for k in 1..=12 {
-            let l1 = s.propose(k, &[1.0]).unwrap().genes()[0];
-            let agrees = (l1 - std::f32::consts::PI).abs() < 0.3;
-            assert_eq!(agrees, k != 2 && k != 5, "iteration {k}: phase L1 {l1}");
-        }
     }
 
     #[test]
