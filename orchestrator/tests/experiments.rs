@@ -169,3 +169,13 @@ fn the_mirror_tilt_file_is_the_relative_tilt_file_with_mirror_images() {
     back.world_model.mirror = false;
     assert_eq!(back, rel, "otherwise walk-tilt-relative.toml");
 }
+
+#[test]
+fn the_starts_tilt_file_is_the_relative_tilt_file_in_two_starts_each_with_its_warm_up() {
+    let (rel, starts) = (experiment("walk-tilt-relative.toml"), experiment("walk-tilt-starts.toml"));
+    assert_eq!((starts.restarts.starts, starts.restarts.length, starts.strategy.explore_until), (2, 140, 110));
+    let mut back = starts.clone();
+    back.restarts = Default::default();
+    back.strategy.explore_until = rel.strategy.explore_until;
+    assert_eq!(back, rel, "otherwise walk-tilt-relative.toml");
+}
