@@ -179,3 +179,12 @@ fn the_starts_tilt_file_is_the_relative_tilt_file_in_two_starts_each_with_its_wa
     back.strategy.explore_until = rel.strategy.explore_until;
     assert_eq!(back, rel, "otherwise walk-tilt-relative.toml");
 }
+
+#[test]
+fn the_mirror_starts_file_is_the_starts_file_with_mirror_images() {
+    let (starts, mirror) = (experiment("walk-tilt-starts.toml"), experiment("walk-tilt-mirror-starts.toml"));
+    assert!(mirror.world_model.mirror && !starts.world_model.mirror);
+    let mut back = mirror.clone();
+    back.world_model.mirror = false;
+    assert_eq!(back, starts, "otherwise walk-tilt-starts.toml");
+}
