@@ -160,18 +160,30 @@ impl StrategyEvolver {
     pub fn state(&self) -> &StrategyEvolverState {
         &self.state
     }
+    /// Replaces the state with a saved one, checking that it fits this evolver (and so do the
+    /// starts its long-term memory kept).
     pub fn restore(&mut self, mut state: StrategyEvolverState) -> Result<(), StrategyError> {
-        match (&mut state.long_term, &mut self.state.long_term) {
-            (None, None) => {}
-            (Some(saved), Some(built)) if saved.schedule() == built.schedule() => saved.adopt_fresh(built),
-            (saved, _) => {
-                return Err(StrategyError::Shape(format!(
-                    "saved strategies are of a life of {} starts, this one has {} (restarts)",
-                    saved.as_ref().map_or(1, |l| l.schedule().starts),
-                    self.restarts.starts
-                )))
-            }
+        let schedule = state.long_term.as_ref().map(|l| l.schedule());
+        if schedule != self.state.long_term.as_ref().map(|l| l.schedule()) {
+            return Err(StrategyError::Shape(format!(
+                "saved strategies are of a life of {} starts, this one has {} (restarts)",
+                schedule.map_or(1, |s| s.starts),
+                self.restarts.starts
+            )));
         }
+        self.fits(&state)?;
+        for kept in state.long_term.iter().flat_map(|l| l.kept()) {
+            self.fits(kept)?;
+        }
+        if let (Some(saved), Some(built)) = (state.long_term.as_mut(), self.state.long_term.as_mut()) {
+            saved.adopt_fresh(built);
+        }
+        self.state = state;
+        Ok(())
+    }
+
+    /// Whether saved strategies have this task's genes and this mode's state.
+    fn fits(&self, state: &StrategyEvolverState) -> Result<(), StrategyError> {
         if state.population.n_genes() != self.task.n_genes() {
             return Err(StrategyError::Shape(format!(
                 "saved strategies have {} genes, task {} needs {}",
@@ -186,7 +198,6 @@ impl StrategyEvolver {
                 self.mode.name()
             )));
         }
-        self.state = state;
         Ok(())
     }
 

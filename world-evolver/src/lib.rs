@@ -134,6 +134,7 @@ mod tests {
     /// pair log to the same models; a checkpoint of a life of one start is refused.
     #[test]
     fn a_life_of_two_starts_goes_on_from_the_start_with_the_better_episode() {
+        use mdb_experiment::config::ModelConfig;
         use mdb_experiment::Restarts;
         use mdb_node::checkpoint;
         let one = Config::paper(Task::Walk);
@@ -174,6 +175,13 @@ mod tests {
         assert_eq!(published, models[4..], "resumed in the second start: the same turn, the same models");
         let err = single.restore(two.state().clone()).unwrap_err().to_string();
         assert!(err.contains("2 starts") && err.contains("1"), "{err}");
+        // A checkpoint whose current memories fit but whose kept start does not is refused too.
+        let other = Config { world_model: ModelConfig { hidden: vec![3], ..cfg.world_model.clone() }, ..cfg.clone() };
+        let mut small = WorldEvolver::new(&other).unwrap();
+        let mut mixed = killed.state().clone();
+        (mixed.population, mixed.members) = (small.state().population.clone(), small.state().members.clone());
+        let err = small.restore(mixed).unwrap_err().to_string();
+        assert!(err.contains("genes per individual"), "{err}");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

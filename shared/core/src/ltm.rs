@@ -47,6 +47,11 @@ impl<T: Clone> LongTermMemory<T> {
         self.schedule
     }
 
+    /// The memories of the starts that ended (none once the last phase began).
+    pub fn kept(&self) -> &[T] {
+        &self.kept
+    }
+
     /// The start the last phase went on from, once it began.
     pub fn returned(&self) -> Option<u64> {
         self.returned

@@ -243,21 +243,32 @@ impl ModelEvolver {
         Ok(first)
     }
 
-    /// Replaces the state with a saved one, checking that it fits this evolver.
+    /// Replaces the state with a saved one, checking that it fits this evolver (and so do the
+    /// starts its long-term memory kept).
     pub fn restore(&mut self, mut state: ModelEvolverState) -> Result<(), ModelError> {
-        match (&mut state.long_term, &mut self.state.long_term) {
-            (None, None) => {}
-            (Some(saved), Some(built)) if saved.schedule() == built.schedule() => saved.adopt_fresh(built),
-            (saved, built) => {
-                let starts =
-                    |l: &Option<Box<LongTermMemory<ModelEvolverState>>>| l.as_ref().map_or(1, |l| l.schedule().starts);
-                return Err(ModelError::Shape(format!(
-                    "saved state is of a life of {} starts, this one has {} (restarts)",
-                    starts(saved),
-                    starts(built)
-                )));
-            }
+        let starts = |l: &Option<Box<LongTermMemory<ModelEvolverState>>>| l.as_ref().map_or(1, |l| l.schedule().starts);
+        let (saved, built) = (&state.long_term, &self.state.long_term);
+        if saved.as_ref().map(|l| l.schedule()) != built.as_ref().map(|l| l.schedule()) {
+            return Err(ModelError::Shape(format!(
+                "saved state is of a life of {} starts, this one has {} (restarts)",
+                starts(saved),
+                starts(built)
+            )));
         }
+        self.fits(&state)?;
+        for kept in state.long_term.iter().flat_map(|l| l.kept()) {
+            self.fits(kept)?;
+        }
+        if let (Some(saved), Some(built)) = (state.long_term.as_mut(), self.state.long_term.as_mut()) {
+            saved.adopt_fresh(built);
+        }
+        self.state = state;
+        self.rebuild_dataset();
+        Ok(())
+    }
+
+    /// Whether a saved state's populations have this evolver's form and sizes.
+    fn fits(&self, state: &ModelEvolverState) -> Result<(), ModelError> {
         match (&state.population, self.form) {
             (Some(p), Form::Network) if p.n_genes() == self.topo.n_weights() => {}
             (None, Form::Identity) => {}
@@ -280,8 +291,6 @@ impl ModelEvolver {
                 self.member_data.len()
             )));
         }
-        self.state = state;
-        self.rebuild_dataset();
         Ok(())
     }
 
