@@ -163,21 +163,21 @@ impl StrategyEvolver {
     /// Replaces the state with a saved one, checking that it fits this evolver (and so do the
     /// starts its long-term memory kept).
     pub fn restore(&mut self, mut state: StrategyEvolverState) -> Result<(), StrategyError> {
-        let schedule = state.long_term.as_ref().map(|l| l.schedule());
-        if schedule != self.state.long_term.as_ref().map(|l| l.schedule()) {
-            return Err(StrategyError::Shape(format!(
-                "saved strategies are of a life of {} starts, this one has {} (restarts)",
-                schedule.map_or(1, |s| s.starts),
-                self.restarts.starts
-            )));
-        }
         self.fits(&state)?;
-        for kept in state.long_term.iter().flat_map(|l| l.kept()) {
-            self.fits(kept)?;
-        }
-        if let (Some(saved), Some(built)) = (state.long_term.as_mut(), self.state.long_term.as_mut()) {
-            saved.adopt_fresh(built);
-        }
+        // The evolver's own long-term memory is out while `fits` borrows the evolver.
+        let mut built = self.state.long_term.take();
+        let checked = mdb_core::ltm::restore(
+            &mut state.long_term,
+            &mut built,
+            |kept| self.fits(kept),
+            |saved, built| {
+                StrategyError::Shape(format!(
+                    "saved strategies are of a life of {saved} starts, this one has {built} (restarts)"
+                ))
+            },
+        );
+        self.state.long_term = built;
+        checked?;
         self.state = state;
         Ok(())
     }

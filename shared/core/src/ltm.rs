@@ -110,6 +110,28 @@ impl<T: Clone> LongTermMemory<T> {
     }
 }
 
+/// A role's restore of a saved long-term memory over the one built from the experiment: the
+/// schedules must agree (else `mismatch(saved starts, built starts)`), every kept start must
+/// pass `fits`, and the saved one then takes the built one's fresh memories.
+pub fn restore<T: Clone, E>(
+    saved: &mut Option<Box<LongTermMemory<T>>>,
+    built: &mut Option<Box<LongTermMemory<T>>>,
+    fits: impl Fn(&T) -> Result<(), E>,
+    mismatch: impl FnOnce(u64, u64) -> E,
+) -> Result<(), E> {
+    let starts = |l: &Option<Box<LongTermMemory<T>>>| l.as_ref().map_or(1, |l| l.schedule.starts);
+    if saved.as_ref().map(|l| l.schedule) != built.as_ref().map(|l| l.schedule) {
+        return Err(mismatch(starts(saved), starts(built)));
+    }
+    for kept in saved.iter().flat_map(|l| l.kept()) {
+        fits(kept)?;
+    }
+    if let (Some(saved), Some(built)) = (saved.as_mut(), built.as_mut()) {
+        saved.adopt_fresh(built);
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -246,22 +246,21 @@ impl ModelEvolver {
     /// Replaces the state with a saved one, checking that it fits this evolver (and so do the
     /// starts its long-term memory kept).
     pub fn restore(&mut self, mut state: ModelEvolverState) -> Result<(), ModelError> {
-        let starts = |l: &Option<Box<LongTermMemory<ModelEvolverState>>>| l.as_ref().map_or(1, |l| l.schedule().starts);
-        let (saved, built) = (&state.long_term, &self.state.long_term);
-        if saved.as_ref().map(|l| l.schedule()) != built.as_ref().map(|l| l.schedule()) {
-            return Err(ModelError::Shape(format!(
-                "saved state is of a life of {} starts, this one has {} (restarts)",
-                starts(saved),
-                starts(built)
-            )));
-        }
         self.fits(&state)?;
-        for kept in state.long_term.iter().flat_map(|l| l.kept()) {
-            self.fits(kept)?;
-        }
-        if let (Some(saved), Some(built)) = (state.long_term.as_mut(), self.state.long_term.as_mut()) {
-            saved.adopt_fresh(built);
-        }
+        // The evolver's own long-term memory is out while `fits` borrows the evolver.
+        let mut built = self.state.long_term.take();
+        let checked = crate::ltm::restore(
+            &mut state.long_term,
+            &mut built,
+            |kept| self.fits(kept),
+            |saved, built| {
+                ModelError::Shape(format!(
+                    "saved state is of a life of {saved} starts, this one has {built} (restarts)"
+                ))
+            },
+        );
+        self.state.long_term = built;
+        checked?;
         self.state = state;
         self.rebuild_dataset();
         Ok(())
