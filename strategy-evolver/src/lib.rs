@@ -262,15 +262,12 @@ impl StrategyEvolver {
         self.turn(iteration);
         let surprise =
             self.state.explore.as_ref().map_or(0.0, |x| x.surprise(&self.params, &self.state.last, iteration));
-        // The warm-up is each start's (counted from its first iteration); the last phase has none.
-        let warm = match self.restarts.phase(iteration) {
-            Phase::Start { local, .. } => {
-                self.params.explore_every > 0
-                    && local.is_multiple_of(self.params.explore_every)
-                    && local <= self.params.explore_until
-            }
-            Phase::Last => false,
-        };
+        // The warm-up is each start's, counted from its first iteration; in the last phase the
+        // start kept goes on counting its own.
+        let (Phase::Start { local, .. } | Phase::Last { local }) = self.restarts.phase(iteration);
+        let warm = self.params.explore_every > 0
+            && local.is_multiple_of(self.params.explore_every)
+            && local <= self.params.explore_until;
         let optimism = options::optimism(&self.params, if warm { f32::INFINITY } else { surprise });
         if let Some(x) = self.state.explore.as_mut() {
             if optimism > 0.0 {
@@ -498,7 +495,8 @@ mod tests {
 
     /// A warm-up of explorations (`explore_every` 5, `explore_until` 10): iterations 5 and 10
     /// are chosen fully optimistic, with no surprise at all; the others, and every one after
-    /// the warm-up, keep to where the members agree; in a life of several starts, in each.
+    /// the warm-up, keep to where the members agree; in a life of several starts, in each, and
+    /// the start kept goes on with its own in the last phase.
     #[test]
     fn a_warm_up_explores_every_kth_iteration_until_it_ends() {
         let mut cfg = Config::paper(Task::Walk);
@@ -518,10 +516,15 @@ mod tests {
         };
         assert_eq!(explores(&cfg, 16), [5, 10]);
         // The warm-up is each start's (`[restarts]`, starts of 12): iterations 5 and 10 of
-        // each; the last phase has none.
+        // each; the last phase (the start kept, at its 13th iteration on) is past it.
         (cfg.restarts, cfg.iterations) = (Restarts { starts: 2, length: 12 }, 40);
         assert!(cfg.validate().is_ok());
         assert_eq!(explores(&cfg, 40), [5, 10, 17, 22]);
+        // Starts of 8: each explores at its 5th; the last phase begins at the start kept's
+        // 9th, so its warm-up goes on to its 10th (iteration 18).
+        cfg.restarts.length = 8;
+        assert!(cfg.validate().is_ok());
+        assert_eq!(explores(&cfg, 40), [5, 13, 18]);
     }
 
     /// A life of two starts of 2 (`[restarts]`): the first start is the life of one; strategy

@@ -908,14 +908,6 @@ impl Config {
             );
             return;
         }
-        let s = &self.strategy;
-        if s.explore_every > 0 && s.explore_until >= r.length {
-            c.fail(
-                "strategy.explore_until",
-                s.explore_until.to_string(),
-                format!("below restarts.length = {}: the warm-up is each start's, and must end before it", r.length),
-            );
-        }
         if self.mode != Mode::Mdb {
             c.fail(
                 "restarts.starts",
@@ -1181,7 +1173,7 @@ mod tests {
     }
 
     #[test]
-    fn restarts_must_fit_their_warm_up_and_leave_a_last_phase() {
+    fn restarts_must_leave_a_last_phase() {
         let ok = Config::from_toml_str("[restarts]\nstarts = 2\nlength = 140\n", None).unwrap();
         assert_eq!(
             (ok.restarts.starts, ok.restarts.length, ok.for_start(0), ok.for_start(1).seed),
@@ -1192,8 +1184,8 @@ mod tests {
         let e = field("[restarts]\nstarts = 2\nlength = 150\n");
         assert_eq!(e.field, "restarts.length", "two starts of 150 leave nothing of 300 for the last phase");
         assert!(e.to_string().contains("1..=149"), "{e}");
-        let e = field("[restarts]\nstarts = 2\nlength = 140\n[strategy]\noptimism = 1.0\noptimism_surprise = 0.1\nexplore_every = 5\nexplore_until = 150\n[world_model]\nbootstrap = 2\n");
-        assert_eq!(e.field, "strategy.explore_until", "a warm-up longer than a start");
+        let longer = "[restarts]\nstarts = 2\nlength = 140\n[strategy]\noptimism = 1.0\noptimism_surprise = 0.1\nexplore_every = 5\nexplore_until = 150\n[world_model]\nbootstrap = 2\n";
+        assert!(Config::from_toml_str(longer, None).is_ok(), "a warm-up longer than a start goes on in the last phase");
         let e = field("mode = \"model-free\"\n[restarts]\nstarts = 2\nlength = 100\n");
         assert_eq!(e.field, "restarts.starts");
         let e = field("cycle = \"concurrent\"\n[restarts]\nstarts = 2\nlength = 100\n");

@@ -1,8 +1,9 @@
 //! Restarts with a long-term memory (beyond the paper; issue 13): a life of several starts,
 //! each from fresh memories drawn from the seed (the short-term memory, the model memories and
-//! the strategy memory), then a last phase that goes on from the start whose best real episode
-//! was best, as its memories stood at that start's end. Only the robot's memories restart: the
-//! world (the robot's pose, the environment's random stream) goes on.
+//! the strategy memory), then a last phase in which the start whose best real episode was best
+//! goes on, from its memories as they stood at its end and counting its own iterations on (its
+//! warm-up goes on where it stopped). Only the robot's memories restart: the world (the robot's
+//! pose, the environment's random stream) goes on.
 //!
 //! Why: a life's first strategies draw the basin its warm-up then explores (README, "Two starts
 //! instead of one long life"); a second draw is a second chance, and the robot can tell the
@@ -34,8 +35,9 @@ impl Default for Restarts {
 pub enum Phase {
     /// Iteration `local` (from 1) of start `index` (from 0).
     Start { index: u64, local: u64 },
-    /// After the last start: going on from the best one.
-    Last,
+    /// After the last start: the best one going on, at its own iteration `local` (its
+    /// length + the iterations of the last phase so far).
+    Last { local: u64 },
 }
 
 /// What the memories do on entering an iteration.
@@ -62,7 +64,7 @@ impl Restarts {
         if index < self.starts {
             Phase::Start { index, local: k - index * self.length }
         } else {
-            Phase::Last
+            Phase::Last { local: k - (self.starts - 1) * self.length }
         }
     }
 
@@ -74,7 +76,7 @@ impl Restarts {
         }
         match self.phase(k) {
             Phase::Start { index, .. } => Some(Turn::Fresh(index)),
-            Phase::Last => (k - 1 == self.starts * self.length).then_some(Turn::Last),
+            Phase::Last { .. } => (k - 1 == self.starts * self.length).then_some(Turn::Last),
         }
     }
 }
@@ -97,8 +99,8 @@ mod tests {
         assert_eq!(r.phase(100), Phase::Start { index: 0, local: 100 });
         assert_eq!(r.phase(101), Phase::Start { index: 1, local: 1 });
         assert_eq!(r.phase(200), Phase::Start { index: 1, local: 100 });
-        assert_eq!(r.phase(201), Phase::Last);
-        assert_eq!(r.phase(300), Phase::Last);
+        assert_eq!(r.phase(201), Phase::Last { local: 101 });
+        assert_eq!(r.phase(300), Phase::Last { local: 200 });
         let turns: Vec<(u64, Turn)> = (1..=300).filter_map(|k| Some((k, r.turn_at(k)?))).collect();
         assert_eq!(turns, [(101, Turn::Fresh(1)), (201, Turn::Last)]);
         let one = Restarts::default();
