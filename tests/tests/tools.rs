@@ -199,3 +199,38 @@ fn starts_keeps_the_start_with_the_better_best_episode() {
     assert!(!bad.status.success() && String::from_utf8_lossy(&bad.stderr).contains("SWEEP_DIR:OFFSET"));
     let _ = (std::fs::remove_dir_all(&a), std::fs::remove_dir_all(&b));
 }
+
+/// `starts.py --life`: the kept start goes on to its own final iteration, as `[restarts]`'s
+/// last phase. Two starts of 1 in a life of 4: seed 1's first start has the better first
+/// episode (0.10 against 0.20), not a tripod; gone on to its 3rd iteration it walks one. In a
+/// life of 3 it stops at its 2nd, which is not. `--seeds` picks the first start's seeds.
+#[test]
+fn starts_goes_on_with_the_kept_start_to_the_end_of_the_life() {
+    let (a, b) = (mdb_tests::scratch("starts-life-a"), mdb_tests::scratch("starts-life-b"));
+    for (dir, seed) in [(&a, 1), (&b, 101)] {
+        std::fs::create_dir_all(dir).unwrap();
+        std::fs::write(dir.join("sweep.json"), format!(r#"{{"seeds": [{{"seed": {seed}}}]}}"#)).unwrap();
+    }
+    write_life(&a, 1, &[(2.0, 0.10), (2.0, 0.30), (0.0, 0.02), (0.0, 0.02)]);
+    write_life(&b, 101, &[(2.0, 0.20), (0.0, 0.01), (0.0, 0.01), (0.0, 0.01)]);
+    let (sa, sb) = (format!("{}:0", a.display()), format!("{}:100", b.display()));
+    let text = |args: &[&str]| {
+        let out = run("starts.py", args);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        String::from_utf8_lossy(&out.stdout).trim().to_string()
+    };
+    assert_eq!(
+        text(&["--iterations", "1", "--life", "4", &sa, &sb]),
+        "2 starts of 1 iterations, 1 seeds: best episode a tripod alone [0, 0], in either 0, in the one kept (the lowest best internal state) 0; the one kept gone on to its iteration 3: final gait a tripod 1"
+    );
+    assert!(text(&["--iterations", "1", "--life", "3", &sa, &sb]).ends_with("its iteration 2: final gait a tripod 0"));
+    assert!(text(&["--seeds", "1", "--iterations", "1", "--life", "4", &sa, &sb]).ends_with("a tripod 1"));
+    for (args, says) in [
+        (["--iterations", "1", "--life", "2"], "must leave at least one iteration"),
+        (["--iterations", "1", "--life", "9"], "fewer than 8"),
+    ] {
+        let out = run("starts.py", &[&args[..], &[sa.as_str(), sb.as_str()]].concat());
+        assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains(says), "{says}");
+    }
+    let _ = (std::fs::remove_dir_all(&a), std::fs::remove_dir_all(&b));
+}
