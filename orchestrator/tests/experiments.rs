@@ -188,3 +188,12 @@ fn the_mirror_starts_file_is_the_starts_file_with_mirror_images() {
     back.world_model.mirror = false;
     assert_eq!(back, starts, "otherwise walk-tilt-starts.toml");
 }
+
+#[test]
+fn the_four_starts_file_is_the_mirror_starts_file_in_four_starts_of_60() {
+    let (two, four) = (experiment("walk-tilt-mirror-starts.toml"), experiment("walk-tilt-mirror-4starts.toml"));
+    assert_eq!((four.restarts.starts, four.restarts.length, four.strategy.explore_until), (4, 60, 110));
+    let mut back = four.clone();
+    back.restarts = two.restarts;
+    assert_eq!(back, two, "otherwise walk-tilt-mirror-starts.toml");
+}
