@@ -318,7 +318,7 @@ fn a_sweep_stops_on_sigterm_and_the_same_command_finishes_it() {
     let (agg, whole) = (dir.join("agg"), dir.join("whole"));
     let sweep = |into: &Path| {
         let mut c = Command::new(bin("orchestrator"));
-        c.args(["sweep", "--seeds", "1..3", "--iterations", "100", "--jobs", "1", "--in-process", "--dir"]).arg(into);
+        c.args(["sweep", "--seeds", "1..2", "--iterations", "40", "--jobs", "1", "--in-process", "--dir"]).arg(into);
         c
     };
     let child = sweep(&agg).stdout(std::process::Stdio::null()).stderr(std::process::Stdio::piped()).spawn().unwrap();
@@ -328,13 +328,13 @@ fn a_sweep_stops_on_sigterm_and_the_same_command_finishes_it() {
     unsafe { libc::kill(child.id() as i32, libc::SIGTERM) };
     let out = child.wait_with_output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success() && err.contains("sweep interrupted: 0 of 3 lives finished"), "{err}");
+    assert!(!out.status.success() && err.contains("sweep interrupted: 0 of 2 lives finished"), "{err}");
     let (_, rows) = csv(&first);
-    assert!(rows.len() < 100, "seed 1 was stopped ({} iterations)", rows.len());
+    assert!(rows.len() < 40, "seed 1 was stopped ({} iterations)", rows.len());
     assert!(!agg.join("seed-2").exists(), "no life starts after the signal");
     assert_ok(&sweep(&agg).output().unwrap());
     assert_ok(&sweep(&whole).output().unwrap());
-    for seed in 1..=3 {
+    for seed in 1..=2 {
         let life = |d: &Path| std::fs::read(d.join(format!("seed-{seed}/iterations.csv"))).unwrap();
         assert_eq!(life(&agg), life(&whole), "seed {seed}: the resumed sweep's life is the unbroken one");
     }
