@@ -316,9 +316,11 @@ fn an_unusable_run_directory_is_named() {
 fn a_sweep_stops_on_sigterm_and_the_same_command_finishes_it() {
     let dir = scratch("sweep-sigterm");
     let (agg, whole) = (dir.join("agg"), dir.join("whole"));
+    let iterations = 40;
     let sweep = |into: &Path| {
         let mut c = Command::new(bin("orchestrator"));
-        c.args(["sweep", "--seeds", "1..2", "--iterations", "40", "--jobs", "1", "--in-process", "--dir"]).arg(into);
+        c.args(["sweep", "--seeds", "1..2", "--iterations", &iterations.to_string(), "--jobs", "1", "--in-process"]);
+        c.arg("--dir").arg(into);
         c
     };
     let child = sweep(&agg).stdout(std::process::Stdio::null()).stderr(std::process::Stdio::piped()).spawn().unwrap();
@@ -330,7 +332,7 @@ fn a_sweep_stops_on_sigterm_and_the_same_command_finishes_it() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success() && err.contains("sweep interrupted: 0 of 2 lives finished"), "{err}");
     let (_, rows) = csv(&first);
-    assert!(rows.len() < 40, "seed 1 was stopped ({} iterations)", rows.len());
+    assert!(rows.len() < iterations, "seed 1 was stopped ({} iterations)", rows.len());
     assert!(!agg.join("seed-2").exists(), "no life starts after the signal");
     assert_ok(&sweep(&agg).output().unwrap());
     assert_ok(&sweep(&whole).output().unwrap());
