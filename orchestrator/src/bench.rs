@@ -10,16 +10,13 @@
 use crate::error::Error;
 use crate::files::{read_timings, write_json, ProcessTotal};
 use crate::UpOptions;
-use iceoryx2::prelude::ipc;
 use mdb_experiment::stats::{median, quantile};
-use mdb_node::transport::{new_prefix, remove_run_files, Endpoint, Wake};
-use mdb_wire::messages::{Command, Control, RoleState, Status};
-use mdb_wire::{topics, Code, Role};
+use mdb_node::latency::{LatencyError, Pinger};
+use mdb_node::transport::{new_prefix, remove_run_files};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::{Command as Proc, Stdio};
-use std::time::{Duration, Instant};
 
 /// One life of the benchmark (the experiment of `config`, or the default): its wall time and
 /// what its processes used.
@@ -42,36 +39,6 @@ fn life_of(
     Ok((life.summary.wall_seconds, life.summary.processes))
 }
 
-/// The echo side of the latency measurement: answers every `Control` with a `Status`.
-pub fn echo(prefix: &str) -> Result<(), Error> {
-    let ep = Endpoint::<ipc::Service>::open(Role::Environment, prefix)?;
-    let mut inbox = ep.subscriber(&topics::CONTROL)?;
-    let out = ep.publisher(&topics::STATUS)?;
-    let mut reply = Status {
-        role: 0,
-        state: RoleState::Ready.code(),
-        pid: std::process::id(),
-        waiting_on: 0,
-        iteration: 0,
-        generation: 0,
-        invalid_messages: 0,
-    };
-    out.send(&reply)?;
-    loop {
-        match ep.wait(Duration::from_secs(5))? {
-            Wake::Terminate | Wake::Timeout => return Ok(()),
-            Wake::Event => {}
-        }
-        for c in inbox.drain()? {
-            if c.command() == Some(Command::Shutdown) {
-                return Ok(());
-            }
-            reply.iteration = c.last_iteration;
-            out.send(&reply)?;
-        }
-    }
-}
-
 /// Round trips of a `Control` to another process and its `Status` back, each side waiting on
 /// its inbox (no polling). Returns the round-trip times in µs.
 fn latency(messages: usize) -> Result<Vec<f64>, Error> {
@@ -79,52 +46,28 @@ fn latency(messages: usize) -> Result<Vec<f64>, Error> {
     let me = std::env::current_exe().map_err(|e| Error::Internal(format!("cannot locate the orchestrator: {e}")))?;
     let mut cmd = Proc::new(me);
     cmd.args(["bench-echo", "--prefix", &prefix]);
-    round_trips(&prefix, cmd, messages)
+    let r = round_trips(&prefix, cmd, messages);
+    remove_run_files(&prefix);
+    r
 }
 
-/// [`latency`] with the echo process started by `echo`, on the run `prefix` of this side.
+/// [`latency`] with the echo process started by `echo`, on the run `prefix` of this side
+/// (whose files the caller removes).
 fn round_trips(prefix: &str, mut echo: Proc, messages: usize) -> Result<Vec<f64>, Error> {
-    let ep = Endpoint::<ipc::Service>::open(Role::Orchestrator, prefix)?;
-    let out = ep.publisher(&topics::CONTROL)?;
-    let mut back = ep.subscriber(&topics::STATUS)?;
+    let mut pinger = Pinger::open(prefix)?;
     let mut child = echo
         .stdout(Stdio::null())
         .spawn()
         .map_err(|e| Error::Internal(format!("cannot start the echo process: {e}")))?;
-    // Asked until it answers: across hosts, what is sent before the link is up is not seen.
-    let t0 = Instant::now();
-    while back.drain()?.is_empty() {
-        if t0.elapsed() > Duration::from_secs(20) {
-            let _ = child.kill();
-            let _ = child.wait();
-            return Err(Error::Internal("the echo process did not come up".into()));
-        }
-        out.send(&Control::new(Command::Run, u64::MAX))?;
-        ep.wait(Duration::from_millis(100))?;
+    let rtt = pinger.round_trips(messages);
+    if rtt.is_err() {
+        let _ = child.kill();
     }
-    std::thread::sleep(Duration::from_millis(200));
-    let _ = back.drain()?;
-    let mut rtt = Vec::with_capacity(messages);
-    for k in 0..messages as u64 {
-        let t = Instant::now();
-        out.send(&Control::new(Command::Run, k))?;
-        loop {
-            if back.drain()?.iter().any(|s| s.iteration == k) {
-                break;
-            }
-            if ep.wait(Duration::from_secs(2))? == Wake::Timeout {
-                let _ = child.kill();
-                let _ = child.wait();
-                return Err(Error::Internal(format!("no echo of message {k}")));
-            }
-        }
-        rtt.push(t.elapsed().as_secs_f64() * 1e6);
-    }
-    let _ = out.send(&Control::new(Command::Shutdown, 0));
     let _ = child.wait();
-    drop((back, out, ep));
-    remove_run_files(prefix);
-    Ok(rtt)
+    rtt.map_err(|e| match e {
+        LatencyError::Transport(e) => e.into(),
+        e => Error::Internal(e.to_string()),
+    })
 }
 
 /// `bench.json`.
@@ -285,6 +228,7 @@ pub mod hosts {
     use super::*;
     use crate::bridge::Bridge;
     use crate::remote::{open_session, run_key};
+    use mdb_wire::Role;
 
     const ROLES: [Role; 2] = [Role::Environment, Role::Orchestrator];
 
@@ -292,7 +236,7 @@ pub mod hosts {
     pub fn echo(prefix: &str, listen: &str, key: &str) -> Result<(), Error> {
         let session = open_session(&[listen.to_string()], &[], None)?;
         let bridge = Bridge::start(&session, prefix, key, &ROLES, &[Role::Environment], None)?;
-        let r = super::echo(prefix);
+        let r = mdb_node::latency::echo(prefix).map_err(Error::from);
         drop(bridge);
         remove_run_files(prefix);
         r
@@ -311,7 +255,10 @@ pub mod hosts {
         let mut cmd = crate::netns::command(wrapper, &me);
         cmd.args(["bench-echo", "--prefix", &echo_prefix, "--listen", listen, "--key", &key]);
         let r = round_trips(&prefix, cmd, messages);
+        // The bridge is woken to stop through the run's files: they go after it (before it,
+        // its wake made a new inbox nobody listens on, and the drop waited minutes).
         drop(bridge);
+        remove_run_files(&prefix);
         r
     }
 

@@ -277,7 +277,7 @@ fn bench_echo(prefix: &str, listen: Option<&str>, key: Option<&str>) -> Result<(
         (Some(l), Some(k)) => mdb_orchestrator::bench::hosts::echo(prefix, l, k),
         #[cfg(not(feature = "zenoh"))]
         (Some(_), _) => Err(Error::Usage("this build has no zenoh".into())),
-        _ => mdb_orchestrator::bench::echo(prefix),
+        _ => mdb_node::latency::echo(prefix).map_err(Error::from),
     }
 }
 

@@ -7,12 +7,14 @@
 //! * [`checkpoint`]: atomic checkpoints and the append-only pair log;
 //! * [`shell`]: a role's link to the run (control, status, parent death) and its `main`;
 //! * [`learner`]: the process loop of a model evolver;
+//! * [`latency`]: the round trip between two processes (`orchestrator bench`);
 //! * [`files`]: the experiment file;
 //! * [`error`]: why a role stopped.
 
 pub mod checkpoint;
 pub mod error;
 pub mod files;
+pub mod latency;
 pub mod learner;
 pub mod shell;
 pub mod transport;
