@@ -9,7 +9,7 @@
 use crate::tasks::{Environment, EnvironmentState, Outcome};
 use iceoryx2::prelude::Service;
 use mdb_experiment::{Config, Cycle};
-use mdb_node::checkpoint::RunFiles;
+use mdb_node::checkpoint::{CheckpointError, RunFiles};
 use mdb_node::Wake;
 use mdb_node::{RoleError, RunArgs, Shell};
 use mdb_wire::messages::{ActionPerceptionPair, CurrentStrategy, EpisodeReport, Perception, RoleState, MAX_TRAJECTORY};
@@ -71,7 +71,7 @@ pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Re
     let mut last: Option<LastIteration> = None;
     let files = run_dir.map(|d| RunFiles::create(d, cfg)).transpose()?;
     if let Some(files) = files {
-        if let Some(saved) = files.load::<Saved>(Role::Environment, CHECKPOINT)? {
+        if let Some(saved) = Saved::load(files)? {
             env = Environment::restore(cfg, saved.state);
             last = saved.last;
         }
@@ -166,7 +166,7 @@ pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Re
         if let Some(files) = files {
             files.append_pair(&StoredPair::from(&pair))?;
             let saved = Saved { state: env.state().clone(), last: Some(LastIteration::of(&pair, &episode)) };
-            files.save(Role::Environment, CHECKPOINT, &saved)?;
+            saved.save(files)?;
         }
         pairs_out.send(&pair)?;
         episodes_out.send(&episode)?;
@@ -201,6 +201,16 @@ const CHECKPOINT: &str = "environment";
 struct Saved {
     state: EnvironmentState,
     last: Option<LastIteration>,
+}
+
+// Not generic, so that its encoding is compiled here, not in each crate that runs `run`.
+impl Saved {
+    fn load(files: RunFiles) -> Result<Option<Self>, CheckpointError> {
+        files.load(Role::Environment, CHECKPOINT)
+    }
+    fn save(&self, files: RunFiles) -> Result<(), CheckpointError> {
+        files.save(Role::Environment, CHECKPOINT, self)
+    }
 }
 
 /// An iteration's outputs, as kept in the checkpoint.

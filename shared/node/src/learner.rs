@@ -12,16 +12,13 @@ use mdb_experiment::{Config, Cycle};
 use mdb_wire::messages::{CurrentModel, RoleState};
 use mdb_wire::topics::{self, Topic};
 use mdb_wire::{ActionPerceptionPair, Role, StoredPair};
-use serde::{de::DeserializeOwned, Serialize};
 use std::path::Path;
 use std::time::{Duration, Instant};
 
 /// What the process loop needs of a model evolver's core.
 pub trait Learner {
     /// Everything the core must remember to resume.
-    type State: Serialize + DeserializeOwned;
-    /// The checkpoint kind of that state.
-    const CHECKPOINT: &'static str;
+    type State;
     /// A new pair: the next current model (Sec. 3) — it enters the short-term memory, then
     /// the lock-step cycle's generations.
     fn learn(&mut self, pair: &ActionPerceptionPair) -> CurrentModel {
@@ -41,6 +38,13 @@ pub trait Learner {
     fn generation(&self) -> u64;
     fn state(&self) -> &Self::State;
     fn restore(&mut self, state: Self::State) -> Result<(), RoleError>;
+    /// Writes the state as `role`'s checkpoint. [`learner_newtype!`] implements this and
+    /// [`Learner::load`] in the role's own crate, so that the state's encoding is compiled
+    /// there once, optimised as that crate is, and not again in each crate that runs the
+    /// process loop (the orchestrator, for its in-process roles).
+    fn save(&self, files: RunFiles, role: Role) -> Result<(), RoleError>;
+    /// `role`'s checkpoint, if there is one.
+    fn load(files: RunFiles, role: Role) -> Result<Option<Self::State>, RoleError>;
 }
 
 /// Implements [`Learner`] for a newtype over a core whose methods have the trait's names
@@ -51,7 +55,6 @@ macro_rules! learner_newtype {
     ($t:ty, $state:ty, $kind:literal, $what:literal) => {
         impl $crate::learner::Learner for $t {
             type State = $state;
-            const CHECKPOINT: &'static str = $kind;
             fn learn(&mut self, pair: &$crate::wire::ActionPerceptionPair) -> $crate::wire::CurrentModel {
                 self.0.learn(pair)
             }
@@ -79,6 +82,19 @@ macro_rules! learner_newtype {
             fn restore(&mut self, state: $state) -> Result<(), $crate::RoleError> {
                 self.0.restore(state).map_err(|e| $crate::RoleError::core($what, e))
             }
+            fn save(
+                &self,
+                files: $crate::checkpoint::RunFiles,
+                role: $crate::wire::Role,
+            ) -> Result<(), $crate::RoleError> {
+                Ok(files.save(role, $kind, self.0.state())?)
+            }
+            fn load(
+                files: $crate::checkpoint::RunFiles,
+                role: $crate::wire::Role,
+            ) -> Result<Option<$state>, $crate::RoleError> {
+                Ok(files.load(role, $kind)?)
+            }
         }
     };
 }
@@ -86,7 +102,7 @@ macro_rules! learner_newtype {
 /// Restores the role's checkpoint in `run_dir`, if there is one (a checkpoint that cannot be
 /// read is an error, and is left as it is). Returns whether one was found.
 pub fn restore<L: Learner>(learner: &mut L, files: RunFiles, role: Role) -> Result<bool, RoleError> {
-    match files.load::<L::State>(role, L::CHECKPOINT)? {
+    match L::load(files, role)? {
         Some(state) => {
             learner.restore(state)?;
             Ok(true)
@@ -109,7 +125,7 @@ pub fn catch_up<L: Learner>(learner: &mut L, files: RunFiles, until: u64) -> Res
 
 /// Saves the learner's state as the role's checkpoint.
 pub fn save<L: Learner>(learner: &L, files: RunFiles, role: Role) -> Result<(), RoleError> {
-    Ok(files.save(role, L::CHECKPOINT, learner.state())?)
+    learner.save(files, role)
 }
 
 /// How often a free-running evolver tells its status and saves its checkpoint (it evolves
