@@ -226,8 +226,8 @@ pub fn bench(
 #[cfg(feature = "zenoh")]
 pub mod hosts {
     use super::*;
-    use crate::bridge::Bridge;
     use crate::remote::{open_session, run_key};
+    use mdb_bridge::Bridge;
     use mdb_wire::Role;
 
     const ROLES: [Role; 2] = [Role::Environment, Role::Orchestrator];

@@ -145,3 +145,10 @@ impl From<SupervisionError> for Error {
         Self::Supervision(e)
     }
 }
+/// A bridge's failure is said as it was (it names what it was doing).
+#[cfg(feature = "zenoh")]
+impl From<mdb_bridge::BridgeError> for Error {
+    fn from(e: mdb_bridge::BridgeError) -> Self {
+        Self::Usage(e.0)
+    }
+}

@@ -10,8 +10,6 @@
 
 pub mod adapt;
 pub mod bench;
-#[cfg(feature = "zenoh")]
-pub mod bridge;
 pub mod chaos;
 pub mod children;
 pub mod compare;

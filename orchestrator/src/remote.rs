@@ -10,12 +10,12 @@
 //! `mdb/<run>/orchestrator` and `mdb/<run>/agent/<host>`: an agent whose orchestrator is gone
 //! stops its roles; an orchestrator whose agent is gone stops the run.
 
-use crate::bridge::{topic_key, Bridge, Mirror};
 use crate::children::{Launch, Processes};
 use crate::cycle::{Member, Supervisor};
 use crate::error::Error;
 use crate::files::{ProcessTotal, RunEvent, RunInfo};
 use crate::record::Recorder;
+use mdb_bridge::{topic_key, Bridge, Mirror};
 use mdb_experiment::config::{Config, TlsConfig};
 use mdb_node::checkpoint::pairs_log;
 use mdb_node::transport::{new_prefix, remove_run_files, restrict_run_files, validate_prefix};
@@ -707,7 +707,7 @@ fn serve(session: &zenoh::Session, q: zenoh::query::Query, work: &Path) -> Resul
             Err(_) if TERMINATE.load(Ordering::Relaxed) => break,
             Err(_) => {}
         }
-        if let Err(e) = procs.check(&mut rec).and_then(|_| bridge.check()) {
+        if let Err(e) = procs.check(&mut rec).and_then(|_| bridge.check().map_err(Error::from)) {
             rec.event(RunEvent::Error { message: e.to_string() });
             report(&Report::Failed { error: e.to_string() });
             break;

@@ -10,7 +10,8 @@
 //! side forwards the topics in the order the environment (the one role that publishes
 //! several) sends them, so a subscriber sees what it would see on one host, later.
 
-use crate::error::Error;
+#![cfg(feature = "zenoh")]
+
 use iceoryx2::prelude::ipc;
 use iceoryx2::prelude::ZeroCopySend;
 use mdb_node::checkpoint::append_pair;
@@ -24,6 +25,18 @@ use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use zenoh::qos::CongestionControl;
 use zenoh::Wait;
+
+/// Why a bridge could not start or stopped working: what it was doing, in words.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct BridgeError(pub String);
+
+impl std::fmt::Display for BridgeError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for BridgeError {}
 
 /// Which way a topic crosses this host's border.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -264,7 +277,7 @@ impl Bridge {
         roles: &[Role],
         local: &[Role],
         mirror: Option<Mirror>,
-    ) -> Result<Self, Error> {
+    ) -> Result<Self, BridgeError> {
         let dirs = directions(roles, local);
         let names = names();
         let stop = Arc::new(AtomicBool::new(false));
@@ -324,7 +337,7 @@ impl Bridge {
         // Outward: this host's shared memory → zenoh.
         let away: Vec<Role> = roles.iter().copied().filter(|r| !local.contains(r)).collect();
         let Some(&waker) = away.first() else {
-            return Err(Error::Usage("bridge: every role of the run is on this host: nothing to bridge".into()));
+            return Err(BridgeError("bridge: every role of the run is on this host: nothing to bridge".into()));
         };
         {
             let (stop, failure, prefix, ready) = (stop.clone(), failure.clone(), prefix.to_string(), ready_tx);
@@ -403,8 +416,8 @@ impl Bridge {
         for _ in 0..2 {
             match ready_rx.recv() {
                 Ok(Ok(())) => {}
-                Ok(Err(e)) => return Err(Error::Usage(e)),
-                Err(_) => return Err(Error::Usage("bridge: a thread ended before it was ready".into())),
+                Ok(Err(e)) => return Err(BridgeError(e)),
+                Err(_) => return Err(BridgeError("bridge: a thread ended before it was ready".into())),
             }
         }
         for (i, _) in dirs.iter().enumerate().filter(|(_, d)| **d == Direction::In) {
@@ -415,7 +428,7 @@ impl Bridge {
                     let _ = tx.send(Inward::Sample(i, sample.payload().to_bytes().into_owned()));
                 })
                 .wait()
-                .map_err(|e| Error::Usage(format!("bridge: cannot subscribe to `{}` over zenoh: {e}", names[i])))?;
+                .map_err(|e| BridgeError(format!("bridge: cannot subscribe to `{}` over zenoh: {e}", names[i])))?;
             subscribers.push(s);
         }
         me._subscribers = subscribers;
@@ -425,20 +438,20 @@ impl Bridge {
     /// Sends the last sample of every outward topic that keeps one again: what a host whose
     /// roles all started anew needs, as a local role that restarts gets it from shared memory.
     /// Subscribers that had it already see a repeat of an old iteration.
-    pub fn replay(&self) -> Result<(), Error> {
+    pub fn replay(&self) -> Result<(), BridgeError> {
         self.replay.store(true, Ordering::Relaxed);
         self.wake()
     }
 
     /// Wakes the outward thread (it sleeps until a local publisher, or this, notifies it).
-    fn wake(&self) -> Result<(), Error> {
-        transport::wake(self.away, &self.prefix).map_err(|e| Error::Usage(format!("bridge: cannot wake it: {e}")))
+    fn wake(&self) -> Result<(), BridgeError> {
+        transport::wake(self.away, &self.prefix).map_err(|e| BridgeError(format!("bridge: cannot wake it: {e}")))
     }
 
     /// The first failure of either direction, if any.
-    pub fn check(&self) -> Result<(), Error> {
+    pub fn check(&self) -> Result<(), BridgeError> {
         match self.failure.lock().ok().and_then(|f| f.clone()) {
-            Some(e) => Err(Error::Usage(e)),
+            Some(e) => Err(BridgeError(e)),
             None => Ok(()),
         }
     }
