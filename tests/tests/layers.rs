@@ -77,6 +77,13 @@ fn each_layer_depends_only_downward_and_the_roles_only_on_what_they_need() {
             assert!(!c.contains(io), "{below_node} depends on {io}");
         }
     }
+    // The bridge between hosts is on the node layer, and only the orchestrator uses it: no
+    // role, and nothing below the node, sees zenoh.
+    assert_eq!(ours("mdb-bridge"), set(&["mdb-wire", "mdb-node"]));
+    for p in ["mdb-environment", "mdb-world-evolver", "mdb-internal-evolver", "mdb-strategy-evolver", "mdb-node"] {
+        assert!(!closure(&g, p).contains("mdb-bridge"), "{p} depends on the bridge");
+    }
+    assert!(g["mdb-orchestrator"].contains("mdb-bridge"));
     let env = closure(&g, "mdb-environment");
     assert!(!env.contains("mdb-core"), "the environment never sees a network (nor the GA)");
     for evolver in ["mdb-world-evolver", "mdb-internal-evolver", "mdb-strategy-evolver"] {
