@@ -259,6 +259,8 @@ pub mod hosts {
         // its wake made a new inbox nobody listens on, and the drop waited minutes).
         drop(bridge);
         remove_run_files(&prefix);
+        // An echo killed because it did not answer leaves its files (on success it removed them).
+        remove_run_files(&echo_prefix);
         r
     }
 
