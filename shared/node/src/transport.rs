@@ -20,7 +20,7 @@ use mdb_wire::{Role, Validate};
 use std::error::Error;
 use std::fmt;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 /// Publishers, subscribers and nodes a service admits: room for every role plus restarts.
 const MAX_PORTS: usize = 16;
@@ -154,35 +154,25 @@ impl<S: Service> Endpoint<S> {
 
     /// Sleeps until the inbox is notified, `timeout` passes, or a termination signal comes.
     pub fn wait(&self, timeout: Duration) -> Result<Wake, TransportError> {
-        use iceoryx2::port::listener::ListenerWaitError::InterruptSignal;
         let mut notified = false;
-        let deadline = Instant::now() + timeout;
-        loop {
-            // A zero timeout is a look, not a sleep (iceoryx2's timed wait does not return at
-            // once).
-            let left = deadline.saturating_duration_since(Instant::now());
-            let r = if left.is_zero() {
-                self.inbox.try_wait(|_| notified = true)
-            } else {
-                self.inbox.timed_wait(|_| notified = true, left)
-            };
-            // Drain coalesced notifications so the next wait really sleeps.
-            let _ = self.inbox.try_wait(|_| notified = true);
-            if self.termination_requested() {
-                return Ok(Wake::Terminate);
-            }
-            // A wait cut short with nothing notified (by a signal that is not a termination,
-            // SIGCHLD or SIGCONT after SIGSTOP, or by no cause) goes on to the deadline
-            // (termination was checked above), so that a timeout is a timeout: a caller that
-            // took an early return for one gave up on a peer that had not been silent.
-            match r {
-                Ok(_) | Err(InterruptSignal) if notified => return Ok(Wake::Event),
-                Ok(_) | Err(InterruptSignal) if left.is_zero() || Instant::now() >= deadline => {
-                    return Ok(Wake::Timeout)
-                }
-                Ok(_) | Err(InterruptSignal) => continue,
-                Err(e) => return Err(TE::iox(format!("{} inbox wait failed", self.role.name()), e)),
-            }
+        // A zero timeout is a look, not a sleep (iceoryx2's timed wait does not return at once).
+        let r = if timeout.is_zero() {
+            self.inbox.try_wait(|_| notified = true)
+        } else {
+            self.inbox.timed_wait(|_| notified = true, timeout)
+        };
+        // Drain coalesced notifications so the next wait really sleeps.
+        let _ = self.inbox.try_wait(|_| notified = true);
+        if self.termination_requested() {
+            return Ok(Wake::Terminate);
+        }
+        match r {
+            Ok(_) if notified => Ok(Wake::Event),
+            Ok(_) => Ok(Wake::Timeout),
+            // A signal that is not a termination (SIGCONT after SIGSTOP, SIGCHLD, …) only cut
+            // the wait short: the role goes on (termination was checked above).
+            Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => Ok(Wake::Timeout),
+            Err(e) => Err(TE::iox(format!("{} inbox wait failed", self.role.name()), e)),
         }
     }
 
@@ -550,36 +540,5 @@ mod tests {
         assert_eq!(inlet.receive().unwrap(), None, "an invalid sample is dropped");
         assert_eq!(inlet.invalid(), 1);
         assert!(env.subscriber(&topics::STATUS).is_err(), "the topic table says who may subscribe");
-    }
-
-    /// A signal that is not a termination cuts iceoryx2's wait short, with nothing notified:
-    /// the wait goes on to its deadline, so that a timeout is one (`orchestrator bench` took
-    /// such an early return for a lost echo). And a notification still ends it at once.
-    #[test]
-    fn a_wait_cut_short_by_a_signal_goes_on_to_its_deadline() {
-        extern "C" fn nothing(_: libc::c_int) {}
-        // SAFETY: a handler that does nothing, for a signal nothing else in the tests uses.
-        unsafe { libc::signal(libc::SIGUSR2, nothing as extern "C" fn(libc::c_int) as libc::sighandler_t) };
-        let prefix = format!("{}t2_", new_prefix());
-        let orch = Endpoint::<ipc::Service>::open(Role::Orchestrator, &prefix).unwrap();
-        let env = Endpoint::<ipc::Service>::open(Role::Environment, &prefix).unwrap();
-        let outlet = orch.publisher(&topics::CONTROL).unwrap();
-        // SAFETY: this thread's own handle, signalled while it lives (it joins the kicker).
-        let me = unsafe { libc::pthread_self() } as usize;
-        let kicker = std::thread::spawn(move || {
-            for _ in 0..10 {
-                std::thread::sleep(Duration::from_millis(20));
-                // SAFETY: the waiting thread outlives this one (joined below).
-                unsafe { libc::pthread_kill(me as libc::pthread_t, libc::SIGUSR2) };
-            }
-        });
-        let t = std::time::Instant::now();
-        assert_eq!(env.wait(Duration::from_millis(400)).unwrap(), Wake::Timeout);
-        assert!(t.elapsed() >= Duration::from_millis(400), "returned after {:?}", t.elapsed());
-        kicker.join().unwrap();
-        outlet.send(&Control { command: 1, last_iteration: 1 }).unwrap();
-        assert_eq!(env.wait(Duration::from_secs(5)).unwrap(), Wake::Event);
-        drop((outlet, orch, env));
-        remove_run_files(&prefix);
     }
 }
