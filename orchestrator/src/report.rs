@@ -42,14 +42,43 @@ fn fonts() -> std::sync::Arc<resvg::usvg::fontdb::Database> {
             let families: Vec<String> =
                 db.faces().flat_map(|f| f.families.iter().map(|(name, _)| name.clone())).collect();
             let preferred = ["DejaVu Sans", "Liberation Sans", "Noto Sans", "FreeSans", "Arial"];
-            if let Some(f) = preferred.iter().find(|p| families.iter().any(|f| f == *p)).map(|p| p.to_string()) {
+            let chosen = preferred
+                .iter()
+                .find(|p| families.iter().any(|f| f == *p))
+                .map(|p| p.to_string())
+                .or_else(|| families.first().cloned());
+            if let Some(f) = chosen {
+                in_memory(&mut db, &f);
                 db.set_sans_serif_family(f);
-            } else if let Some(f) = families.first() {
-                db.set_sans_serif_family(f.clone());
             }
             std::sync::Arc::new(db)
         })
         .clone()
+}
+
+/// Reads the files of `family`'s faces into memory once. Faces from files are otherwise read
+/// whole from disk for every glyph drawn (fontdb without its memory-mapping feature): 55 % of
+/// the CPU of `report`, and of the end of every life, went to copying font files.
+fn in_memory(db: &mut resvg::usvg::fontdb::Database, family: &str) {
+    use resvg::usvg::fontdb::Source;
+    let files: std::collections::BTreeSet<std::path::PathBuf> = db
+        .faces()
+        .filter(|f| f.families.iter().any(|(name, _)| name == family))
+        .filter_map(|f| match &f.source {
+            Source::File(path) => Some(path.clone()),
+            _ => None,
+        })
+        .collect();
+    for path in files {
+        // A file that cannot be read now stays as it was: read (or not) when drawn.
+        let Ok(data) = std::fs::read(&path) else { continue };
+        let from_it: Vec<_> =
+            db.faces().filter(|f| matches!(&f.source, Source::File(p) if *p == path)).map(|f| f.id).collect();
+        for id in from_it {
+            db.remove_face(id);
+        }
+        db.load_font_data(data);
+    }
 }
 
 /// Renders the SVG file `svg` to a PNG beside it (same name, `.png`).
