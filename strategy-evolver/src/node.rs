@@ -51,10 +51,6 @@ pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Re
         }
     }
     shell.report(RoleState::Ready, core.state().iteration, generation(&core), 0, 0)?;
-    for last in &core.state().last {
-        // Restarted: the environment may still be waiting for the strategy saved last.
-        out.send(&last.message())?;
-    }
     let timeout = Duration::from_secs_f32(cfg.timeouts.peer_seconds);
     let role = Served { shell, inlets, out, core, files, timeout };
     match cfg.cycle {
@@ -118,6 +114,27 @@ fn save(files: Option<RunFiles>, core: &StrategyEvolver) -> Result<(), RoleError
     Ok(files.map_or(Ok(()), |f| f.save(Role::StrategyEvolver, CHECKPOINT, core.state()))?)
 }
 
+/// Once the orchestrator has said `Run`, the strategies saved last go out again: a restarted
+/// or resumed environment may still be waiting for one. Not before: the orchestrator says
+/// `Run` once every role is ready, and so subscribed, while a strategy sent earlier can
+/// reach no one (iceoryx2 hands a late subscriber the history only at the next send; a
+/// resumed life then waited for ever, the environment on strategy k, this role on
+/// perception k).
+fn resend_saved<S: Service>(
+    resent: &mut bool,
+    shell: &Shell<S>,
+    core: &StrategyEvolver,
+    out: &Outlet<S, CurrentStrategy>,
+) -> Result<(), RoleError> {
+    if !*resent && shell.last_iteration().is_some() {
+        *resent = true;
+        for last in &core.state().last {
+            out.send(&last.message())?;
+        }
+    }
+    Ok(())
+}
+
 /// The lock-step cycle: strategy k from perception k and models k − 1 (a baseline: pair
 /// k − 1). A model evolver silent longer than the peer timeout is reported, and the strategy
 /// is evolved with the last models it sent.
@@ -125,10 +142,12 @@ fn run_lock_step<S: Service>(role: Served<'_, S>) -> Result<(), RoleError> {
     let Served { mut shell, mut inlets, out, mut core, files, timeout } = role;
     let mut pending: BTreeMap<u64, Perception> = BTreeMap::new();
     let mut waiting_since = Instant::now();
+    let mut resent = false;
     loop {
         if shell.wait(timeout)? == Wake::Terminate {
             break;
         }
+        resend_saved(&mut resent, &shell, &core, &out)?;
         if shell.take_resync() {
             out.resync()?;
         }
@@ -186,12 +205,14 @@ fn run_concurrent<S: Service>(role: Served<'_, S>, publish: Duration) -> Result<
     let mut saved = Instant::now();
     let mut sent = Instant::now();
     let mut told = Instant::now() - CONCURRENT_STATUS;
+    let mut resent = false;
     loop {
         let (w, i) = core.model_iterations();
         let ready = newest.is_some() && w.is_some() && i.is_some();
         if shell.wait(if ready { Duration::ZERO } else { timeout })? == Wake::Terminate {
             break;
         }
+        resend_saved(&mut resent, &shell, &core, &out)?;
         if shell.take_resync() {
             out.resync()?;
         }
@@ -230,4 +251,54 @@ fn run_concurrent<S: Service>(role: Served<'_, S>, publish: Duration) -> Result<
     save(files, &core)?;
     let invalid = inlets.invalid(&shell);
     Ok(shell.report(RoleState::Done, core.state().iteration, generation(&core), 0, invalid)?)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use iceoryx2::prelude::local;
+    use mdb_experiment::Mode;
+    use mdb_node::transport::{new_prefix, Endpoint};
+    use mdb_wire::messages::{Command, Control};
+    use mdb_wire::Task;
+
+    /// Resumed, this role resends the strategies it saved last, and they reach an environment
+    /// that subscribed only after this role was ready (as when the two start side by side).
+    /// Sent before `Run`, they reached no one, and the resumed life waited for ever (1 run in
+    /// about 9 of the SIGTERM sweep test).
+    #[test]
+    fn the_strategy_saved_last_reaches_an_environment_that_subscribes_late() {
+        let dir = std::env::temp_dir().join(format!("mdb-strategy-resend-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let cfg = Config { mode: Mode::Random, ..Config::paper(Task::Walk) };
+        let mut core = StrategyEvolver::new(&cfg);
+        let saved = core.propose(1, &[1.0]).unwrap();
+        RunFiles::create(&dir, &cfg).unwrap().save(Role::StrategyEvolver, CHECKPOINT, core.state()).unwrap();
+        let prefix = format!("{}rs_", new_prefix());
+        let orch = Endpoint::<local::Service>::open(Role::Orchestrator, &prefix).unwrap();
+        let mut statuses = orch.subscriber(&topics::STATUS).unwrap();
+        let control = orch.publisher(&topics::CONTROL).unwrap();
+        let role = {
+            let (cfg, prefix, dir) = (cfg.clone(), prefix.clone(), dir.clone());
+            std::thread::spawn(move || run::<local::Service>(&cfg, &prefix, Some(&dir)))
+        };
+        let t = Instant::now();
+        while !statuses.drain().unwrap().iter().any(|s| s.state() == Some(RoleState::Ready)) {
+            assert!(t.elapsed() < Duration::from_secs(20), "the role never said it was ready");
+            orch.wait(Duration::from_millis(100)).unwrap();
+        }
+        let env = Endpoint::<local::Service>::open(Role::Environment, &prefix).unwrap();
+        let mut strategies = env.subscriber(&topics::STRATEGY).unwrap();
+        control.send(&Control::new(Command::Run, 5)).unwrap();
+        let t = Instant::now();
+        let mut got = Vec::new();
+        while got.is_empty() && t.elapsed() < Duration::from_secs(10) {
+            env.wait(Duration::from_millis(100)).unwrap();
+            got = strategies.drain().unwrap();
+        }
+        control.send(&Control::new(Command::Shutdown, 0)).unwrap();
+        role.join().unwrap().unwrap();
+        let _ = std::fs::remove_dir_all(&dir);
+        assert_eq!(got.last(), Some(&saved), "the environment got {got:?}");
+    }
 }

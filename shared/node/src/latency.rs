@@ -54,14 +54,10 @@ pub fn echo(prefix: &str) -> Result<(), TransportError> {
         invalid_messages: 0,
     };
     out.send(&reply)?;
-    // Silence is measured by the clock: a wait can return early with nothing notified.
-    let mut heard = Instant::now();
     loop {
         match ep.wait(Duration::from_secs(5))? {
-            Wake::Terminate => return Ok(()),
-            Wake::Timeout if heard.elapsed() >= Duration::from_secs(5) => return Ok(()),
-            Wake::Timeout => continue,
-            Wake::Event => heard = Instant::now(),
+            Wake::Terminate | Wake::Timeout => return Ok(()),
+            Wake::Event => {}
         }
         for c in inbox.drain()? {
             if c.command() == Some(Command::Shutdown) {
@@ -111,8 +107,7 @@ impl Pinger {
                 if self.back.drain()?.iter().any(|s| s.iteration == k) {
                     break;
                 }
-                // By the clock: a wait can return early with nothing notified.
-                if self.ep.wait(Duration::from_secs(2))? == Wake::Timeout && t.elapsed() >= Duration::from_secs(2) {
+                if self.ep.wait(Duration::from_secs(2))? == Wake::Timeout {
                     return Err(LatencyError::Lost(k));
                 }
             }

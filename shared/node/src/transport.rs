@@ -20,7 +20,10 @@ use mdb_wire::{Role, Validate};
 use std::error::Error;
 use std::fmt;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::Duration;
+use std::time::{Duration, Instant};
+
+/// The shortest timed wait iceoryx2 can do (its socket timeouts are whole microseconds).
+const MIN_WAIT: Duration = Duration::from_micros(1);
 
 /// Publishers, subscribers and nodes a service admits: room for every role plus restarts.
 const MAX_PORTS: usize = 16;
@@ -153,26 +156,39 @@ impl<S: Service> Endpoint<S> {
     }
 
     /// Sleeps until the inbox is notified, `timeout` passes, or a termination signal comes.
+    /// A wait cut short with nothing notified (by a signal that is not a termination, SIGCONT
+    /// after SIGSTOP, or by no cause) goes on to the deadline, so that a timeout is one.
     pub fn wait(&self, timeout: Duration) -> Result<Wake, TransportError> {
+        use iceoryx2::port::listener::ListenerWaitError::InterruptSignal;
         let mut notified = false;
-        // A zero timeout is a look, not a sleep (iceoryx2's timed wait does not return at once).
-        let r = if timeout.is_zero() {
-            self.inbox.try_wait(|_| notified = true)
-        } else {
-            self.inbox.timed_wait(|_| notified = true, timeout)
-        };
-        // Drain coalesced notifications so the next wait really sleeps.
-        let _ = self.inbox.try_wait(|_| notified = true);
-        if self.termination_requested() {
-            return Ok(Wake::Terminate);
-        }
-        match r {
-            Ok(_) if notified => Ok(Wake::Event),
-            Ok(_) => Ok(Wake::Timeout),
-            // A signal that is not a termination (SIGCONT after SIGSTOP, SIGCHLD, …) only cut
-            // the wait short: the role goes on (termination was checked above).
-            Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => Ok(Wake::Timeout),
-            Err(e) => Err(TE::iox(format!("{} inbox wait failed", self.role.name()), e)),
+        let deadline = Instant::now() + timeout;
+        loop {
+            let left = deadline.saturating_duration_since(Instant::now());
+            // Less than iceoryx2's resolution is a look, not a sleep: its timed wait sets the
+            // socket's timeout in whole microseconds, where 0 means none (it would sleep until
+            // notified: the hang of the SIGTERM sweep test, when an early return left less
+            // than a microsecond).
+            let look = left < MIN_WAIT;
+            let r = if look {
+                self.inbox.try_wait(|_| notified = true)
+            } else {
+                self.inbox.timed_wait(|_| notified = true, left)
+            };
+            // Drain coalesced notifications so the next wait really sleeps.
+            let _ = self.inbox.try_wait(|_| notified = true);
+            if self.termination_requested() {
+                return Ok(Wake::Terminate);
+            }
+            match r {
+                Ok(_) | Err(InterruptSignal) if notified => return Ok(Wake::Event),
+                Ok(_) | Err(InterruptSignal)
+                    if look || deadline.saturating_duration_since(Instant::now()) < MIN_WAIT =>
+                {
+                    return Ok(Wake::Timeout)
+                }
+                Ok(_) | Err(InterruptSignal) => continue,
+                Err(e) => return Err(TE::iox(format!("{} inbox wait failed", self.role.name()), e)),
+            }
         }
     }
 
@@ -540,5 +556,70 @@ mod tests {
         assert_eq!(inlet.receive().unwrap(), None, "an invalid sample is dropped");
         assert_eq!(inlet.invalid(), 1);
         assert!(env.subscriber(&topics::STATUS).is_err(), "the topic table says who may subscribe");
+    }
+
+    /// Runs `f` on a thread and waits at most 20 s for it: a wait that hangs fails the test
+    /// instead of hanging the suite.
+    fn within_20_s<T: Send + 'static>(what: &str, f: impl FnOnce() -> T + Send + 'static) -> T {
+        let (tx, rx) = std::sync::mpsc::channel();
+        std::thread::spawn(move || tx.send(f()));
+        rx.recv_timeout(Duration::from_secs(20)).unwrap_or_else(|_| panic!("{what}: no return within 20 s"))
+    }
+
+    /// iceoryx2 sets a timed wait's socket timeout in whole microseconds, and a timeout of 0
+    /// there is none: a wait shorter than a microsecond, on either service, must still return.
+    #[test]
+    fn a_wait_shorter_than_a_microsecond_returns() {
+        for nanos in [1, 500, 999] {
+            let wake = within_20_s("local", move || {
+                let prefix = format!("{}t3_", new_prefix());
+                let env = Endpoint::<local::Service>::open(Role::Environment, &prefix).unwrap();
+                env.wait(Duration::from_nanos(nanos)).unwrap()
+            });
+            assert_eq!(wake, Wake::Timeout, "local, {nanos} ns");
+            let wake = within_20_s("ipc", move || {
+                let prefix = format!("{}t4_", new_prefix());
+                let env = Endpoint::<ipc::Service>::open(Role::Environment, &prefix).unwrap();
+                let wake = env.wait(Duration::from_nanos(nanos)).unwrap();
+                drop(env);
+                remove_run_files(&prefix);
+                wake
+            });
+            assert_eq!(wake, Wake::Timeout, "ipc, {nanos} ns");
+        }
+    }
+
+    /// A signal that is not a termination cuts iceoryx2's wait short, with nothing notified:
+    /// the wait goes on to its deadline, so that a timeout is one. And a notification still
+    /// ends it at once.
+    #[test]
+    fn a_wait_cut_short_by_a_signal_goes_on_to_its_deadline() {
+        extern "C" fn nothing(_: libc::c_int) {}
+        let (wake, waited, event) = within_20_s("signalled", || {
+            // SAFETY: a handler that does nothing, for a signal no other test here uses.
+            unsafe { libc::signal(libc::SIGUSR2, nothing as extern "C" fn(libc::c_int) as libc::sighandler_t) };
+            let prefix = format!("{}t2_", new_prefix());
+            let orch = Endpoint::<local::Service>::open(Role::Orchestrator, &prefix).unwrap();
+            let env = Endpoint::<local::Service>::open(Role::Environment, &prefix).unwrap();
+            let outlet = orch.publisher(&topics::CONTROL).unwrap();
+            // SAFETY: this thread's own handle; it joins the kicker before it ends.
+            let me = unsafe { libc::pthread_self() } as usize;
+            let kicker = std::thread::spawn(move || {
+                for _ in 0..10 {
+                    std::thread::sleep(Duration::from_millis(20));
+                    // SAFETY: the waiting thread outlives this one (it joins it).
+                    unsafe { libc::pthread_kill(me as libc::pthread_t, libc::SIGUSR2) };
+                }
+            });
+            let t = std::time::Instant::now();
+            let wake = env.wait(Duration::from_millis(400)).unwrap();
+            let waited = t.elapsed();
+            kicker.join().unwrap();
+            outlet.send(&Control { command: 1, last_iteration: 1 }).unwrap();
+            (wake, waited, env.wait(Duration::from_secs(5)).unwrap())
+        });
+        assert_eq!(wake, Wake::Timeout);
+        assert!(waited >= Duration::from_millis(400), "returned after {waited:?}");
+        assert_eq!(event, Wake::Event);
     }
 }
