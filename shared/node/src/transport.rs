@@ -166,8 +166,7 @@ impl<S: Service> Endpoint<S> {
             let left = deadline.saturating_duration_since(Instant::now());
             // Less than iceoryx2's resolution is a look, not a sleep: its timed wait sets the
             // socket's timeout in whole microseconds, where 0 means none (it would sleep until
-            // notified: the hang of the SIGTERM sweep test, when an early return left less
-            // than a microsecond).
+            // notified), and it returns up to a microsecond early, leaving such a remainder.
             let look = left < MIN_WAIT;
             let r = if look {
                 self.inbox.try_wait(|_| notified = true)
