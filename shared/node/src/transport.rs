@@ -19,7 +19,7 @@ use mdb_wire::topics::Topic;
 use mdb_wire::{Role, Validate};
 use std::error::Error;
 use std::fmt;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
 
 /// The shortest timed wait iceoryx2 can do (its socket timeouts are whole microseconds).
@@ -70,6 +70,48 @@ use TransportError as TE;
 
 /// A termination signal seen by any role of this process (see `termination_requested`).
 static TERMINATION: AtomicBool = AtomicBool::new(false);
+
+/// The handlers that were on SIGINT and SIGTERM (iceoryx2's) before [`hear_terminations`].
+static PREVIOUS: [AtomicUsize; 2] = [AtomicUsize::new(0), AtomicUsize::new(0)];
+
+/// SIGINT or SIGTERM: noted in [`TERMINATION`] at once, then handed to the handler that was
+/// there before. iceoryx2 keeps only the last signal it caught, so a termination followed by
+/// any other signal it catches (SIGCONT, SIGURG, SIGUSR1, …) before a role looked was lost:
+/// the run went on.
+extern "C" fn note_termination(signal: libc::c_int) {
+    TERMINATION.store(true, Ordering::SeqCst);
+    let previous = PREVIOUS[usize::from(signal == libc::SIGTERM)].load(Ordering::SeqCst);
+    if previous != libc::SIG_DFL && previous != libc::SIG_IGN {
+        // SAFETY: a one-argument handler that `sigaction` reported for this very signal (ours
+        // is installed without SA_SIGINFO over one installed without it: iceoryx2's).
+        let handler: extern "C" fn(libc::c_int) = unsafe { std::mem::transmute(previous) };
+        handler(signal);
+    }
+}
+
+/// Puts [`note_termination`] on SIGINT and SIGTERM, once per process, in front of what is
+/// there (a handler that takes three arguments is left alone: not iceoryx2's).
+fn hear_terminations() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        for (i, signal) in [libc::SIGINT, libc::SIGTERM].into_iter().enumerate() {
+            // SAFETY: plain sigaction calls on zeroed structs; the handler only stores to
+            // atomics and calls the handler it replaced.
+            unsafe {
+                let mut old: libc::sigaction = std::mem::zeroed();
+                if libc::sigaction(signal, std::ptr::null(), &mut old) != 0 || old.sa_flags & libc::SA_SIGINFO != 0 {
+                    continue;
+                }
+                PREVIOUS[i].store(old.sa_sigaction, Ordering::SeqCst);
+                let mut new: libc::sigaction = std::mem::zeroed();
+                new.sa_sigaction = note_termination as extern "C" fn(libc::c_int) as libc::sighandler_t;
+                new.sa_flags = old.sa_flags & !libc::SA_RESETHAND;
+                libc::sigemptyset(&mut new.sa_mask);
+                libc::sigaction(signal, &new, std::ptr::null_mut());
+            }
+        }
+    });
+}
 
 /// Why [`Endpoint::wait`] returned.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -203,6 +245,10 @@ impl<S: Service> Endpoint<S> {
             self.node.wait(Duration::ZERO),
             Err(NodeWaitFailure::TerminationRequest | NodeWaitFailure::Interrupt)
         );
+        // iceoryx2 has put its handlers on the signals (when first asked, just now): ours go
+        // in front of its SIGINT and SIGTERM. Not before, in `open`: a process that never
+        // waits (a test's garbage publisher) keeps the default, killed by SIGTERM.
+        hear_terminations();
         if now {
             TERMINATION.store(true, Ordering::SeqCst);
         }
@@ -620,5 +666,33 @@ mod tests {
         assert_eq!(wake, Wake::Timeout);
         assert!(waited >= Duration::from_millis(400), "returned after {waited:?}");
         assert_eq!(event, Wake::Event);
+    }
+
+    /// SIGTERM, then another signal iceoryx2 catches before anyone looks (it keeps only the
+    /// last): the termination is still heard. In a process of its own (this test binary run
+    /// again on this test alone), as a termination is heard by every role of a process.
+    #[test]
+    fn a_termination_followed_by_another_signal_is_heard() {
+        const CHILD: &str = "MDB_TERMINATION_CHILD";
+        if std::env::var_os(CHILD).is_some() {
+            let prefix = format!("{}t5_", new_prefix());
+            let env = Endpoint::<local::Service>::open(Role::Environment, &prefix).unwrap();
+            assert_eq!(env.wait(Duration::ZERO).unwrap(), Wake::Timeout);
+            // SAFETY: signals to this process, whose handlers (iceoryx2's, ours) are in place.
+            unsafe {
+                libc::raise(libc::SIGTERM);
+                libc::raise(libc::SIGURG);
+            }
+            assert_eq!(env.wait(Duration::from_millis(10)).unwrap(), Wake::Terminate);
+            return;
+        }
+        let me = "transport::tests::a_termination_followed_by_another_signal_is_heard";
+        let out = std::process::Command::new(std::env::current_exe().unwrap())
+            .args(["--exact", me, "--test-threads", "1"])
+            .env(CHILD, "1")
+            .output()
+            .unwrap();
+        let text = String::from_utf8_lossy(&out.stdout).to_string() + &String::from_utf8_lossy(&out.stderr);
+        assert!(out.status.success() && text.contains("1 passed"), "{text}");
     }
 }
