@@ -222,11 +222,8 @@ impl<S: Service> Endpoint<S> {
             }
             match r {
                 Ok(_) | Err(InterruptSignal) if notified => return Ok(Wake::Event),
-                Ok(_) | Err(InterruptSignal)
-                    if look || deadline.saturating_duration_since(Instant::now()) < MIN_WAIT =>
-                {
-                    return Ok(Wake::Timeout)
-                }
+                Ok(_) | Err(InterruptSignal) if look => return Ok(Wake::Timeout),
+                // Cut short: the next turn waits out the rest, or looks if under 1 µs is left.
                 Ok(_) | Err(InterruptSignal) => continue,
                 Err(e) => return Err(TE::iox(format!("{} inbox wait failed", self.role.name()), e)),
             }
