@@ -537,18 +537,27 @@ pub fn report(dir: &Path) -> Result<Headline, Error> {
     if let Some(c) = &headline.final_gait_class {
         let _ = writeln!(md, "| final gait class | {c} |");
     }
-    if let Some(r) = cfg.as_ref().map(|c| c.restarts).filter(|r| r.on()) {
+    if let Some((r, n)) = cfg.as_ref().map(|c| (c.restarts, c.iterations)).filter(|(r, _)| r.on()) {
         // The roles' choice, made again from the record: the same pure function of the pairs.
-        let mut ltm = LongTermMemory::new(r, task.objective().sign(), vec![(); r.starts as usize - 1]);
+        let mut ltm = LongTermMemory::new(r, n, task.objective().sign(), vec![(); r.later_starts(n) as usize]);
         for row in &rows {
             ltm.observe(row.iteration, row.internal_state);
             let _ = ltm.enter(row.iteration + 1, &());
         }
         let bests: Vec<String> = ltm.bests().iter().map(|b| format!("{b:.3}")).collect();
         let back = ltm.returned().map_or("(not reached)".into(), |b| format!("start {b}"));
+        let abandoned = match ltm.abandoned() {
+            [] => String::new(),
+            a => format!(
+                "; abandoned (no better than {} by their iteration {}): {}",
+                r.poor.map_or("-".into(), |p| format!("{p}")),
+                r.check,
+                a.iter().map(|i| format!("start {i}")).collect::<Vec<_>>().join(", ")
+            ),
+        };
         let _ = writeln!(
             md,
-            "| best real internal state of each start ({} of {} iterations); the last phase went on from | {}; {back} |",
+            "| best real internal state of each start ({} of {} iterations in full){abandoned}; the last phase went on from | {}; {back} |",
             r.starts,
             r.length,
             bests.join(", ")

@@ -15,7 +15,7 @@ use mdb_core::ga::{GaParams, Population};
 use mdb_core::ltm::LongTermMemory;
 use mdb_core::{Codec, VenvError, VirtualEnvironment};
 use mdb_experiment::config::{Config, Mode, StrategyConfig};
-use mdb_experiment::{Phase, Restarts, Stream};
+use mdb_experiment::{Phase, Stream};
 use mdb_wire::messages::{CurrentModel, CurrentStrategy};
 use mdb_wire::{StoredPair, Task};
 use serde::{Deserialize, Serialize};
@@ -122,7 +122,6 @@ pub struct StrategyEvolver {
     task: Task,
     mode: Mode,
     params: StrategyConfig,
-    restarts: Restarts,
     state: StrategyEvolverState,
     venv: VirtualEnvironment,
 }
@@ -133,15 +132,15 @@ impl StrategyEvolver {
     pub fn new(cfg: &Config) -> Self {
         let mut state = Self::fresh(cfg);
         if cfg.restarts.on() {
-            let fresh = (1..cfg.restarts.starts).map(|j| Self::fresh(&cfg.for_start(j))).collect();
+            let fresh =
+                (1..=cfg.restarts.later_starts(cfg.iterations)).map(|j| Self::fresh(&cfg.for_start(j))).collect();
             let sign = cfg.task.objective().sign();
-            state.long_term = Some(Box::new(LongTermMemory::new(cfg.restarts, sign, fresh)));
+            state.long_term = Some(Box::new(LongTermMemory::new(cfg.restarts, cfg.iterations, sign, fresh)));
         }
         Self {
             task: cfg.task,
             mode: cfg.mode,
             params: cfg.strategy.clone(),
-            restarts: cfg.restarts,
             state,
             venv: VirtualEnvironment::new(Codec::of(cfg)),
         }
@@ -264,7 +263,10 @@ impl StrategyEvolver {
             self.state.explore.as_ref().map_or(0.0, |x| x.surprise(&self.params, &self.state.last, iteration));
         // The warm-up is each start's, counted from its first iteration; in the last phase the
         // start kept goes on counting its own.
-        let (Phase::Start { local, .. } | Phase::Last { local }) = self.restarts.phase(iteration);
+        let local = match self.state.long_term.as_ref().map(|l| l.phase(iteration)) {
+            Some(Phase::Start { local, .. } | Phase::Last { local }) => local,
+            None => iteration,
+        };
         let warm = self.params.explore_every > 0
             && local.is_multiple_of(self.params.explore_every)
             && local <= self.params.explore_until;
@@ -357,6 +359,7 @@ impl StrategyEvolver {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use mdb_experiment::Restarts;
     use mdb_wire::messages::ModelKind;
     use mdb_wire::Validate;
 
@@ -517,7 +520,7 @@ mod tests {
         assert_eq!(explores(&cfg, 16), [5, 10]);
         // The warm-up is each start's (`[restarts]`, starts of 12): iterations 5 and 10 of
         // each; the last phase (the start kept, at its 13th iteration on) is past it.
-        (cfg.restarts, cfg.iterations) = (Restarts { starts: 2, length: 12 }, 40);
+        (cfg.restarts, cfg.iterations) = (Restarts { starts: 2, length: 12, ..Restarts::default() }, 40);
         assert!(cfg.validate().is_ok());
         assert_eq!(explores(&cfg, 40), [5, 10, 17, 22]);
         // Starts of 8: each explores at its 5th; the last phase begins at the start kept's
@@ -534,7 +537,11 @@ mod tests {
     #[test]
     fn a_life_of_two_starts_turns_its_strategy_memory() {
         let one = Config::paper(Task::Walk);
-        let cfg = Config { restarts: Restarts { starts: 2, length: 2 }, iterations: 10, ..one.clone() };
+        let cfg = Config {
+            restarts: Restarts { starts: 2, length: 2, ..Restarts::default() },
+            iterations: 10,
+            ..one.clone()
+        };
         let (mut two, mut single) = (with_world(&cfg, &climb()), with_world(&one, &climb()));
         assert!(two.observes_pairs(), "which start was best is in the pairs");
         let mut sent = Vec::new();

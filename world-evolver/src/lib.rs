@@ -138,7 +138,11 @@ mod tests {
         use mdb_experiment::Restarts;
         use mdb_node::checkpoint;
         let one = Config::paper(Task::Walk);
-        let cfg = Config { restarts: Restarts { starts: 2, length: 3 }, iterations: 10, ..one.clone() };
+        let cfg = Config {
+            restarts: Restarts { starts: 2, length: 3, ..Restarts::default() },
+            iterations: 10,
+            ..one.clone()
+        };
         // The first start's pairs reach 0.2 m, the second's 0.4 m at best.
         let pairs: Vec<ActionPerceptionPair> = (1..=8u64)
             .map(|k| {

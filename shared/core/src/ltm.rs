@@ -8,18 +8,27 @@
 //! schedule ([`mdb_experiment::restarts`]) says when to turn, the pairs' internal states which
 //! start to go back to — the same in every role, with no message of its own.
 
-use mdb_experiment::{Phase, Restarts, Turn};
+use mdb_experiment::{Phase, Restarts};
 use serde::{Deserialize, Serialize};
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct LongTermMemory<T> {
     schedule: Restarts,
+    /// The life's iterations: whether an abandoned start leaves room for the rest.
+    iterations: u64,
     /// +1 when a larger internal state is better, −1 when a smaller one is.
     sign: f32,
-    /// The best sign × internal state of each start's real episodes (−∞: none yet).
+    /// The first iteration of each start begun, in order (abandoned ones too).
+    firsts: Vec<u64>,
+    /// The best sign × internal state of each start begun (−∞: none yet).
     best: Vec<f32>,
-    /// The memories of the starts that ended, in order (emptied at the last phase).
-    kept: Vec<T>,
+    /// The starts given up early (`[restarts] check`), by index.
+    abandoned: Vec<u64>,
+    /// The starts that ran their full length, with their memories as they stood at its end
+    /// (emptied at the last phase).
+    kept: Vec<(u64, T)>,
+    /// The first iteration of the last phase, once it began.
+    last_first: Option<u64>,
     /// The start the last phase went on from.
     returned: Option<u64>,
     /// The fresh memories of starts 1.., a pure function of the experiment: not saved, given
@@ -29,15 +38,20 @@ pub struct LongTermMemory<T> {
 }
 
 impl<T: Clone> LongTermMemory<T> {
-    /// A long-term memory for `schedule`, with the fresh memories of every start after the
-    /// first (`fresh.len()` = starts − 1), for a task whose better internal state has `sign`.
-    pub fn new(schedule: Restarts, sign: f32, fresh: Vec<T>) -> Self {
-        debug_assert_eq!(fresh.len() as u64 + 1, schedule.starts);
+    /// A long-term memory for `schedule` in a life of `iterations`, with the fresh memories of
+    /// every start after the first it may begin (`fresh.len()` =
+    /// [`Restarts::later_starts`]), for a task whose better internal state has `sign`.
+    pub fn new(schedule: Restarts, iterations: u64, sign: f32, fresh: Vec<T>) -> Self {
+        debug_assert_eq!(fresh.len() as u64, schedule.later_starts(iterations));
         Self {
             schedule,
+            iterations,
             sign,
-            best: vec![f32::NEG_INFINITY; schedule.starts as usize],
+            firsts: vec![1],
+            best: vec![f32::NEG_INFINITY],
+            abandoned: Vec::new(),
             kept: Vec::new(),
+            last_first: None,
             returned: None,
             fresh,
         }
@@ -47,9 +61,9 @@ impl<T: Clone> LongTermMemory<T> {
         self.schedule
     }
 
-    /// The memories of the starts that ended (none once the last phase began).
-    pub fn kept(&self) -> &[T] {
-        &self.kept
+    /// The memories of the starts that ran their full length (none once the last phase began).
+    pub fn kept(&self) -> impl Iterator<Item = &T> {
+        self.kept.iter().map(|(_, t)| t)
     }
 
     /// The start the last phase went on from, once it began.
@@ -57,56 +71,90 @@ impl<T: Clone> LongTermMemory<T> {
         self.returned
     }
 
+    /// The starts abandoned so far.
+    pub fn abandoned(&self) -> &[u64] {
+        &self.abandoned
+    }
+
     /// Takes the fresh memories of `other` (the one built from the experiment) into this one
-    /// (restored from a checkpoint, which does not hold them).
+    /// (restored from a checkpoint, which does not hold them), and its life's length.
     pub fn adopt_fresh(&mut self, other: &mut Self) {
         self.fresh = std::mem::take(&mut other.fresh);
+        self.iterations = other.iterations;
+    }
+
+    /// Where iteration `k` is, for a `k` up to the one entered last ([`Self::enter`]).
+    pub fn phase(&self, k: u64) -> Phase {
+        if let Some(first) = self.last_first.filter(|f| k >= *f) {
+            return Phase::Last { local: k - first + 1 + self.schedule.length };
+        }
+        let index = self.firsts.iter().rposition(|f| *f <= k).unwrap_or(0);
+        Phase::Start { index: index as u64, local: k + 1 - self.firsts[index] }
     }
 
     /// The real internal state of iteration `k`'s episode. Seeing one twice changes nothing
     /// (a restarted role reads the pair log again).
     pub fn observe(&mut self, k: u64, internal_state: f32) {
-        if let (Phase::Start { index, .. }, true) = (self.schedule.phase(k), internal_state.is_finite()) {
+        if let (Phase::Start { index, .. }, true) = (self.phase(k), internal_state.is_finite()) {
             if let Some(b) = self.best.get_mut(index as usize) {
                 *b = b.max(self.sign * internal_state);
             }
         }
     }
 
-    /// The best real internal state of each start so far (±∞ for a start with none).
+    /// The best real internal state of each start begun so far (±∞ for a start with none).
     pub fn bests(&self) -> Vec<f32> {
         self.best.iter().map(|b| b * self.sign).collect()
     }
 
-    /// The start with the best real episode (the first of equals).
-    pub fn best_start(&self) -> u64 {
-        let mut at = 0;
-        for (i, b) in self.best.iter().enumerate() {
-            if *b > self.best[at] {
-                at = i;
+    /// The start that ran its full length with the best real episode (the first of equals).
+    fn best_start(&self) -> Option<u64> {
+        let mut at: Option<u64> = None;
+        for (i, _) in &self.kept {
+            if at.is_none_or(|a| self.best[*i as usize] > self.best[a as usize]) {
+                at = Some(*i);
             }
         }
-        at as u64
+        at
     }
 
-    /// Entering iteration `k` with the memories `current`: the memories to go on with when `k`
-    /// begins a start (its fresh ones) or the last phase (the best start's, kept at its end);
-    /// `current` is kept as its start's. None: no turn at `k`.
+    /// Entering iteration `k` (each `k` once, in order) with the memories `current`: the
+    /// memories to go on with when `k` begins a start (fresh ones) or the last phase (the best
+    /// start's, kept at its end). A start that ran its full length keeps `current`; an
+    /// abandoned one leaves nothing. None: no turn at `k`.
     pub fn enter(&mut self, k: u64, current: &T) -> Option<T> {
-        match self.schedule.turn_at(k)? {
-            Turn::Fresh(index) => {
-                self.kept.push(current.clone());
-                self.fresh.get(index as usize - 1).cloned()
-            }
-            Turn::Last => {
-                self.kept.push(current.clone());
-                let b = self.best_start();
-                self.returned = Some(b);
-                let back = self.kept.get(b as usize).cloned();
-                self.kept.clear();
-                back
-            }
+        if !self.schedule.on() || self.last_first.is_some() {
+            return None;
         }
+        let index = self.firsts.len() - 1;
+        let done = k - self.firsts[index];
+        let r = self.schedule;
+        let to_come = r.starts - self.kept.len() as u64;
+        let poor = r.poor.is_some_and(|p| self.best[index] <= self.sign * p);
+        if r.check > 0 && done == r.check && poor && k - 1 + to_come * r.length < self.iterations {
+            self.abandoned.push(index as u64);
+            return self.begin(k);
+        }
+        if done != r.length {
+            return None;
+        }
+        self.kept.push((index as u64, current.clone()));
+        if to_come > 1 {
+            return self.begin(k);
+        }
+        let b = self.best_start()?;
+        self.returned = Some(b);
+        self.last_first = Some(k);
+        let back = self.kept.iter().find(|(i, _)| *i == b).map(|(_, t)| t.clone());
+        self.kept.clear();
+        back
+    }
+
+    /// A fresh start begins at `k`.
+    fn begin(&mut self, k: u64) -> Option<T> {
+        self.firsts.push(k);
+        self.best.push(f32::NEG_INFINITY);
+        self.fresh.get(self.firsts.len() - 2).cloned()
     }
 }
 
@@ -139,8 +187,8 @@ mod tests {
     /// Memories that are just a name, three starts of 10, lower internal states better.
     #[test]
     fn goes_back_to_the_start_with_the_best_real_episode() {
-        let schedule = Restarts { starts: 3, length: 10 };
-        let mut ltm = LongTermMemory::new(schedule, -1.0, vec!["fresh 1", "fresh 2"]);
+        let schedule = Restarts { starts: 3, length: 10, check: 0, poor: None };
+        let mut ltm = LongTermMemory::new(schedule, 35, -1.0, vec!["fresh 1", "fresh 2"]);
         let mut now = "start 0";
         for k in 1..=35 {
             if let Some(next) = ltm.enter(k, &now) {
@@ -168,9 +216,59 @@ mod tests {
             ltm.observe(k, real);
             ltm.observe(k, real);
         }
-        assert_eq!((ltm.best_start(), ltm.returned()), (1, Some(1)));
+        assert_eq!((ltm.best_start(), ltm.returned()), (None, Some(1)), "the kept starts are out at the last phase");
         assert_eq!(ltm.bests(), [0.5, 0.2, 0.5]);
+        assert_eq!(
+            [ltm.phase(10), ltm.phase(11), ltm.phase(31), ltm.phase(35)],
+            [
+                Phase::Start { index: 0, local: 10 },
+                Phase::Start { index: 1, local: 1 },
+                Phase::Last { local: 11 },
+                Phase::Last { local: 15 }
+            ]
+        );
         ltm.observe(3, f32::NAN);
-        assert_eq!(ltm.best_start(), 1, "a NaN outcome is no outcome");
+        assert_eq!(ltm.bests()[0], 0.5, "a NaN outcome is no outcome");
+    }
+
+    /// One full start of 10 in a life of 40, abandoning at 4 a start that has not beaten 0.3:
+    /// room for (40 − 1 − 10) / 4 = 7 abandoned starts.
+    #[test]
+    fn a_start_that_finds_nothing_by_its_check_gives_way_to_a_fresh_one() {
+        let schedule = Restarts { starts: 1, length: 10, check: 4, poor: Some(0.3) };
+        let fresh: Vec<String> = (1..=7).map(|j| format!("fresh {j}")).collect();
+        let mut ltm = LongTermMemory::new(schedule, 40, -1.0, fresh);
+        let mut now = "start 0".to_string();
+        let mut starts_at = Vec::new();
+        for k in 1..=40 {
+            if let Some(next) = ltm.enter(k, &now) {
+                starts_at.push((k, next.clone()));
+                now = next;
+            }
+            // Starts 0 and 1 find 0.3 at best (no better than poor), start 2 finds 0.25 at its
+            // 4th iteration (k = 12) and is kept to the end.
+            let real = if k == 12 { 0.25 } else { 0.3 };
+            ltm.observe(k, real);
+        }
+        let named: Vec<(u64, String)> =
+            [(5, "fresh 1"), (9, "fresh 2"), (19, "fresh 2")].iter().map(|(k, s)| (*k, s.to_string())).collect();
+        assert_eq!(starts_at, named, "abandoned at 5 and 9; start 2 goes on from 19 as itself");
+        assert_eq!((ltm.abandoned(), ltm.returned()), (&[0, 1][..], Some(2)));
+        assert_eq!(ltm.bests(), [0.3, 0.3, 0.25]);
+        assert_eq!(ltm.phase(40), Phase::Last { local: 32 });
+        assert_eq!(ltm.phase(12), Phase::Start { index: 2, local: 4 });
+
+        // With every start poor, the abandoning stops where the full start would no longer fit.
+        let fresh: Vec<String> = (1..=7).map(|j| format!("fresh {j}")).collect();
+        let mut ltm = LongTermMemory::new(schedule, 40, -1.0, fresh);
+        let mut now = "start 0".to_string();
+        for k in 1..=40 {
+            if let Some(next) = ltm.enter(k, &now) {
+                now = next;
+            }
+            ltm.observe(k, 0.5);
+        }
+        assert_eq!(ltm.abandoned(), [0, 1, 2, 3, 4, 5, 6], "7 × 4 + 10 = 38 of the 39 before the last iteration");
+        assert_eq!((ltm.returned(), now.as_str()), (Some(7), "fresh 7"));
     }
 }

@@ -234,11 +234,11 @@ impl ModelEvolver {
     pub fn with_starts(cfg: &Config, build: impl Fn(&Config) -> Result<Self, ModelError>) -> Result<Self, ModelError> {
         let mut first = build(cfg)?;
         if cfg.restarts.on() {
-            let fresh = (1..cfg.restarts.starts)
+            let fresh = (1..=cfg.restarts.later_starts(cfg.iterations))
                 .map(|j| Ok(build(&cfg.for_start(j))?.state))
                 .collect::<Result<Vec<_>, ModelError>>()?;
             let sign = first.codec.task.objective().sign();
-            first.state.long_term = Some(Box::new(LongTermMemory::new(cfg.restarts, sign, fresh)));
+            first.state.long_term = Some(Box::new(LongTermMemory::new(cfg.restarts, cfg.iterations, sign, fresh)));
         }
         Ok(first)
     }

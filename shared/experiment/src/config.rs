@@ -893,6 +893,9 @@ impl Config {
     fn check_restarts(&self, c: &mut Checker) {
         let r = &self.restarts;
         c.int("restarts.starts", r.starts, 1, 64);
+        if r.poor.is_some() && r.check == 0 {
+            c.fail("restarts.check", "0".into(), "at least 1 with restarts.poor: the iteration it is judged at".into());
+        }
         if !r.on() {
             return;
         }
@@ -907,6 +910,23 @@ impl Config {
                 ),
             );
             return;
+        }
+        if r.check > 0 {
+            if r.check >= r.length {
+                c.fail(
+                    "restarts.check",
+                    r.check.to_string(),
+                    format!("1..={}: a start is judged before its length ({})", r.length - 1, r.length),
+                );
+            }
+            match r.poor {
+                Some(p) => c.real("restarts.poor", p, -1e6, 1e6),
+                None => c.fail(
+                    "restarts.poor",
+                    "(none)".into(),
+                    "a number with restarts.check: the internal state to beat".into(),
+                ),
+            }
         }
         if self.mode != Mode::Mdb {
             c.fail(
@@ -1192,6 +1212,18 @@ mod tests {
         assert!(e.field == "restarts.starts" && e.to_string().contains("concurrent"), "{e}");
         assert_eq!(field("[restarts]\nstarts = 0\nlength = 100\n").field, "restarts.starts");
         assert_eq!(field("[restarts]\nstarts = 2\n").field, "restarts.length", "two starts need a length");
+        let poor = Config::from_toml_str("[restarts]\nlength = 140\ncheck = 40\npoor = 0.1\n", None).unwrap();
+        assert!(poor.restarts.on() && poor.restarts.later_starts(poor.iterations) == 3, "{:?}", poor.restarts);
+        let e = field("[restarts]\nlength = 140\ncheck = 140\npoor = 0.1\n");
+        assert!(e.field == "restarts.check" && e.to_string().contains("1..=139"), "{e}");
+        assert_eq!(field("[restarts]\nlength = 140\ncheck = 40\n").field, "restarts.poor", "a check needs a poor");
+        assert_eq!(field("[restarts]\nlength = 140\ncheck = 40\npoor = nan\n").field, "restarts.poor");
+        assert_eq!(field("[restarts]\nstarts = 2\nlength = 100\npoor = 0.1\n").field, "restarts.check");
+        assert_eq!(
+            field("[restarts]\ncheck = 40\npoor = 0.1\n").field,
+            "restarts.length",
+            "one start judged needs a length"
+        );
     }
 
     #[test]

@@ -12,5 +12,5 @@ pub mod seeds;
 pub mod stats;
 
 pub use config::{Config, ConfigError, Cycle, Mode};
-pub use restarts::{Phase, Restarts, Turn};
+pub use restarts::{Phase, Restarts};
 pub use seeds::Stream;

@@ -3,81 +3,77 @@
 //! the strategy memory), then a last phase in which the start whose best real episode was best
 //! goes on, from its memories as they stood at its end and counting its own iterations on (its
 //! warm-up goes on where it stopped). Only the robot's memories restart: the world (the robot's
-//! pose, the environment's random stream) goes on.
+//! pose, the environment's random stream) goes on. With `check` and `poor`, a start that has
+//! found nothing better than `poor` by its `check`-th iteration is abandoned for a fresh one
+//! (it does not count among the `starts`, and cannot be gone back to).
 //!
 //! Why: a life's first strategies draw the basin its warm-up then explores (README, "Two starts
 //! instead of one long life"); a second draw is a second chance, and the robot can tell the
-//! better draw by its own best internal state.
+//! better draw by its own best internal state — and, early, a draw that has found nothing.
 //!
 //! Every role turns at the same iteration, on its own, from the pairs it sees: what it does at
-//! a turn is a pure function of the schedule and the pairs, so no message is added.
+//! a turn is a pure function of the schedule and the pairs' internal states (kept by each
+//! role's long-term memory, `mdb_core::ltm`), so no message is added.
 
 use serde::{Deserialize, Serialize};
 
 /// `[restarts]` of an experiment file. One start (the default) is one life, the paper's.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Restarts {
-    /// How many starts.
+    /// How many starts run to their full length (abandoned ones do not count).
     pub starts: u64,
     /// Iterations of each start; the iterations after the last start are the last phase.
     pub length: u64,
+    /// Abandon a start that is poor early (0: never): at its `check`-th iteration, a start
+    /// whose best real internal state is no better than `poor` gives way to a fresh one, as
+    /// long as the life still has room for every start to come (and one iteration after).
+    #[serde(default)]
+    pub check: u64,
+    /// The internal state a start must have beaten by its `check`-th iteration (the task's
+    /// units: the walks' metres from the cone, tilt included).
+    #[serde(default)]
+    pub poor: Option<f32>,
 }
 
 impl Default for Restarts {
     fn default() -> Self {
-        Self { starts: 1, length: 0 }
+        Self { starts: 1, length: 0, check: 0, poor: None }
     }
 }
 
 /// Where an iteration is in a life of several starts.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Phase {
-    /// Iteration `local` (from 1) of start `index` (from 0).
+    /// Iteration `local` (from 1) of start `index` (from 0, abandoned starts counted).
     Start { index: u64, local: u64 },
     /// After the last start: the best one going on, at its own iteration `local` (its
     /// length + the iterations of the last phase so far).
     Last { local: u64 },
 }
 
-/// What the memories do on entering an iteration.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Turn {
-    /// Start `index` (≥ 1) begins from fresh memories.
-    Fresh(u64),
-    /// The last phase begins from the best start's memories.
-    Last,
-}
-
 impl Restarts {
-    /// More than one start.
+    /// More than one start, or starts that may be abandoned.
     pub fn on(&self) -> bool {
-        self.starts > 1
+        self.starts > 1 || self.check > 0
     }
 
-    /// Where iteration `k` (from 1) is. With one start, every iteration is in it.
-    pub fn phase(&self, k: u64) -> Phase {
+    /// The most starts a life of `iterations` can abandon: each costs `check` iterations, and
+    /// every full start and one iteration after them must still fit.
+    pub fn most_abandoned(&self, iterations: u64) -> u64 {
+        if self.check == 0 {
+            return 0;
+        }
+        iterations.saturating_sub(1 + self.starts * self.length) / self.check
+    }
+
+    /// How many starts after the first a life of `iterations` may begin: the fresh memories
+    /// it needs drawn.
+    pub fn later_starts(&self, iterations: u64) -> u64 {
         if !self.on() {
-            return Phase::Start { index: 0, local: k };
+            return 0;
         }
-        let index = k.saturating_sub(1) / self.length.max(1);
-        if index < self.starts {
-            Phase::Start { index, local: k - index * self.length }
-        } else {
-            Phase::Last { local: k - (self.starts - 1) * self.length }
-        }
-    }
-
-    /// The turn on entering iteration `k`, if `k` begins a start after the first or the last
-    /// phase.
-    pub fn turn_at(&self, k: u64) -> Option<Turn> {
-        if !self.on() || k <= 1 || !(k - 1).is_multiple_of(self.length.max(1)) {
-            return None;
-        }
-        match self.phase(k) {
-            Phase::Start { index, .. } => Some(Turn::Fresh(index)),
-            Phase::Last { .. } => (k - 1 == self.starts * self.length).then_some(Turn::Last),
-        }
+        self.starts - 1 + self.most_abandoned(iterations)
     }
 }
 
@@ -93,19 +89,16 @@ mod tests {
     use super::*;
 
     #[test]
-    fn a_schedule_of_two_starts_of_100_in_300_iterations() {
-        let r = Restarts { starts: 2, length: 100 };
-        assert_eq!(r.phase(1), Phase::Start { index: 0, local: 1 });
-        assert_eq!(r.phase(100), Phase::Start { index: 0, local: 100 });
-        assert_eq!(r.phase(101), Phase::Start { index: 1, local: 1 });
-        assert_eq!(r.phase(200), Phase::Start { index: 1, local: 100 });
-        assert_eq!(r.phase(201), Phase::Last { local: 101 });
-        assert_eq!(r.phase(300), Phase::Last { local: 200 });
-        let turns: Vec<(u64, Turn)> = (1..=300).filter_map(|k| Some((k, r.turn_at(k)?))).collect();
-        assert_eq!(turns, [(101, Turn::Fresh(1)), (201, Turn::Last)]);
+    fn the_starts_a_life_may_abandon_fit_beside_the_full_ones() {
+        let two = Restarts { starts: 2, length: 140, check: 0, poor: None };
+        assert_eq!((two.most_abandoned(300), two.later_starts(300)), (0, 1));
+        let poor = Restarts { starts: 1, length: 140, check: 40, poor: Some(0.1) };
+        // 4 × 40 + 140 = 300 > 299: three abandoned starts, then one of 140 and the rest.
+        assert_eq!((poor.most_abandoned(300), poor.later_starts(300)), (3, 3));
+        assert_eq!(Restarts { check: 40, ..two }.most_abandoned(300), 0);
         let one = Restarts::default();
-        assert!(!one.on() && (1..=300).all(|k| one.turn_at(k).is_none()));
-        assert_eq!(one.phase(250), Phase::Start { index: 0, local: 250 });
+        assert!(!one.on() && one.later_starts(300) == 0);
+        assert!(poor.on());
         assert_eq!(start_seed(7, 0), 7);
         assert_ne!(start_seed(7, 1), start_seed(7, 2));
     }
