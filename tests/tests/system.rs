@@ -771,6 +771,57 @@ fn a_life_of_two_starts_turns_every_role_at_once_and_is_unchanged_by_kills() {
     }
 }
 
+/// A life whose starts are abandoned when poor (`[restarts] check`, `poor`): every role gives up
+/// a start at the same iteration, on its own, from the internal states it has seen. With
+/// `poor = 0` no walk episode is good enough (its internal state is a distance ≥ 0), so every
+/// start is abandoned at its 4th iteration while one full start of 12 still fits in 30: at 5,
+/// 9, 13 and 17 (4 × 4 + 12 = 28 ≤ 29). Kills of two roles change nothing.
+#[test]
+fn starts_abandoned_when_poor_turn_every_role_at_once_and_are_unchanged_by_kills() {
+    let (one, calm, killed, cfg) =
+        (scratch("poor-one"), scratch("poor-calm"), scratch("poor-kill"), scratch("poor-cfg"));
+    let base = std::fs::read_to_string(shipped("walk-optimism.toml")).unwrap();
+    std::fs::create_dir_all(&cfg).unwrap();
+    let poor = cfg.join("poor.toml");
+    std::fs::write(&poor, format!("{base}\n[restarts]\nlength = 12\ncheck = 4\npoor = 0.0\n")).unwrap();
+    let args =
+        |file: &Path| ["--iterations", "30", "--seed", "3", "--config", file.to_str().unwrap()].map(String::from);
+    let (a1, a2) = (args(&shipped("walk-optimism.toml")), args(&poor));
+    let a2: Vec<&str> = a2.iter().map(String::as_str).collect();
+    assert_ok(&up(&one, &a1.iter().map(String::as_str).collect::<Vec<_>>()));
+    assert_ok(&up(&calm, &a2));
+    let mut child = spawn_up(&killed, &a2);
+    for (at, role) in [(6, "world-evolver"), (11, "strategy-evolver")] {
+        kill_after(&killed, at, role);
+    }
+    assert!(child.wait().unwrap().success(), "the disturbed run completes");
+    let life = |d: &Path| std::fs::read_to_string(d.join("iterations.csv")).unwrap();
+    assert!(life(&calm) == life(&killed), "two SIGKILLs changed the life of abandoned starts");
+    assert_eq!(
+        life(&one).lines().take(4).collect::<Vec<_>>(),
+        life(&calm).lines().take(4).collect::<Vec<_>>(),
+        "up to iteration 3, the life of one start (row 4 has the next start's model)"
+    );
+    let (h, rows) = csv(&calm.join("iterations.csv"));
+    let (_, alone) = csv(&one.join("iterations.csv"));
+    let at = |rows: &[Vec<String>], name: &str, k: usize| column(&h, rows, name)[k - 1].to_string();
+    for k in [4, 8, 12, 16] {
+        assert_eq!(at(&rows, "world_model_generation", k), "0", "iteration {k}: the next start's fresh world model");
+    }
+    assert_ne!(at(&rows, "world_model_generation", 20), "0", "start 4 is not abandoned: no room for another");
+    assert_ne!(at(&rows, "phase_L1", 5), at(&alone, "phase_L1", 5), "strategy 5 from a fresh strategy memory");
+    let md = std::fs::read_to_string(calm.join("report.md")).unwrap();
+    let line = md.lines().find(|l| l.contains("the last phase went on from")).unwrap_or_else(|| panic!("{md}"));
+    assert!(
+        line.contains("abandoned (no better than 0 by their iteration 4): start 0, start 1, start 2, start 3"),
+        "{line}"
+    );
+    assert!(line.ends_with("; start 4 |"), "{line}");
+    for d in [one, calm, killed, cfg] {
+        let _ = std::fs::remove_dir_all(&d);
+    }
+}
+
 /// The walk with an inclinometer (`experiments/walk-tilt.toml`) runs its five processes: the
 /// tilt is sensed and recorded, the internal model is evolved and predicts the internal state,
 /// and the report reads the file back.

@@ -1,12 +1,14 @@
 //! The long-term memory of a life of several starts (`[restarts]`, beyond the paper; the
-//! authors' later MDB keeps models that stayed good for reuse): each start's memories as they
-//! stood at its end, the best real internal state of each start, and the fresh memories the
-//! starts to come begin from. At the last phase the memories of the start with the best real
-//! episode come back, and the life goes on from them.
+//! authors' later MDB keeps models that stayed good for reuse): the memories of each start
+//! that ran its full length as they stood at its end, the best real internal state of each
+//! start, where each start began, and the fresh memories the starts to come begin from. A
+//! start that has found nothing better than `poor` by its `check`-th iteration is given up for
+//! a fresh one. At the last phase the memories of the full start with the best real episode
+//! come back, and the life goes on from them.
 //!
 //! Generic over what a role remembers (a model evolver's state, the strategy memory): the
-//! schedule ([`mdb_experiment::restarts`]) says when to turn, the pairs' internal states which
-//! start to go back to — the same in every role, with no message of its own.
+//! schedule ([`mdb_experiment::restarts`]) and the pairs' internal states say when to turn and
+//! which start to go back to — the same in every role, with no message of its own.
 
 use mdb_experiment::{Phase, Restarts};
 use serde::{Deserialize, Serialize};

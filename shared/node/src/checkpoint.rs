@@ -16,8 +16,9 @@ use std::path::{Path, PathBuf};
 /// is refused at once, naming both formats, instead of failing to decode. Format 1 (before
 /// this header) had no experiment in its checkpoints and no header on its pair log; format 3
 /// saves the short-term memory's forgetting rule as one enum (`redundant` added); format 4
-/// adds the long-term memory of a life of several starts to the evolvers' states.
-pub const FORMAT: u8 = 4;
+/// adds the long-term memory of a life of several starts to the evolvers' states; format 5
+/// gives that memory the starts begun and abandoned (`[restarts] check`, `poor`).
+pub const FORMAT: u8 = 5;
 /// A checkpoint starts with this, then the format as an ASCII digit (`MDBCKPT3`).
 const CHECKPOINT_MAGIC: &[u8; 7] = b"MDBCKPT";
 /// The pair log starts with this, the format digit and the experiment (u64 LE).
