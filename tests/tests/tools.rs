@@ -234,3 +234,43 @@ fn starts_goes_on_with_the_kept_start_to_the_end_of_the_life() {
     }
     let _ = (std::fs::remove_dir_all(&a), std::fs::remove_dir_all(&b));
 }
+
+/// `starts.py --check`: draws taken in turn, a poor one given up while a full start still fits.
+/// Full starts of 2 in a life of 5, judged at 1 against 0.15: room for two given up (1 + 1 + 2
+/// ≤ 4). Seed 1's three draws all begin at 0.3: two are given up, the third runs to its 3rd
+/// iteration, a tripod. Draw b of seed 1 with a good first episode is kept instead and goes on
+/// to its 4th. A draw given up with no draw after it is named.
+#[test]
+fn starts_gives_up_a_poor_draw_while_a_full_start_still_fits() {
+    let dirs = [mdb_tests::scratch("give-a"), mdb_tests::scratch("give-b"), mdb_tests::scratch("give-c")];
+    for (dir, seed) in dirs.iter().zip([1, 101, 201]) {
+        std::fs::create_dir_all(dir).unwrap();
+        std::fs::write(dir.join("sweep.json"), format!(r#"{{"seeds": [{{"seed": {seed}}}]}}"#)).unwrap();
+    }
+    let poor = [(2.0, 0.3), (2.0, 0.3), (0.0, 0.3), (2.0, 0.3), (2.0, 0.3)];
+    write_life(&dirs[0], 1, &poor);
+    write_life(&dirs[2], 201, &poor);
+    let src: Vec<String> = dirs.iter().zip([0, 100, 200]).map(|(d, o)| format!("{}:{o}", d.display())).collect();
+    let text = |args: &[&str]| {
+        let out = run("starts.py", &[args, &src.iter().map(String::as_str).collect::<Vec<_>>()[..]].concat());
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        String::from_utf8_lossy(&out.stdout).trim().to_string()
+    };
+    let args = ["--iterations", "2", "--life", "5", "--check", "1", "--poor", "0.15", "--full", "1"];
+    write_life(&dirs[1], 101, &poor);
+    assert_eq!(
+        text(&args),
+        "1 seeds, 1 full starts of 2, given up at 1 when no better than 0.15: 2 given up (3 draws); best episode of the one kept a tripod 0; final gait (life of 5) a tripod 1"
+    );
+    write_life(&dirs[1], 101, &[(2.0, 0.1), (2.0, 0.3), (2.0, 0.3), (0.0, 0.3), (2.0, 0.3)]);
+    assert!(text(&args).ends_with(
+        ": 1 given up (2 draws); best episode of the one kept a tripod 0; final gait (life of 5) a tripod 1"
+    ));
+    let alone = run("starts.py", &[&args[..], &[src[0].as_str()]].concat());
+    assert!(!alone.status.success() && String::from_utf8_lossy(&alone.stderr).contains("give more"));
+    let bad = run("starts.py", &["--iterations", "2", "--life", "5", "--check", "2", "--poor", "0.1", src[0].as_str()]);
+    assert!(!bad.status.success() && String::from_utf8_lossy(&bad.stderr).contains("1 <= --check < --iterations"));
+    for d in dirs {
+        let _ = std::fs::remove_dir_all(&d);
+    }
+}
