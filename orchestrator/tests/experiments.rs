@@ -197,3 +197,16 @@ fn the_four_starts_file_is_the_mirror_starts_file_in_four_starts_of_60() {
     back.restarts = two.restarts;
     assert_eq!(back, two, "otherwise walk-tilt-mirror-starts.toml");
 }
+
+#[test]
+fn the_poor_files_are_the_mirror_starts_file_giving_up_a_start_that_found_nothing_by_its_40th() {
+    let two = experiment("walk-tilt-mirror-starts.toml");
+    for (file, starts, length) in [("walk-tilt-mirror-poor.toml", 2, 110), ("walk-tilt-mirror-poor-one.toml", 1, 140)] {
+        let poor = experiment(file);
+        let r = poor.restarts;
+        assert_eq!((r.starts, r.length, r.check, r.poor), (starts, length, 40, Some(0.1)), "{file}");
+        let mut back = poor.clone();
+        back.restarts = two.restarts;
+        assert_eq!(back, two, "{file}: otherwise walk-tilt-mirror-starts.toml");
+    }
+}
