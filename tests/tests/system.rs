@@ -4,7 +4,7 @@ use mdb_node::transport::run_files;
 use mdb_tests::*;
 use mdb_wire::Role;
 use serde_json::Value;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
 
@@ -710,6 +710,33 @@ fn the_optimistic_bootstrap_mechanism_is_unchanged_by_kills() {
     }
 }
 
+/// Seed 3, 30 iterations of `walk-optimism.toml`: `[one, calm, killed, cfg]`, the run
+/// directories of the life as shipped, of the life with `[restarts]` `restarts`, and of the
+/// same with `kills` (after iteration, role) — checked to be the calm one's, byte for byte —
+/// and the directory of the file written.
+fn lives_with_restarts(name: &str, restarts: &str, kills: &[(usize, &str)]) -> [PathBuf; 4] {
+    let dirs = ["one", "calm", "kill", "cfg"].map(|d| scratch(&format!("{name}-{d}")));
+    let [one, calm, killed, cfg] = &dirs;
+    let base = std::fs::read_to_string(shipped("walk-optimism.toml")).unwrap();
+    std::fs::create_dir_all(cfg).unwrap();
+    let file = cfg.join("restarts.toml");
+    std::fs::write(&file, format!("{base}\n[restarts]\n{restarts}")).unwrap();
+    let args =
+        |file: &Path| ["--iterations", "30", "--seed", "3", "--config", file.to_str().unwrap()].map(String::from);
+    let (a1, a2) = (args(&shipped("walk-optimism.toml")), args(&file));
+    let a2: Vec<&str> = a2.iter().map(String::as_str).collect();
+    assert_ok(&up(one, &a1.iter().map(String::as_str).collect::<Vec<_>>()));
+    assert_ok(&up(calm, &a2));
+    let mut child = spawn_up(killed, &a2);
+    for (at, role) in kills {
+        kill_after(killed, *at, role);
+    }
+    assert!(child.wait().unwrap().success(), "the disturbed run completes");
+    let life = |d: &Path| std::fs::read_to_string(d.join("iterations.csv")).unwrap();
+    assert!(life(calm) == life(killed), "{} SIGKILLs changed the life of [restarts] {restarts:?}", kills.len());
+    dirs
+}
+
 /// A life of two starts of 12 (`[restarts]`, issue 13) over five processes: up to the turn it
 /// is the life of one start; iteration 12's world model is a fresh memory's (generation 0) and
 /// strategy 13 a fresh strategy memory's; the last phase's first model (iteration 24) is the
@@ -720,25 +747,9 @@ fn the_optimistic_bootstrap_mechanism_is_unchanged_by_kills() {
 /// phase) change nothing.
 #[test]
 fn a_life_of_two_starts_turns_every_role_at_once_and_is_unchanged_by_kills() {
-    let (one, calm, killed, cfg) =
-        (scratch("starts-one"), scratch("starts-calm"), scratch("starts-kill"), scratch("starts-cfg"));
-    let base = std::fs::read_to_string(shipped("walk-optimism.toml")).unwrap();
-    std::fs::create_dir_all(&cfg).unwrap();
-    let two = cfg.join("two.toml");
-    std::fs::write(&two, format!("{base}\n[restarts]\nstarts = 2\nlength = 12\n")).unwrap();
-    let args =
-        |file: &Path| ["--iterations", "30", "--seed", "3", "--config", file.to_str().unwrap()].map(String::from);
-    let (a1, a2) = (args(&shipped("walk-optimism.toml")), args(&two));
-    let a2: Vec<&str> = a2.iter().map(String::as_str).collect();
-    assert_ok(&up(&one, &a1.iter().map(String::as_str).collect::<Vec<_>>()));
-    assert_ok(&up(&calm, &a2));
-    let mut child = spawn_up(&killed, &a2);
-    for (at, role) in [(5, "world-evolver"), (16, "strategy-evolver"), (26, "internal-evolver")] {
-        kill_after(&killed, at, role);
-    }
-    assert!(child.wait().unwrap().success(), "the disturbed run completes");
+    let kills = [(5, "world-evolver"), (16, "strategy-evolver"), (26, "internal-evolver")];
+    let [one, calm, killed, cfg] = lives_with_restarts("starts", "starts = 2\nlength = 12\n", &kills);
     let life = |d: &Path| std::fs::read_to_string(d.join("iterations.csv")).unwrap();
-    assert!(life(&calm) == life(&killed), "three SIGKILLs changed the life of two starts");
     assert_eq!(
         life(&one).lines().take(12).collect::<Vec<_>>(),
         life(&calm).lines().take(12).collect::<Vec<_>>(),
@@ -778,25 +789,9 @@ fn a_life_of_two_starts_turns_every_role_at_once_and_is_unchanged_by_kills() {
 /// 9, 13 and 17 (4 × 4 + 12 = 28 ≤ 29). Kills of two roles change nothing.
 #[test]
 fn starts_abandoned_when_poor_turn_every_role_at_once_and_are_unchanged_by_kills() {
-    let (one, calm, killed, cfg) =
-        (scratch("poor-one"), scratch("poor-calm"), scratch("poor-kill"), scratch("poor-cfg"));
-    let base = std::fs::read_to_string(shipped("walk-optimism.toml")).unwrap();
-    std::fs::create_dir_all(&cfg).unwrap();
-    let poor = cfg.join("poor.toml");
-    std::fs::write(&poor, format!("{base}\n[restarts]\nlength = 12\ncheck = 4\npoor = 0.0\n")).unwrap();
-    let args =
-        |file: &Path| ["--iterations", "30", "--seed", "3", "--config", file.to_str().unwrap()].map(String::from);
-    let (a1, a2) = (args(&shipped("walk-optimism.toml")), args(&poor));
-    let a2: Vec<&str> = a2.iter().map(String::as_str).collect();
-    assert_ok(&up(&one, &a1.iter().map(String::as_str).collect::<Vec<_>>()));
-    assert_ok(&up(&calm, &a2));
-    let mut child = spawn_up(&killed, &a2);
-    for (at, role) in [(6, "world-evolver"), (11, "strategy-evolver")] {
-        kill_after(&killed, at, role);
-    }
-    assert!(child.wait().unwrap().success(), "the disturbed run completes");
+    let kills = [(6, "world-evolver"), (11, "strategy-evolver")];
+    let [one, calm, killed, cfg] = lives_with_restarts("poor", "length = 12\ncheck = 4\npoor = 0.0\n", &kills);
     let life = |d: &Path| std::fs::read_to_string(d.join("iterations.csv")).unwrap();
-    assert!(life(&calm) == life(&killed), "two SIGKILLs changed the life of abandoned starts");
     assert_eq!(
         life(&one).lines().take(4).collect::<Vec<_>>(),
         life(&calm).lines().take(4).collect::<Vec<_>>(),
@@ -1142,7 +1137,7 @@ fn the_default_file_lives_the_default_life() {
 
 /// A concurrent experiment file (issue 19): every evolver runs free, episodes paced to
 /// 13 s / 50 = 0.26 s.
-fn concurrent_config(name: &str) -> std::path::PathBuf {
+fn concurrent_config(name: &str) -> PathBuf {
     let cfg = std::env::temp_dir().join(format!("mdb-concurrent-{name}-{}.toml", std::process::id()));
     std::fs::write(&cfg, "task = \"walk\"\ncycle = \"concurrent\"\nrealtime = 50.0\n").unwrap();
     cfg
