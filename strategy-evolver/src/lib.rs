@@ -169,11 +169,7 @@ impl StrategyEvolver {
             &mut state.long_term,
             &mut built,
             |kept| self.fits(kept),
-            |saved, built| {
-                StrategyError::Shape(format!(
-                    "saved strategies are of a life of {saved} starts, this one has {built} (restarts)"
-                ))
-            },
+            |why| StrategyError::Shape(format!("saved strategies: {why}")),
         );
         self.state.long_term = built;
         checked?;

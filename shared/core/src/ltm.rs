@@ -128,10 +128,11 @@ impl<T: Clone> LongTermMemory<T> {
         if !self.schedule.on() || self.last_first.is_some() {
             return None;
         }
-        let index = self.firsts.len() - 1;
-        let done = k - self.firsts[index];
+        let index = self.firsts.len().checked_sub(1)?;
+        // A `k` before the current start's first (entered again after a restore): no turn.
+        let done = k.checked_sub(self.firsts[index])?;
         let r = self.schedule;
-        let to_come = r.starts - self.kept.len() as u64;
+        let to_come = r.starts.saturating_sub(self.kept.len() as u64);
         let poor = r.poor.is_some_and(|p| self.best[index] <= self.sign * p);
         if r.check > 0 && done == r.check && poor && k - 1 + to_come * r.length < self.iterations {
             self.abandoned.push(index as u64);
@@ -161,17 +162,21 @@ impl<T: Clone> LongTermMemory<T> {
 }
 
 /// A role's restore of a saved long-term memory over the one built from the experiment: the
-/// schedules must agree (else `mismatch(saved starts, built starts)`), every kept start must
-/// pass `fits`, and the saved one then takes the built one's fresh memories.
+/// schedules must agree, the saved one must hold together ([`LongTermMemory::inconsistency`]),
+/// every kept start must pass `fits`, and the saved one then takes the built one's fresh
+/// memories. `bad` turns what is wrong into the role's error.
 pub fn restore<T: Clone, E>(
     saved: &mut Option<Box<LongTermMemory<T>>>,
     built: &mut Option<Box<LongTermMemory<T>>>,
     fits: impl Fn(&T) -> Result<(), E>,
-    mismatch: impl FnOnce(u64, u64) -> E,
+    bad: impl FnOnce(String) -> E,
 ) -> Result<(), E> {
     let starts = |l: &Option<Box<LongTermMemory<T>>>| l.as_ref().map_or(1, |l| l.schedule.starts);
     if saved.as_ref().map(|l| l.schedule) != built.as_ref().map(|l| l.schedule) {
-        return Err(mismatch(starts(saved), starts(built)));
+        return Err(bad(format!("of a life of {} starts, this one has {} (restarts)", starts(saved), starts(built))));
+    }
+    if let Some(why) = saved.as_ref().and_then(|l| l.inconsistency()) {
+        return Err(bad(format!("its long-term memory does not hold together: {why}")));
     }
     for kept in saved.iter().flat_map(|l| l.kept()) {
         fits(kept)?;
@@ -180,6 +185,36 @@ pub fn restore<T: Clone, E>(
         saved.adopt_fresh(built);
     }
     Ok(())
+}
+
+impl<T> LongTermMemory<T> {
+    /// What makes a saved memory impossible, if anything: starts that do not begin at 1 and
+    /// go up, a best per start begun, kept and abandoned starts among those begun (never
+    /// both, and no more kept than `starts`), a last phase after the last start's first
+    /// iteration.
+    pub fn inconsistency(&self) -> Option<String> {
+        let n = self.firsts.len();
+        if self.firsts.first() != Some(&1) || self.firsts.windows(2).any(|w| w[0] >= w[1]) {
+            return Some(format!("the starts' first iterations {:?}", self.firsts));
+        }
+        if self.best.len() != n {
+            return Some(format!("{} bests for {n} starts begun", self.best.len()));
+        }
+        let kept: Vec<u64> = self.kept.iter().map(|(i, _)| *i).collect();
+        if let Some(i) = kept.iter().chain(&self.abandoned).find(|i| **i as usize >= n) {
+            return Some(format!("start {i} of {n} begun"));
+        }
+        if kept.len() as u64 > self.schedule.starts {
+            return Some(format!("{} full starts kept of {}", kept.len(), self.schedule.starts));
+        }
+        if let Some(i) = kept.iter().find(|i| self.abandoned.contains(i)) {
+            return Some(format!("start {i} both kept and given up"));
+        }
+        if self.last_first.is_some_and(|f| f <= self.firsts[n - 1]) {
+            return Some(format!("a last phase from {:?} before start {}'s first", self.last_first, n - 1));
+        }
+        None
+    }
 }
 
 #[cfg(test)]
@@ -272,5 +307,46 @@ mod tests {
         }
         assert_eq!(ltm.abandoned(), [0, 1, 2, 3, 4, 5, 6], "7 × 4 + 10 = 38 of the 39 before the last iteration");
         assert_eq!((ltm.returned(), now.as_str()), (Some(7), "fresh 7"));
+    }
+
+    #[test]
+    fn a_saved_memory_that_does_not_hold_together_is_refused_naming_why() {
+        let schedule = Restarts { starts: 1, length: 10, check: 4, poor: Some(0.3) };
+        let fresh = || (1..=7).map(|j| format!("fresh {j}")).collect::<Vec<_>>();
+        let mut good = LongTermMemory::new(schedule, 40, -1.0, fresh());
+        for k in 1..=12 {
+            let _ = good.enter(k, &"now".to_string());
+            good.observe(k, 0.5);
+        }
+        assert_eq!(good.inconsistency(), None);
+        let refused = |m: LongTermMemory<String>| {
+            let mut built = Some(Box::new(LongTermMemory::new(schedule, 40, -1.0, fresh())));
+            restore(&mut Some(Box::new(m)), &mut built, |_| Ok(()), |why| why).unwrap_err()
+        };
+        let mut m = good.clone();
+        m.firsts = vec![1, 9, 5];
+        assert!(refused(m).contains("first iterations [1, 9, 5]"));
+        let mut m = good.clone();
+        m.best.pop();
+        assert!(refused(m).contains("2 bests for 3 starts begun"));
+        let mut m = good.clone();
+        m.abandoned.push(7);
+        assert!(refused(m).contains("start 7 of 3 begun"));
+        let mut m = good.clone();
+        m.kept = vec![(2, "a".into()), (2, "b".into())];
+        assert!(refused(m).contains("2 full starts kept of 1"));
+        let mut m = good.clone();
+        m.kept = vec![(1, "a".into())];
+        assert!(refused(m).contains("start 1 both kept and given up"));
+        let mut m = good.clone();
+        m.firsts.clear();
+        assert!(refused(m).contains("first iterations []"));
+        let other = Restarts { check: 5, ..schedule };
+        let mut built = Some(Box::new(LongTermMemory::new(other, 40, -1.0, vec![String::new(); 5])));
+        let e = restore(&mut Some(Box::new(good.clone())), &mut built, |_| Ok(()), |why| why).unwrap_err();
+        assert!(e.contains("this one has 1 (restarts)"), "{e}");
+        let mut built = Some(Box::new(LongTermMemory::new(schedule, 40, -1.0, fresh())));
+        let mut saved = Some(Box::new(good));
+        assert!(restore(&mut saved, &mut built, |_| Ok::<(), String>(()), |why| why).is_ok());
     }
 }

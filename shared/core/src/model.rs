@@ -253,11 +253,7 @@ impl ModelEvolver {
             &mut state.long_term,
             &mut built,
             |kept| self.fits(kept),
-            |saved, built| {
-                ModelError::Shape(format!(
-                    "saved state is of a life of {saved} starts, this one has {built} (restarts)"
-                ))
-            },
+            |why| ModelError::Shape(format!("saved state: {why}")),
         );
         self.state.long_term = built;
         checked?;
