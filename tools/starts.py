@@ -100,7 +100,7 @@ def given_up(a):
     kept_tripod, final, given, draws = 0, 0, 0, 0
     for k in seeds:
         used, full = 0, []
-        for n, (path, offset) in enumerate(a.starts):
+        for path, offset in a.starts:
             if len(full) == a.full:
                 break
             run = f"{path}/seed-{k + offset}"
@@ -117,11 +117,14 @@ def given_up(a):
         else:
             if len(full) < a.full:
                 sys.exit(f"seed {k}: every one of the {len(a.starts)} draws given up; give more")
-        run, steps = min(full, key=lambda f: min(s["internal_state"] for s in f[1][: a.iterations]))
+        # Each full draw's best episode; the kept draw is the one with the lowest (the first of equals).
+        run, steps, best = min(
+            ((run, steps, min(steps[: a.iterations], key=lambda s: s["internal_state"])) for run, steps in full),
+            key=lambda f: f[2]["internal_state"],
+        )
         end = a.iterations + a.life - used
         if len(steps) < end:
             sys.exit(f"{run}: fewer than {end} iterations")
-        best = min(steps[: a.iterations], key=lambda s: s["internal_state"])
         kept_tripod += nearest_tripod(best["gait"])[0] < 0.5
         final += nearest_tripod(steps[end - 1]["gait"])[0] < 0.5
     print(

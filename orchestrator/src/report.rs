@@ -19,6 +19,7 @@ use mdb_experiment::stats::sliding_median;
 use mdb_wire::messages::ConeEvent;
 use plotters::prelude::*;
 use std::collections::BTreeMap;
+use std::convert::Infallible;
 use std::fmt::Write as _;
 use std::path::Path;
 
@@ -537,9 +538,12 @@ pub fn report(dir: &Path) -> Result<Headline, Error> {
     if let Some(c) = &headline.final_gait_class {
         let _ = writeln!(md, "| final gait class | {c} |");
     }
-    if let Some((r, n)) = cfg.as_ref().map(|c| (c.restarts, c.iterations)).filter(|(r, _)| r.on()) {
-        // The roles' choice, made again from the record: the same pure function of the pairs.
-        let mut ltm = LongTermMemory::new(r, n, task.objective().sign(), vec![(); r.later_starts(n) as usize]);
+    // The roles' choice, made again from the record: the same pure function of the pairs.
+    let replayed = cfg.as_ref().and_then(|c| {
+        let Ok(ltm) = LongTermMemory::of_experiment(c, |_| Ok::<_, Infallible>(()));
+        ltm.map(|l| (c.restarts, l))
+    });
+    if let Some((r, mut ltm)) = replayed {
         for row in &rows {
             ltm.observe(row.iteration, row.internal_state);
             let _ = ltm.enter(row.iteration + 1, &());

@@ -19,6 +19,7 @@ use mdb_experiment::{Phase, Stream};
 use mdb_wire::messages::{CurrentModel, CurrentStrategy};
 use mdb_wire::{StoredPair, Task};
 use serde::{Deserialize, Serialize};
+use std::convert::Infallible;
 use std::fmt;
 
 pub mod direct;
@@ -131,12 +132,8 @@ impl StrategyEvolver {
     /// fresh memories of every later start too (those of the experiment with the start's seed).
     pub fn new(cfg: &Config) -> Self {
         let mut state = Self::fresh(cfg);
-        if cfg.restarts.on() {
-            let fresh =
-                (1..=cfg.restarts.later_starts(cfg.iterations)).map(|j| Self::fresh(&cfg.for_start(j))).collect();
-            let sign = cfg.task.objective().sign();
-            state.long_term = Some(Box::new(LongTermMemory::new(cfg.restarts, cfg.iterations, sign, fresh)));
-        }
+        let Ok(long_term) = LongTermMemory::of_experiment(cfg, |c| Ok::<_, Infallible>(Self::fresh(c)));
+        state.long_term = long_term;
         Self {
             task: cfg.task,
             mode: cfg.mode,

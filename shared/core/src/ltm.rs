@@ -10,7 +10,7 @@
 //! schedule ([`mdb_experiment::restarts`]) and the pairs' internal states say when to turn and
 //! which start to go back to — the same in every role, with no message of its own.
 
-use mdb_experiment::{Phase, Restarts};
+use mdb_experiment::{Config, Phase, Restarts};
 use serde::{Deserialize, Serialize};
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -57,6 +57,22 @@ impl<T: Clone> LongTermMemory<T> {
             returned: None,
             fresh,
         }
+    }
+
+    /// The long-term memory a life of `cfg` needs, None when `cfg.restarts` is off: the fresh
+    /// memories of every later start it may begin are `fresh(cfg.for_start(j))` (the same
+    /// experiment, start `j`'s seed), and the better internal state is the task's.
+    pub fn of_experiment<E>(
+        cfg: &Config,
+        mut fresh: impl FnMut(&Config) -> Result<T, E>,
+    ) -> Result<Option<Box<Self>>, E> {
+        if !cfg.restarts.on() {
+            return Ok(None);
+        }
+        let later = (1..=cfg.restarts.later_starts(cfg.iterations)).map(|j| fresh(&cfg.for_start(j)));
+        let later = later.collect::<Result<Vec<_>, E>>()?;
+        let sign = cfg.task.objective().sign();
+        Ok(Some(Box::new(Self::new(cfg.restarts, cfg.iterations, sign, later))))
     }
 
     pub fn schedule(&self) -> Restarts {

@@ -233,13 +233,7 @@ impl ModelEvolver {
     /// `build(cfg.for_start(j))` (the same experiment, another seed).
     pub fn with_starts(cfg: &Config, build: impl Fn(&Config) -> Result<Self, ModelError>) -> Result<Self, ModelError> {
         let mut first = build(cfg)?;
-        if cfg.restarts.on() {
-            let fresh = (1..=cfg.restarts.later_starts(cfg.iterations))
-                .map(|j| Ok(build(&cfg.for_start(j))?.state))
-                .collect::<Result<Vec<_>, ModelError>>()?;
-            let sign = first.codec.task.objective().sign();
-            first.state.long_term = Some(Box::new(LongTermMemory::new(cfg.restarts, cfg.iterations, sign, fresh)));
-        }
+        first.state.long_term = LongTermMemory::of_experiment(cfg, |c| build(c).map(|e| e.state))?;
         Ok(first)
     }
 
