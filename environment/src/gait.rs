@@ -138,7 +138,7 @@ pub fn nearest(phases: &[f32; 6]) -> (NamedGait, f32) {
 }
 
 /// The class of a gait: the nearest named gait's name when within `tolerance` rad of it,
-/// otherwise `"other (nearest: NAME)"`. The tripod test of issue #5: L1, R2, L3 within the
+/// otherwise `"other (nearest: NAME)"`. The tripod test: L1, R2, L3 within the
 /// tolerance of each other and R1, L2, R3 about π away.
 pub fn classify(phases: &[f32; 6], tolerance: f32) -> String {
     let (g, d) = nearest(phases);

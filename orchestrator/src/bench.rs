@@ -221,7 +221,7 @@ pub fn bench(
     Ok(out + &format!("\n(also {})", dir.join("bench.json").display()))
 }
 
-/// Across hosts (issue 15): the round trip through two bridges and zenoh, over loopback and
+/// Across hosts: the round trip through two bridges and zenoh, over loopback and
 /// over a veth pair into a network namespace, and the wall time of a split life.
 #[cfg(feature = "zenoh")]
 pub mod hosts {

@@ -1,4 +1,4 @@
-//! "Another host" on one machine, for the cross-host bench and tests (issue 15): a network
+//! "Another host" on one machine, for the cross-host bench and tests: a network
 //! namespace of its own, joined to this one by a veth pair. Needs root and iproute2.
 
 use std::process::{Command, Stdio};

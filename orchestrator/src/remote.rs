@@ -1,4 +1,4 @@
-//! Roles on other hosts (issue 15), over zenoh: the orchestrator's side ([`Hosts`], which
+//! Roles on other hosts, over zenoh: the orchestrator's side ([`Hosts`], which
 //! starts the roles placed on each host through that host's agent and supervises them from
 //! there, and [`Split`], the supervisor of a split run), and `orchestrator agent` ([`agent`],
 //! the other hosts' side: it starts, supervises and restarts its roles with the same policies

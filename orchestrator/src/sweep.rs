@@ -465,7 +465,7 @@ fn compare_modes(o: &SweepOptions, per_mode: &[(Mode, Vec<Vec<f64>>)], cfg: Opti
         if !others.is_empty() {
             let _ = writeln!(
                 md,
-                "\nReal iterations to a first 0.9, medians, against the mechanism's ({}):\n\n| mode | its median | its / mdb's | issue 13's target |\n|---|---|---|---|",
+                "\nReal iterations to a first 0.9, medians, against the mechanism's ({}):\n\n| mode | its median | its / mdb's | target |\n|---|---|---|---|",
                 finite_or_beyond(mdb.1, n_iterations(per_mode))
             );
             for (name, theirs) in others {

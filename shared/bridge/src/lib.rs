@@ -1,4 +1,4 @@
-//! The bridge between hosts (issue 15): on each host of a split run, one bridge stands in for
+//! The bridge between hosts: on each host of a split run, one bridge stands in for
 //! the roles that run elsewhere. For every topic of `mdb_wire::topics` published on this host
 //! and subscribed to on another, it subscribes here on their behalf (a
 //! [`mdb_node::transport::Proxy`] listening on their inboxes, so the local publisher wakes it)

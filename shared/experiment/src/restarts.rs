@@ -1,4 +1,4 @@
-//! Restarts with a long-term memory (beyond the paper; issue 13): a life of several starts,
+//! Restarts with a long-term memory (beyond the paper): a life of several starts,
 //! each from fresh memories drawn from the seed (the short-term memory, the model memories and
 //! the strategy memory), then a last phase in which the start whose best real episode was best
 //! goes on, from its memories as they stood at its end and counting its own iterations on (its

@@ -320,7 +320,7 @@ fn inlet<S: Service, T: fmt::Debug + ZeroCopySend + Copy + Validate + 'static>(
     Ok(Inlet { subscriber, topic: topic.name, invalid: 0 })
 }
 
-/// A stand-in for roles that run on another host (issue 15's bridge): it listens on the inboxes
+/// A stand-in for roles that run on another host (the bridge): it listens on the inboxes
 /// of those roles, so that local publishers wake it as they would wake the roles, subscribes to
 /// topics on their behalf, and publishes what arrives from them. It ignores termination
 /// signals: it stops when its owner says so, after the owner's last message has gone out.

@@ -1,4 +1,4 @@
-//! Hostile bytes (issue 16): whatever a file or another process hands the four readers — the
+//! Hostile bytes: whatever a file or another process hands the four readers — the
 //! messages' validation, the experiment parser, the checkpoint reader and the pair-log reader
 //! — they never panic, never allocate without bound, and refuse what is wrong with an error.
 

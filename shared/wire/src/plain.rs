@@ -1,4 +1,4 @@
-//! Messages as bytes, for the bridge between hosts (issue 15): the payloads are `#[repr(C)]`
+//! Messages as bytes, for the bridge between hosts: the payloads are `#[repr(C)]`
 //! plain data, so what crosses the network is their bytes, checked on arrival by
 //! [`crate::Validate`] like any sample from shared memory.
 
