@@ -718,6 +718,94 @@ pub fn read_processes(path: &Path) -> Result<Vec<ProcessRow>, RunFileError> {
         .collect()
 }
 
+/// What a column of a run's CSV files means, with its unit; `None` for a name no file has.
+pub fn column_meaning(column: &str) -> Option<String> {
+    let sensed = |s: &str| match s {
+        "distance" => Some("the distance to the cone the robot senses (m)"),
+        "angle" => Some("the angle to the cone the robot senses (rad, + = cone to the left)"),
+        "tilt_deg" => Some("the body's peak tilt during the episode (degrees)"),
+        _ => None,
+    };
+    if let Some(leg) = column.strip_prefix("phase_") {
+        return Some(format!("the strategy applied: leg {leg}'s initial swing phase (rad, 0 to 2π)"));
+    }
+    if let Some(s) = column.strip_suffix("_before").and_then(sensed) {
+        return Some(format!("{s}, before the episode"));
+    }
+    if let Some(s) = column.strip_suffix("_after").and_then(sensed) {
+        return Some(format!("{s}, after it"));
+    }
+    let m = match column {
+        "iteration" => "the iteration, from 1: one real episode each",
+        "efficiency" => "Sec. 4.2's efficiency of the episode, 0 to 1: progress toward the cone as a share of its distance, times one minus the farthest sideways excursion (reporting only: the mechanism never sees it)",
+        "world_model_mse" => "the current world model's mean squared error on the short-term memory (network units; empty for a baseline)",
+        "internal_model_mse" => "the same for the internal model (0 for the identity)",
+        "predicted_internal_state" => "the internal state the current models predicted for the strategy (walk: m from the cone)",
+        "internal_state" => "the internal state the robot reached in the real world",
+        "turn" => "the strategy applied: the amplitude of turn (−2 to 2, + = shorter left strides = turn left)",
+        "stale" => "1 when the environment applied an older strategy because none came in time",
+        "distance_to_cone" => "the true distance to the cone at the end (m)",
+        "cone_x" | "cone_y" => "where the cone stood (m)",
+        "cone_event" => "turn: `reached`, `lost` (then it moves) or `none`",
+        "max_tilt_deg" => "the body's true peak tilt during the episode (degrees)",
+        "world_model_generation" | "internal_model_generation" => "the generations the model's population had evolved when it made the current model",
+        "strategy_generation" => "concurrent: the generation of the strategy applied",
+        "strategy_world_model_generation" | "strategy_internal_model_generation" => "concurrent: the model generations that strategy was evolved on",
+        "world_generations" | "internal_generations" | "strategy_generations" => "concurrent: the generations each evolver ran during the episode",
+        "time" => "seconds since the episode began (samples at 10 Hz)",
+        "x" | "y" => "the body's position on the ground (m; +x from the start toward the walk's cone)",
+        "heading" => "the body's heading (rad)",
+        "elapsed_seconds" => "seconds since the life began, over resumes too (cumulative)",
+        "wall_seconds" => "wall seconds of this iteration",
+        "physics_seconds" => "seconds the environment spent in the physics of this episode",
+        "time_s" => "seconds since the orchestrator started",
+        "role" => "the role of the process (or thread)",
+        "pid" => "its process id",
+        "start_ticks" => "its start time in clock ticks since boot: with the pid, which process it was",
+        "cpu_seconds" => "its CPU time so far, user and system (s)",
+        "cpu_percent" => "% of one core since the last sample (the last sample: over the process's life)",
+        "rss_mb" => "its resident memory (MB)",
+        _ => return None,
+    };
+    Some(m.to_string())
+}
+
+/// The run files' columns, file by file: `(file, its header)`, as the records write them.
+pub fn run_file_headers() -> Vec<(String, Vec<String>)> {
+    let split = |h: &str| h.split(',').map(String::from).collect::<Vec<_>>();
+    let mut out = Vec::new();
+    for task in [Task::Walk, Task::WalkTilt, Task::Turn] {
+        out.push((format!("iterations.csv ({})", task.name()), IterationRow::header(task)));
+    }
+    let walk = IterationRow::header(Task::Walk);
+    out.push((
+        "iterations.csv (concurrent cycle: after the task's)".into(),
+        IterationRow::header_concurrent(Task::Walk)[walk.len()..].to_vec(),
+    ));
+    out.push(("trajectory.csv".into(), split(TrajectoryRow::HEADER)));
+    out.push(("timings.csv".into(), split(TimingRow::HEADER)));
+    out.push(("processes.csv".into(), split(ProcessRow::HEADER)));
+    out
+}
+
+/// `docs/columns.md`: every column of every CSV file of a run, with its meaning.
+pub fn column_reference() -> String {
+    let mut s = String::from(
+        "# The run directory's columns\n\n\
+         Every column of the CSV files of a run directory, file by file, as the records write them\n\
+         (generated from the code by `orchestrator columns`; a test keeps this page equal to it, and\n\
+         another checks a real run's headers against it). Empty cells are values a role did not\n\
+         have (a baseline has no models).\n",
+    );
+    for (file, header) in run_file_headers() {
+        s += &format!("\n## {file}\n\n| column | meaning |\n|---|---|\n");
+        for c in header {
+            s += &format!("| `{c}` | {} |\n", column_meaning(&c).unwrap_or_default());
+        }
+    }
+    s
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -835,5 +923,15 @@ mod tests {
         std::fs::write(&s, "{}").unwrap();
         assert!(read_json::<RunInfo>(&s).unwrap_err().to_string().contains("run.json"));
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn every_column_of_every_run_file_has_a_meaning() {
+        for (file, header) in run_file_headers() {
+            for c in header {
+                assert!(column_meaning(&c).is_some(), "{file}: column `{c}` has no meaning in the reference");
+            }
+        }
+        assert!(column_meaning("no_such_column").is_none());
     }
 }

@@ -103,8 +103,30 @@ pub fn effective_config(o: &UpOptions) -> Result<Config, Error> {
         cfg.timeouts.watchdog_seconds = w;
     }
     cfg.validate().map_err(|mut e| {
-        e.file = o.config.clone();
-        e.allowed += " (after command-line overrides)";
+        let given = [
+            ("iterations", o.iterations.is_some(), "--iterations"),
+            ("mode", o.mode.is_some(), "--mode"),
+            ("seed", o.seed.is_some(), "--seed"),
+            ("cycle", o.cycle.is_some(), "--cycle"),
+            ("realtime", o.realtime.is_some(), "--realtime"),
+            ("supervision.max_restarts", o.max_restarts.is_some(), "--max-restarts"),
+            ("timeouts.watchdog_seconds", o.watchdog_seconds.is_some(), "--watchdog-seconds"),
+        ];
+        match (given.iter().find(|(field, set, _)| *set && *field == e.field), &o.config) {
+            (Some((_, _, flag)), _) => e.allowed += &format!(" (given on the command line: {flag})"),
+            (None, Some(p))
+                if o.iterations.is_some() && (e.field.starts_with("events") || e.field.starts_with("restarts")) =>
+            {
+                let text = std::fs::read_to_string(p).unwrap_or_default();
+                e.allowed += " (with --iterations from the command line)";
+                e = e.at(Some(p), &mdb_experiment::keys::KeyLines::of(&text));
+            }
+            (None, Some(p)) => {
+                let text = std::fs::read_to_string(p).unwrap_or_default();
+                e = e.at(Some(p), &mdb_experiment::keys::KeyLines::of(&text));
+            }
+            (None, None) => {}
+        }
         e
     })?;
     Ok(cfg)
@@ -310,6 +332,15 @@ pub fn up(o: &UpOptions) -> Result<Life, Error> {
             let _ = std::os::unix::fs::symlink(name, &latest);
         }
     }
+    if !o.quiet {
+        println!(
+            "experiment: {}\nseed {}, {} iterations, in {}",
+            cfg.describe(),
+            cfg.seed,
+            cfg.iterations,
+            run_dir.display()
+        );
+    }
     let registered = Registered::new(&prefix);
     let result = if o.in_process {
         cycle::Cycle::<local::Service>::open(&prefix).and_then(|c| {
@@ -358,9 +389,15 @@ pub fn up(o: &UpOptions) -> Result<Life, Error> {
 
 /// The run directory a command refers to: the given one, or `runs/latest`.
 pub fn resolve_run_dir(dir: Option<&Path>) -> Result<PathBuf, Error> {
-    let d = dir.map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from("runs").join("latest"));
+    let latest = PathBuf::from("runs").join("latest");
+    if dir.is_none() && std::fs::symlink_metadata(&latest).is_err() {
+        return Err(Error::Usage(
+            "no runs yet here (runs/latest does not exist): `orchestrator up` starts one, or name a RUN_DIR".into(),
+        ));
+    }
+    let d = dir.map(Path::to_path_buf).unwrap_or(latest);
     if !d.join("run.json").is_file() {
-        return Err(Error::Usage(format!("{} is not a run directory (no run.json); pass --run-dir", d.display())));
+        return Err(Error::Usage(format!("{} is not a run directory (it has no run.json)", d.display())));
     }
     Ok(d)
 }
@@ -386,7 +423,7 @@ pub fn status(dir: Option<&Path>) -> Result<String, Error> {
         info.seed,
         info.transport,
     );
-    // A split run (issue 15) names each role's host; a one-host run's table is as it was.
+    // A split run names each role's host; a one-host run's table is as it was.
     let split = st.iter().flat_map(|s| &s.roles).any(|r| r.host.is_some());
     let host = |h: Option<&str>| if split { format!(" {:<10}", h.unwrap_or("local")) } else { String::new() };
     out += &format!(

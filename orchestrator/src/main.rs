@@ -3,7 +3,7 @@
 use clap::{Parser, Subcommand};
 use mdb_experiment::Mode;
 use mdb_orchestrator::children::{available_cpus, Launch};
-use mdb_orchestrator::{down, status, up, Error, Life, UpOptions};
+use mdb_orchestrator::{down, resolve_run_dir, status, up, Error, Life, UpOptions};
 use mdb_wire::Role;
 use mdb_wire::Task;
 use std::path::PathBuf;
@@ -22,8 +22,8 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Start every role, run the cycle for N iterations, record the run. Defaults: experiments/walk.toml (the
-    /// paper's mechanism with issue 13's options; experiments/walk-2002.toml is the paper's own).
+    /// Start every role, run the cycle for N iterations, record the run. Without a file: the default
+    /// walk (experiments/walk.toml; experiments/walk-2002.toml is the paper's mechanism).
     #[command(allow_negative_numbers = true)]
     Up {
         /// walk (Sec. 4.2), turn (Sec. 4.3) or walk-tilt (beyond the paper) [default: the file's, else walk].
@@ -34,12 +34,13 @@ enum Command {
         #[arg(long)]
         mode: Option<Mode>,
         /// Iterations of the cycle (default: the experiment's; walk 300, turn 500).
-        #[arg(long)]
+        #[arg(long, value_parser = whole)]
         iterations: Option<u64>,
         /// The seed that determines the whole run [default: the file's, else 1].
-        #[arg(long)]
+        #[arg(long, value_parser = whole)]
         seed: Option<u64>,
-        /// Experiment file (TOML); values not in it are the paper's (walk-2002.toml) [default: walk.toml].
+        /// Experiment file (TOML): its values over the default's, or over the paper's with
+        /// `base = "paper"` (`orchestrator options` lists every key) [default: the default walk].
         #[arg(long)]
         config: Option<PathBuf>,
         /// Run directory (default: runs/<time>-<task>-seed<S>/).
@@ -80,13 +81,13 @@ enum Command {
         #[arg(long, value_name = "S")]
         watchdog_seconds: Option<f32>,
         /// Iterations of each life.
-        #[arg(long, default_value_t = 300)]
+        #[arg(long, value_parser = whole, default_value_t = 300)]
         iterations: u64,
         /// Seed of both lives.
-        #[arg(long, default_value_t = 1)]
+        #[arg(long, value_parser = whole, default_value_t = 1)]
         seed: u64,
         /// Seed of the kill schedule.
-        #[arg(long, default_value_t = 1)]
+        #[arg(long, value_parser = whole, default_value_t = 1)]
         chaos_seed: u64,
         /// Experiment file of both lives (default: as `up`'s).
         #[arg(long)]
@@ -98,7 +99,7 @@ enum Command {
     /// One life per seed and the aggregate: curves over seeds, settled iterations, gait classes, sweep.md.
     #[command(allow_negative_numbers = true)]
     Sweep {
-        /// Seeds: `1..10`, `3` or `1,4,9`.
+        /// Seeds: `11..30` (both ends included), `3` or `1,4,9`.
         #[arg(long, default_value = "1..10")]
         seeds: String,
         /// Compare modes, e.g. `mdb,model-free,random,hill-climb` (one directory each, and modes.md).
@@ -111,7 +112,7 @@ enum Command {
         #[arg(long)]
         config: Option<PathBuf>,
         /// Iterations of every life (default: the experiment's).
-        #[arg(long)]
+        #[arg(long, value_parser = whole)]
         iterations: Option<u64>,
         /// Lives at a time (the default: the CPUs this process may use).
         #[arg(long, default_value_t = available_cpus())]
@@ -153,7 +154,7 @@ enum Command {
         #[arg(long, default_value_t = 3)]
         repeats: usize,
         /// Iterations of each life.
-        #[arg(long, default_value_t = 300)]
+        #[arg(long, value_parser = whole, default_value_t = 300)]
         iterations: u64,
         /// Round trips for the latency measurement.
         #[arg(long, default_value_t = 10_000)]
@@ -179,8 +180,9 @@ enum Command {
     /// Where a life stalls: replay it from its pair log and measure the models, the memory and the search.
     #[command(allow_negative_numbers = true)]
     Diagnose {
-        /// The run directory (a walk life of the mechanism).
-        run_dir: PathBuf,
+        /// The run directory, a walk life of the mechanism [default: runs/latest].
+        #[arg(value_name = "RUN_DIR")]
+        run_dir: Option<PathBuf>,
         /// Measure every K iterations.
         #[arg(long, default_value_t = 10)]
         every: u64,
@@ -197,8 +199,9 @@ enum Command {
     /// Re-run any episode of a run exactly (checked against the record) and film it.
     #[command(allow_negative_numbers = true)]
     Replay {
-        /// The run directory.
-        run_dir: PathBuf,
+        /// The run directory [default: runs/latest].
+        #[arg(value_name = "RUN_DIR")]
+        run_dir: Option<PathBuf>,
         /// The iteration to replay.
         #[arg(long)]
         iteration: u64,
@@ -213,8 +216,9 @@ enum Command {
     /// feet at every trajectory sample, the path and the cone, and the efficiency and MSE curves, all on
     /// one `life` timeline. Each episode is replayed exactly from the run.
     ExportRerun {
-        /// The run directory.
-        run_dir: PathBuf,
+        /// The run directory [default: runs/latest].
+        #[arg(value_name = "RUN_DIR")]
+        run_dir: Option<PathBuf>,
         /// The recording to write (open it with `rerun FILE.rrd`).
         #[arg(long, value_name = "FILE.rrd")]
         out: PathBuf,
@@ -230,8 +234,9 @@ enum Command {
     },
     /// Draw the paper's figures of a run (RUN_DIR/figures/*.svg) and write RUN_DIR/report.md.
     Report {
-        /// The run directory.
-        run_dir: PathBuf,
+        /// The run directory [default: runs/latest].
+        #[arg(value_name = "RUN_DIR")]
+        run_dir: Option<PathBuf>,
     },
     /// Serve runs whose experiment places roles on this host ([hosts], [placement]): start,
     /// supervise and restart them, and bridge their topics to the orchestrator over zenoh
@@ -256,16 +261,26 @@ enum Command {
         #[arg(long, requires_all = ["tls_ca", "tls_cert"])]
         tls_key: Option<PathBuf>,
     },
+    /// Every key of an experiment file: its meaning, type, range, the default's and the paper's value.
+    Options {
+        /// Only the keys that contain this, e.g. `strategy` or `population`.
+        filter: Option<String>,
+        /// The reference as Markdown (docs/options.md).
+        #[arg(long)]
+        markdown: bool,
+    },
+    /// Every column of a run directory's CSV files, with its meaning (Markdown: docs/columns.md).
+    Columns,
     /// Show the roles of a run: pid, state, restarts, CPU, memory, progress.
     Status {
-        /// Run directory (default: runs/latest).
-        #[arg(long)]
+        /// The run directory [default: runs/latest].
+        #[arg(value_name = "RUN_DIR")]
         run_dir: Option<PathBuf>,
     },
     /// Stop a running run cleanly.
     Down {
-        /// Run directory (default: runs/latest).
-        #[arg(long)]
+        /// The run directory [default: runs/latest].
+        #[arg(value_name = "RUN_DIR")]
         run_dir: Option<PathBuf>,
     },
 }
@@ -303,6 +318,11 @@ fn agent(
         "this build has no zenoh: build it with `cargo build --release --workspace --features mdb-orchestrator/zenoh`"
             .into(),
     ))
+}
+
+/// A whole number ≥ 0, said plainly when it is not one.
+fn whole(s: &str) -> Result<u64, String> {
+    s.parse().map_err(|_| "a whole number ≥ 0 (e.g. 7)".to_string())
 }
 
 fn parse_binaries(specs: &[String]) -> Result<Vec<(Role, PathBuf)>, Error> {
@@ -475,7 +495,7 @@ fn main() -> ExitCode {
             mdb_node::shell::die_with_parent();
             bench_echo(&prefix, listen.as_deref(), key.as_deref()).map(|_| String::new())
         }
-        Command::Diagnose { run_dir, every } => {
+        Command::Diagnose { run_dir, every } => resolve_run_dir(run_dir.as_deref()).and_then(|run_dir| {
             let o = mdb_orchestrator::diagnose::DiagnoseOptions { run_dir: run_dir.clone(), every, probe_cache: None };
             mdb_orchestrator::diagnose::diagnose(&o).map(|rows| {
                 format!(
@@ -484,33 +504,43 @@ fn main() -> ExitCode {
                     run_dir.join("diagnose").display()
                 )
             })
-        }
+        }),
         Command::Compare { runs, out } => {
             mdb_orchestrator::compare::compare(&mdb_orchestrator::compare::CompareOptions { runs, out })
         }
         Command::Replay { run_dir, iteration, animate, filmstrip } => {
-            mdb_orchestrator::replay::replay_to_files(&mdb_orchestrator::replay::ReplayOptions {
-                run_dir,
-                iteration,
-                animate,
-                filmstrip,
+            resolve_run_dir(run_dir.as_deref()).and_then(|run_dir| {
+                mdb_orchestrator::replay::replay_to_files(&mdb_orchestrator::replay::ReplayOptions {
+                    run_dir,
+                    iteration,
+                    animate,
+                    filmstrip,
+                })
             })
         }
-        Command::ExportRerun { run_dir, out, iteration, python, script } => {
-            mdb_orchestrator::rerun::export(&mdb_orchestrator::rerun::RerunOptions {
-                run_dir,
-                out,
-                iterations: iteration,
-                python,
-                script,
+        Command::ExportRerun { run_dir, out, iteration, python, script } => resolve_run_dir(run_dir.as_deref())
+            .and_then(|run_dir| {
+                mdb_orchestrator::rerun::export(&mdb_orchestrator::rerun::RerunOptions {
+                    run_dir,
+                    out,
+                    iterations: iteration,
+                    python,
+                    script,
+                })
+            }),
+        Command::Report { run_dir } => resolve_run_dir(run_dir.as_deref()).and_then(|run_dir| {
+            mdb_orchestrator::report::report(&run_dir).map(|h| {
+                format!(
+                    "{}\nreport in {}",
+                    serde_json::to_string_pretty(&h).unwrap_or_default(),
+                    run_dir.join("report.md").display()
+                )
             })
-        }
-        Command::Report { run_dir } => mdb_orchestrator::report::report(&run_dir).map(|h| {
-            format!(
-                "{}\nreport in {}",
-                serde_json::to_string_pretty(&h).unwrap_or_default(),
-                run_dir.join("report.md").display()
-            )
+        }),
+        Command::Columns => Ok(mdb_orchestrator::files::column_reference()),
+        Command::Options { filter, markdown } => Ok(match (markdown, filter) {
+            (true, _) => mdb_experiment::options::markdown(),
+            (false, f) => mdb_experiment::options::text(f.as_deref().unwrap_or_default()),
         }),
         Command::Agent { listen, host, work_dir, tls_ca, tls_cert, tls_key } => {
             let tls = match (tls_ca, tls_cert, tls_key) {

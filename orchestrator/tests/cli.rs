@@ -15,7 +15,8 @@ fn orch(args: &[&str]) -> (bool, String, String) {
 
 #[test]
 fn every_command_has_help() {
-    let commands = ["up", "status", "down", "sweep", "chaos", "bench", "diagnose", "report", "compare", "replay"];
+    let commands =
+        ["up", "status", "down", "sweep", "chaos", "bench", "diagnose", "report", "compare", "replay", "options"];
     for c in std::iter::once(vec!["--help"]).chain(commands.iter().map(|c| vec![*c, "--help"])) {
         let (ok, out, _) = orch(&c);
         assert!(ok && out.contains("Usage"), "{c:?}");
@@ -64,8 +65,10 @@ fn bad_input_is_named_and_nothing_starts() {
         (vec!["up", "--config", noleg.to_str().unwrap(), "--run-dir", run_s], "events[0].leg"),
         (vec!["up", "--config", late.to_str().unwrap(), "--run-dir", run_s], "events[0].at"),
         (vec!["sweep", "--modes", "mdb,lazy"], "lazy"),
-        (vec!["status", "--run-dir", "/nonexistent-run"], "/nonexistent-run"),
-        (vec!["down", "--run-dir", "/nonexistent-run"], "/nonexistent-run"),
+        (vec!["status", "/nonexistent-run"], "/nonexistent-run"),
+        (vec!["down", "/nonexistent-run"], "/nonexistent-run"),
+        (vec!["report", "/nonexistent-run"], "/nonexistent-run"),
+        (vec!["up", "--seed", "-1"], "a whole number ≥ 0"),
     ] {
         let (ok, _, err) = orch(&args);
         assert!(!ok, "{args:?} should fail");
@@ -80,8 +83,52 @@ fn bad_input_is_named_and_nothing_starts() {
     assert!(ok, "--iterations 6 makes an event at 5 valid: {err}");
     // ...and an override that makes it invalid is named with the file.
     let (ok, _, err) = orch(&["up", "--config", short_s, "--iterations", "3", "--run-dir", run_s]);
-    assert!(!ok && err.contains("short.toml") && err.contains("events[0].at"), "{err}");
+    assert!(!ok && err.contains("short.toml:3") && err.contains("events[0].at"), "{err}");
+    assert!(err.contains("--iterations"), "the command line's part is said: {err}");
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Where no run was ever made, the commands that read one say so plainly.
+#[test]
+fn with_no_runs_yet_the_commands_say_so() {
+    let dir = std::env::temp_dir().join(format!("mdb-cli-empty-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    for c in ["status", "down", "report", "diagnose"] {
+        let out = Command::new(env!("CARGO_BIN_EXE_orchestrator")).arg(c).current_dir(&dir).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success() && err.contains("no runs yet"), "{c}: {err}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// `orchestrator columns` is docs/columns.md.
+#[test]
+fn the_column_reference_is_the_one_in_docs() {
+    let (ok, out, err) = orch(&["columns"]);
+    assert!(ok, "{err}");
+    let docs = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/columns.md");
+    let page = std::fs::read_to_string(&docs).unwrap_or_default();
+    assert!(
+        page.trim_end() == out.trim_end(),
+        "docs/columns.md is not `orchestrator columns`: regenerate it with \
+         `./target/release/orchestrator columns > docs/columns.md`"
+    );
+}
+
+/// `orchestrator options` lists every key, and docs/options.md is its Markdown, unchanged.
+#[test]
+fn the_options_reference_is_the_one_in_docs() {
+    let (ok, out, err) = orch(&["options", "--markdown"]);
+    assert!(ok, "{err}");
+    let docs = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/options.md");
+    let page = std::fs::read_to_string(&docs).unwrap_or_default();
+    assert!(
+        page.trim_end() == out.trim_end(),
+        "docs/options.md is not `orchestrator options --markdown`: regenerate it with \
+         `./target/release/orchestrator options --markdown > docs/options.md`"
+    );
+    let (ok, out, _) = orch(&["options", "population"]);
+    assert!(ok && out.contains("strategy.population  = 120 (paper 120)") && !out.contains("gait."), "{out}");
 }
 
 /// `bench --config` benchmarks that experiment's lives (both transports), not the default's.

@@ -10,39 +10,77 @@ fn shipped() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../experiments")
 }
 
+/// A shipped experiment file, loaded as `--config` loads it: a kept one, or an archived probe.
+fn experiment(file: &str) -> Config {
+    let root = shipped();
+    let path = if root.join(file).is_file() { root.join(file) } else { root.join("archive").join(file) };
+    mdb_node::files::load_config(&path).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// The files a user starts from, each a line of `docs/results.md` or of the README.
+const KEPT: [&str; 7] = [
+    "walk.toml",
+    "walk-2002.toml",
+    "turn.toml",
+    "walk-tilt.toml",
+    "walk-tilt-mirror-poor.toml",
+    "damage.toml",
+    "walk-concurrent.toml",
+];
+
+#[test]
+fn the_kept_files_are_few_and_every_archived_probe_says_it_is_read_over_the_paper() {
+    let mut kept: Vec<String> = std::fs::read_dir(shipped())
+        .unwrap()
+        .filter_map(|e| e.ok()?.file_name().into_string().ok())
+        .filter(|n| n.ends_with(".toml"))
+        .collect();
+    kept.sort();
+    let mut expected: Vec<String> = KEPT.iter().map(|s| s.to_string()).collect();
+    expected.sort();
+    assert_eq!(kept, expected, "experiments/ holds the curated set; probes go to experiments/archive/");
+    for e in std::fs::read_dir(shipped().join("archive")).unwrap() {
+        let path = e.unwrap().path();
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert!(text.contains("\nbase = \"paper\"\n"), "{}: an archived probe keeps its paper base", path.display());
+        mdb_node::files::load_config(&path).unwrap_or_else(|e| panic!("{e}"));
+    }
+}
+
 #[test]
 fn the_walk_files_are_the_default_and_the_paper_and_the_turn_file_is_the_papers_turn() {
-    let root = shipped();
-    let walk = mdb_node::files::load_config(&root.join("walk.toml")).unwrap();
+    let walk = experiment("walk.toml");
     assert_eq!(walk, Config::default_experiment(Task::Walk), "experiments/walk.toml is what `orchestrator up` runs");
-    let paper = mdb_node::files::load_config(&root.join("walk-2002.toml")).unwrap();
+    let paper = experiment("walk-2002.toml");
     assert_eq!(paper, Config::paper(Task::Walk), "experiments/walk-2002.toml is the paper's mechanism");
-    assert_ne!(walk, paper, "the default is not the paper's mechanism (README: issue 13)");
-    let warm = mdb_node::files::load_config(&root.join("walk-explore-once-60hz-fine-warm.toml")).unwrap();
-    assert_eq!(walk, warm, "the default is the setting issue 13 chose and held out");
+    assert_ne!(walk, paper, "the default is not the paper's mechanism (docs/decisions/0001-default-walk.md)");
+    let warm = experiment("walk-explore-once-60hz-fine-warm.toml");
+    assert_eq!(walk, warm, "the default is the setting chosen on seeds 1-10 and held out");
     for task in [Task::Turn, Task::WalkTilt] {
         assert_eq!(Config::default_experiment(task), Config::paper(task), "{}: the paper's experiment", task.name());
     }
-    let tilt = mdb_node::files::load_config(&root.join("walk-tilt.toml")).unwrap();
+    let tilt = experiment("walk-tilt.toml");
     assert_eq!(tilt, Config::paper(Task::WalkTilt), "walk-tilt.toml is the walk with the inclinometer, nothing else");
-    let turn = mdb_node::files::load_config(&root.join("turn.toml")).unwrap();
+    let turn = experiment("turn.toml");
     assert_eq!(turn, Config::paper(Task::Turn));
 }
 
 #[test]
-fn the_damage_file_is_the_walk_with_a_leg_locked_at_150() {
-    let root = shipped();
-    let d = mdb_node::files::load_config(&root.join("damage.toml")).unwrap();
-    assert_eq!(d.events.len(), 1);
-    assert_eq!((d.events[0].at, d.events[0].label()), (150, "lock-leg L2".to_string()));
-    assert_eq!(Config { events: Vec::new(), ..d }, Config::paper(Task::Walk), "otherwise the paper's walk");
+fn the_damage_files_are_the_default_and_the_papers_walk_with_a_leg_locked_at_150() {
+    for (file, base) in
+        [("damage.toml", Config::default_experiment(Task::Walk)), ("damage-paper.toml", Config::paper(Task::Walk))]
+    {
+        let d = experiment(file);
+        assert_eq!(d.events.len(), 1);
+        assert_eq!((d.events[0].at, d.events[0].label()), (150, "lock-leg L2".to_string()));
+        assert_eq!(Config { events: Vec::new(), ..d }, base, "{file}: otherwise its base walk");
+    }
 }
 
 #[test]
-fn the_clear_memory_file_is_the_damage_file_with_the_memories_emptied_at_150() {
-    let root = shipped();
-    let d = mdb_node::files::load_config(&root.join("damage.toml")).unwrap();
-    let c = mdb_node::files::load_config(&root.join("damage-clear-memory.toml")).unwrap();
+fn the_clear_memory_file_is_the_papers_damage_file_with_the_memories_emptied_at_150() {
+    let d = experiment("damage-paper.toml");
+    let c = experiment("damage-clear-memory.toml");
     let labels: Vec<(u64, String)> = c.events.iter().map(|e| (e.at, e.label())).collect();
     assert_eq!(labels, vec![(150, "lock-leg L2".to_string()), (150, "clear-memory".to_string())]);
     assert!(!c.events[1].kind.changes_world());
@@ -51,22 +89,20 @@ fn the_clear_memory_file_is_the_damage_file_with_the_memories_emptied_at_150() {
 
 #[test]
 fn the_optimism_files_are_the_walk_and_the_damage_with_bootstrap_and_optimism() {
-    let root = shipped();
-    let walk = mdb_node::files::load_config(&root.join("walk-optimism.toml")).unwrap();
+    let walk = experiment("walk-optimism.toml");
     assert_eq!((walk.world_model.bootstrap, walk.strategy.optimism, walk.strategy.optimism_surprise), (5, 1.0, 0.1));
     let mut paper = walk.clone();
     paper.world_model.bootstrap = 1;
     (paper.strategy.optimism, paper.strategy.optimism_surprise) = (0.0, 0.0);
     assert_eq!(paper, Config::paper(Task::Walk), "otherwise the paper's walk");
-    let damage = mdb_node::files::load_config(&root.join("damage-optimism.toml")).unwrap();
+    let damage = experiment("damage-optimism.toml");
     assert_eq!(Config { events: Vec::new(), ..damage.clone() }, walk);
-    assert_eq!(damage.events, mdb_node::files::load_config(&root.join("damage.toml")).unwrap().events);
+    assert_eq!(damage.events, experiment("damage.toml").events);
 }
 
 #[test]
 fn the_explore_exploit_variants_carry_its_mechanism_unchanged_and_the_concurrent_file_only_its_cycle() {
-    let root = shipped();
-    let load = |f: &str| mdb_node::files::load_config(&root.join(f)).unwrap();
+    let load = experiment;
     let ee = load("walk-explore-exploit.toml");
     let tilt = load("walk-tilt-explore-exploit.toml");
     assert_eq!((&tilt.world_model, &tilt.strategy), (&ee.world_model, &ee.strategy));
@@ -80,35 +116,31 @@ fn the_explore_exploit_variants_carry_its_mechanism_unchanged_and_the_concurrent
     assert_eq!(Config { events: Vec::new(), ..damage }, ee);
     let c = load("walk-concurrent.toml");
     assert_eq!((c.cycle, c.realtime), (mdb_experiment::Cycle::Concurrent, 50.0));
-    assert_eq!(Config { cycle: mdb_experiment::Cycle::LockStep, realtime: 0.0, ..c }, Config::paper(Task::Walk));
+    assert_eq!(
+        Config { cycle: mdb_experiment::Cycle::LockStep, realtime: 0.0, ..c },
+        Config::default_experiment(Task::Walk),
+        "the concurrent cycle over the default walk"
+    );
 }
 
 #[test]
 fn the_explore_once_file_is_the_candidate_with_one_exploration_per_surprise() {
-    let root = shipped();
-    let candidate = mdb_node::files::load_config(&root.join("walk-explore-exploit.toml")).unwrap();
-    let once = mdb_node::files::load_config(&root.join("walk-explore-once.toml")).unwrap();
+    let candidate = experiment("walk-explore-exploit.toml");
+    let once = experiment("walk-explore-once.toml");
     assert!(once.strategy.explore_once && once.strategy.pessimism == 1.0);
     let mut back = once.clone();
     (back.strategy.explore_once, back.strategy.pessimism) = (false, candidate.strategy.pessimism);
-    assert_eq!(back, candidate, "otherwise issue 13's candidate");
+    assert_eq!(back, candidate, "otherwise the candidate");
 }
 
 #[test]
 fn the_immigrants_file_is_the_explore_once_file_with_random_immigrants() {
-    let root = shipped();
-    let once = mdb_node::files::load_config(&root.join("walk-explore-once.toml")).unwrap();
-    let imm = mdb_node::files::load_config(&root.join("walk-immigrants.toml")).unwrap();
+    let once = experiment("walk-explore-once.toml");
+    let imm = experiment("walk-immigrants.toml");
     assert_eq!(imm.strategy.immigrants, 12);
     let mut back = imm.clone();
     back.strategy.immigrants = 0;
     assert_eq!(back, once, "otherwise walk-explore-once.toml");
-}
-
-/// A shipped experiment file, loaded as `--config` loads it.
-fn experiment(file: &str) -> Config {
-    let root = shipped();
-    mdb_node::files::load_config(&root.join(file)).unwrap()
 }
 
 #[test]

@@ -7,7 +7,7 @@
 //!
 //! * this module: the core, [`StrategyEvolver`]: models and a perception in, a strategy out;
 //! * [`options`]: what the mechanism may do beyond the paper (optimism where the models
-//!   disagree, exploration or a hill-climbing fallback after a surprise), all off by default;
+//!   disagree, after a surprise), off in the paper's experiment;
 //! * [`direct`]: the baselines without models (`--mode`);
 //! * `node`: the process loop ([`run`]).
 
@@ -68,8 +68,8 @@ pub struct StrategyEvolverState {
     /// The baselines' state (modes other than `mdb`, see [`direct`]).
     #[serde(default)]
     pub direct: Option<DirectState>,
-    /// Exploration or fallback on surprise (`strategy.explore_sigma`, `fallback_surprise`):
-    /// their random stream and the recent real outcomes.
+    /// Optimism on surprise (`strategy.optimism_surprise`): the last real outcome and the last
+    /// exploration.
     #[serde(default)]
     pub explore: Option<Explore>,
     /// A life of several starts (`[restarts]`; beyond the paper): the other starts' memories.
@@ -216,7 +216,7 @@ impl StrategyEvolver {
             direct::observe(self.task, &mut self.state.population, d, p, stale);
         }
         if let Some(x) = &mut self.state.explore {
-            x.remember(p, self.params.fallback_window);
+            x.remember(p);
         }
         if let Some(l) = &mut self.state.long_term {
             l.observe(p.iteration, p.internal_state);
@@ -269,13 +269,7 @@ impl StrategyEvolver {
                 x.explored = Some(iteration);
             }
         }
-        let (mut genes, mut predicted) = self.evolve(perception, optimism)?;
-        if let Some(x) = self.state.explore.as_mut() {
-            if let Some(moved) = x.after_surprise(&self.params, self.task, &genes, surprise) {
-                predicted = self.venv.predict(perception, &moved, 1)?[0];
-                genes = moved;
-            }
-        }
+        let (genes, predicted) = self.evolve(perception, optimism)?;
         self.state.iteration = iteration;
         let (w, i) = self.model_iterations();
         let (wg, ig) = self.venv.model_generations();
@@ -438,32 +432,6 @@ mod tests {
         assert_eq!((weight(0.0), weight(0.05), weight(0.1), weight(1.0)), (-1.0, 0.5, 2.0, 2.0));
     }
 
-    #[test]
-    fn exploration_moves_the_strategy_only_after_a_surprise() {
-        let mut cfg = Config::paper(Task::Walk);
-        cfg.strategy.explore_sigma = 0.3;
-        let make = |cfg: &Config| with_world(cfg, &climb());
-        let (mut calm, mut plain) = (make(&cfg), make(&Config::paper(Task::Walk)));
-        let first = calm.propose(1, &[1.0]).unwrap();
-        assert_eq!(first, plain.propose(1, &[1.0]).unwrap(), "nothing seen yet: no exploration");
-        let outcome = |real: f32| StoredPair {
-            iteration: 1,
-            before: vec![1.0],
-            genes: first.genes().to_vec(),
-            after: vec![real],
-            internal_state: real,
-        };
-        let mut surprised = make(&cfg);
-        surprised.propose(1, &[1.0]).unwrap();
-        calm.observe(&outcome(first.predicted_internal_state), false);
-        surprised.observe(&outcome(first.predicted_internal_state + 0.4), false);
-        let (a, b) = (calm.propose(2, &[1.0]).unwrap(), surprised.propose(2, &[1.0]).unwrap());
-        assert_eq!(a, plain.propose(2, &[1.0]).unwrap(), "a right prediction: the model's best");
-        let moved: f32 = a.genes().iter().zip(b.genes()).map(|(x, y)| (x - y).abs()).sum();
-        assert!(moved > 0.1, "a 0.4 m surprise moves the strategy: {moved}");
-        assert!(b.validate().is_ok());
-    }
-
     /// With `explore_once`, the outcome of an exploration (a strategy chosen optimistic) is no
     /// surprise: the next strategy keeps to where the members agree, however far off it was.
     #[test]
@@ -554,33 +522,6 @@ mod tests {
         assert_eq!(two.state().long_term.as_ref().and_then(|l| l.returned()), Some(0));
         let err = single.restore(two.state().clone()).unwrap_err().to_string();
         assert!(err.contains("2 starts"), "{err}");
-    }
-
-    #[test]
-    fn after_a_large_surprise_the_fallback_steps_from_the_best_recent_real_outcome() {
-        let mut cfg = Config::paper(Task::Walk);
-        cfg.strategy.fallback_surprise = 0.1;
-        cfg.strategy.mutation_sigma = 0.01;
-        let mut s = with_world(&cfg, &climb());
-        let pair = |iteration, genes: &[f32], d: f32| StoredPair {
-            iteration,
-            before: vec![1.0],
-            genes: genes.to_vec(),
-            after: vec![d],
-            internal_state: d,
-        };
-        let good = [1.0; 6];
-        s.observe(&pair(1, &good, 0.1), false);
-        let first = s.propose(2, &[1.0]).unwrap();
-        assert!(first.genes()[0] > 5.5, "no surprise known yet: the models' best");
-        s.observe(&pair(2, first.genes(), first.predicted_internal_state + 0.5), false);
-        let next = s.propose(3, &[1.0]).unwrap();
-        let off: f32 = next.genes().iter().zip(&good).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
-        assert!(off < 0.3, "a 0.5 m surprise: a small step from the best real outcome, got {:?}", next.genes());
-        assert!((next.predicted_internal_state - s.venv.predict(&[1.0], next.genes(), 1).unwrap()[0]).abs() < 1e-6);
-        let mut turn = Config::paper(Task::Turn);
-        turn.strategy.fallback_surprise = 0.1;
-        assert_eq!(turn.validate().unwrap_err().field, "strategy.fallback_surprise");
     }
 
     #[test]

@@ -1,4 +1,4 @@
-//! Roles on other hosts (issue 15). Two "hosts" are two iceoryx2 run prefixes (no shared
+//! Roles on other hosts. Two "hosts" are two iceoryx2 run prefixes (no shared
 //! memory in common) joined only through zenoh: over loopback, and with the agent in a
 //! network namespace of its own behind a veth pair (as root, which CI is).
 #![cfg(feature = "zenoh")]
@@ -111,7 +111,7 @@ fn check_split_records(split: &Path, work: &Path) {
     let host = |r: &str| roles.iter().find(|x| x["role"] == r).map(|x| x["host"].clone()).unwrap();
     assert_eq!(host("environment"), "robot");
     assert!(host("world-evolver").is_null(), "unplaced roles run here");
-    let out = Command::new(bin("orchestrator")).args(["status", "--run-dir"]).arg(split).output().unwrap();
+    let out = Command::new(bin("orchestrator")).args(["status"]).arg(split).output().unwrap();
     let text = String::from_utf8_lossy(&out.stdout);
     let env_line = text.lines().find(|l| l.starts_with("environment")).unwrap_or_default().to_string();
     assert!(env_line.contains("robot"), "{text}");

@@ -185,7 +185,7 @@ fn chaos_kill_every_role_and_the_life_is_unchanged() {
     let _ = std::fs::remove_dir_all(&chaos);
 }
 
-/// Stop every role in turn with SIGSTOP for longer than the watchdog (issue 16): each is
+/// Stop every role in turn with SIGSTOP for longer than the watchdog: each is
 /// declared hung, killed and restarted, the run completes with no gap, and the life is the
 /// same as an undisturbed one (the watchdog, 3 s, fires before the strategy's peer timeout,
 /// 10 s, so no stale strategy is applied).
@@ -233,7 +233,7 @@ fn stop_every_role_past_the_watchdog_and_the_life_is_unchanged() {
     let _ = std::fs::remove_dir_all(&stopped);
 }
 
-/// The stale path (issue 16): the strategy evolver stopped longer than the peer timeout. The
+/// The stale path: the strategy evolver stopped longer than the peer timeout. The
 /// robot acts on its last strategy, marked stale (no prediction recorded), the watchdog
 /// replaces the evolver, and the record goes on to the end (it used to wait forever for a
 /// strategy of the stale iteration, which a restarted evolver never proposes).
@@ -296,7 +296,7 @@ fn when_the_orchestrator_dies_its_roles_exit_and_nothing_is_left() {
     wait_for("the roles to exit", || pids.iter().all(|&p| !alive(p)));
     eprintln!("roles exited {:.0} ms after the orchestrator was killed", t0.elapsed().as_secs_f64() * 1e3);
     assert!(t0.elapsed() < Duration::from_secs(2));
-    let out = Command::new(bin("orchestrator")).args(["down", "--run-dir"]).arg(&run).output().unwrap();
+    let out = Command::new(bin("orchestrator")).args(["down"]).arg(&run).output().unwrap();
     assert_ok(&out);
     assert!(run_files(json(&run.join("run.json"))["prefix"].as_str().unwrap()).is_empty());
     let _ = std::fs::remove_dir_all(&dir);
@@ -358,7 +358,7 @@ fn a_sweep_stops_on_sigterm_and_the_same_command_finishes_it() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// A sweep in shards (issue 15: an array job on a cluster) and their merge equal the sweep
+/// A sweep in shards (an array job on a cluster) and their merge equal the sweep
 /// run in one go: every life byte for byte, and the aggregate except its wall times.
 #[test]
 fn a_sweep_in_shards_merged_equals_the_sweep_in_one_go() {
@@ -419,7 +419,7 @@ fn a_sweep_in_shards_merged_equals_the_sweep_in_one_go() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// `orchestrator chaos --faults kill,disk`: SIGKILLs and full disks (issue 16)
+/// `orchestrator chaos --faults kill,disk`: SIGKILLs and full disks
 /// at random moments of a life; every faulted role is restarted and rejoins, and the life is
 /// the undisturbed one.
 #[test]
@@ -451,7 +451,7 @@ fn chaos_with_kills_and_disk_faults_lives_the_undisturbed_life() {
 
 /// A foreign process of the same user publishes garbage (NaN weights, genes and sensed
 /// values; messages with every bit set) onto every service the run reads, all through a
-/// life (issue 16): each message is dropped and counted, and the life is the undisturbed one.
+/// life: each message is dropped and counted, and the life is the undisturbed one.
 #[test]
 fn garbage_from_a_foreign_process_is_dropped_and_counted_and_the_life_is_unchanged() {
     let (calm, noisy) = (scratch("calm-garbage"), scratch("noisy-garbage"));
@@ -492,7 +492,7 @@ fn garbage_from_a_foreign_process_is_dropped_and_counted_and_the_life_is_unchang
 }
 
 /// A checkpoint of another experiment, or of another build's format, is refused at once
-/// (issue 16): the role exits with `EX_CONFIG`, the run stops without a restart, and the error
+///: the role exits with `EX_CONFIG`, the run stops without a restart, and the error
 /// names the file and both fingerprints or formats; the run's own files are left as they are.
 #[test]
 fn a_foreign_or_old_checkpoint_is_refused_at_once_naming_the_file_and_both_versions() {
@@ -529,7 +529,7 @@ fn a_foreign_or_old_checkpoint_is_refused_at_once_naming_the_file_and_both_versi
     let _ = std::fs::remove_dir_all(&other);
 }
 
-/// A write that fails (issue 16): the world evolver's checkpoint cannot be written (its
+/// A write that fails: the world evolver's checkpoint cannot be written (its
 /// temporary file's place is taken by a directory, as a full disk would refuse it). The run
 /// stops at the intensity limit, the role's log names the file and the OS error, the last
 /// good checkpoint and the pair log stay readable, and once the obstacle is gone `up --resume`
@@ -607,7 +607,7 @@ fn down_stops_a_running_run_cleanly_and_it_can_be_resumed() {
         .spawn()
         .unwrap();
     let pids = role_pids(&run);
-    let out = Command::new(bin("orchestrator")).args(["down", "--run-dir"]).arg(&run).output().unwrap();
+    let out = Command::new(bin("orchestrator")).args(["down"]).arg(&run).output().unwrap();
     assert_ok(&out);
     let up_out = orch.wait_with_output().unwrap();
     assert!(!up_out.status.success() && String::from_utf8_lossy(&up_out.stderr).contains("interrupted"));
@@ -687,12 +687,12 @@ fn the_model_free_baseline_is_reproducible_across_transports_and_kills() {
 }
 
 /// The mechanism with a bootstrap ensemble and optimism on surprise
-/// (`experiments/walk-optimism.toml`): the members' memories and the last outcome that
+/// (`experiments/archive/walk-optimism.toml`): the members' memories and the last outcome that
 /// sets the optimism survive SIGKILLs of the world and strategy evolvers.
 #[test]
 fn the_optimistic_bootstrap_mechanism_is_unchanged_by_kills() {
     let (a, c) = (scratch("opt-calm"), scratch("opt-kill"));
-    let file = shipped("walk-optimism.toml");
+    let file = shipped("archive/walk-optimism.toml");
     let args = ["--iterations", "40", "--seed", "3", "--config", file.to_str().unwrap()];
     assert_ok(&up(&a, &args));
     let mut child = spawn_up(&c, &args);
@@ -717,13 +717,13 @@ fn the_optimistic_bootstrap_mechanism_is_unchanged_by_kills() {
 fn lives_with_restarts(name: &str, restarts: &str, kills: &[(usize, &str)]) -> [PathBuf; 4] {
     let dirs = ["one", "calm", "kill", "cfg"].map(|d| scratch(&format!("{name}-{d}")));
     let [one, calm, killed, cfg] = &dirs;
-    let base = std::fs::read_to_string(shipped("walk-optimism.toml")).unwrap();
+    let base = std::fs::read_to_string(shipped("archive/walk-optimism.toml")).unwrap();
     std::fs::create_dir_all(cfg).unwrap();
     let file = cfg.join("restarts.toml");
     std::fs::write(&file, format!("{base}\n[restarts]\n{restarts}")).unwrap();
     let args =
         |file: &Path| ["--iterations", "30", "--seed", "3", "--config", file.to_str().unwrap()].map(String::from);
-    let (a1, a2) = (args(&shipped("walk-optimism.toml")), args(&file));
+    let (a1, a2) = (args(&shipped("archive/walk-optimism.toml")), args(&file));
     let a2: Vec<&str> = a2.iter().map(String::as_str).collect();
     assert_ok(&up(one, &a1.iter().map(String::as_str).collect::<Vec<_>>()));
     assert_ok(&up(calm, &a2));
@@ -737,7 +737,7 @@ fn lives_with_restarts(name: &str, restarts: &str, kills: &[(usize, &str)]) -> [
     dirs
 }
 
-/// A life of two starts of 12 (`[restarts]`, issue 13) over five processes: up to the turn it
+/// A life of two starts of 12 (`[restarts]`) over five processes: up to the turn it
 /// is the life of one start; iteration 12's world model is a fresh memory's (generation 0) and
 /// strategy 13 a fresh strategy memory's; the last phase's first model (iteration 24) is the
 /// first start's as it stood at its end, since its best episode was the better (a fact of seed
@@ -1043,7 +1043,7 @@ fn a_sweep_diagnoses_its_lives_and_walks_their_final_gaits_in_the_peer() {
         "case \"$*\" in *--batch*--hz\\ 480*) test -s \"$2\" && echo '{answer}';; *) echo \"bad args: $*\" >&2; exit 2;; esac\n"
     );
     std::fs::write(&peer, script).unwrap();
-    let file = shipped("walk-optimism.toml");
+    let file = shipped("archive/walk-optimism.toml");
     let agg = dir.join("agg");
     let out = Command::new(bin("orchestrator"))
         .args(["sweep", "--seeds", "1..2", "--iterations", "30", "--diagnose", "10", "--in-process"])
@@ -1101,7 +1101,7 @@ fn a_sweep_diagnoses_its_lives_and_walks_their_final_gaits_in_the_peer() {
 }
 
 /// `experiments/walk-2002.toml`, the paper's mechanism, lives the life `orchestrator up` lived
-/// with no file before the default became issue 13's (build 0e6d3ef, seed 1, 15 iterations,
+/// with no file before the default moved beyond the paper (seed 1, 15 iterations,
 /// recorded in `tests/golden/`), byte for byte: the paper's mechanism does not drift when the
 /// default moves. The network kernels give the same bits on every x86-64 (nn.rs); a machine whose
 /// libm differs in the physics' sin/cos would fail here, and that is worth knowing too.
@@ -1118,28 +1118,65 @@ fn the_papers_mechanism_file_lives_the_former_default_life() {
     let _ = std::fs::remove_dir_all(&a);
 }
 
-/// `orchestrator up` with no file lives `experiments/walk.toml`'s life, byte for byte.
+/// `orchestrator up` with no file lives `experiments/walk.toml`'s life, byte for byte, and so
+/// does a file that holds only `seed = 1`: a file is read over the default. A file with one
+/// change differs from the default's `config.toml` in exactly that value, and `up` says so.
 #[test]
-fn the_default_file_lives_the_default_life() {
-    let (a, b) = (scratch("default-file"), scratch("default-none"));
+fn the_default_file_and_a_file_of_one_seed_live_the_default_life() {
+    let (a, b, c, d) =
+        (scratch("default-file"), scratch("default-none"), scratch("default-seed"), scratch("one-change"));
     let file = shipped("walk.toml");
+    std::fs::create_dir_all(&c).unwrap();
+    let (seed_only, one_change) = (c.join("seed.toml"), c.join("one.toml"));
+    std::fs::write(&seed_only, "seed = 1\n").unwrap();
+    std::fs::write(&one_change, "[strategy]\npopulation = 60\n").unwrap();
     assert_ok(&up(&a, &["--iterations", "15", "--config", file.to_str().unwrap(), "--in-process"]));
     assert_ok(&up(&b, &["--iterations", "15", "--in-process"]));
-    for f in ["iterations.csv", "trajectory.csv"] {
-        assert!(std::fs::read(a.join(f)).unwrap() == std::fs::read(b.join(f)).unwrap(), "{f} differs");
+    let seeded = up(&c.join("run"), &["--iterations", "15", "--config", seed_only.to_str().unwrap(), "--in-process"]);
+    assert_ok(&seeded);
+    assert!(String::from_utf8_lossy(&seeded.stdout).contains("experiment: default walk\n"), "up says what it runs");
+    for f in ["iterations.csv", "trajectory.csv", "config.toml"] {
+        let bytes = |dir: &Path| std::fs::read(dir.join(f)).unwrap();
+        assert!(bytes(&a) == bytes(&b), "{f} differs between walk.toml and no file");
+        assert!(bytes(&c.join("run")) == bytes(&b), "{f} differs between a file of `seed = 1` and no file");
     }
     let cfg = std::fs::read_to_string(b.join("config.toml")).unwrap();
     assert!(cfg.contains("explore_every = 5") && cfg.contains("steps_per_second = 60"), "{cfg}");
-    for d in [a, b] {
-        let _ = std::fs::remove_dir_all(&d);
+    // Every column a real run writes is in the column reference.
+    let columns = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/columns.md")).unwrap();
+    for file in ["iterations.csv", "trajectory.csv", "timings.csv", "processes.csv"] {
+        let text = std::fs::read_to_string(b.join(file)).unwrap();
+        for c in text.lines().next().unwrap().split(',') {
+            assert!(columns.contains(&format!("| `{c}` |")), "{file}: column `{c}` is not in docs/columns.md");
+        }
+    }
+    let changed = up(&d, &["--iterations", "2", "--config", one_change.to_str().unwrap(), "--in-process"]);
+    assert_ok(&changed);
+    let said = String::from_utf8_lossy(&changed.stdout);
+    assert!(said.contains("experiment: default walk + 1 change: strategy.population = 60"), "{said}");
+    let lines = |dir: &Path| -> Vec<String> {
+        std::fs::read_to_string(dir.join("config.toml")).unwrap().lines().map(String::from).collect()
+    };
+    let (default, mine) = (lines(&b), lines(&d));
+    assert_eq!(default.len(), mine.len(), "the same keys");
+    let differ: Vec<(&String, &String)> = default.iter().zip(&mine).filter(|(x, y)| x != y).collect();
+    assert_eq!(differ.len(), 2, "iterations (the command line's) and the one change: {differ:?}");
+    assert!(differ.iter().any(|(x, y)| x.as_str() == "iterations = 15" && y.as_str() == "iterations = 2"));
+    let in_strategy = |l: &Vec<String>, i: usize| l[..i].iter().rev().find(|h| h.starts_with('[')).cloned();
+    let at = mine.iter().position(|l| l == "population = 60").expect("the change is in config.toml");
+    assert_eq!((default[at].as_str(), in_strategy(&mine, at).as_deref()), ("population = 120", Some("[strategy]")));
+    for dir in [a, b, c, d] {
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }
 
-/// A concurrent experiment file (issue 19): every evolver runs free, episodes paced to
+/// A concurrent experiment file: every evolver runs free, episodes paced to
 /// 13 s / 50 = 0.26 s.
 fn concurrent_config(name: &str) -> PathBuf {
     let cfg = std::env::temp_dir().join(format!("mdb-concurrent-{name}-{}.toml", std::process::id()));
-    std::fs::write(&cfg, "task = \"walk\"\ncycle = \"concurrent\"\nrealtime = 50.0\n").unwrap();
+    // Over the paper's mechanism: the cycle's mechanics, with the cheaper evolvers of the
+    // paper (experiments/walk-concurrent.toml is the same cycle over the default).
+    std::fs::write(&cfg, "base = \"paper\"\ntask = \"walk\"\ncycle = \"concurrent\"\nrealtime = 50.0\n").unwrap();
     cfg
 }
 
@@ -1147,7 +1184,7 @@ fn numbers(h: &[String], rows: &[Vec<String>], name: &str) -> Vec<f64> {
     column(h, rows, name).iter().map(|v| v.parse().unwrap()).collect()
 }
 
-/// The concurrent cycle over ipc (issue 19): the model versions advance several times within
+/// The concurrent cycle over ipc: the model versions advance several times within
 /// single episodes, the evolvers' CPU overlaps the environment's, no pair is lost, and the
 /// world evolver's short-term memory holds the last pairs in order.
 #[test]
@@ -1200,7 +1237,7 @@ fn a_concurrent_life_over_ipc_evolves_while_the_robot_walks() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-/// A concurrent life with one SIGKILL of each evolver completes with no gap (issue 19): the
+/// A concurrent life with one SIGKILL of each evolver completes with no gap: the
 /// robot goes on with its last strategy while the strategy evolver is away.
 #[test]
 fn a_concurrent_life_survives_a_sigkill_of_each_evolver() {

@@ -4,7 +4,7 @@
 //! angle and amplitude of turn in, distance and angle out), against its short-term memory.
 //!
 //! What this crate owns: what a world model learns from a pair ([`row`]), its random stream,
-//! its memory as the experiment configures it (FIFO or forgetting, the ensemble or the
+//! its memory as the experiment configures it (a FIFO, emptied by `clear-memory`, the ensemble or the
 //! bootstrap of model memories), and its process ([`run`]). The evolution itself is the
 //! core's ([`mdb_core::ModelEvolver`]); the process loop is the node's
 //! ([`mdb_node::learner::serve`]).

@@ -80,20 +80,38 @@ impl GeneInputs {
 #[derive(Debug, Clone, PartialEq)]
 pub struct ConfigError {
     pub file: Option<PathBuf>,
+    /// The line of the file the field stands on (or its table's), when it is in the file.
+    pub line: Option<usize>,
     pub field: String,
     pub value: String,
     pub allowed: String,
 }
 
+impl ConfigError {
+    /// An error about `field` with nothing more than what is allowed (no value to quote).
+    pub fn about(file: Option<&Path>, field: &str, allowed: String) -> Self {
+        ConfigError {
+            file: file.map(Path::to_path_buf),
+            line: None,
+            field: field.into(),
+            value: String::new(),
+            allowed,
+        }
+    }
+}
+
 impl fmt::Display for ConfigError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        if let Some(file) = &self.file {
-            write!(f, "{}: ", file.display())?;
+        match (&self.file, self.line) {
+            (Some(file), Some(line)) => write!(f, "{}:{line}: ", file.display())?,
+            (Some(file), None) => write!(f, "{}: ", file.display())?,
+            (None, Some(line)) => write!(f, "line {line}: ")?,
+            (None, None) => {}
         }
         if self.value.is_empty() {
-            write!(f, "{}: {}", self.field, self.allowed)
+            write!(f, "`{}`: {}", self.field, self.allowed)
         } else {
-            write!(f, "field `{}` = {} is out of range: allowed {}", self.field, self.value, self.allowed)
+            write!(f, "`{}` = {}: must be {}", self.field, self.value, self.allowed)
         }
     }
 }
@@ -165,19 +183,6 @@ pub struct StrategyConfig {
     pub crossover_kind: Crossover,
     /// Generations evolved for each new strategy.
     pub generations: usize,
-    /// Beyond the paper (0 = off): exploration when the models were wrong. The strategy sent
-    /// is the best one moved by a Gaussian of `explore_sigma` × the gene range × the last
-    /// iteration's surprise (|real − predicted internal state|, at most 1).
-    #[serde(default)]
-    pub explore_sigma: f32,
-    /// Beyond the paper (0 = off; walk only): when the last surprise exceeds this (m), the
-    /// models are not trusted for one iteration and the strategy sent is a hill-climbing
-    /// step instead — the best of the last `fallback_window` real outcomes moved by a
-    /// Gaussian of `mutation_sigma` × the gene range.
-    #[serde(default)]
-    pub fallback_surprise: f32,
-    #[serde(default = "default_fallback_window")]
-    pub fallback_window: usize,
     /// Beyond the paper (0 = off): optimism where the models do not know. A strategy is
     /// scored on its predicted internal state moved toward the objective by `optimism` ×
     /// the standard deviation of the world model's members' predictions
@@ -214,10 +219,6 @@ pub struct StrategyConfig {
     pub explore_every: u64,
     #[serde(default)]
     pub explore_until: u64,
-}
-
-fn default_fallback_window() -> usize {
-    10
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -381,19 +382,6 @@ impl SupervisionConfig {
     }
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum StmForget {
-    #[default]
-    Oldest,
-    Contradicted,
-    Redundant,
-}
-
-fn default_tolerance() -> f32 {
-    0.05
-}
-
 mdb_wire::codes! {
     /// How strategies are found (beyond the paper: `--mode`). Every mode counts real iterations
     /// the same way: one iteration is one episode in the environment.
@@ -430,6 +418,35 @@ mdb_wire::codes! {
         /// short-term memories, the strategy evolver against the newest models. Not
         /// deterministic: what each evolver did during an episode depends on the clock.
         Concurrent = 1 => "concurrent",
+    }
+}
+
+/// What an experiment file's values are read over (`base = ...` in the file).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Base {
+    /// [`Config::default_experiment`] of the file's task: a file says only what it changes.
+    #[default]
+    Default,
+    /// [`Config::paper`]: the paper's values, and ours where the paper is silent.
+    Paper,
+}
+
+impl Base {
+    /// The experiment a file with this base and task starts from.
+    pub fn config(self, task: Task) -> Config {
+        match self {
+            Base::Default => Config::default_experiment(task),
+            Base::Paper => Config::paper(task),
+        }
+    }
+}
+
+impl ConfigError {
+    /// The error placed at its field's line in a file (or its table's), if the file has it.
+    pub fn at(mut self, file: Option<&Path>, lines: &crate::keys::KeyLines) -> Self {
+        self.file = file.map(Path::to_path_buf).or(self.file);
+        self.line = self.line.or_else(|| lines.line(&self.field));
+        self
     }
 }
 
@@ -471,28 +488,11 @@ pub struct Config {
     pub iterations: u64,
     /// Short-term memory capacity (Sec. 4.2: 40 pairs).
     pub stm_capacity: usize,
-    /// What the full short-term memory forgets: `oldest` (the paper's FIFO), also, at once,
-    /// every older pair the new one contradicts (`contradicted`, beyond the paper: see
-    /// `mdb_core::stm::Contradiction`), or, instead of the oldest, the older of its two most
-    /// alike pairs in action space (`redundant`, the authors' later MDB).
-    #[serde(default)]
-    pub stm_forget: StmForget,
-    /// `redundant`: the newest this many pairs are never forgotten for being alike (a FIFO
-    /// window of recent pairs beside a memory of novel ones); 0: any pair may be.
-    #[serde(default)]
-    pub stm_recent: usize,
     /// How phases enter the world model: `linear` (one input each, the paper's 7 inputs),
     /// `circular` ((cos, sin) each) or `relative` ((cos, sin) of neighbouring legs' phase
     /// differences); the last two beyond the paper.
     #[serde(default)]
     pub gene_inputs: GeneInputs,
-    /// `contradicted`: two pairs apply the same action when every gene and sensed value is
-    /// within this (network units: phases 1 = π rad, distance 1 = 1 m) ...
-    #[serde(default = "default_tolerance")]
-    pub stm_same_action: f32,
-    /// ... and contradict each other when an outcome differs by more than this.
-    #[serde(default = "default_tolerance")]
-    pub stm_contradiction: f32,
     pub world_model: ModelConfig,
     pub internal_model: InternalModelConfig,
     pub strategy: StrategyConfig,
@@ -511,7 +511,7 @@ pub struct Config {
     #[serde(default)]
     pub restarts: Restarts,
     /// Hosts other than the orchestrator's, by name, each with its `orchestrator agent`
-    /// (issue 15); none in the paper, and none by default: then no socket is opened.
+    ///; none in the paper, and none by default: then no socket is opened.
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
     pub hosts: BTreeMap<String, HostConfig>,
     /// Which host runs a role (`environment = "robot"`); an unplaced role runs on the
@@ -582,11 +582,7 @@ impl Config {
                 Task::Turn => 500,
             },
             stm_capacity: 40,
-            stm_recent: 0,
-            stm_forget: StmForget::Oldest,
             gene_inputs: GeneInputs::Linear,
-            stm_same_action: default_tolerance(),
-            stm_contradiction: default_tolerance(),
             world_model: model(wm_pop, vec![4, 4]),
             internal_model: InternalModelConfig { kind: im_kind, network: model(300, vec![3, 3]) },
             strategy: StrategyConfig {
@@ -601,9 +597,6 @@ impl Config {
                     Task::Turn => Crossover::Blend,
                 },
                 generations: 20,
-                explore_sigma: 0.0,
-                fallback_surprise: 0.0,
-                fallback_window: default_fallback_window(),
                 optimism: 0.0,
                 optimism_surprise: 0.0,
                 explore_once: false,
@@ -653,7 +646,7 @@ impl Config {
     }
 
     /// What `orchestrator up` runs without a file (`experiments/walk.toml`). For the walk, the
-    /// paper's mechanism with issue 13's options: 3-way tournaments in both GAs, a world model of
+    /// paper's mechanism with our options beyond the paper: 3-way tournaments in both GAs, a world model of
     /// 5 bootstrap members at 3 % mutation, strategies chosen optimistic after a surprise (one
     /// exploration, then back) and pessimistic where the members disagree, a strategy mutation of
     /// 5 % of the range, a warm-up of explorations (every 5th iteration up to 150), and the
@@ -679,37 +672,59 @@ impl Config {
         c
     }
 
-    /// Parses TOML text: the file's values over [`Config::paper`] of the file's task
-    /// (walk when it names none), then validates.
+    /// Parses TOML text: the file's values over its base ([`Base`]: the default experiment of
+    /// the file's task unless it says `base = "paper"`; walk when it names no task), then
+    /// validates. An error names the line of the field it is about.
     pub fn from_toml_str(text: &str, file: Option<&Path>) -> Result<Self, ConfigError> {
         let cfg = Self::parse(text, file)?;
-        cfg.validate().map_err(|mut e| {
-            e.file = file.map(Path::to_path_buf);
-            e
-        })?;
+        cfg.validate().map_err(|e| e.at(file, &crate::keys::KeyLines::of(text)))?;
         Ok(cfg)
     }
 
     /// [`Config::from_toml_str`] without the range checks, for a caller that changes some
     /// values (command-line overrides) and validates the result itself.
     pub fn parse(text: &str, file: Option<&Path>) -> Result<Self, ConfigError> {
-        let err = |field: String, allowed: String| ConfigError {
-            file: file.map(Path::to_path_buf),
-            field,
-            value: String::new(),
-            allowed,
+        let lines = crate::keys::KeyLines::of(text);
+        let err = |field: &str, allowed: String| ConfigError::about(file, field, allowed).at(file, &lines);
+        let mut user: toml::Table = text.parse().map_err(|e: toml::de::Error| {
+            let line = e.span().map(|s| text[..s.start.min(text.len())].matches('\n').count() + 1);
+            ConfigError { line, ..ConfigError::about(file, "syntax", e.message().trim().to_string()) }
+        })?;
+        let base = match user.remove("base") {
+            None => Base::Default,
+            Some(toml::Value::String(s)) if s == "default" => Base::Default,
+            Some(toml::Value::String(s)) if s == "paper" => Base::Paper,
+            Some(v) => {
+                return Err(err(
+                    "base",
+                    format!(
+                        "must be \"default\" (the default experiment) or \"paper\" (the paper's values), found {v}"
+                    ),
+                ))
+            }
         };
-        let user: toml::Table = text.parse().map_err(|e: toml::de::Error| err("syntax".into(), e.to_string()))?;
         let task = match user.get("task") {
             None => Task::Walk,
-            Some(toml::Value::String(s)) => {
-                s.parse().map_err(|e: mdb_wire::UnknownName| err("task".into(), e.to_string()))?
+            Some(toml::Value::String(s)) => s.parse().map_err(|e: mdb_wire::UnknownName| err("task", e.to_string()))?,
+            Some(v) => {
+                return Err(err("task", format!("must be a string: \"walk\", \"turn\" or \"walk-tilt\", found {v}")))
             }
-            Some(v) => return Err(err("task".into(), format!("must be a string `walk` or `turn`, found {v}"))),
         };
-        let mut base = toml::Table::try_from(Config::paper(task)).map_err(|e| err("defaults".into(), e.to_string()))?;
-        merge(&mut base, user);
-        toml::Value::Table(base).try_into().map_err(|e: toml::de::Error| err("type".into(), e.to_string()))
+        let mut table = toml::Table::try_from(base.config(task)).map_err(|e| err("defaults", e.to_string()))?;
+        crate::keys::check(&user, &table, "").map_err(|p| {
+            let e = ConfigError { value: p.value, ..ConfigError::about(file, &p.path, p.says) };
+            e.at(file, &lines)
+        })?;
+        let written = user.clone();
+        merge(&mut table, user);
+        toml::Value::Table(table).try_into().map_err(|e: toml::de::Error| {
+            // serde's own words, for what the checks above let through (a kind or choice that
+            // does not exist, a bad event), at the key whose name or value they quote.
+            let message = e.message().trim().to_string();
+            let word = message.split('`').nth(1).unwrap_or_default();
+            let field = crate::keys::path_of(&written, word, "").unwrap_or_else(|| "value".into());
+            ConfigError::about(file, &field, message).at(file, &lines)
+        })
     }
 
     pub fn to_toml(&self) -> String {
@@ -745,9 +760,6 @@ impl Config {
             );
         }
         c.int("stm_capacity", self.stm_capacity as u64, 1, 100_000);
-        c.int("stm_recent", self.stm_recent as u64, 0, self.stm_capacity as u64 - 1);
-        c.real("stm_same_action", self.stm_same_action, 0.0, 2.0);
-        c.real("stm_contradiction", self.stm_contradiction, 0.0, 100.0);
         c.model("world_model", &self.world_model, &self.world_layers());
         c.model("internal_model.network", &self.internal_model.network, &self.internal_layers());
         if self.world_model.mirror && !self.task.walks() {
@@ -773,17 +785,6 @@ impl Config {
         c.int("strategy.elite", s.elite as u64, 0, s.population as u64 - 1);
         c.int("strategy.generations", s.generations as u64, 0, 100_000);
         c.int("strategy.immigrants", s.immigrants as u64, 0, s.population.saturating_sub(s.elite) as u64);
-        c.real("strategy.explore_sigma", s.explore_sigma, 0.0, 1.0);
-        c.real("strategy.fallback_surprise", s.fallback_surprise, 0.0, 100.0);
-        c.int("strategy.fallback_window", s.fallback_window as u64, 1, 10_000);
-        if s.fallback_surprise > 0.0 && !self.task.walks() {
-            c.fail(
-                "strategy.fallback_surprise",
-                s.fallback_surprise.to_string(),
-                "0 for task turn: a past outcome only says how good a strategy is from the same perception (walk)"
-                    .into(),
-            );
-        }
         c.real("strategy.optimism", s.optimism, 0.0, 100.0);
         c.real("strategy.pessimism", s.pessimism, 0.0, 100.0);
         c.real("strategy.optimism_surprise", s.optimism_surprise, 0.0, 100.0);
@@ -980,6 +981,48 @@ impl Config {
     }
 }
 
+impl Config {
+    /// The values in which this experiment differs from `base`, as `key = value` (this
+    /// experiment's value; a key `base` lacks shows as added, one it alone has as removed).
+    pub fn changes_from(&self, base: &Config) -> Vec<String> {
+        let (mine, theirs) = (crate::options::values(self), crate::options::values(base));
+        let mut keys: Vec<&String> = mine.keys().chain(theirs.keys()).collect();
+        keys.sort();
+        keys.dedup();
+        keys.into_iter()
+            .filter(|k| mine.get(*k) != theirs.get(*k))
+            .map(|k| match mine.get(k) {
+                Some(v) => format!("{k} = {v}"),
+                None => format!("{k} removed"),
+            })
+            .collect()
+    }
+
+    /// What the experiment is, in one line: the default or the paper's experiment of its task
+    /// (whichever it is nearer) and its changes, e.g. `default walk + 1 change:
+    /// strategy.population = 60`. The seed and the number of iterations are the life's, not
+    /// the experiment's, and are left out.
+    pub fn describe(&self) -> String {
+        let life = |c: &Config| Config { seed: self.seed, iterations: self.iterations, ..c.clone() };
+        let (default, paper) = (life(&Config::default_experiment(self.task)), life(&Config::paper(self.task)));
+        let from_default = self.changes_from(&default);
+        let (name, changes) = if default != paper && self.changes_from(&paper).len() < from_default.len() {
+            ("the paper's", self.changes_from(&paper))
+        } else {
+            ("default", from_default)
+        };
+        match changes.len() {
+            0 => format!("{name} {}", self.task.name()),
+            n => format!(
+                "{name} {} + {n} change{}: {}",
+                self.task.name(),
+                if n == 1 { "" } else { "s" },
+                changes.join(", ")
+            ),
+        }
+    }
+}
+
 fn merge(base: &mut toml::Table, user: toml::Table) {
     for (k, v) in user {
         match (base.get_mut(&k), v) {
@@ -1056,7 +1099,7 @@ struct Checker {
 impl Checker {
     fn fail(&mut self, field: &str, value: String, allowed: String) {
         if self.first.is_none() {
-            self.first = Some(ConfigError { file: None, field: field.into(), value, allowed });
+            self.first = Some(ConfigError { value, ..ConfigError::about(None, field, allowed) });
         }
     }
     fn int(&mut self, field: &str, v: u64, lo: u64, hi: u64) {
@@ -1188,7 +1231,8 @@ mod tests {
         assert_eq!(e.field, "strategy.mutation");
         let e = Config::from_toml_str("[walk]\ntilt_cost = -0.01\n", None).unwrap_err();
         assert_eq!(e.field, "walk.tilt_cost");
-        let e = Config::from_toml_str("[strategy]\nexplore_every = 5\nexplore_until = 100\n", None).unwrap_err();
+        let e = Config::from_toml_str("base = \"paper\"\n[strategy]\nexplore_every = 5\nexplore_until = 100\n", None)
+            .unwrap_err();
         assert_eq!(e.field, "strategy.explore_every", "a warm-up of explorations needs what an exploration is");
     }
 
@@ -1262,7 +1306,6 @@ mod tests {
             ("[strategy]\noptimism_surprise = 0.1\n", "strategy.optimism_surprise", "pessimism > 0"),
             ("[strategy]\npessimism = 0.5\n", "strategy.pessimism", "bootstrap"),
             ("[world_model]\nbootstrap = 5\n[strategy]\npessimism = -1\n", "strategy.pessimism", "0..=100"),
-            ("task = \"walk-tilt\"\n[strategy]\nexplore_sigma = 2\n", "strategy.explore_sigma", "0..=1"),
             ("[world_model]\nbootstrap = 3\nensemble = 2\n", "world_model.bootstrap", "ensemble"),
             ("[world_model]\nbootstrap = 10\n", "world_model.bootstrap", "at most 8 networks of 57"),
             ("[world_model]\nbootstrap = 0\n", "world_model.bootstrap", "1..=64"),
@@ -1275,7 +1318,7 @@ mod tests {
             ("realtime = 1.0\n", "realtime", "lock-step"),
             ("cycle = \"concurrent\"\nrealtime = -1\n", "realtime", "0..=100000"),
         ] {
-            let e = Config::from_toml_str(text, None).unwrap_err();
+            let e = Config::from_toml_str(&format!("base = \"paper\"\n{text}"), None).unwrap_err();
             assert!(e.field == field && e.to_string().contains(says), "{text}: {e}");
         }
         let ok = "[world_model]\nbootstrap = 5\n[strategy]\noptimism = 1.0\noptimism_surprise = 0.1\npessimism = 0.5\n";
@@ -1287,5 +1330,56 @@ mod tests {
         );
         let e = Config::from_toml_str(&format!("mode = \"random\"\n{clear}"), None).unwrap_err();
         assert!(e.field == "events[0].kind" && e.to_string().contains("no models"), "{e}");
+    }
+
+    #[test]
+    fn a_file_is_read_over_the_default_unless_it_says_paper() {
+        for task in [Task::Walk, Task::Turn, Task::WalkTilt] {
+            let only_seed = Config::from_toml_str(&format!("task = \"{}\"\nseed = 1\n", task.name()), None).unwrap();
+            assert_eq!(only_seed, Config::default_experiment(task), "{}", task.name());
+        }
+        assert_eq!(Config::from_toml_str("", None).unwrap(), Config::default_experiment(Task::Walk));
+        let paper = Config::from_toml_str("base = \"paper\"\n", None).unwrap();
+        assert_eq!(paper, Config::paper(Task::Walk));
+        let one = Config::from_toml_str("[strategy]\npopulation = 60\n", None).unwrap();
+        let default = Config::default_experiment(Task::Walk);
+        assert_eq!(one.changes_from(&default), vec!["strategy.population = 60".to_string()]);
+        assert_eq!(one.describe(), "default walk + 1 change: strategy.population = 60");
+        assert_eq!(paper.describe(), "the paper's walk");
+        assert_eq!(default.describe(), "default walk");
+        assert_eq!(
+            Config { seed: 7, iterations: 20, ..default.clone() }.describe(),
+            "default walk",
+            "a life's, not a change"
+        );
+        assert!(default.changes_from(&paper).len() > 5, "the default is the paper with options");
+        let e = Config::from_toml_str("base = \"mine\"\n", None).unwrap_err();
+        assert!(e.to_string().contains("\"paper\""), "{e}");
+    }
+
+    #[test]
+    fn an_error_names_the_line_and_the_nearest_key() {
+        let file = Some(Path::new("typo.toml"));
+        let e = Config::from_toml_str("seed = 2\n[strategy]\npopluation = 60\n", file).unwrap_err();
+        assert_eq!((e.field.as_str(), e.line), ("strategy.popluation", Some(3)));
+        assert!(
+            e.to_string().starts_with("typo.toml:3: ") && e.to_string().contains("did you mean `population`?"),
+            "{e}"
+        );
+        let e = Config::from_toml_str("[strategy]\npopulation = -5\n", file).unwrap_err();
+        assert_eq!(e.to_string(), "typo.toml:2: `strategy.population` = -5: must be a whole number ≥ 0");
+        let e = Config::from_toml_str("[strategy]\npopulation = 0\n", file).unwrap_err();
+        assert_eq!(e.to_string(), "typo.toml:2: `strategy.population` = 0: must be 2..=1000000");
+        let e = Config::from_toml_str("[strategy]\nmutation = \"lots\"\n", None).unwrap_err();
+        assert!(e.to_string().contains("line 2") && e.to_string().contains("a number"), "{e}");
+        let e = Config::from_toml_str("\n\nseed = [\n", None).unwrap_err();
+        assert_eq!((e.field.as_str(), e.line), ("syntax", Some(3)));
+        let e = Config::from_toml_str("[gait]\nswing = \"square\"\n", None).unwrap_err();
+        assert!(e.to_string().contains("square") && e.line == Some(2), "{e}");
+        let e = Config::from_toml_str("[[events]]\nat = 4\nkind = \"friction\"\nvalue = 0.5\nlegg = 1\n", None)
+            .unwrap_err();
+        assert!(e.to_string().contains("legg") && e.line == Some(5), "{e}");
+        let e = Config::from_toml_str("[walk]\nepisode_seconds = 1000\n", file).unwrap_err();
+        assert_eq!(e.line, Some(2), "a range error is placed too: {e}");
     }
 }

@@ -17,8 +17,6 @@ pub enum Stream {
     Environment,
     /// The baselines without models ("DIRECT").
     Direct,
-    /// Exploration and fallback on surprise ("EXPLORE").
-    Explore,
 }
 
 /// The seed of stream `s` of a run seeded `seed`.
@@ -29,7 +27,6 @@ pub fn stream(seed: u64, s: Stream) -> u64 {
         Stream::Strategy => 0x5354_5241_5445_4759,
         Stream::Environment => 0x454e_5649_524f_4e4d,
         Stream::Direct => 0x4449_5245_4354,
-        Stream::Explore => 0x0045_5850_4c4f_5245,
     }
 }
 
@@ -47,8 +44,7 @@ mod tests {
 
     #[test]
     fn streams_differ_and_gaussians_are_standard() {
-        let all =
-            [Stream::World, Stream::Internal, Stream::Strategy, Stream::Environment, Stream::Direct, Stream::Explore];
+        let all = [Stream::World, Stream::Internal, Stream::Strategy, Stream::Environment, Stream::Direct];
         let seeds: std::collections::BTreeSet<u64> = all.iter().map(|s| stream(1, *s)).collect();
         assert_eq!(seeds.len(), all.len());
         let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(5);

@@ -4,12 +4,7 @@ use mdb_experiment::{Config, ConfigError};
 use std::path::Path;
 
 fn read(path: &Path) -> Result<String, ConfigError> {
-    std::fs::read_to_string(path).map_err(|e| ConfigError {
-        file: Some(path.to_path_buf()),
-        field: "file".into(),
-        value: String::new(),
-        allowed: format!("cannot be read: {e}"),
-    })
+    std::fs::read_to_string(path).map_err(|e| ConfigError::about(Some(path), "file", format!("cannot be read: {e}")))
 }
 
 /// Reads and validates an experiment file.
