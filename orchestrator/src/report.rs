@@ -137,8 +137,54 @@ fn chart(
     log_y: bool,
     marks: &[(f64, String)],
 ) -> Result<(), String> {
-    let pts: Vec<(f64, f64)> =
-        series.iter().flat_map(|s| s.1.iter().copied()).filter(|p| p.1.is_finite() && (!log_y || p.1 > 0.0)).collect();
+    chart_with_dots(path, title, x_label, y_label, series, &[], log_y, marks)
+}
+
+/// An axis label: a whole number without a decimal point (iterations, seconds).
+fn tick(v: &f64) -> String {
+    if v.fract() == 0.0 {
+        format!("{v:.0}")
+    } else {
+        format!("{v}")
+    }
+}
+
+/// The corner of the plot whose quarter-by-quarter box holds the fewest points, for the legend
+/// (so that it covers as little of the curves as it can).
+fn emptiest_corner(pts: &[(f64, f64)], x: (f64, f64), y: (f64, f64), log_y: bool) -> SeriesLabelPosition {
+    let fy = |v: f64| if log_y { v.max(f64::MIN_POSITIVE).ln() } else { v };
+    let (y0, y1) = (fy(y.0), fy(y.1));
+    let inside = |p: &(f64, f64), right: bool, top: bool| {
+        let u = (p.0 - x.0) / (x.1 - x.0).max(f64::EPSILON);
+        let v = (fy(p.1) - y0) / (y1 - y0).max(f64::EPSILON);
+        (if right { u > 0.7 } else { u < 0.3 }) && (if top { v > 0.7 } else { v < 0.3 })
+    };
+    let corners = [
+        (SeriesLabelPosition::UpperRight, true, true),
+        (SeriesLabelPosition::LowerRight, true, false),
+        (SeriesLabelPosition::UpperLeft, false, true),
+        (SeriesLabelPosition::LowerLeft, false, false),
+    ];
+    corners
+        .into_iter()
+        .min_by_key(|(_, right, top)| pts.iter().filter(|p| inside(p, *right, *top)).count())
+        .map_or(SeriesLabelPosition::UpperRight, |c| c.0)
+}
+
+/// [`chart`] with some series drawn as dots (points that are events, not a curve).
+#[allow(clippy::too_many_arguments)]
+fn chart_with_dots(
+    path: &Path,
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    series: &[Series],
+    dots: &[Series],
+    log_y: bool,
+    marks: &[(f64, String)],
+) -> Result<(), String> {
+    let shown = |p: &(f64, f64)| p.1.is_finite() && (!log_y || p.1 > 0.0);
+    let pts: Vec<(f64, f64)> = series.iter().flat_map(|s| s.1.iter().copied()).filter(shown).collect();
     if pts.is_empty() {
         return Err(format!("{title}: nothing to draw"));
     }
@@ -147,42 +193,59 @@ fn chart(
     if hi <= lo {
         hi = lo + 1.0;
     }
+    if log_y {
+        // The first iterations' errors on a memory of one or two pairs are near zero (1e-12):
+        // the axis starts at the 2nd percentile, not at them.
+        let mut ys: Vec<f64> = pts.iter().map(|p| p.1).collect();
+        ys.sort_by(f64::total_cmp);
+        lo = ys[(ys.len() / 50).min(ys.len() - 1)].max(1e-12);
+    }
+    let (y0, y1) = if log_y { (lo * 0.8, hi * 1.25) } else { (lo - 0.05 * (hi - lo), hi + 0.05 * (hi - lo)) };
+    let corner = emptiest_corner(&pts, (0.0, x_max), (y0, y1), log_y);
     let root = SVGBackend::new(path, (900, 480)).into_drawing_area();
     root.fill(&WHITE).map_err(err)?;
     let mut builder = ChartBuilder::on(&root);
     let chart = builder.caption(title, ("sans-serif", 20)).margin(12).x_label_area_size(40).y_label_area_size(70);
+    macro_rules! draw {
+        ($c:expr) => {{
+            let c = &mut $c;
+            draw_marks(c, marks, (y0, y1), hi)?;
+            for (name, s, color) in series {
+                let data: Vec<(f64, f64)> = s.iter().copied().filter(shown).collect();
+                c.draw_series(LineSeries::new(data, color))
+                    .map_err(err)?
+                    .label(*name)
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color));
+            }
+            for (name, s, color) in dots {
+                let data: Vec<(f64, f64)> = s.iter().copied().filter(shown).collect();
+                c.draw_series(data.into_iter().map(|p| Circle::new(p, 3, color.filled())))
+                    .map_err(err)?
+                    .label(*name)
+                    .legend(move |(x, y)| Circle::new((x + 10, y), 3, color.filled()));
+            }
+            c.configure_series_labels()
+                .position(corner)
+                .border_style(BLACK)
+                .background_style(WHITE)
+                .draw()
+                .map_err(err)?;
+        }};
+    }
     if log_y {
-        lo = lo.max(1e-9);
-        let (y0, y1) = (lo * 0.8, hi * 1.25);
         let mut c = chart.build_cartesian_2d(0f64..x_max, (y0..y1).log_scale()).map_err(err)?;
         c.configure_mesh()
             .x_desc(x_label)
             .y_desc(y_label)
+            .x_label_formatter(&tick)
             .y_label_formatter(&|v| format!("{v:.0e}"))
             .draw()
             .map_err(err)?;
-        draw_marks(&mut c, marks, (y0, y1), hi)?;
-        for (name, s, color) in series {
-            let data: Vec<(f64, f64)> = s.iter().copied().filter(|p| p.1.is_finite() && p.1 > 0.0).collect();
-            c.draw_series(LineSeries::new(data, color))
-                .map_err(err)?
-                .label(*name)
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color));
-        }
-        c.configure_series_labels().border_style(BLACK).background_style(WHITE).draw().map_err(err)?;
+        draw!(c);
     } else {
-        let pad = 0.05 * (hi - lo);
-        let mut c = chart.build_cartesian_2d(0f64..x_max, (lo - pad)..(hi + pad)).map_err(err)?;
-        c.configure_mesh().x_desc(x_label).y_desc(y_label).draw().map_err(err)?;
-        draw_marks(&mut c, marks, (lo - pad, hi + pad), hi)?;
-        for (name, s, color) in series {
-            let data: Vec<(f64, f64)> = s.iter().copied().filter(|p| p.1.is_finite()).collect();
-            c.draw_series(LineSeries::new(data, color))
-                .map_err(err)?
-                .label(*name)
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color));
-        }
-        c.configure_series_labels().border_style(BLACK).background_style(WHITE).draw().map_err(err)?;
+        let mut c = chart.build_cartesian_2d(0f64..x_max, y0..y1).map_err(err)?;
+        c.configure_mesh().x_desc(x_label).y_desc(y_label).x_label_formatter(&tick).draw().map_err(err)?;
+        draw!(c);
     }
     root.present().map_err(err)
 }
@@ -384,14 +447,35 @@ pub fn report(dir: &Path) -> Result<Headline, Error> {
         eff_series.push(("best so far", xy(&best_so_far(&eff)), BLACK));
     }
     if walk || !events.is_empty() {
-        line_chart_marked(
-            &figs.join("fig5_efficiency.svg"),
+        let mut fig5_marks = marks.clone();
+        if let Some(k) = settled {
+            fig5_marks.push((k as f64, format!("settled at {k}")));
+        }
+        // The warm-up's explorations (every k-th iteration up to its end; a life of several
+        // starts counts them in each start, which these records do not say).
+        let warm: Vec<(f64, f64)> = match cfg.as_ref().map(|c| (&c.strategy, c.restarts.on(), c.mode)) {
+            Some((st, false, Mode::Mdb)) if st.explore_every > 0 => iters
+                .iter()
+                .zip(&eff)
+                .filter(|(k, _)| (**k as u64).is_multiple_of(st.explore_every) && **k as u64 <= st.explore_until)
+                .map(|(k, e)| (*k, *e))
+                .collect(),
+            _ => Vec::new(),
+        };
+        let dots: Vec<Series> =
+            if warm.is_empty() { Vec::new() } else { vec![("warm-up exploration", warm, RGBColor(230, 140, 0))] };
+        let path = figs.join("fig5_efficiency.svg");
+        chart_with_dots(
+            &path,
             &format!("Fig. 5 — efficiency of the applied strategies ({})", mode.name()),
+            "iteration",
             "efficiency",
             &eff_series,
+            &dots,
             false,
-            &marks,
-        )?;
+            &fig5_marks,
+        )
+        .map_err(fig(&path))?;
         figures.push("fig5_efficiency");
     }
     if has_models {
@@ -417,12 +501,16 @@ pub fn report(dir: &Path) -> Result<Headline, Error> {
         headline.final_gait_class = Some(classify(&final_phases.map(|p| p as f32), 0.5));
         headline.final_phases = Some(final_phases);
         figures.extend(["fig6_phases_early", "fig7_phases_final"]);
-        // The walk's paths, as Figs. 9/10 show the turn's: the first and the last three.
+        // The walk's paths, as Figs. 9/10 show the turn's: the first three, then three spread
+        // over the life (the last ones of a settled life walk one path, and would hide each other).
         let (traj, cones) = (trajectories(dir)?, cones_of(&rows));
-        let mut its: Vec<u64> = (1..=3.min(n as u64)).collect();
-        its.extend((n as u64).saturating_sub(2).max(4)..=n as u64);
+        let last = n as u64;
+        let mut its: Vec<u64> = (1..=3.min(last)).collect();
+        its.extend([last / 3, 2 * last / 3, last].into_iter().filter(|k| *k > 3));
+        its.dedup();
         let path = figs.join("walk_paths.svg");
-        let title = format!("Paths toward the cone: iterations {its:?}");
+        let named: Vec<String> = its.iter().map(u64::to_string).collect();
+        let title = format!("Paths toward the cone: iterations {}", named.join(", "));
         paths(&path, &title, &traj, &cones, &its).map_err(fig(&path))?;
         figures.push("walk_paths");
     } else {
@@ -530,7 +618,9 @@ pub fn report(dir: &Path) -> Result<Headline, Error> {
             a.recovered_after.map_or("never".into(), |r| format!("{r} iterations"))
         );
     }
-    for (k, v) in &headline.world_model_mse_at {
+    let mut mse_at: Vec<(&String, &Option<f64>)> = headline.world_model_mse_at.iter().collect();
+    mse_at.sort_by_key(|(k, _)| k.parse::<u64>().unwrap_or(u64::MAX));
+    for (k, v) in mse_at {
         if let Some(v) = v {
             let _ = writeln!(md, "| world-model MSE at iteration {k} | {v:.3e} |");
         }
