@@ -3,12 +3,13 @@
 #
 #   sbatch --array=1-8 docs/slurm-sweep.sh          # 8 shards of seeds 11..30
 #   sbatch --dependency=afterok:<array job id> --wrap \
-#     './target/release/orchestrator sweep --seeds 11..30 --config experiments/walk.toml --merge runs/shard-* --dir runs/sweep-11-30'
+#     './target/release/orchestrator sweep --merge runs/shard-* --dir runs/sweep-11-30'
 #
-# Every shard and the merge take the same sweep options (--seeds, --modes, --config, --task,
-# --iterations, --cycle); the merge checks that the shards are one sweep and that every life
-# is the life it would have run, then writes the aggregate (sweep.md, sweep.json, figures)
-# exactly as `sweep` in one go would (lock-step lives are deterministic: the same on any node).
+# Every shard takes the sweep's options (--seeds, --modes, --config, --task, --iterations,
+# --cycle) and records them in its shard.json; the merge reads them there, checks that the
+# shards are one sweep and that every life is the life it would have run, then writes the
+# aggregate (sweep.md, sweep.json, figures) exactly as `sweep` in one go would (lock-step lives
+# are deterministic: the same on any node). A merge that fails leaves nothing half-copied.
 #
 #SBATCH --job-name=mdb-sweep
 #SBATCH --cpus-per-task=2

@@ -99,9 +99,10 @@ enum Command {
     /// One life per seed and the aggregate: curves over seeds, settled iterations, gait classes, sweep.md.
     #[command(allow_negative_numbers = true)]
     Sweep {
-        /// Seeds: `11..30` (both ends included), `3` or `1,4,9`.
-        #[arg(long, default_value = "1..10")]
-        seeds: String,
+        /// Seeds: `11..30` (both ends included), `3` or `1,4,9` [default: 1..10; with --merge, the
+        /// shards'].
+        #[arg(long)]
+        seeds: Option<String>,
         /// Compare modes, e.g. `mdb,model-free,random,hill-climb` (one directory each, and modes.md).
         #[arg(long)]
         modes: Option<String>,
@@ -143,7 +144,8 @@ enum Command {
         /// Run only shard I of N of the lives (a cluster's array job), without the aggregate.
         #[arg(long, value_name = "I/N", conflicts_with = "merge")]
         shard: Option<String>,
-        /// Build the aggregate in --dir from every shard's directory (give the shards' options).
+        /// Build the aggregate in --dir from every shard's directory (the seeds, modes and
+        /// experiment are read from the shards).
         #[arg(long, value_name = "DIR", num_args = 1..)]
         merge: Vec<PathBuf>,
     },
@@ -463,30 +465,33 @@ fn main() -> ExitCode {
         } => {
             let modes = modes.as_deref().map_or(Ok(Vec::new()), mdb_orchestrator::sweep::parse_modes);
             let shard = shard.as_deref().map(mdb_orchestrator::sweep::parse_shard).transpose();
-            mdb_orchestrator::sweep::parse_seeds(&seeds).and_then(|seeds| modes.map(|m| (seeds, m))).and_then(
-                |(seeds, modes)| {
-                    let shard = shard?;
-                    let name = task.map_or("walk", |t| t.name());
-                    let dir = dir
-                        .unwrap_or_else(|| PathBuf::from("runs").join(format!("sweep-{name}-{}", std::process::id())));
-                    mdb_orchestrator::sweep::sweep(&mdb_orchestrator::sweep::SweepOptions {
-                        seeds,
-                        modes,
-                        task,
-                        config,
-                        iterations,
-                        jobs,
-                        in_process,
-                        dir,
-                        diagnose,
-                        peer: peer_python.map(|python| mdb_orchestrator::peer::Peer { python, script: peer_script }),
-                        cycle,
-                        realtime,
-                        shard,
-                        merge,
-                    })
-                },
-            )
+            let seeds = match (&seeds, merge.is_empty()) {
+                (Some(s), _) => mdb_orchestrator::sweep::parse_seeds(s),
+                (None, true) => mdb_orchestrator::sweep::parse_seeds("1..10"),
+                (None, false) => Ok(Vec::new()),
+            };
+            seeds.and_then(|seeds| modes.map(|m| (seeds, m))).and_then(|(seeds, modes)| {
+                let shard = shard?;
+                let name = task.map_or("walk", |t| t.name());
+                let dir =
+                    dir.unwrap_or_else(|| PathBuf::from("runs").join(format!("sweep-{name}-{}", std::process::id())));
+                mdb_orchestrator::sweep::sweep(&mdb_orchestrator::sweep::SweepOptions {
+                    seeds,
+                    modes,
+                    task,
+                    config,
+                    iterations,
+                    jobs,
+                    in_process,
+                    dir,
+                    diagnose,
+                    peer: peer_python.map(|python| mdb_orchestrator::peer::Peer { python, script: peer_script }),
+                    cycle,
+                    realtime,
+                    shard,
+                    merge,
+                })
+            })
         }
         Command::Bench { repeats, iterations, messages, dir, config } => {
             mdb_orchestrator::bench::bench(&dir, repeats, iterations, messages, config.as_deref())

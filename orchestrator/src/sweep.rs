@@ -104,7 +104,8 @@ pub fn parse_shard(s: &str) -> Result<(usize, usize), Error> {
     Ok((i, n))
 }
 
-/// `shard.json`: what a shard of a sweep ran, for `sweep --merge`.
+/// `shard.json`: what a shard of a sweep ran, for `sweep --merge`: which shard, and every
+/// option that defines the sweep's lives, so that the merge needs none of them again.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ShardRecord {
     pub shard: usize,
@@ -113,6 +114,41 @@ pub struct ShardRecord {
     pub modes: Vec<String>,
     /// The lives of this shard, relative to its directory (`seed-S` or `MODE/seed-S`).
     pub lives: Vec<PathBuf>,
+    #[serde(default)]
+    pub task: Option<Task>,
+    /// The experiment file, as the shard was given it.
+    #[serde(default)]
+    pub config: Option<PathBuf>,
+    #[serde(default)]
+    pub iterations: Option<u64>,
+    #[serde(default)]
+    pub cycle: Option<mdb_experiment::Cycle>,
+    #[serde(default)]
+    pub realtime: Option<f32>,
+}
+
+impl SweepOptions {
+    /// A merge's options: what defines the lives is read from the first shard's `shard.json`,
+    /// where the command line did not give it (what it gave is checked against every shard).
+    fn with_shard_options(&self) -> Result<SweepOptions, Error> {
+        let Some(first) = self.merge.first() else { return Ok(self.clone()) };
+        let r: ShardRecord = read_json(&first.join("shard.json"))
+            .map_err(|e| Error::Usage(format!("--merge {}: not a shard's directory ({e})", first.display())))?;
+        let modes = r.modes.iter().filter(|m| !m.is_empty()).map(|m| m.parse()).collect::<Result<Vec<Mode>, _>>();
+        let modes = modes.map_err(|e: mdb_wire::UnknownName| {
+            Error::Usage(format!("--merge {}: shard.json: {e}", first.display()))
+        })?;
+        Ok(SweepOptions {
+            seeds: if self.seeds.is_empty() { r.seeds } else { self.seeds.clone() },
+            modes: if self.modes.is_empty() { modes } else { self.modes.clone() },
+            task: self.task.or(r.task),
+            config: self.config.clone().or(r.config),
+            iterations: self.iterations.or(r.iterations),
+            cycle: self.cycle.or(r.cycle),
+            realtime: self.realtime.or(r.realtime),
+            ..self.clone()
+        })
+    }
 }
 
 /// Parses `1..10` (inclusive), `3` or `1,4,9`.
@@ -237,6 +273,8 @@ fn run_lives(
 }
 
 pub fn sweep(o: &SweepOptions) -> Result<String, Error> {
+    let merged = o.with_shard_options()?;
+    let o = &merged;
     if o.seeds.is_empty() {
         return Err(Error::Usage("--seeds: no seeds".into()));
     }
@@ -315,10 +353,15 @@ fn run_shard(
         seeds: o.seeds.clone(),
         modes: modes.iter().map(|m| m.map_or("", |m| m.name()).to_string()).collect(),
         lives: mine.iter().filter_map(|l| l.2.strip_prefix(&o.dir).ok().map(Path::to_path_buf)).collect(),
+        task: o.task,
+        config: o.config.clone(),
+        iterations: o.iterations,
+        cycle: o.cycle,
+        realtime: o.realtime,
     };
     write_json(&o.dir.join("shard.json"), &record)?;
     Ok(format!(
-        "shard {i}/{n}: {} lives in {}; build the aggregate with `sweep --merge` over every shard's directory",
+        "shard {i}/{n}: {} lives in {}; build the aggregate with `sweep --merge DIR... --dir OUT` over every shard's directory",
         mine.len(),
         o.dir.display()
     ))
@@ -338,7 +381,7 @@ fn merge_shards(o: &SweepOptions, modes: &[Option<Mode>], lives: &[(Option<Mode>
             .map_err(|e| Error::Usage(format!("--merge {}: not a shard's directory ({e})", d.display())))?;
         if r.seeds != o.seeds || r.modes != names {
             return Err(Error::Usage(format!(
-                "--merge {}: shard of seeds {:?}, modes {:?}; this merge is of seeds {:?}, modes {:?} (give it the shards' --seeds and --modes)",
+                "--merge {}: shard of seeds {:?}, modes {:?}; this merge is of seeds {:?}, modes {:?} (the shards are not one sweep)",
                 d.display(),
                 r.seeds,
                 r.modes,
@@ -371,22 +414,73 @@ fn merge_shards(o: &SweepOptions, modes: &[Option<Mode>], lives: &[(Option<Mode>
         seen.sort_unstable();
         return Err(Error::Usage(format!("--merge: shards {seen:?} of {n}: every shard is needed")));
     }
-    for (d, lives) in &shards {
-        for life in lives {
-            copy_dir(&d.join(life), &o.dir.join(life))?;
+    // Every life is copied into a staging directory and checked there; only then are they
+    // moved into place, so a merge that fails leaves nothing half-copied, and the same merge
+    // can be run again. A life already in place that is this sweep's, finished, is kept.
+    let staging = o.dir.join(format!(".merging-{}", std::process::id()));
+    let staged = stage_shards(o, &shards, lives, &staging);
+    let moved = staged.and_then(|moves| {
+        for (from, to) in moves {
+            if let Some(parent) = to.parent() {
+                std::fs::create_dir_all(parent).map_err(|source| crate::files::RunFileError::Io {
+                    path: parent.into(),
+                    action: "create",
+                    source,
+                })?;
+            }
+            std::fs::rename(&from, &to).map_err(|source| crate::files::RunFileError::Io {
+                path: to.clone(),
+                action: "move into place",
+                source,
+            })?;
         }
-    }
+        Ok(())
+    });
+    let _ = std::fs::remove_dir_all(&staging);
+    moved
+}
+
+/// Copies every shard's lives that are not in place yet into `staging`, and checks that every
+/// life of the sweep (in place or staged) is a finished life of its experiment. Returns the
+/// moves that put the staged lives in place.
+fn stage_shards(
+    o: &SweepOptions,
+    shards: &[(&PathBuf, Vec<PathBuf>)],
+    lives: &[(Option<Mode>, u64, PathBuf)],
+    staging: &Path,
+) -> Result<Vec<(PathBuf, PathBuf)>, Error> {
+    let mut moves = Vec::new();
+    let sources: std::collections::BTreeMap<&Path, &PathBuf> =
+        shards.iter().flat_map(|(d, ls)| ls.iter().map(move |l| (l.as_path(), *d))).collect();
     for (mode, seed, dir) in lives {
         let expected = crate::effective_config(&o.life(*mode, *seed, dir))?;
-        let found = mdb_node::files::load_config(&dir.join("config.toml")).ok();
-        if found.as_ref() != Some(&expected) || !finished(dir) {
+        let is_it = |d: &Path| {
+            mdb_node::files::load_config(&d.join("config.toml")).ok().as_ref() == Some(&expected) && finished(d)
+        };
+        if dir.exists() {
+            if is_it(dir) {
+                continue;
+            }
             return Err(Error::Usage(format!(
-                "--merge: {} is not a finished life of this sweep's experiment (give the merge the shards' --config, --task, --iterations, --cycle)",
+                "--merge: {} exists and is not a finished life of this sweep: remove it, or merge into another --dir",
                 dir.display()
             )));
         }
+        let rel = dir.strip_prefix(&o.dir).unwrap_or(dir);
+        let Some(shard) = sources.get(rel) else {
+            return Err(Error::Usage(format!("--merge: no shard holds {}", rel.display())));
+        };
+        let stage = staging.join(rel);
+        copy_dir(&shard.join(rel), &stage)?;
+        if !is_it(&stage) {
+            return Err(Error::Usage(format!(
+                "--merge: {} is not a finished life of this sweep's experiment (was the shard's experiment file changed since?)",
+                shard.join(rel).display()
+            )));
+        }
+        moves.push((stage, dir.clone()));
     }
-    Ok(())
+    Ok(moves)
 }
 
 /// Copies directory `from` into `to` (which must not exist yet).

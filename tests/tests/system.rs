@@ -386,8 +386,35 @@ fn a_sweep_in_shards_merged_equals_the_sweep_in_one_go() {
         .args(["--merge", one.to_str().unwrap(), two.to_str().unwrap()])
         .output()
         .unwrap();
-    assert!(String::from_utf8_lossy(&other.stderr).contains("give it the shards' --seeds"), "{other:?}");
-    assert_ok(&sweep(&["--merge", one.to_str().unwrap(), two.to_str().unwrap()], "merged"));
+    assert!(String::from_utf8_lossy(&other.stderr).contains("not one sweep"), "{other:?}");
+    // The merge needs no option again: the seeds, modes and experiment are the shards'.
+    let merge = |shards: &[&Path], out: &str| {
+        Command::new(bin("orchestrator"))
+            .args(["sweep", "--in-process", "--dir"])
+            .arg(dir.join(out))
+            .arg("--merge")
+            .args(shards)
+            .output()
+            .unwrap()
+    };
+    // A merge that fails on a life leaves nothing of the others behind, and is run again.
+    let bad = dir.join("shard-2-bad");
+    std::fs::create_dir_all(bad.join("seed-2")).unwrap();
+    for entry in std::fs::read_dir(two.join("seed-2")).unwrap() {
+        let p = entry.unwrap().path();
+        if p.is_file() {
+            std::fs::copy(&p, bad.join("seed-2").join(p.file_name().unwrap())).unwrap();
+        }
+    }
+    std::fs::copy(two.join("shard.json"), bad.join("shard.json")).unwrap();
+    let cfg = std::fs::read_to_string(bad.join("seed-2").join("config.toml")).unwrap();
+    std::fs::write(bad.join("seed-2").join("config.toml"), cfg.replace("seed = 2", "seed = 9")).unwrap();
+    let failed = merge(&[&one, &bad], "merged");
+    assert!(!failed.status.success(), "a shard's life of another experiment is refused");
+    let left: Vec<_> =
+        std::fs::read_dir(dir.join("merged")).map(|d| d.flatten().map(|e| e.file_name()).collect()).unwrap_or_default();
+    assert!(left.is_empty(), "a failed merge leaves nothing behind: {left:?}");
+    assert_ok(&merge(&[&one, &two], "merged"));
     for seed in 1..=3 {
         let life = |d: &str| std::fs::read(dir.join(d).join(format!("seed-{seed}")).join("iterations.csv")).unwrap();
         assert_eq!(life("whole"), life("merged"), "seed {seed}");
