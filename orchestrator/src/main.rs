@@ -189,9 +189,10 @@ enum Command {
         #[arg(long, default_value_t = 10)]
         every: u64,
     },
-    /// Overlay the efficiency and world-model MSE curves of runs, with a table of their numbers.
+    /// Overlay the efficiency and MSE curves of runs or sweeps, with their numbers and how their experiments differ.
     Compare {
-        /// Two or more run directories.
+        /// Two or more run directories, or sweep directories (a sweep: the median over its
+        /// lives, with a 25–75 % band).
         #[arg(required = true, num_args = 2..)]
         runs: Vec<PathBuf>,
         /// Where the figures and compare.md go.

@@ -212,10 +212,11 @@ fn chart_with_dots(
             draw_marks(c, marks, (y0, y1), hi)?;
             for (name, s, color) in series {
                 let data: Vec<(f64, f64)> = s.iter().copied().filter(shown).collect();
-                c.draw_series(LineSeries::new(data, color))
-                    .map_err(err)?
-                    .label(*name)
-                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color));
+                let drawn = c.draw_series(LineSeries::new(data, color)).map_err(err)?;
+                // A series without a name (a band's second edge) has no legend entry.
+                if !name.is_empty() {
+                    drawn.label(*name).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color));
+                }
             }
             for (name, s, color) in dots {
                 let data: Vec<(f64, f64)> = s.iter().copied().filter(shown).collect();

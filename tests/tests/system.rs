@@ -427,6 +427,17 @@ fn a_sweep_in_shards_merged_equals_the_sweep_in_one_go() {
         v
     };
     assert_eq!(aggregate("whole"), aggregate("merged"));
+    // Two sweeps compared: the median of their lives each, and the same experiment.
+    let cmp = Command::new(bin("orchestrator"))
+        .args(["compare"])
+        .args([dir.join("whole"), dir.join("merged")])
+        .arg("--out")
+        .arg(dir.join("compare"))
+        .output()
+        .unwrap();
+    assert_ok(&cmp);
+    let said = String::from_utf8_lossy(&cmp.stdout);
+    assert!(said.contains("| whole | walk | 3 | 15 |") && said.contains("the same experiment"), "{said}");
     // The counts of lives come with the interval of the rate they say.
     let v = json(&dir.join("whole").join("sweep.json"));
     let settled = v["seeds"].as_array().unwrap().iter().filter(|s| !s["settled_at"].is_null()).count();
