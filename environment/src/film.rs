@@ -6,7 +6,7 @@
 //! a ring. The filmstrip's views follow the body (positions relative to its centre); the
 //! animation's top view is the world, with the path so far and the cone.
 
-use crate::sim::Frame;
+use crate::robot::Frame;
 use std::fmt::Write as _;
 
 /// Pixels per metre of the views.

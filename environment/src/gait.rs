@@ -185,7 +185,7 @@ pub fn parse_phases(s: &str) -> Result<[f32; 6], PhasesError> {
         return Err(fail(format!("{} values, not six", v.len())));
     }
     if let Some(i) = v.iter().position(|x| !x.is_finite()) {
-        return Err(fail(format!("phase {} (leg {}) is not finite", i + 1, crate::robot::LEG_NAMES[i])));
+        return Err(fail(format!("phase {} (leg {}) is not finite", i + 1, mdb_experiment::events::LEGS[i])));
     }
     let mut out = [0.0; 6];
     out.copy_from_slice(&v);

@@ -31,6 +31,17 @@ use rapier3d::prelude::*;
 /// Leg order everywhere in this project.
 pub use mdb_experiment::events::LEGS as LEG_NAMES;
 
+/// The robot at one moment, for pictures: the body box's eight corners and, per leg (order
+/// [`LEG_NAMES`]), its hip, knee (the end of the coxa) and foot centre, in world
+/// coordinates (m), and whether the foot is on the ground (its sphere within 3 mm of it).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Frame {
+    pub t: f32,
+    pub body: [[f32; 3]; 8],
+    pub legs: [[[f32; 3]; 3]; 6],
+    pub on_ground: [bool; 6],
+}
+
 /// Dimensions, masses and motor gains of the robot.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RobotSpec {
@@ -316,8 +327,8 @@ impl Hexapod {
         world.bodies[self.body].translation().z
     }
 
-    /// Where the robot's parts are at time `t`, for pictures (see [`crate::sim::Frame`]).
-    pub fn frame(&self, world: &PhysicsWorld, t: f32) -> crate::sim::Frame {
+    /// Where the robot's parts are at time `t`, for pictures (see [`Frame`]).
+    pub fn frame(&self, world: &PhysicsWorld, t: f32) -> Frame {
         let at = |h: RigidBodyHandle, local: Vector| -> [f32; 3] {
             let b = &world.bodies[h];
             let p = b.translation() + *b.rotation() * local;
@@ -336,7 +347,7 @@ impl Hexapod {
         let on_ground = std::array::from_fn(|i: usize| {
             !self.spec.legs[i].removed && legs[i][2][2] - self.spec.foot_radius < FOOT_CONTACT_M
         });
-        crate::sim::Frame { t, body, legs, on_ground }
+        Frame { t, body, legs, on_ground }
     }
 }
 

@@ -2,7 +2,7 @@
 //! time, record the trajectory.
 
 use crate::gait::Gait;
-use crate::robot::{ground_world, Hexapod, Pose2, RobotSpec};
+use crate::robot::{ground_world, Frame, Hexapod, Pose2, RobotSpec};
 use mdb_experiment::config::PhysicsConfig;
 
 /// Samples per simulated second kept in a trajectory.
@@ -62,17 +62,6 @@ impl Episode {
     pub fn path(&self) -> Vec<[f32; 2]> {
         self.trajectory.iter().map(|s| [s[1], s[2]]).collect()
     }
-}
-
-/// The robot at one moment, for pictures: the body box's eight corners and, per leg (order
-/// [`crate::robot::LEG_NAMES`]), its hip, knee (the end of the coxa) and foot centre, in world
-/// coordinates (m), and whether the foot is on the ground (its sphere within 3 mm of it).
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct Frame {
-    pub t: f32,
-    pub body: [[f32; 3]; 8],
-    pub legs: [[[f32; 3]; 3]; 6],
-    pub on_ground: [bool; 6],
 }
 
 /// Runs `gait` from `start` for `seconds`, or until `stop(pose)` says so (checked at every

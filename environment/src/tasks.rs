@@ -30,8 +30,9 @@
 
 use crate::efficiency::efficiency;
 use crate::gait::{wrap_pi, Gait};
+use crate::robot::Frame;
 use crate::robot::{Pose2, RobotSpec};
-use crate::sim::{film_episode, run_episode, Diverged, Episode, Frame};
+use crate::sim::{film_episode, run_episode, Diverged, Episode};
 use mdb_experiment::events::Conditions;
 use mdb_experiment::Config;
 use mdb_wire::messages::ConeEvent;

@@ -8,8 +8,8 @@
 
 use crate::error::Error;
 use crate::files::{read_iterations, read_trajectory, IterationRow, TrajectoryRow};
+use mdb_environment::robot::Frame;
 use mdb_environment::robot::Pose2;
-use mdb_environment::sim::Frame;
 use mdb_experiment::Config;
 use std::path::{Path, PathBuf};
 

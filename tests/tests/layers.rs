@@ -123,3 +123,67 @@ fn nothing_below_the_node_layer_does_io() {
     }
     assert!(checked >= 12, "the layers' sources were found ({checked} files)");
 }
+
+/// The modules of a crate that each file of `src/` names (`crate::NAME` or `use crate::{NAME`),
+/// outside its tests, by module.
+fn module_imports(src: &Path) -> BTreeMap<String, BTreeSet<String>> {
+    let mut out = BTreeMap::new();
+    for entry in std::fs::read_dir(src).unwrap() {
+        let path = entry.unwrap().path();
+        let Some(name) = path.file_stem().and_then(|s| s.to_str()).map(str::to_string) else { continue };
+        if path.extension().is_none_or(|e| e != "rs") || ["lib", "main"].contains(&name.as_str()) {
+            continue;
+        }
+        let text = std::fs::read_to_string(&path).unwrap();
+        let code = text.split("#[cfg(test)]").next().unwrap_or_default();
+        let mut names = BTreeSet::new();
+        for (i, _) in code.match_indices("crate::") {
+            let rest = &code[i + 7..];
+            let rest = rest.strip_prefix('{').unwrap_or(rest);
+            let m: String = rest.chars().take_while(|c| c.is_alphanumeric() || *c == '_').collect();
+            if !m.is_empty() && m != name {
+                names.insert(m);
+            }
+        }
+        out.insert(name, names);
+    }
+    out
+}
+
+/// The environment's modules import each other without a circle (gait → nothing of ours,
+/// robot → gait's facts at most, sim → both): what a module needs is below it.
+#[test]
+fn the_environment_modules_form_no_circle() {
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("../environment/src");
+    let imports = module_imports(&src);
+    // Depth-first search for a cycle, naming it.
+    fn visit(
+        m: &str,
+        imports: &BTreeMap<String, BTreeSet<String>>,
+        path: &mut Vec<String>,
+        done: &mut BTreeSet<String>,
+    ) -> Option<Vec<String>> {
+        if let Some(at) = path.iter().position(|p| p == m) {
+            return Some(path[at..].iter().cloned().chain(std::iter::once(m.to_string())).collect());
+        }
+        if !done.insert(m.to_string()) {
+            return None;
+        }
+        path.push(m.to_string());
+        for next in imports.get(m).into_iter().flatten() {
+            if let Some(c) = visit(next, imports, path, done) {
+                return Some(c);
+            }
+        }
+        path.pop();
+        None
+    }
+    let mut done = BTreeSet::new();
+    for m in imports.keys() {
+        let mut path = Vec::new();
+        if let Some(cycle) = visit(m, &imports, &mut path, &mut done) {
+            panic!("environment/src imports in a circle: {}", cycle.join(" → "));
+        }
+    }
+    assert!(imports.get("sim").is_some_and(|s| s.contains("robot")), "the check sees imports: {imports:?}");
+}
