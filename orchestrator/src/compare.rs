@@ -7,7 +7,7 @@ use crate::adapt::{first_reaching, settled_at};
 use crate::error::Error;
 use crate::files::read_iterations;
 use crate::report::{line_chart, png_beside, Series};
-use mdb_experiment::stats::{median, quantile, sliding_median};
+use mdb_experiment::stats::{median, sliding_median};
 use mdb_experiment::Config;
 use plotters::style::RGBColor;
 use std::collections::BTreeMap;
@@ -53,17 +53,6 @@ fn lives_of(dir: &Path) -> Vec<PathBuf> {
         .collect();
     lives.sort();
     lives.into_iter().map(|l| l.1).collect()
-}
-
-/// Per iteration, the `q`-quantile over curves (those long enough to have it).
-fn across(curves: &[Vec<f64>], q: f64) -> Vec<(f64, f64)> {
-    let n = curves.iter().map(Vec::len).max().unwrap_or(0);
-    (0..n)
-        .filter_map(|k| {
-            let v: Vec<f64> = curves.iter().filter_map(|c| c.get(k)).copied().filter(|x| x.is_finite()).collect();
-            (!v.is_empty()).then(|| ((k + 1) as f64, quantile(&v, q)))
-        })
-        .collect()
 }
 
 /// A lighter shade of a colour, for a band's edges.
@@ -154,11 +143,11 @@ pub fn compare(o: &CompareOptions) -> Result<String, Error> {
             median(&finals),
             if last_mse.is_empty() { "-".into() } else { format!("{:.1e}", median(&last_mse)) },
         );
-        effs.push((label.as_str(), across(&curves, 0.5), *color));
-        mses.push((label.as_str(), across(&mse_curves, 0.5), *color));
+        effs.push((label.as_str(), crate::sweep::across_seeds(&curves, 0.5), *color));
+        mses.push((label.as_str(), crate::sweep::across_seeds(&mse_curves, 0.5), *color));
         if !lives.is_empty() {
-            effs.push((band_labels[i].as_str(), across(&curves, 0.25), light(*color)));
-            effs.push(("", across(&curves, 0.75), light(*color)));
+            effs.push((band_labels[i].as_str(), crate::sweep::across_seeds(&curves, 0.25), light(*color)));
+            effs.push(("", crate::sweep::across_seeds(&curves, 0.75), light(*color)));
         }
     }
     std::fs::create_dir_all(&o.out).map_err(|source| crate::files::RunFileError::Io {
@@ -228,6 +217,6 @@ mod tests {
     #[test]
     fn a_band_is_the_quantile_over_lives_at_each_iteration() {
         let curves = vec![vec![0.0, 1.0], vec![2.0, 3.0], vec![4.0]];
-        assert_eq!(across(&curves, 0.5), vec![(1.0, 2.0), (2.0, 3.0)]);
+        assert_eq!(crate::sweep::across_seeds(&curves, 0.5), vec![(1.0, 2.0), (2.0, 3.0)]);
     }
 }

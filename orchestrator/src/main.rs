@@ -65,37 +65,34 @@ enum Command {
         #[arg(long, value_name = "F")]
         realtime: Option<f32>,
     },
-    /// A life with roles killed or stopped at random moments, beside an undisturbed one.
-    #[command(allow_negative_numbers = true)]
-    Chaos {
-        /// Faults during the life.
-        #[arg(long, default_value_t = 12)]
-        kills: usize,
-        /// Any of kill (SIGKILL), stop (SIGSTOP past the watchdog), disk (its next write refused, as on a full disk), comma-separated.
-        #[arg(long, default_value = "kill")]
-        faults: String,
-        /// Override supervision.max_restarts.
-        #[arg(long, value_name = "N")]
-        max_restarts: Option<u32>,
-        /// Override timeouts.watchdog_seconds (≥ 3).
-        #[arg(long, value_name = "S")]
-        watchdog_seconds: Option<f32>,
-        /// Iterations of each life.
-        #[arg(long, value_parser = whole, default_value_t = 300)]
-        iterations: u64,
-        /// Seed of both lives.
-        #[arg(long, value_parser = whole, default_value_t = 1)]
-        seed: u64,
-        /// Seed of the kill schedule.
-        #[arg(long, value_parser = whole, default_value_t = 1)]
-        chaos_seed: u64,
-        /// Experiment file of both lives (default: as `up`'s).
-        #[arg(long)]
-        config: Option<PathBuf>,
-        /// Directory for both lives (default: runs/chaos-<pid>).
-        #[arg(long)]
+    /// Show the roles of a run: pid, state, restarts, CPU, memory, progress.
+    Status {
+        /// The run directory [default: runs/latest].
+        #[arg(value_name = "RUN_DIR")]
         run_dir: Option<PathBuf>,
     },
+    /// Stop a running run cleanly.
+    Down {
+        /// The run directory [default: runs/latest].
+        #[arg(value_name = "RUN_DIR")]
+        run_dir: Option<PathBuf>,
+    },
+    /// Draw the paper's figures of a run (RUN_DIR/figures/*.svg) and write RUN_DIR/report.md.
+    Report {
+        /// The run directory [default: runs/latest].
+        #[arg(value_name = "RUN_DIR")]
+        run_dir: Option<PathBuf>,
+    },
+    /// Every key of an experiment file: its meaning, type, range, the default's and the paper's value.
+    Options {
+        /// Only the keys that contain this, e.g. `strategy` or `population`.
+        filter: Option<String>,
+        /// The reference as Markdown (docs/options.md).
+        #[arg(long)]
+        markdown: bool,
+    },
+    /// Every column of a run directory's CSV files, with its meaning (Markdown: docs/columns.md).
+    Columns,
     /// One life per seed and the aggregate: curves over seeds, settled iterations, gait classes, sweep.md.
     #[command(allow_negative_numbers = true)]
     Sweep {
@@ -149,35 +146,15 @@ enum Command {
         #[arg(long, value_name = "DIR", num_args = 1..)]
         merge: Vec<PathBuf>,
     },
-    /// Measure a whole life and its parts: ipc vs in-process wall, CPU per iteration, latency, memory.
-    #[command(allow_negative_numbers = true)]
-    Bench {
-        /// Lives per transport (the medians are reported).
-        #[arg(long, default_value_t = 3)]
-        repeats: usize,
-        /// Iterations of each life.
-        #[arg(long, value_parser = whole, default_value_t = 300)]
-        iterations: u64,
-        /// Round trips for the latency measurement.
-        #[arg(long, default_value_t = 10_000)]
-        messages: usize,
-        /// Where the lives are recorded.
-        #[arg(long, default_value = "runs/bench")]
+    /// Overlay the efficiency and MSE curves of runs or sweeps, with their numbers and how their experiments differ.
+    Compare {
+        /// Two or more run directories, or sweep directories (a sweep: the median over its
+        /// lives, with a 25–75 % band).
+        #[arg(required = true, num_args = 2..)]
+        runs: Vec<PathBuf>,
+        /// Where the figures and compare.md go (as `sweep --dir` and `bench --dir`).
+        #[arg(long, alias = "out", default_value = "runs/compare")]
         dir: PathBuf,
-        /// Experiment file of the lives (default: as `up`'s).
-        #[arg(long)]
-        config: Option<PathBuf>,
-    },
-    /// (internal) The echo process of `bench`.
-    #[command(hide = true)]
-    BenchEcho {
-        #[arg(long)]
-        prefix: String,
-        /// Across hosts: listen on this zenoh endpoint and bridge the run `--key`.
-        #[arg(long, requires = "key")]
-        listen: Option<String>,
-        #[arg(long)]
-        key: Option<String>,
     },
     /// Where a life stalls: replay it from its pair log and measure the models, the memory and the search.
     #[command(allow_negative_numbers = true)]
@@ -188,16 +165,6 @@ enum Command {
         /// Measure every K iterations.
         #[arg(long, default_value_t = 10)]
         every: u64,
-    },
-    /// Overlay the efficiency and MSE curves of runs or sweeps, with their numbers and how their experiments differ.
-    Compare {
-        /// Two or more run directories, or sweep directories (a sweep: the median over its
-        /// lives, with a 25–75 % band).
-        #[arg(required = true, num_args = 2..)]
-        runs: Vec<PathBuf>,
-        /// Where the figures and compare.md go.
-        #[arg(long, default_value = "runs/compare")]
-        out: PathBuf,
     },
     /// Re-run any episode of a run exactly (checked against the record) and film it.
     #[command(allow_negative_numbers = true)]
@@ -235,11 +202,55 @@ enum Command {
         #[arg(long, default_value = "tools/rerun/export_rrd.py")]
         script: PathBuf,
     },
-    /// Draw the paper's figures of a run (RUN_DIR/figures/*.svg) and write RUN_DIR/report.md.
-    Report {
-        /// The run directory [default: runs/latest].
-        #[arg(value_name = "RUN_DIR")]
+    /// A life with roles killed or stopped at random moments, beside an undisturbed one.
+    #[command(allow_negative_numbers = true)]
+    Chaos {
+        /// Faults during the life.
+        #[arg(long, default_value_t = 12)]
+        kills: usize,
+        /// Any of kill (SIGKILL), stop (SIGSTOP past the watchdog), disk (its next write refused, as on a full disk), comma-separated.
+        #[arg(long, default_value = "kill")]
+        faults: String,
+        /// Override supervision.max_restarts.
+        #[arg(long, value_name = "N")]
+        max_restarts: Option<u32>,
+        /// Override timeouts.watchdog_seconds (≥ 3).
+        #[arg(long, value_name = "S")]
+        watchdog_seconds: Option<f32>,
+        /// Iterations of each life.
+        #[arg(long, value_parser = whole, default_value_t = 300)]
+        iterations: u64,
+        /// Seed of both lives.
+        #[arg(long, value_parser = whole, default_value_t = 1)]
+        seed: u64,
+        /// Seed of the kill schedule.
+        #[arg(long, value_parser = whole, default_value_t = 1)]
+        chaos_seed: u64,
+        /// Experiment file of both lives (default: as `up`'s).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Directory for both lives (default: runs/chaos-<pid>).
+        #[arg(long)]
         run_dir: Option<PathBuf>,
+    },
+    /// Measure a whole life and its parts: ipc vs in-process wall, CPU per iteration, latency, memory.
+    #[command(allow_negative_numbers = true)]
+    Bench {
+        /// Lives per transport (the medians are reported).
+        #[arg(long, default_value_t = 3)]
+        repeats: usize,
+        /// Iterations of each life.
+        #[arg(long, value_parser = whole, default_value_t = 300)]
+        iterations: u64,
+        /// Round trips for the latency measurement.
+        #[arg(long, default_value_t = 10_000)]
+        messages: usize,
+        /// Where the lives are recorded.
+        #[arg(long, default_value = "runs/bench")]
+        dir: PathBuf,
+        /// Experiment file of the lives (default: as `up`'s).
+        #[arg(long)]
+        config: Option<PathBuf>,
     },
     /// Serve runs whose experiment places roles on this host ([hosts], [placement]): start,
     /// supervise and restart them, and bridge their topics to the orchestrator over zenoh
@@ -264,27 +275,16 @@ enum Command {
         #[arg(long, requires_all = ["tls_ca", "tls_cert"])]
         tls_key: Option<PathBuf>,
     },
-    /// Every key of an experiment file: its meaning, type, range, the default's and the paper's value.
-    Options {
-        /// Only the keys that contain this, e.g. `strategy` or `population`.
-        filter: Option<String>,
-        /// The reference as Markdown (docs/options.md).
+    /// (internal) The echo process of `bench`.
+    #[command(hide = true)]
+    BenchEcho {
         #[arg(long)]
-        markdown: bool,
-    },
-    /// Every column of a run directory's CSV files, with its meaning (Markdown: docs/columns.md).
-    Columns,
-    /// Show the roles of a run: pid, state, restarts, CPU, memory, progress.
-    Status {
-        /// The run directory [default: runs/latest].
-        #[arg(value_name = "RUN_DIR")]
-        run_dir: Option<PathBuf>,
-    },
-    /// Stop a running run cleanly.
-    Down {
-        /// The run directory [default: runs/latest].
-        #[arg(value_name = "RUN_DIR")]
-        run_dir: Option<PathBuf>,
+        prefix: String,
+        /// Across hosts: listen on this zenoh endpoint and bridge the run `--key`.
+        #[arg(long, requires = "key")]
+        listen: Option<String>,
+        #[arg(long)]
+        key: Option<String>,
     },
 }
 
@@ -511,8 +511,8 @@ fn main() -> ExitCode {
                 )
             })
         }),
-        Command::Compare { runs, out } => {
-            mdb_orchestrator::compare::compare(&mdb_orchestrator::compare::CompareOptions { runs, out })
+        Command::Compare { runs, dir } => {
+            mdb_orchestrator::compare::compare(&mdb_orchestrator::compare::CompareOptions { runs, out: dir })
         }
         Command::Replay { run_dir, iteration, animate, filmstrip } => {
             resolve_run_dir(run_dir.as_deref()).and_then(|run_dir| {

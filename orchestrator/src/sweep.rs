@@ -623,12 +623,12 @@ fn write_text(path: &Path, text: &str) -> Result<(), Error> {
 }
 
 /// Quantile `q` over seeds, iteration by iteration (a seed shorter than the others drops out).
-fn across_seeds(curves: &[Vec<f64>], q: f64) -> Vec<(f64, f64)> {
+pub(crate) fn across_seeds(curves: &[Vec<f64>], q: f64) -> Vec<(f64, f64)> {
     let n = curves.iter().map(Vec::len).max().unwrap_or(0);
     (0..n)
-        .map(|k| {
+        .filter_map(|k| {
             let v: Vec<f64> = curves.iter().filter_map(|c| c.get(k).copied()).filter(|x| x.is_finite()).collect();
-            ((k + 1) as f64, quantile(&v, q))
+            (!v.is_empty()).then(|| ((k + 1) as f64, quantile(&v, q)))
         })
         .collect()
 }
@@ -758,9 +758,9 @@ fn aggregate(
     // Median and interquartile band over seeds.
     let quartiles = |c: &[Vec<f64>]| {
         [
-            ("q1", across_seeds(c, 0.25), grey),
-            ("median", across_seeds(c, 0.5), blue),
-            ("q3", across_seeds(c, 0.75), grey),
+            ("25–75 % of lives", across_seeds(c, 0.25), grey),
+            ("median over lives", across_seeds(c, 0.5), blue),
+            ("", across_seeds(c, 0.75), grey),
         ]
     };
     let marks = cfg.as_ref().map(event_marks).unwrap_or_default();

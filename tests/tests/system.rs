@@ -431,7 +431,7 @@ fn a_sweep_in_shards_merged_equals_the_sweep_in_one_go() {
     let cmp = Command::new(bin("orchestrator"))
         .args(["compare"])
         .args([dir.join("whole"), dir.join("merged")])
-        .arg("--out")
+        .arg("--dir")
         .arg(dir.join("compare"))
         .output()
         .unwrap();
