@@ -7,7 +7,7 @@
 //! found nothing better than `poor` by its `check`-th iteration is abandoned for a fresh one
 //! (it does not count among the `starts`, and cannot be gone back to).
 //!
-//! Why: a life's first strategies draw the basin its warm-up then explores (README, "Two starts
+//! Why: a life's first strategies draw the basin its warm-up then explores (docs/notebook/2026-12-14-reproducing-the-paper.md, "Two starts
 //! instead of one long life"); a second draw is a second chance, and the robot can tell the
 //! better draw by its own best internal state — and, early, a draw that has found nothing.
 //!
