@@ -114,8 +114,9 @@ fn compare_overlays_runs_and_tables_their_numbers() {
     let md = mdb_orchestrator::compare::compare(&o).unwrap();
     let names = [a.file_name().unwrap().to_string_lossy(), b.file_name().unwrap().to_string_lossy()];
     for n in &names {
-        assert!(md.contains(&format!("| {n} | walk | 25 |")), "{md}");
+        assert!(md.contains(&format!("| {n} | walk | 1 | 25 |")), "{md}");
     }
+    assert!(md.contains("| `mode` | `\"mdb\"` | `\"hill-climb\"` |"), "how the experiments differ: {md}");
     let svg = std::fs::read_to_string(out.join("compare_efficiency.svg")).unwrap();
     assert!(names.iter().all(|n| svg.contains(n.as_ref())), "both runs in the legend");
     let mse = std::fs::read_to_string(out.join("compare_mse.svg")).unwrap();
