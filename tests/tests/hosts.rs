@@ -66,8 +66,9 @@ fn free_port() -> u16 {
     std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
 }
 
-/// The paper's walk (`experiments/walk-2002.toml`): what a split config's values are over, and so
-/// the experiment of the single-host lives it is compared with.
+/// The paper's walk (`experiments/walk-2002.toml`): what a split config's values are over
+/// (`base = "paper"`: its lives are cheaper than the default's), and so the experiment of the
+/// single-host lives it is compared with.
 fn paper_file() -> String {
     shipped("walk-2002.toml").to_string_lossy().into_owned()
 }
@@ -78,7 +79,7 @@ fn split_config(dir: &Path, endpoint: &str, iterations: u32, extra: &str) -> Pat
     std::fs::write(
         &p,
         format!(
-            "iterations = {iterations}\nseed = 5\n{extra}[hosts.robot]\nendpoint = \"{endpoint}\"\n[placement]\nenvironment = \"robot\"\n"
+            "base = \"paper\"\niterations = {iterations}\nseed = 5\n{extra}[hosts.robot]\nendpoint = \"{endpoint}\"\n[placement]\nenvironment = \"robot\"\n"
         ),
     )
     .unwrap();
