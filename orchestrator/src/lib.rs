@@ -112,20 +112,14 @@ pub fn effective_config(o: &UpOptions) -> Result<Config, Error> {
             ("supervision.max_restarts", o.max_restarts.is_some(), "--max-restarts"),
             ("timeouts.watchdog_seconds", o.watchdog_seconds.is_some(), "--watchdog-seconds"),
         ];
-        match (given.iter().find(|(field, set, _)| *set && *field == e.field), &o.config) {
-            (Some((_, _, flag)), _) => e.allowed += &format!(" (given on the command line: {flag})"),
-            (None, Some(p))
-                if o.iterations.is_some() && (e.field.starts_with("events") || e.field.starts_with("restarts")) =>
-            {
-                let text = std::fs::read_to_string(p).unwrap_or_default();
+        if let Some((_, _, flag)) = given.iter().find(|(field, set, _)| *set && *field == e.field) {
+            e.allowed += &format!(" (given on the command line: {flag})");
+        } else if let Some(p) = &o.config {
+            if o.iterations.is_some() && (e.field.starts_with("events") || e.field.starts_with("restarts")) {
                 e.allowed += " (with --iterations from the command line)";
-                e = e.at(Some(p), &mdb_experiment::keys::KeyLines::of(&text));
             }
-            (None, Some(p)) => {
-                let text = std::fs::read_to_string(p).unwrap_or_default();
-                e = e.at(Some(p), &mdb_experiment::keys::KeyLines::of(&text));
-            }
-            (None, None) => {}
+            let text = std::fs::read_to_string(p).unwrap_or_default();
+            e = e.at(Some(p), &mdb_experiment::keys::KeyLines::of(&text));
         }
         e
     })?;

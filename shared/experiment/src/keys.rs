@@ -97,22 +97,22 @@ pub struct KeyProblem {
 /// Tables whose keys are names the user chooses (roles, hosts), not the schema's.
 const FREE: [&str; 3] = ["supervision.roles", "hosts", "placement"];
 
-/// Keys the schema has but a serialised default omits (optional, or empty collections that
-/// serde skips), by table, so that a file may name them.
-const OPTIONAL: [(&str, &[&str]); 2] = [("", &["hosts", "placement", "tls", "base"]), ("restarts", &["poor"])];
-
 /// Checks `user`'s keys against `schema` (the serialised config the file is read over): the
 /// first key that the schema does not know, or whose value has the wrong type.
 pub fn check(user: &toml::Table, schema: &toml::Table, prefix: &str) -> Result<(), KeyProblem> {
     for (k, v) in user {
         let path = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
-        let optional = OPTIONAL.iter().any(|(t, keys)| *t == prefix && keys.contains(&k.as_str()));
         let Some(expected) = schema.get(k) else {
-            if optional || FREE.contains(&prefix) {
+            // A key the serialised default omits (optional, or an empty collection serde
+            // skips) is still one of the reference's (`crate::options`).
+            let reference = crate::options::names_under(prefix);
+            if reference.contains(&k.as_str()) || FREE.contains(&prefix) {
                 continue;
             }
             let mut known: Vec<&str> = schema.keys().map(String::as_str).collect();
-            known.extend(OPTIONAL.iter().filter(|(t, _)| *t == prefix).flat_map(|(_, keys)| keys.iter().copied()));
+            known.extend(reference);
+            known.sort_unstable();
+            known.dedup();
             let says = match nearest(k, &known) {
                 Some(n) => format!("no such key; did you mean `{n}`?"),
                 None => format!(

@@ -145,22 +145,34 @@ const NAMED: [Opt; 7] = [
 ];
 
 /// Every key of an experiment file, in the order of the reference.
-pub fn all() -> Vec<Opt> {
-    let mut out: Vec<Opt> = OTHER[..11].to_vec();
-    let models = [("world_model.", "world"), ("internal_model.network.", "internal")];
-    for (prefix, _) in models {
-        for m in MODEL {
-            out.push(Opt { key: leak(format!("{prefix}{}", m.key)), ..m });
+/// Made once per process: the models' keys are built from their prefixes, and their few hundred
+/// bytes are kept for the process's life.
+pub fn all() -> &'static [Opt] {
+    static ALL: std::sync::OnceLock<Vec<Opt>> = std::sync::OnceLock::new();
+    ALL.get_or_init(|| {
+        let mut out: Vec<Opt> = OTHER[..11].to_vec();
+        for prefix in ["world_model.", "internal_model.network."] {
+            for m in MODEL {
+                out.push(Opt { key: Box::leak(format!("{prefix}{}", m.key).into_boxed_str()), ..m });
+            }
         }
-    }
-    out.extend_from_slice(&OTHER[11..]);
-    out.extend_from_slice(&NAMED);
-    out
+        out.extend_from_slice(&OTHER[11..]);
+        out.extend_from_slice(&NAMED);
+        out
+    })
 }
 
-/// The reference's keys are made once per process; a few hundred bytes kept for its life.
-fn leak(s: String) -> &'static str {
-    Box::leak(s.into_boxed_str())
+/// The names the reference has directly under the table `prefix` ("" for the top level):
+/// `restarts` → `starts`, `length`, `check`, `poor`; an array of tables' `events[]` → `events`.
+pub fn names_under(prefix: &str) -> Vec<&'static str> {
+    let mut out: Vec<&'static str> = all()
+        .iter()
+        .filter_map(|o| if prefix.is_empty() { Some(o.key) } else { o.key.strip_prefix(prefix)?.strip_prefix('.') })
+        .map(|rest| rest.split('.').next().unwrap_or(rest).trim_end_matches("[]"))
+        .collect();
+    out.sort_unstable();
+    out.dedup();
+    out
 }
 
 /// Every value of a config by dotted path, as `config.toml` writes it (numbers at the f32
@@ -213,8 +225,8 @@ pub fn rows() -> Vec<Row> {
         _ => m.get(k).cloned().unwrap_or_else(|| "–".into()),
     };
     all()
-        .into_iter()
-        .map(|opt| {
+        .iter()
+        .map(|&opt| {
             let (default, paper) = (shown(&d, opt.key), shown(&p, opt.key));
             let turn = Some(shown(&t, opt.key)).filter(|v| *v != paper);
             let (default, paper) = match opt.key {
@@ -296,6 +308,10 @@ mod tests {
         listed_dedup.dedup();
         assert_eq!(listed, listed_dedup, "a key listed twice");
         assert_eq!(listed, schema());
+        assert_eq!(names_under("restarts"), ["check", "length", "poor", "starts"]);
+        assert!(["base", "hosts", "placement", "tls", "events", "world_model"]
+            .iter()
+            .all(|k| names_under("").contains(k)));
     }
 
     /// Sets `key` of the default walk (or the paper's turn, for the turn's keys) to `value`.
@@ -317,7 +333,7 @@ mod tests {
     #[test]
     fn every_numeric_range_is_the_one_the_checks_enforce() {
         let mut checked = 0;
-        for opt in all() {
+        for &opt in all() {
             let Some((lo, hi)) = opt.range.split_once("..=") else { continue };
             let (Ok(lo), Ok(hi)) = (lo.parse::<f64>(), hi.parse::<f64>()) else { continue };
             let integer = opt.kind.starts_with("a whole number");
