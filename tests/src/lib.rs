@@ -172,3 +172,29 @@ pub fn assert_role_cli_rejects_bad_input(bin: &str, name: &str) {
     assert!(!ok && err.contains("bad/prefix"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A walk life recorded in `tests/golden/` (its `iterations.csv`), as what the world-model
+/// evolver saw and published: each iteration's action-perception pair, and the error and the
+/// generation of the model it answered with.
+pub struct RecordedWalk {
+    pub pairs: Vec<mdb_wire::ActionPerceptionPair>,
+    pub mse: Vec<f32>,
+    pub generation: Vec<u64>,
+}
+
+/// The recorded walk life `tests/golden/<name>`.
+pub fn recorded_walk(name: &str) -> RecordedWalk {
+    let (h, rows) = csv(&Path::new(env!("CARGO_MANIFEST_DIR")).join("golden").join(name));
+    let col = |name: &str| -> Vec<f32> { column(&h, &rows, name).iter().map(|v| v.parse().unwrap()).collect() };
+    let phases: Vec<Vec<f32>> = ["L1", "L2", "L3", "R1", "R2", "R3"].map(|l| col(&format!("phase_{l}"))).into();
+    let (before, after, internal) = (col("distance_before"), col("distance_after"), col("internal_state"));
+    let iteration: Vec<u64> = column(&h, &rows, "iteration").iter().map(|v| v.parse().unwrap()).collect();
+    let pairs = (0..rows.len())
+        .map(|r| {
+            let genes: Vec<f32> = phases.iter().map(|p| p[r]).collect();
+            mdb_wire::ActionPerceptionPair::new(iteration[r], &[before[r]], &genes, &[after[r]], internal[r], false)
+        })
+        .collect();
+    let generation = column(&h, &rows, "world_model_generation").iter().map(|v| v.parse().unwrap()).collect();
+    RecordedWalk { pairs, mse: col("world_model_mse"), generation }
+}

@@ -77,6 +77,20 @@ mod tests {
         assert!(m1.mse.is_finite() && m1.mse >= 0.0);
     }
 
+    /// The default walk's recorded life (seed 1, 60 iterations, `tests/golden/`): its pairs
+    /// learnt again give the models it published, to the bit. A faster world evolver must
+    /// stay this exact.
+    #[test]
+    fn the_recorded_default_life_gives_its_recorded_models_to_the_bit() {
+        let life = mdb_tests::recorded_walk("walk-seed1-60-iterations.csv");
+        let mut w = WorldEvolver::new(&Config::default_experiment(Task::Walk)).unwrap();
+        for (k, pair) in life.pairs.iter().enumerate() {
+            let m = w.learn(pair);
+            assert_eq!(m.mse.to_bits(), life.mse[k].to_bits(), "iteration {}: {} vs {}", k + 1, m.mse, life.mse[k]);
+            assert_eq!(m.generation, life.generation[k], "iteration {}", k + 1);
+        }
+    }
+
     /// The process loop's resume: a checkpoint after pair 3, pairs 4 and 5 in the log
     /// meanwhile: the restarted evolver is where a never-interrupted one is; a truncated
     /// checkpoint is refused naming the file, and left as it is.

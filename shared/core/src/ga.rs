@@ -87,6 +87,20 @@ pub struct Population {
     scratch_evaluated: Vec<bool>,
     #[serde(skip)]
     order: Vec<usize>,
+    /// Each child of the last [`Population::breed`]: the parent it was copied from before
+    /// crossover and mutation, and what changed it since.
+    #[serde(skip)]
+    lineage: Vec<(usize, Change)>,
+}
+
+/// What happened to a child after it was copied from its parent.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Change {
+    /// Nothing: it is its parent.
+    None,
+    /// Recombined, which leaves it its parent when the two parents agree past the cut.
+    Recombined,
+    Mutated,
 }
 
 impl Population {
@@ -117,6 +131,7 @@ impl Population {
             scratch_fitness: Vec::new(),
             scratch_evaluated: Vec::new(),
             order: Vec::new(),
+            lineage: Vec::new(),
         }
     }
 
@@ -270,6 +285,8 @@ impl Population {
             order.select_nth_unstable_by(elite - 1, better);
         }
         order[..elite].sort_by(better);
+        self.lineage.clear();
+        self.lineage.extend(order[..elite].iter().map(|&i| (i, Change::None)));
         for (slot, &i) in order.iter().take(elite).enumerate() {
             next[slot * g..(slot + 1) * g].copy_from_slice(&self.genes[i * g..(i + 1) * g]);
             next_fitness[slot] = self.fitness[i];
@@ -282,9 +299,12 @@ impl Population {
             let (pa, pb) = (self.tournament(), self.tournament());
             let recombine = self.rng.random::<f32>() < self.params.crossover;
             let second = slot + 1 < n;
+            let change = if recombine { Change::Recombined } else { Change::None };
             next[slot * g..(slot + 1) * g].copy_from_slice(&self.genes[pa * g..(pa + 1) * g]);
+            self.lineage.push((pa, change));
             if second {
                 next[(slot + 1) * g..(slot + 2) * g].copy_from_slice(&self.genes[pb * g..(pb + 1) * g]);
+                self.lineage.push((pb, change));
             }
             if recombine {
                 self.recombine(&mut next, slot, pa, pb, second);
@@ -320,6 +340,9 @@ impl Population {
             let r = self.ranges[i % g];
             let v = children[i] + self.gaussian() * self.params.mutation_sigma * r.width();
             children[i] = r.confine(v);
+            if let Some(l) = self.lineage.get_mut(self.params.elite + i / g) {
+                l.1 = Change::Mutated;
+            }
             i += 1;
         }
     }
@@ -359,12 +382,37 @@ impl Population {
         }
     }
 
+    /// Children of the last [`Population::breed`] that crossover and mutation left equal to
+    /// the parent they were copied from, bit for bit, take its fitness: for a fitness that is a
+    /// function of the genes alone, the very value evaluating them again would give.
+    fn inherit_unchanged(&mut self) {
+        let g = self.n_genes;
+        let elite = self.params.elite.min(self.params.population);
+        for (slot, &(p, change)) in self.lineage.iter().enumerate().skip(elite) {
+            let same = match change {
+                Change::None => true,
+                Change::Mutated => false,
+                Change::Recombined => {
+                    let (child, parent) = (&self.genes[slot * g..(slot + 1) * g], &self.scratch[p * g..(p + 1) * g]);
+                    child.iter().zip(parent).all(|(a, b)| a.to_bits() == b.to_bits())
+                }
+            };
+            if same && self.scratch_evaluated[p] {
+                self.fitness[slot] = self.scratch_fitness[p];
+                self.evaluated[slot] = true;
+            }
+        }
+    }
+
     /// One iteration's worth of evolution: evaluate, then `generations` times breed and
-    /// evaluate. Returns the index of the best individual.
+    /// evaluate. Returns the index of the best individual. `fitness` must be a function of the
+    /// genes alone for the length of the call (a model's error on a fixed memory): a child
+    /// equal to its parent is not evaluated again.
     pub fn evolve(&mut self, generations: usize, mut fitness: impl FnMut(&[f32]) -> f32) -> usize {
         self.evaluate(&mut fitness);
         for _ in 0..generations {
             self.breed();
+            self.inherit_unchanged();
             self.evaluate(&mut fitness);
         }
         self.best()

@@ -120,6 +120,7 @@ pub fn bootstrap_count(seed: u64, member: usize, iteration: u64) -> usize {
     k
 }
 
+#[derive(Clone)]
 pub struct ModelEvolver {
     kind: ModelKind,
     codec: Codec,
@@ -352,10 +353,9 @@ impl ModelEvolver {
         self.data.fill(rows.iter().map(|(_, x, y)| (x.as_slice(), y.as_slice())));
         for (m, data) in self.member_data.iter_mut().enumerate() {
             let seed = self.bootstrap_seed;
-            let resample = rows.iter().flat_map(|(k, x, y)| {
-                std::iter::repeat_n((x.as_slice(), y.as_slice()), bootstrap_count(seed, m + 1, *k))
-            });
-            data.fill(resample);
+            data.fill_counted(
+                rows.iter().map(|(k, x, y)| (x.as_slice(), y.as_slice(), bootstrap_count(seed, m + 1, *k))),
+            );
         }
     }
 

@@ -86,7 +86,8 @@ pub fn stride(n: usize) -> usize {
 }
 
 /// Samples in feature-major order: `inputs[f * stride(n) + s]` is feature `f` of sample `s`;
-/// the padding samples are zero and never counted.
+/// the padding samples are zero and never counted. A resample keeps each distinct sample once,
+/// with how many times it counts: the network runs once per distinct sample.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Dataset {
     n: usize,
@@ -94,15 +95,33 @@ pub struct Dataset {
     n_targets: usize,
     inputs: Vec<f32>,
     targets: Vec<f32>,
+    /// How many times each sample counts (empty: once each).
+    counts: Vec<usize>,
+    /// The samples counted: `n`, or the sum of `counts`.
+    counted: usize,
 }
 
 impl Dataset {
     pub fn new(n_inputs: usize, n_targets: usize) -> Self {
-        Self { n: 0, n_inputs, n_targets, inputs: Vec::new(), targets: Vec::new() }
+        Self { n: 0, n_inputs, n_targets, inputs: Vec::new(), targets: Vec::new(), counts: Vec::new(), counted: 0 }
     }
     /// Rebuilds from sample-major rows (reusing the buffers).
     pub fn fill<'a>(&mut self, rows: impl IntoIterator<Item = (&'a [f32], &'a [f32])>) {
         let rows: Vec<_> = rows.into_iter().collect();
+        self.counts.clear();
+        self.counted = rows.len();
+        self.store(&rows);
+    }
+    /// Rebuilds from sample-major rows each counted the given number of times: the same error
+    /// as [`Dataset::fill`] with each row repeated that many times in a row, to the bit.
+    pub fn fill_counted<'a>(&mut self, rows: impl IntoIterator<Item = (&'a [f32], &'a [f32], usize)>) {
+        let (rows, counts): (Vec<_>, Vec<usize>) =
+            rows.into_iter().filter(|r| r.2 > 0).map(|(x, y, c)| ((x, y), c)).unzip();
+        self.counted = counts.iter().sum();
+        self.counts = counts;
+        self.store(&rows);
+    }
+    fn store(&mut self, rows: &[(&[f32], &[f32])]) {
         self.n = rows.len();
         let st = stride(self.n);
         self.inputs.clear();
@@ -118,11 +137,12 @@ impl Dataset {
             }
         }
     }
+    /// The samples counted (a resample's repeats included).
     pub fn len(&self) -> usize {
-        self.n
+        self.counted
     }
     pub fn is_empty(&self) -> bool {
-        self.n == 0
+        self.counted == 0
     }
     pub fn n_inputs(&self) -> usize {
         self.n_inputs
@@ -167,19 +187,29 @@ impl BatchEvaluator {
     /// Mean squared error of the network over the dataset, averaged over samples and outputs.
     /// An empty dataset has error 0.
     pub fn mse(&mut self, topo: &Topology, weights: &[f32], data: &Dataset) -> f32 {
-        if data.n == 0 {
+        if data.counted == 0 {
             return 0.0;
         }
         let (n, st) = (data.n, stride(data.n));
         let out = self.forward(topo, weights, &data.inputs, n);
         let mut sum = 0.0f32;
         for o in 0..data.n_targets {
-            for (p, t) in out[o * st..o * st + n].iter().zip(&data.targets[o * st..o * st + n]) {
-                let d = p - t;
-                sum += d * d;
+            let pairs = out[o * st..o * st + n].iter().zip(&data.targets[o * st..o * st + n]);
+            if data.counts.is_empty() {
+                for (p, t) in pairs {
+                    let d = p - t;
+                    sum += d * d;
+                }
+            } else {
+                for ((p, t), &c) in pairs.zip(&data.counts) {
+                    let d = p - t;
+                    for _ in 0..c {
+                        sum += d * d;
+                    }
+                }
             }
         }
-        sum / (n * data.n_targets) as f32
+        sum / (data.counted * data.n_targets) as f32
     }
 }
 
@@ -236,6 +266,84 @@ fn forward_layers_avx2(
     forward_layers(layers, weights, inputs, st, a, b)
 }
 
+/// The AVX2 kernels of the networks the shipped experiments use: a block of eight samples
+/// goes through the whole network in registers. Each lane does exactly what
+/// [`forward_layers`] does for its sample, in the same order (the bias, then each input's
+/// product added in turn, no fused multiply-add, then [`tanh`] term by term), so the bits are
+/// the same.
+#[cfg(target_arch = "x86_64")]
+mod avx2 {
+    use super::LANES;
+    use std::arch::x86_64::*;
+
+    /// [`super::tanh`] on eight lanes. `max(lo, x)` and `min(hi, x)` return `x` when it is
+    /// NaN, as `f32::clamp` does.
+    #[inline(always)]
+    unsafe fn tanh(x: __m256) -> __m256 {
+        let x = _mm256_min_ps(_mm256_set1_ps(4.97), _mm256_max_ps(_mm256_set1_ps(-4.97), x));
+        let x2 = _mm256_mul_ps(x, x);
+        let c = _mm256_set1_ps;
+        let p = _mm256_mul_ps(
+            x,
+            _mm256_add_ps(
+                c(135135.0),
+                _mm256_mul_ps(x2, _mm256_add_ps(c(17325.0), _mm256_mul_ps(x2, _mm256_add_ps(c(378.0), x2)))),
+            ),
+        );
+        let q = _mm256_add_ps(
+            c(135135.0),
+            _mm256_mul_ps(
+                x2,
+                _mm256_add_ps(c(62370.0), _mm256_mul_ps(x2, _mm256_add_ps(c(3150.0), _mm256_mul_ps(x2, c(28.0))))),
+            ),
+        );
+        _mm256_min_ps(c(1.0), _mm256_max_ps(c(-1.0), _mm256_div_ps(p, q)))
+    }
+
+    /// One layer of `NO` neurons over `NI` inputs, `tanh` if `hidden`.
+    #[inline(always)]
+    unsafe fn dense<const NI: usize, const NO: usize>(w: &[f32], x: &[__m256; NI], hidden: bool) -> [__m256; NO] {
+        std::array::from_fn(|j| {
+            let neuron = &w[j * (NI + 1)..(j + 1) * (NI + 1)];
+            let mut acc = _mm256_set1_ps(neuron[0]);
+            for (xi, &wi) in x.iter().zip(&neuron[1..]) {
+                acc = _mm256_add_ps(acc, _mm256_mul_ps(_mm256_set1_ps(wi), *xi));
+            }
+            if hidden {
+                tanh(acc)
+            } else {
+                acc
+            }
+        })
+    }
+
+    /// A network of two hidden layers, `st`-strided samples in, the outputs to `out` with the
+    /// same stride.
+    ///
+    /// # Safety
+    /// The CPU must have AVX2.
+    #[target_feature(enable = "avx2")]
+    pub unsafe fn two_hidden<const NI: usize, const H1: usize, const H2: usize, const NO: usize>(
+        weights: &[f32],
+        inputs: &[f32],
+        st: usize,
+        out: &mut [f32],
+    ) {
+        let (w1, rest) = weights.split_at(H1 * (NI + 1));
+        let (w2, w3) = rest.split_at(H2 * (H1 + 1));
+        assert!(w3.len() == NO * (H2 + 1) && inputs.len() >= NI * st && out.len() >= NO * st);
+        for at in (0..st).step_by(LANES) {
+            let x: [__m256; NI] = std::array::from_fn(|i| _mm256_loadu_ps(inputs[i * st + at..][..LANES].as_ptr()));
+            let h1 = dense::<NI, H1>(w1, &x, true);
+            let h2 = dense::<H1, H2>(w2, &h1, true);
+            let y = dense::<H2, NO>(w3, &h2, false);
+            for (o, yo) in y.iter().enumerate() {
+                _mm256_storeu_ps(out[o * st + at..][..LANES].as_mut_ptr(), *yo);
+            }
+        }
+    }
+}
+
 fn forward_layers_dispatch(
     layers: &[usize],
     weights: &[f32],
@@ -247,7 +355,13 @@ fn forward_layers_dispatch(
     #[cfg(target_arch = "x86_64")]
     if std::is_x86_feature_detected!("avx2") {
         // SAFETY: the CPU has AVX2, checked just above.
-        return unsafe { forward_layers_avx2(layers, weights, inputs, st, a, b) };
+        unsafe {
+            match layers {
+                [7, 4, 4, 1] => avx2::two_hidden::<7, 4, 4, 1>(weights, inputs, st, a),
+                _ => return forward_layers_avx2(layers, weights, inputs, st, a, b),
+            }
+        }
+        return true;
     }
     forward_layers(layers, weights, inputs, st, a, b)
 }
