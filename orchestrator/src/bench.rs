@@ -78,6 +78,11 @@ pub struct BenchReport {
     pub local_wall_seconds: Vec<f64>,
     pub ratio_local_over_ipc: f64,
     pub physics_episode_ms_median: f64,
+    /// The world evolver's multiply-adds per iteration at a full memory, the multiply-adds a
+    /// second this core sustains, and their quotient.
+    pub world_madds_per_iteration: f64,
+    pub peak_madds_per_second: f64,
+    pub world_limit_ms: f64,
     pub round_trip_us_median: f64,
     pub round_trip_us_p99: f64,
     pub processes: BTreeMap<String, ProcessTotal>,
@@ -128,30 +133,48 @@ pub fn bench(
     }
     let rtt = latency(messages)?;
     let (wi, wl) = (median(&ipc_walls), median(&local_walls));
+    // The world evolver's arithmetic at a full memory, against what this core sustains.
+    let cfg = crate::effective_config(&UpOptions { config: config.map(Path::to_path_buf), ..UpOptions::default() })?;
+    let rows = cfg.stm_capacity * if cfg.world_model.mirror { 2 } else { 1 };
+    let madds = mdb_core::model::madds_per_iteration(&cfg.world_model, &cfg.world_layers(), rows);
+    let peak = mdb_core::nn::peak_madds_per_second(std::time::Duration::from_millis(300));
+    let limit_ms = 1e3 * madds / peak;
     let mut out = format!(
         "orchestrator bench: {repeats} repeats of a {iterations}-iteration life of {}, {messages} round trips\n\n",
         config.map_or("the default walk (experiments/walk.toml)".into(), |p| p.display().to_string())
     );
-    out += "| what | median | detail |\n|---|---|---|\n";
-    out += &format!("| full life, 5 processes over ipc | {wi:.2} s | runs {ipc_walls:.2?} |\n");
-    out += &format!("| full life, in-process (local) | {wl:.2} s | runs {local_walls:.2?} |\n");
-    out += &format!("| in-process / multi-process wall | {:.3} | |\n", wl / wi);
-    out += &format!("| wall per iteration (ipc) | {:.1} ms | |\n", 1e3 * wi / iterations as f64);
+    out += "| what | median | target | detail |\n|---|---|---|---|\n";
+    let wall_target = if iterations == 300 { "≤ 10 s" } else { "-" };
+    out += &format!("| full life, 5 processes over ipc | {wi:.2} s | {wall_target} | runs {ipc_walls:.2?} |\n");
+    out += &format!("| full life, in-process (local) | {wl:.2} s | - | runs {local_walls:.2?} |\n");
+    out += &format!("| in-process / multi-process wall | {:.3} | ≤ 1.10 | |\n", wl / wi);
+    out += &format!("| wall per iteration (ipc) | {:.1} ms | - | |\n", 1e3 * wi / iterations as f64);
     out += &format!(
-        "| physics per 13 s episode | {:.1} ms | median of {} episodes |\n",
+        "| physics per {} s episode | {:.1} ms | ≤ 30 ms | median of {} episodes |\n",
+        cfg.walk.episode_seconds,
         1e3 * median(&physics),
         physics.len()
     );
     for (role, v) in &last_ipc {
+        let (target, limit) = if role == "world-evolver" {
+            let l = format!(
+                "; arithmetic limit {limit_ms:.2} ms ({:.1} M multiply-adds at a full memory, this core's {:.1} G/s)",
+                madds / 1e6,
+                peak / 1e9
+            );
+            ("≤ 5 ms", l)
+        } else {
+            ("-", String::new())
+        };
         out += &format!(
-            "| CPU per iteration: {role} | {:.2} ms | peak RSS {} MB |\n",
+            "| CPU per iteration: {role} | {:.2} ms | {target} | peak RSS {} MB{limit} |\n",
             1e3 * v.cpu_seconds / iterations as f64,
             v.peak_rss_mb.map_or("-".into(), |m| format!("{m:.1}"))
         );
     }
     let min = rtt.iter().copied().fold(f64::INFINITY, f64::min);
     out += &format!(
-        "| round trip between two processes, event-driven | {:.1} µs | p99 {:.1} µs, min {min:.1} µs |\n",
+        "| round trip between two processes, event-driven | {:.1} µs | - | p99 {:.1} µs, min {min:.1} µs |\n",
         median(&rtt),
         quantile(&rtt, 0.99),
     );
@@ -163,7 +186,7 @@ pub fn bench(
         let row = |what: &str, v: &[f64]| {
             let min = v.iter().copied().fold(f64::INFINITY, f64::min);
             format!(
-                "| {what} | {:.1} µs | p99 {:.1} µs, min {min:.1} µs, {} round trips |\n",
+                "| {what} | {:.1} µs | - | p99 {:.1} µs, min {min:.1} µs, {} round trips |\n",
                 median(v),
                 quantile(v, 0.99),
                 v.len()
@@ -185,14 +208,14 @@ pub fn bench(
                 Some(v)
             }
             None => {
-                out += "| round trip over a veth pair | - | needs root and iproute2 (a network namespace) |\n";
+                out += "| round trip over a veth pair | - | - | needs root and iproute2 (a network namespace) |\n";
                 None
             }
         };
         let (walls, same) = hosts::split_lives(dir, repeats, iterations, &dir.join("ipc-0"))?;
         let ws = median(&walls);
         out += &format!(
-            "| full life, environment behind an agent (loopback) | {ws:.2} s | runs {walls:.2?}; {:.3} × the one-host life; records {} |\n",
+            "| full life, environment behind an agent (loopback) | {ws:.2} s | - | runs {walls:.2?}; {:.3} × the one-host life; records {} |\n",
             ws / wi,
             if same { "identical to it" } else { "DIFFER from it" }
         );
@@ -212,6 +235,9 @@ pub fn bench(
         ipc_wall_seconds: ipc_walls,
         local_wall_seconds: local_walls,
         physics_episode_ms_median: 1e3 * median(&physics),
+        world_madds_per_iteration: madds,
+        peak_madds_per_second: peak,
+        world_limit_ms: limit_ms,
         round_trip_us_median: median(&rtt),
         round_trip_us_p99: quantile(&rtt, 0.99),
         processes: last_ipc,

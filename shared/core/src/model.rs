@@ -435,6 +435,17 @@ impl ModelEvolver {
     }
 }
 
+/// The multiply-adds of one lock-step iteration of a model evolver of `layers` over a memory of
+/// `samples` rows, counted as the paper's GA would spend them: every model memory evaluates
+/// its whole population once on the new memory, then every child of each generation (the
+/// elite keeps its fitness), each on every row, one multiply-add per weight. (The evolver
+/// does less: a child equal to its parent, or a resample's repeated row, is not computed.)
+pub fn madds_per_iteration(cfg: &ModelConfig, layers: &[usize], samples: usize) -> f64 {
+    let per_row: usize = layers.windows(2).map(|w| w[0] * w[1]).sum();
+    let per_memory = cfg.population + cfg.generations * cfg.population.saturating_sub(cfg.elite);
+    (cfg.bootstrap.max(1) * per_memory * samples * per_row) as f64
+}
+
 /// The random seed of bootstrap member `m` (the paper's memory, member 0, has `seed`).
 fn bootstrap_seed(seed: u64, m: usize) -> u64 {
     seed ^ (m as u64).wrapping_mul(0x6a09_e667_f3bc_c909)

@@ -366,6 +366,44 @@ fn forward_layers_dispatch(
     forward_layers(layers, weights, inputs, st, a, b)
 }
 
+/// The multiply-adds a second this core sustains as the network kernels compute them: eight
+/// lanes, a multiply then an add (no fused multiply-add), twelve independent chains (in registers) so that
+/// nothing waits. What `orchestrator bench` divides a model evolver's arithmetic by.
+pub fn peak_madds_per_second(time: std::time::Duration) -> f64 {
+    const CHAINS: usize = 12;
+    #[inline(always)]
+    fn run(rounds: usize) -> f32 {
+        let (m, a) = (std::hint::black_box(0.999_9f32), std::hint::black_box(1e-4f32));
+        let mut acc = [[1.0f32; LANES]; CHAINS];
+        for _ in 0..rounds {
+            for chain in &mut acc {
+                for v in chain.iter_mut() {
+                    *v = *v * m + a;
+                }
+            }
+        }
+        acc.iter().flatten().sum()
+    }
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn run_avx2(rounds: usize) -> f32 {
+        run(rounds)
+    }
+    let rounds = 100_000;
+    let start = std::time::Instant::now();
+    let mut done = 0usize;
+    while start.elapsed() < time {
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: called only where the CPU has AVX2.
+        let r = if std::is_x86_feature_detected!("avx2") { unsafe { run_avx2(rounds) } } else { run(rounds) };
+        #[cfg(not(target_arch = "x86_64"))]
+        let r = run(rounds);
+        std::hint::black_box(r);
+        done += rounds;
+    }
+    (done * CHAINS * LANES) as f64 / start.elapsed().as_secs_f64()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -1,7 +1,7 @@
 //! The process loop of a model evolver (world or internal), for any transport: resume from
 //! the checkpoint and the pair log, publish the current model when the orchestrator says
 //! `Run` (the initial one, or the last one after a restart), then one current model per
-//! action-perception pair, checkpointing each. The evolvers' cores implement [`Learner`].
+//! action-perception pair, checkpointing every [`LOCK_STEP_SAVE`] and when it stops. The evolvers' cores implement [`Learner`].
 
 use crate::checkpoint::RunFiles;
 use crate::error::RoleError;
@@ -133,6 +133,12 @@ pub fn save<L: Learner>(learner: &L, files: RunFiles, role: Role) -> Result<(), 
 /// evolver's free loop uses the same.
 pub const CONCURRENT_STATUS: Duration = Duration::from_millis(100);
 pub const CONCURRENT_SAVE: Duration = Duration::from_millis(500);
+
+/// How often a lock-step model evolver saves its checkpoint, and when it stops. Between
+/// saves nothing is lost: every pair is in the pair log, and a restarted evolver learns the
+/// ones after its checkpoint again, to the same models (at most this long's work). Saving
+/// after every pair cost the world evolver a third of its time.
+pub const LOCK_STEP_SAVE: Duration = Duration::from_secs(1);
 
 /// What both process loops of a model evolver work with.
 struct Ports<'a, S: Service> {
@@ -275,8 +281,10 @@ fn serve_lock_step<S: Service, L: Learner>(
 ) -> Result<(), RoleError> {
     let mut started = false;
     let mut since = Instant::now();
+    let mut saved = Instant::now();
     loop {
         if shell.wait(ports.peer_timeout)? == Wake::Terminate {
+            ports.save(&learner)?;
             break;
         }
         if !started {
@@ -300,7 +308,10 @@ fn serve_lock_step<S: Service, L: Learner>(
             }
             let m = learner.learn(&p);
             ports.out.send(&m)?;
-            ports.save(&learner)?;
+            if saved.elapsed() >= LOCK_STEP_SAVE {
+                ports.save(&learner)?;
+                saved = Instant::now();
+            }
             since = Instant::now();
         }
         let late =
