@@ -718,6 +718,59 @@ pub fn read_processes(path: &Path) -> Result<Vec<ProcessRow>, RunFileError> {
         .collect()
 }
 
+/// `lives.csv` of a sweep: one row per life, every mode's, with what defines it (seed, mode,
+/// the experiment's fingerprint, the build's commit) and its measures: the table to load into
+/// pandas or R.
+#[derive(Debug, Default)]
+pub struct LivesTable {
+    rows: Vec<String>,
+}
+
+impl LivesTable {
+    pub const HEADER: &'static str = "seed,mode,experiment,commit,iterations,settled_at,first_0_9,mean_efficiency_25,mean_efficiency_50,mean_efficiency_100,mean_efficiency,final_efficiency,final_gait,late_cones_reached,mse_180,peer_share_of_tripod,life_wall_seconds";
+
+    /// The life in `dir`, whose sweep measures are `s` and efficiency curve `eff`.
+    pub fn add(&mut self, dir: &Path, s: &crate::sweep::SeedResult, eff: &[f64]) -> Result<(), crate::error::Error> {
+        let cfg = mdb_node::files::load_config(&dir.join("config.toml"))?;
+        let opt = |v: Option<String>| v.unwrap_or_default();
+        let mean = |k: usize| (eff.len() >= k && k > 0).then(|| format!("{}", eff[..k].iter().sum::<f64>() / k as f64));
+        let fields = [
+            s.seed.to_string(),
+            cfg.mode.name().to_string(),
+            format!("{:016x}", mdb_node::checkpoint::experiment(&mdb_experiment::Config { seed: 0, ..cfg.clone() })),
+            env!("MDB_COMMIT").to_string(),
+            eff.len().to_string(),
+            opt(s.settled_at.map(|v| v.to_string())),
+            opt(crate::adapt::first_reaching(eff, 0.9).map(|v| v.to_string())),
+            opt(mean(25)),
+            opt(mean(50)),
+            opt(mean(100)),
+            opt(mean(eff.len())),
+            format!("{}", s.final_efficiency),
+            opt(s.final_gait_class.clone()),
+            opt(s.late_cones_reached_share.map(|v| v.to_string())),
+            opt(s.mse_180.map(|v| v.to_string())),
+            opt(s.peer.map(|p| p.share_of_tripod.to_string())),
+            format!("{}", s.wall_seconds),
+        ];
+        self.rows.push(fields.join(","));
+        Ok(())
+    }
+
+    pub fn write(&self, path: &Path) -> Result<(), RunFileError> {
+        let mut text = format!("{}\n", Self::HEADER);
+        for r in &self.rows {
+            text += r;
+            text.push('\n');
+        }
+        std::fs::write(path, text).map_err(|source| RunFileError::Io {
+            path: path.to_path_buf(),
+            action: "write",
+            source,
+        })
+    }
+}
+
 /// What a column of a run's CSV files means, with its unit; `None` for a name no file has.
 pub fn column_meaning(column: &str) -> Option<String> {
     let sensed = |s: &str| match s {
@@ -765,6 +818,21 @@ pub fn column_meaning(column: &str) -> Option<String> {
         "cpu_seconds" => "its CPU time so far, user and system (s)",
         "cpu_percent" => "% of one core since the last sample (the last sample: over the process's life)",
         "rss_mb" => "its resident memory (MB)",
+        "seed" => "the seed of the life",
+        "mode" => "how its strategies were found: mdb, or a baseline",
+        "experiment" => "the fingerprint of its experiment, the seed aside (hex: lives with the same one ran the same experiment)",
+        "commit" => "the git commit the orchestrator was built from (`unknown` outside a git checkout)",
+        "iterations" => "the iterations it lived",
+        "settled_at" => "the iteration its efficiency settled at ≥ 0.9 (median of 20); empty: never",
+        "first_0_9" => "the first real episode whose efficiency was ≥ 0.9; empty: none",
+        "mean_efficiency_25" | "mean_efficiency_50" | "mean_efficiency_100" => "the mean efficiency of its first 25, 50 or 100 episodes: what the robot walked (empty for a shorter life)",
+        "mean_efficiency" => "the mean efficiency over the whole life",
+        "final_efficiency" => "the median efficiency of its last 20 iterations",
+        "final_gait" => "the class of its final gait (walk: tripod, ...)",
+        "late_cones_reached" => "turn: the share of cones reached after iteration 400",
+        "mse_180" => "the world model's MSE at iteration 180",
+        "peer_share_of_tripod" => "with --peer-python: its final gait's distance in the MuJoCo peer, as a share of the peer's tripod",
+        "life_wall_seconds" => "the wall seconds of the life",
         _ => return None,
     };
     Some(m.to_string())
@@ -785,6 +853,7 @@ pub fn run_file_headers() -> Vec<(String, Vec<String>)> {
     out.push(("trajectory.csv".into(), split(TrajectoryRow::HEADER)));
     out.push(("timings.csv".into(), split(TimingRow::HEADER)));
     out.push(("processes.csv".into(), split(ProcessRow::HEADER)));
+    out.push(("lives.csv (a sweep's directory: one row per life)".into(), split(LivesTable::HEADER)));
     out
 }
 

@@ -27,6 +27,7 @@ pub mod remote;
 pub mod replay;
 pub mod report;
 pub mod rerun;
+pub mod slurm;
 pub mod sweep;
 
 pub use error::Error;

@@ -145,6 +145,17 @@ enum Command {
         /// experiment are read from the shards).
         #[arg(long, value_name = "DIR", num_args = 1..)]
         merge: Vec<PathBuf>,
+        /// With --merge: when a shard failed lives or did not finish, write the aggregate of the
+        /// others (the missing lives are listed as failed) instead of refusing.
+        #[arg(long, requires = "merge")]
+        allow_missing: bool,
+        /// Submit the sweep to Slurm: an array of N tasks (`sweep --shard auto` each, --jobs
+        /// CPUs) and a merge job after them; prints both job ids.
+        #[arg(long, value_name = "N", conflicts_with_all = ["shard", "merge"])]
+        slurm: Option<usize>,
+        /// With --slurm: return when the merge has ended, with the aggregate.
+        #[arg(long, requires = "slurm")]
+        wait: bool,
     },
     /// Overlay the efficiency and MSE curves of runs or sweeps, with their numbers and how their experiments differ.
     Compare {
@@ -463,9 +474,15 @@ fn main() -> ExitCode {
             realtime,
             shard,
             merge,
+            allow_missing,
+            slurm,
+            wait,
         } => {
             let modes = modes.as_deref().map_or(Ok(Vec::new()), mdb_orchestrator::sweep::parse_modes);
-            let shard = shard.as_deref().map(mdb_orchestrator::sweep::parse_shard).transpose();
+            let shard = shard
+                .as_deref()
+                .map(|s| mdb_orchestrator::sweep::parse_shard(s, |v| std::env::var(v).ok()))
+                .transpose();
             let seeds = match (&seeds, merge.is_empty()) {
                 (Some(s), _) => mdb_orchestrator::sweep::parse_seeds(s),
                 (None, true) => mdb_orchestrator::sweep::parse_seeds("1..10"),
@@ -491,6 +508,8 @@ fn main() -> ExitCode {
                     realtime,
                     shard,
                     merge,
+                    slurm: slurm.map(|tasks| mdb_orchestrator::sweep::Slurm { tasks, wait }),
+                    allow_missing,
                 })
             })
         }

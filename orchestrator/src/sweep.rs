@@ -43,6 +43,17 @@ pub struct SweepOptions {
     pub shard: Option<(usize, usize)>,
     /// Build the aggregate from these shards' directories: their lives are copied into `dir`.
     pub merge: Vec<PathBuf>,
+    /// Submit the sweep to Slurm instead of running it here.
+    pub slurm: Option<Slurm>,
+    /// A merge of shards with failed or missing lives writes the aggregate of the others.
+    pub allow_missing: bool,
+}
+
+/// `sweep --slurm N [--wait]`.
+#[derive(Debug, Clone, Copy)]
+pub struct Slurm {
+    pub tasks: usize,
+    pub wait: bool,
 }
 
 impl SweepOptions {
@@ -63,6 +74,14 @@ impl SweepOptions {
         }
     }
 
+    /// Whether `dir` holds the life of (`mode`, `seed`), finished (kept when a sweep is run
+    /// again). A finished life of another experiment there is not it.
+    fn done(&self, mode: Option<Mode>, seed: u64, dir: &Path) -> bool {
+        finished(dir)
+            && crate::effective_config(&self.life(mode, seed, dir))
+                .is_ok_and(|want| mdb_node::files::load_config(&dir.join("config.toml")).is_ok_and(|c| c == want))
+    }
+
     /// The life of (`mode`, `seed`) in `dir`: a new one, or, when `dir` holds an unfinished life
     /// of the same experiment (a sweep interrupted), that life resumed from its checkpoints
     /// (lock-step: the same life as one run without a break). A life of another experiment
@@ -81,7 +100,7 @@ impl SweepOptions {
                 ..UpOptions::default()
             }),
             Ok(_) => Err(Error::Usage(format!(
-                "{} holds an unfinished life of another experiment: remove it, or sweep into another --dir",
+                "{} holds a life of another experiment: remove it, or sweep into another --dir",
                 dir.display()
             ))),
             // Written by another build (an option since removed) or damaged: say which.
@@ -93,13 +112,57 @@ impl SweepOptions {
     }
 }
 
-/// Parses `--shard I/N` (1 ≤ I ≤ N).
-pub fn parse_shard(s: &str) -> Result<(usize, usize), Error> {
-    let bad = || Error::Usage(format!("--shard {s}: expected I/N with 1 ≤ I ≤ N, e.g. 3/8"));
-    let (i, n) = s.split_once('/').ok_or_else(bad)?;
-    let (i, n): (usize, usize) = (i.trim().parse().map_err(|_| bad())?, n.trim().parse().map_err(|_| bad())?);
+/// Parses `--shard I/N` (1 ≤ I ≤ N), or reads the shard from the cluster engine's environment
+/// (`env` looks a variable up):
+///
+/// * `--shard auto`: a Slurm array task, shard `SLURM_ARRAY_TASK_ID − SLURM_ARRAY_TASK_MIN + 1`
+///   of `SLURM_ARRAY_TASK_COUNT` (so `--array=1-8` and `--array=0-7` both make shards 1..8);
+/// * `--shard auto/N`: a Kubernetes Indexed Job of N completions, shard
+///   `JOB_COMPLETION_INDEX + 1` of N (or a Slurm array task, checked to be one of N).
+pub fn parse_shard(s: &str, env: impl Fn(&str) -> Option<String>) -> Result<(usize, usize), Error> {
+    let bad = || Error::Usage(format!("--shard {s}: expected I/N with 1 ≤ I ≤ N (e.g. 3/8), auto or auto/N"));
+    let number = |name: &str| -> Result<Option<usize>, Error> {
+        env(name)
+            .map(|v| {
+                v.trim().parse().map_err(|_| Error::Usage(format!("--shard {s}: {name}={v} is not a whole number")))
+            })
+            .transpose()
+    };
+    let slurm = || -> Result<Option<(usize, usize)>, Error> {
+        let (Some(id), Some(count)) = (number("SLURM_ARRAY_TASK_ID")?, number("SLURM_ARRAY_TASK_COUNT")?) else {
+            return Ok(None);
+        };
+        let min = number("SLURM_ARRAY_TASK_MIN")?.unwrap_or(1).min(id);
+        Ok(Some((id - min + 1, count)))
+    };
+    let (i, n) = match s.trim().split_once('/') {
+        None if s.trim() == "auto" => slurm()?.ok_or_else(|| {
+            Error::Usage(
+                "--shard auto: no Slurm array task here (SLURM_ARRAY_TASK_ID and SLURM_ARRAY_TASK_COUNT are unset); \
+                 submit with sbatch --array, or give I/N"
+                    .into(),
+            )
+        })?,
+        Some(("auto", n)) => {
+            let n: usize = n.trim().parse().map_err(|_| bad())?;
+            match (number("JOB_COMPLETION_INDEX")?, slurm()?) {
+                (Some(k), _) => (k + 1, n),
+                (None, Some((i, count))) if count == n => (i, n),
+                (None, Some((_, count))) => {
+                    return Err(Error::Usage(format!("--shard {s}: this Slurm array has {count} tasks, not {n}")))
+                }
+                (None, None) => {
+                    return Err(Error::Usage(format!(
+                        "--shard {s}: neither JOB_COMPLETION_INDEX (a Kubernetes Indexed Job) nor a Slurm array task is set"
+                    )))
+                }
+            }
+        }
+        Some((i, n)) => (i.trim().parse().map_err(|_| bad())?, n.trim().parse().map_err(|_| bad())?),
+        None => return Err(bad()),
+    };
     if i == 0 || i > n {
-        return Err(bad());
+        return Err(Error::Usage(format!("--shard {s}: shard {i} of {n}: expected 1 ≤ I ≤ N")));
     }
     Ok((i, n))
 }
@@ -125,6 +188,18 @@ pub struct ShardRecord {
     pub cycle: Option<mdb_experiment::Cycle>,
     #[serde(default)]
     pub realtime: Option<f32>,
+    /// The lives of this shard that failed (not in `lives`), and why.
+    #[serde(default)]
+    pub failed: Vec<FailedLife>,
+}
+
+/// A life a shard could not run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FailedLife {
+    /// The mode's name, empty for the experiment's own.
+    pub mode: String,
+    pub seed: u64,
+    pub why: String,
 }
 
 impl SweepOptions {
@@ -242,7 +317,7 @@ fn run_lives(
     o: &SweepOptions,
     lives: &[(Option<Mode>, u64, PathBuf)],
 ) -> Result<Vec<(Option<Mode>, u64, String)>, Error> {
-    let queue = Mutex::new(lives.iter().filter(|l| !finished(&l.2)));
+    let queue = Mutex::new(lives.iter().filter(|l| !o.done(l.0, l.1, &l.2)));
     let failures = Mutex::new(Vec::new());
     let stop = AtomicBool::new(false);
     std::thread::scope(|scope| {
@@ -303,28 +378,33 @@ pub fn sweep(o: &SweepOptions) -> Result<String, Error> {
         action: "create",
         source,
     })?;
+    if let Some(s) = o.slurm {
+        return crate::slurm::submit(o, s.tasks, s.wait);
+    }
     if let Some((i, n)) = o.shard {
         return run_shard(o, &modes, &lives, i, n);
     }
-    if !o.merge.is_empty() {
-        merge_shards(o, &modes, &lives)?;
-    }
-    let failures = run_lives(o, &lives)?;
+    let failures = if o.merge.is_empty() { run_lives(o, &lives)? } else { merge_shards(o, &modes, &lives)? };
     if let Some((m, seed, why)) = failures.first().filter(|_| failures.len() == lives.len()) {
         let mode = m.map_or(String::new(), |m| format!("{} ", m.name()));
         return Err(Error::Internal(format!("every life failed ({mode}seed {seed}: {why})")));
     }
     let mut out = String::new();
     let mut per_mode = Vec::new();
+    let mut table = crate::files::LivesTable::default();
     for &m in &modes {
         let dir = mode_dir(m);
         let dirs: Vec<PathBuf> = o.seeds.iter().map(|s| dir.join(format!("seed-{s}"))).collect();
         let failed: Vec<(u64, &str)> = failures.iter().filter(|f| f.0 == m).map(|f| (f.1, f.2.as_str())).collect();
-        let (md, curves) = aggregate(o, &dir, &dirs, &failed)?;
+        let Aggregate { md, curves, seeds } = aggregate(o, &dir, &dirs, &failed)?;
+        for (s, eff) in seeds.iter().zip(&curves) {
+            table.add(&dir.join(format!("seed-{}", s.seed)), s, eff)?;
+        }
         out += &md;
         out.push('\n');
         per_mode.push((m.unwrap_or_default(), curves));
     }
+    table.write(&o.dir.join("lives.csv"))?;
     if !o.modes.is_empty() {
         let cfg = lives.first().and_then(|l| mdb_node::files::load_config(&l.2.join("config.toml")).ok());
         out += &compare_modes(o, &per_mode, cfg.as_ref())?;
@@ -343,23 +423,30 @@ fn run_shard(
     let mine: Vec<(Option<Mode>, u64, PathBuf)> =
         lives.iter().enumerate().filter(|(k, _)| k % n == i - 1).map(|(_, l)| l.clone()).collect();
     let failures = run_lives(o, &mine)?;
-    if !failures.is_empty() {
-        let why: Vec<String> = failures.iter().map(|(_, seed, e)| format!("seed {seed}: {e}")).collect();
-        return Err(Error::Usage(format!("shard {i}/{n}: lives failed: {}", why.join("; "))));
-    }
+    let failed: Vec<FailedLife> = failures
+        .iter()
+        .map(|(m, seed, why)| FailedLife { mode: m.map_or("", |m| m.name()).into(), seed: *seed, why: why.clone() })
+        .collect();
+    let ran = |l: &&(Option<Mode>, u64, PathBuf)| !failures.iter().any(|f| f.0 == l.0 && f.1 == l.1);
     let record = ShardRecord {
         shard: i,
         of: n,
         seeds: o.seeds.clone(),
         modes: modes.iter().map(|m| m.map_or("", |m| m.name()).to_string()).collect(),
-        lives: mine.iter().filter_map(|l| l.2.strip_prefix(&o.dir).ok().map(Path::to_path_buf)).collect(),
+        lives: mine.iter().filter(ran).filter_map(|l| l.2.strip_prefix(&o.dir).ok().map(Path::to_path_buf)).collect(),
         task: o.task,
         config: o.config.clone(),
         iterations: o.iterations,
         cycle: o.cycle,
         realtime: o.realtime,
+        failed,
     };
+    // Written with the failures too: the merge names them.
     write_json(&o.dir.join("shard.json"), &record)?;
+    if !failures.is_empty() {
+        let why: Vec<String> = failures.iter().map(|(_, seed, e)| format!("seed {seed}: {e}")).collect();
+        return Err(Error::Usage(format!("shard {i}/{n}: lives failed: {}", why.join("; "))));
+    }
     Ok(format!(
         "shard {i}/{n}: {} lives in {}; build the aggregate with `sweep --merge DIR... --dir OUT` over every shard's directory",
         mine.len(),
@@ -371,14 +458,24 @@ fn run_shard(
 /// are one sweep (the same seeds and modes, shards 1..N each once) and that every life is
 /// the life this sweep would run (its config.toml). The aggregate is then built as for a
 /// sweep whose lives are all finished.
-fn merge_shards(o: &SweepOptions, modes: &[Option<Mode>], lives: &[(Option<Mode>, u64, PathBuf)]) -> Result<(), Error> {
+fn merge_shards(
+    o: &SweepOptions,
+    modes: &[Option<Mode>],
+    lives: &[(Option<Mode>, u64, PathBuf)],
+) -> Result<Vec<(Option<Mode>, u64, String)>, Error> {
     let names: Vec<String> = modes.iter().map(|m| m.map_or("", |m| m.name()).to_string()).collect();
     let mut seen = Vec::new();
     let mut shards = Vec::new();
     let mut of = None;
+    let mut problems = Vec::new();
+    let mut absent: Vec<(Option<Mode>, u64, String)> = Vec::new();
     for d in &o.merge {
-        let r: ShardRecord = read_json(&d.join("shard.json"))
-            .map_err(|e| Error::Usage(format!("--merge {}: not a shard's directory ({e})", d.display())))?;
+        let r: ShardRecord = match read_json(&d.join("shard.json")) {
+            Ok(r) => r,
+            // A shard whose task never ended writes no shard.json; its lives are counted missing below.
+            Err(_) if o.allow_missing && d.is_dir() => continue,
+            Err(e) => return Err(Error::Usage(format!("--merge {}: not a shard's directory ({e})", d.display()))),
+        };
         if r.seeds != o.seeds || r.modes != names {
             return Err(Error::Usage(format!(
                 "--merge {}: shard of seeds {:?}, modes {:?}; this merge is of seeds {:?}, modes {:?} (the shards are not one sweep)",
@@ -405,15 +502,38 @@ fn merge_shards(o: &SweepOptions, modes: &[Option<Mode>], lives: &[(Option<Mode>
                 r.of
             )));
         }
+        for f in &r.failed {
+            let mode = if f.mode.is_empty() { String::new() } else { format!(" ({})", f.mode) };
+            problems.push(format!(
+                "shard {}/{} ({}): seed {}{mode} failed: {}",
+                r.shard,
+                r.of,
+                d.display(),
+                f.seed,
+                f.why
+            ));
+            absent.push((f.mode.parse().ok(), f.seed, f.why.clone()));
+        }
         of = Some(r.of);
         seen.push(r.shard);
         shards.push((d, r.lives));
     }
-    let n = of.unwrap_or(0);
-    if seen.len() != n {
-        seen.sort_unstable();
-        return Err(Error::Usage(format!("--merge: shards {seen:?} of {n}: every shard is needed")));
+    let n = of.ok_or_else(|| Error::Usage("--merge: none of the directories is a shard's".into()))?;
+    for i in (1..=n).filter(|i| !seen.contains(i)) {
+        problems.push(format!("shard {i}/{n}: not among the merged directories, or it did not finish (no shard.json)"));
+        for (_, (m, seed, _)) in lives.iter().enumerate().filter(|(k, _)| k % n == i - 1) {
+            absent.push((*m, *seed, format!("its shard ({i}/{n}) did not finish")));
+        }
     }
+    if !problems.is_empty() && !o.allow_missing {
+        return Err(Error::Usage(format!(
+            "--merge: the sweep is not whole:\n  {}\nmerge the rest anyway, without those lives, with --allow-missing",
+            problems.join("\n  ")
+        )));
+    }
+    let present: Vec<(Option<Mode>, u64, PathBuf)> =
+        lives.iter().filter(|l| !absent.iter().any(|a| a.0 == l.0 && a.1 == l.1)).cloned().collect();
+    let lives = &present[..];
     // Every life is copied into a staging directory and checked there; only then are they
     // moved into place, so a merge that fails leaves nothing half-copied, and the same merge
     // can be run again. A life already in place that is this sweep's, finished, is kept.
@@ -437,7 +557,7 @@ fn merge_shards(o: &SweepOptions, modes: &[Option<Mode>], lives: &[(Option<Mode>
         Ok(())
     });
     let _ = std::fs::remove_dir_all(&staging);
-    moved
+    moved.map(|_| absent)
 }
 
 /// Copies every shard's lives that are not in place yet into `staging`, and checks that every
@@ -706,12 +826,15 @@ fn recovery(v: &[(u64, Adaptation)]) -> String {
     )
 }
 
-fn aggregate(
-    o: &SweepOptions,
-    out_dir: &Path,
-    dirs: &[PathBuf],
-    failures: &[(u64, &str)],
-) -> Result<(String, Vec<Vec<f64>>), Error> {
+/// What [`aggregate`] made of one mode's lives: `sweep.md`'s text, each life's efficiency curve
+/// and its measures (in the same order).
+struct Aggregate {
+    md: String,
+    curves: Vec<Vec<f64>>,
+    seeds: Vec<SeedResult>,
+}
+
+fn aggregate(o: &SweepOptions, out_dir: &Path, dirs: &[PathBuf], failures: &[(u64, &str)]) -> Result<Aggregate, Error> {
     let mut per_seed = Vec::new();
     let mut curves: Vec<Vec<f64>> = Vec::new();
     let mut mses: Vec<Vec<f64>> = Vec::new();
@@ -906,11 +1029,10 @@ fn aggregate(
     if has_models {
         png_beside(&out_dir.join("world_model_mse.svg"))?;
     }
-    crate::files::write_json(
-        &out_dir.join("sweep.json"),
-        &SweepRecord { task, settled: settled_rate, tripods: tripod_rate, seeds: per_seed, adaptation: recoveries },
-    )?;
-    Ok((md + &format!("\nsweep in {}", out_dir.display()), curves))
+    let record =
+        SweepRecord { task, settled: settled_rate, tripods: tripod_rate, seeds: per_seed, adaptation: recoveries };
+    crate::files::write_json(&out_dir.join("sweep.json"), &record)?;
+    Ok(Aggregate { md: md + &format!("\nsweep in {}", out_dir.display()), curves, seeds: record.seeds })
 }
 
 /// The longest life of the modes' curves.
@@ -957,5 +1079,37 @@ mod tests {
         assert_eq!(parse_seeds("7").unwrap(), vec![7]);
         assert_eq!(parse_seeds("1,5,9").unwrap(), vec![1, 5, 9]);
         assert!(parse_seeds("5..1").is_err() && parse_seeds("x").is_err());
+    }
+
+    /// `--shard` given, or read from a Slurm array task's or a Kubernetes Indexed Job's
+    /// environment; every way of getting it wrong is refused naming what is wrong.
+    #[test]
+    fn shards_are_given_or_read_from_the_cluster_engine() {
+        let env = |vars: &'static [(&'static str, &'static str)]| {
+            move |name: &str| vars.iter().find(|(k, _)| *k == name).map(|(_, v)| v.to_string())
+        };
+        let none = env(&[]);
+        assert_eq!(parse_shard("3/8", none).unwrap(), (3, 8));
+        for bad in ["0/8", "9/8", "3", "x/8", "auto/x"] {
+            assert!(parse_shard(bad, none).is_err(), "{bad}");
+        }
+        let err = |s: &str, e: &dyn Fn(&str) -> Option<String>| parse_shard(s, e).unwrap_err().to_string();
+        assert!(err("auto", &none).contains("SLURM_ARRAY_TASK_ID"), "{}", err("auto", &none));
+        assert!(err("auto/4", &none).contains("JOB_COMPLETION_INDEX"));
+        // Slurm: --array=1-8 and --array=0-7 are the same eight shards.
+        let one_based =
+            env(&[("SLURM_ARRAY_TASK_ID", "3"), ("SLURM_ARRAY_TASK_COUNT", "8"), ("SLURM_ARRAY_TASK_MIN", "1")]);
+        let zero_based =
+            env(&[("SLURM_ARRAY_TASK_ID", "2"), ("SLURM_ARRAY_TASK_COUNT", "8"), ("SLURM_ARRAY_TASK_MIN", "0")]);
+        assert_eq!(parse_shard("auto", one_based).unwrap(), (3, 8));
+        assert_eq!(parse_shard("auto", zero_based).unwrap(), (3, 8));
+        assert_eq!(parse_shard("auto/8", one_based).unwrap(), (3, 8));
+        assert!(err("auto/4", &one_based).contains("8 tasks, not 4"));
+        let garbled = env(&[("SLURM_ARRAY_TASK_ID", "three"), ("SLURM_ARRAY_TASK_COUNT", "8")]);
+        assert!(err("auto", &garbled).contains("SLURM_ARRAY_TASK_ID=three"));
+        // Kubernetes: the completion index counts from 0.
+        let k8s = env(&[("JOB_COMPLETION_INDEX", "0")]);
+        assert_eq!(parse_shard("auto/5", k8s).unwrap(), (1, 5));
+        assert!(err("auto/5", &env(&[("JOB_COMPLETION_INDEX", "5")])).contains("shard 6 of 5"));
     }
 }

@@ -340,14 +340,19 @@ fn a_sweep_stops_on_sigterm_and_the_same_command_finishes_it() {
         let life = |d: &Path| std::fs::read(d.join(format!("seed-{seed}/iterations.csv"))).unwrap();
         assert_eq!(life(&agg), life(&whole), "seed {seed}: the resumed sweep's life is the unbroken one");
     }
-    // A life of another experiment in the way is refused, named, and left as it is.
+    // A life of another experiment in the way, finished or not, is refused (not counted as
+    // this sweep's), named, and left as it is.
     let cfg = agg.join("seed-2/config.toml");
     let before = std::fs::read_to_string(&cfg).unwrap();
     std::fs::write(&cfg, before.replace("seed = 2\n", "seed = 7\n")).unwrap();
-    std::fs::write(agg.join("seed-2/summary.json"), "{}").unwrap();
-    let out = sweep(&agg).output().unwrap();
-    let text = String::from_utf8_lossy(&out.stdout).to_string() + &String::from_utf8_lossy(&out.stderr);
-    assert!(text.contains("seed-2 holds an unfinished life of another experiment"), "{text}");
+    for summary in [None, Some("{}")] {
+        if let Some(s) = summary {
+            std::fs::write(agg.join("seed-2/summary.json"), s).unwrap();
+        }
+        let out = sweep(&agg).output().unwrap();
+        let text = String::from_utf8_lossy(&out.stdout).to_string() + &String::from_utf8_lossy(&out.stderr);
+        assert!(text.contains("seed-2 holds a life of another experiment"), "{text}");
+    }
     assert!(std::fs::read_to_string(&cfg).unwrap().contains("seed = 7\n"), "left as it is");
     // One whose experiment file this build cannot read (another build's option) is named so.
     std::fs::write(&cfg, before.replace("[strategy]\n", "[strategy]\nrecall = 0\n")).unwrap();
@@ -379,7 +384,7 @@ fn a_sweep_in_shards_merged_equals_the_sweep_in_one_go() {
     assert!(!dir.join("shard-1").join("sweep.md").exists(), "a shard writes no aggregate");
     let (one, two) = (dir.join("shard-1"), dir.join("shard-2"));
     let err = String::from_utf8_lossy(&sweep(&["--merge", one.to_str().unwrap()], "partial").stderr).to_string();
-    assert!(err.contains("every shard is needed"), "{err}");
+    assert!(err.contains("not whole") && err.contains("shard 2/2") && err.contains("--allow-missing"), "{err}");
     let other = Command::new(bin("orchestrator"))
         .args(["sweep", "--seeds", "1..4", "--iterations", "15", "--dir"])
         .arg(dir.join("other"))
@@ -427,6 +432,19 @@ fn a_sweep_in_shards_merged_equals_the_sweep_in_one_go() {
         v
     };
     assert_eq!(aggregate("whole"), aggregate("merged"));
+    // One row per life, the same in both but for the wall time, with every column documented.
+    let lives = |d: &str| {
+        let (h, mut rows) = csv(&dir.join(d).join("lives.csv"));
+        let wall = h.iter().position(|c| c == "life_wall_seconds").unwrap();
+        rows.iter_mut().for_each(|r| r[wall].clear());
+        (h, rows)
+    };
+    let (h, rows) = lives("whole");
+    assert_eq!((rows.len(), lives("merged")), (3, (h.clone(), rows.clone())));
+    assert_eq!(column(&h, &rows, "seed"), ["1", "2", "3"]);
+    assert!(column(&h, &rows, "experiment").windows(2).all(|w| w[0] == w[1]), "one experiment, the seed aside");
+    let columns = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/columns.md")).unwrap();
+    assert!(h.iter().all(|c| columns.contains(&format!("| `{c}` |"))), "lives.csv's columns are in docs/columns.md");
     // Two sweeps compared: the median of their lives each, and the same experiment.
     let cmp = Command::new(bin("orchestrator"))
         .args(["compare"])
