@@ -128,13 +128,15 @@ pub fn submit(o: &SweepOptions, tasks: usize, wait: bool) -> Result<String, Erro
         args.push("--wait".into());
     }
     let merge = sbatch(&args);
+    // Said as the user gave the directory.
+    let given = |name: &str| o.dir.join(name).display().to_string();
     let head = format!(
         "submitted: array job {array} ({tasks} tasks, shards in {}{{1..{tasks}}}), merge job {} after it\n\
          progress: squeue -j {array},{}   (each task's output: {})\n",
-        shard_dir.display(),
+        given("shard-"),
         merge.as_deref().unwrap_or("-"),
         merge.as_deref().unwrap_or("-"),
-        at("slurm-<array>_<task>.out"),
+        given("slurm-<array>_<task>.out"),
     );
     // `sbatch --wait` returns when the job ends, and also when it is cancelled before it ran
     // (a task failed): only a merge that completed made the aggregate.
@@ -150,7 +152,7 @@ pub fn submit(o: &SweepOptions, tasks: usize, wait: bool) -> Result<String, Erro
             let md = std::fs::read_to_string(dir.join("sweep.md")).unwrap_or_default();
             Ok(format!("{head}\n{md}\nsweep in {}", dir.display()))
         }
-        Ok(_) => Ok(format!("{head}the aggregate will be in {}", dir.display())),
+        Ok(_) => Ok(format!("{head}the aggregate will be in {}", o.dir.display())),
         // `--wait` fails when the merge job fails, or never runs because a task failed.
         Err(e) => Err(Error::Usage(format!(
             "{head}{e}\nthe tasks' and the merge's output are in {}; merge by hand (naming what is missing; \
