@@ -93,6 +93,11 @@ pub fn ending(eff: &[f64], threshold: f64, window: usize) -> Ending {
 
 /// The first iteration (1-based) whose episode reaches `threshold`: what a mode needs to find
 /// a strategy that good at all, counted in real iterations.
+/// The mean efficiency of the first `k` episodes (what the robot walked), if it lived so many.
+pub fn mean_of_first(eff: &[f64], k: usize) -> Option<f64> {
+    (k > 0 && eff.len() >= k).then(|| eff[..k].iter().sum::<f64>() / k as f64)
+}
+
 pub fn first_reaching(eff: &[f64], threshold: f64) -> Option<u64> {
     eff.iter().position(|e| *e >= threshold).map(|i| i as u64 + 1)
 }

@@ -39,6 +39,19 @@ fn life_of(
     Ok((life.summary.wall_seconds, life.summary.processes))
 }
 
+/// The multiply-adds a second this core sustains as the network kernels compute them
+/// ([`mdb_core::nn::madd_chains`], timed for `time`).
+fn peak_madds_per_second(time: std::time::Duration) -> f64 {
+    let rounds = 100_000;
+    let start = std::time::Instant::now();
+    let mut done = 0usize;
+    while start.elapsed() < time {
+        std::hint::black_box(mdb_core::nn::madd_chains(std::hint::black_box(rounds)));
+        done += rounds;
+    }
+    (done * mdb_core::nn::PEAK_MADDS_PER_ROUND) as f64 / start.elapsed().as_secs_f64()
+}
+
 /// Round trips of a `Control` to another process and its `Status` back, each side waiting on
 /// its inbox (no polling). Returns the round-trip times in µs.
 fn latency(messages: usize) -> Result<Vec<f64>, Error> {
@@ -137,7 +150,7 @@ pub fn bench(
     let cfg = crate::effective_config(&UpOptions { config: config.map(Path::to_path_buf), ..UpOptions::default() })?;
     let rows = cfg.stm_capacity * if cfg.world_model.mirror { 2 } else { 1 };
     let madds = mdb_core::model::madds_per_iteration(&cfg.world_model, &cfg.world_layers(), rows);
-    let peak = mdb_core::nn::peak_madds_per_second(std::time::Duration::from_millis(300));
+    let peak = peak_madds_per_second(std::time::Duration::from_millis(300));
     let limit_ms = 1e3 * madds / peak;
     let mut out = format!(
         "orchestrator bench: {repeats} repeats of a {iterations}-iteration life of {}, {messages} round trips\n\n",

@@ -733,7 +733,7 @@ impl LivesTable {
     pub fn add(&mut self, dir: &Path, s: &crate::sweep::SeedResult, eff: &[f64]) -> Result<(), crate::error::Error> {
         let cfg = mdb_node::files::load_config(&dir.join("config.toml"))?;
         let opt = |v: Option<String>| v.unwrap_or_default();
-        let mean = |k: usize| (eff.len() >= k && k > 0).then(|| format!("{}", eff[..k].iter().sum::<f64>() / k as f64));
+        let mean = |k: usize| crate::adapt::mean_of_first(eff, k).map(|m| m.to_string());
         let fields = [
             s.seed.to_string(),
             cfg.mode.name().to_string(),

@@ -138,7 +138,8 @@ enum Command {
         /// The pace of every concurrent life (as `up --realtime`).
         #[arg(long, value_name = "F")]
         realtime: Option<f32>,
-        /// Run only shard I of N of the lives (a cluster's array job), without the aggregate.
+        /// Run only shard I of N of the lives (a cluster's array task), without the aggregate;
+        /// `auto`: a Slurm array task's shard, `auto/N`: a Kubernetes Indexed Job's of N.
         #[arg(long, value_name = "I/N", conflicts_with = "merge")]
         shard: Option<String>,
         /// Build the aggregate in --dir from every shard's directory (the seeds, modes and

@@ -2,7 +2,7 @@
 //! as median with interquartile band, the iteration each seed settled at, the final gait
 //! class per seed, and `sweep.md` beside the paper's numbers.
 
-use crate::adapt::{adaptation, best_so_far, ending, first_reaching, settled_at, Adaptation, Ending};
+use crate::adapt::{adaptation, best_so_far, ending, first_reaching, mean_of_first, settled_at, Adaptation, Ending};
 use crate::diagnose::{DiagnoseOptions, DiagnoseRow};
 use crate::error::Error;
 use crate::files::{read_iterations, read_json, write_json, Summary};
@@ -640,7 +640,7 @@ fn compare_modes(o: &SweepOptions, per_mode: &[(Mode, Vec<Vec<f64>>)], cfg: Opti
     let mut series = Vec::new();
     let mut applied = Vec::new();
     let mut md = format!(
-        "# Modes against real iterations: seeds {:?}\n\nReal iterations (episodes in the environment) until an episode first reaches efficiency 0.9; `settled` is the first iteration after which the median of 20 stays ≥ 0.9.\n\n| mode | reached 0.9 (median) | seeds that reached it (rate at 95 %) | per seed | settled (median) | best efficiency (median) | efficiency of the episodes (median) |\n|---|---|---|---|---|---|---|\n",
+        "# Modes against real iterations: seeds {:?}\n\nReal iterations (episodes in the environment) until an episode first reaches efficiency 0.9; `settled`: from some iteration on, the median of every 20 stays ≥ 0.9; the mean efficiency of a life's first 25, 50 and 100 episodes and of the whole life is what the robot walked (the mean over lives). A rate comes with its 95 % interval; a median counts a life that never got there as beyond every other.\n\n| mode | first ≥ 0.9 (median) | lives that reached it | settled (median) | lives settled | mean efficiency, episodes 1–25 | 1–50 | 1–100 | whole life | first ≥ 0.9, per life |\n|---|---|---|---|---|---|---|---|---|---|\n",
         o.seeds
     );
     let mut medians = Vec::new();
@@ -652,25 +652,34 @@ fn compare_modes(o: &SweepOptions, per_mode: &[(Mode, Vec<Vec<f64>>)], cfg: Opti
         series.push((mode.name(), across_seeds(&bests, 0.5), palette[i % palette.len()]));
         // What the robot did: the sliding median of 20 of its episodes, median over seeds.
         applied.push((mode.name(), across_seeds(&sliding_medians(effs), 0.5), palette[i % palette.len()]));
-        let life_medians: Vec<f64> = effs.iter().map(|e| median(e)).collect();
         // Seeds that never got there count as beyond the life (the median is then a bound).
         let beyond =
             |v: &[Option<u64>]| -> Vec<f64> { v.iter().map(|x| x.map_or(f64::INFINITY, |x| x as f64)).collect() };
         let med = |v: &[Option<u64>]| finite_or_beyond(median(&beyond(v)), n);
-        let best_final: Vec<f64> = bests.iter().filter_map(|b| b.last().copied()).collect();
-        let reached = Rate::of(firsts.iter().flatten().count(), firsts.len());
+        let rate = |v: &[Option<u64>]| {
+            let r = Rate::of(v.iter().flatten().count(), v.len());
+            format!("{} of {} ({r})", r.count, r.lives)
+        };
+        // The mean over lives of each life's mean of its first k episodes (`-` when a life is shorter).
+        let walked = |k: Option<usize>| {
+            let means: Option<Vec<f64>> = effs.iter().map(|e| mean_of_first(e, k.unwrap_or(e.len()))).collect();
+            means
+                .filter(|m| !m.is_empty())
+                .map_or("-".into(), |m| format!("{:.2}", m.iter().sum::<f64>() / m.len() as f64))
+        };
         let _ = writeln!(
             md,
-            "| {} | {} | {} of {} ({}) | {} | {} | {:.3} | {:.3} |",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
             mode.name(),
             med(&firsts),
-            reached.count,
-            reached.lives,
-            reached,
-            firsts.iter().map(|f| f.map_or("-".into(), |x| x.to_string())).collect::<Vec<_>>().join(" "),
+            rate(&firsts),
             med(&settled),
-            median(&best_final),
-            median(&life_medians)
+            rate(&settled),
+            walked(Some(25)),
+            walked(Some(50)),
+            walked(Some(100)),
+            walked(None),
+            firsts.iter().map(|f| f.map_or("-".into(), |x| x.to_string())).collect::<Vec<_>>().join(" "),
         );
         medians.push((mode.name(), median(&beyond(&firsts))));
     }
@@ -689,8 +698,8 @@ fn compare_modes(o: &SweepOptions, per_mode: &[(Mode, Vec<Vec<f64>>)], cfg: Opti
                     "undefined (a median is beyond the life)".into()
                 };
                 let target = match *name {
-                    "model-free" => "≥ 3 (MDB at most ⅓ of the model-free GA's)",
-                    "cmaes" => "≥ 1 (MDB no more than CMA-ES's)",
+                    "model-free" => "≥ 3 (the MDB's at most ⅓ of the model-free GA's)",
+                    "hill-climb" | "cmaes" | "bo" => "≥ 2 (the MDB's at most ½ of the best real-world search's)",
                     _ => "-",
                 };
                 let _ = writeln!(

@@ -965,6 +965,9 @@ fn a_sweep_over_modes_runs_in_one_command_and_keeps_finished_lives() {
     for row in ["| mdb |", "| hill-climb |", "| mdb | lock-leg L2 at 5 |", "| hill-climb | lock-leg L2 at 5 |"] {
         assert!(md.contains(row), "modes.md has a row {row}:\n{md}");
     }
+    assert!(md.contains("| mean efficiency, episodes 1–25 | 1–50 | 1–100 | whole life |"), "{md}");
+    let (h, rows) = csv(&agg.join("lives.csv"));
+    assert_eq!(column(&h, &rows, "mode"), ["mdb", "mdb", "hill-climb", "hill-climb"], "one row per life and mode");
     let svg = std::fs::read_to_string(agg.join("modes_applied.svg")).unwrap();
     assert!(svg.contains("lock-leg L2"), "the event is marked on the modes' curves");
     for mode in ["mdb", "hill-climb"] {

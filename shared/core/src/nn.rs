@@ -366,15 +366,15 @@ fn forward_layers_dispatch(
     forward_layers(layers, weights, inputs, st, a, b)
 }
 
-/// The multiply-adds a second this core sustains as the network kernels compute them: eight
-/// lanes, a multiply then an add (no fused multiply-add), twelve independent chains (in registers) so that
-/// nothing waits. What `orchestrator bench` divides a model evolver's arithmetic by.
-pub fn peak_madds_per_second(time: std::time::Duration) -> f64 {
-    const CHAINS: usize = 12;
+/// Independent chains of multiply-adds, computed as the network kernels compute theirs: eight
+/// lanes, a multiply then an add (no fused multiply-add), twelve chains in registers so that
+/// nothing waits. [`PEAK_MADDS_PER_ROUND`] a round. `orchestrator bench` times it: what this
+/// core sustains, which a model evolver's arithmetic is divided by.
+pub fn madd_chains(rounds: usize) -> f32 {
     #[inline(always)]
     fn run(rounds: usize) -> f32 {
         let (m, a) = (std::hint::black_box(0.999_9f32), std::hint::black_box(1e-4f32));
-        let mut acc = [[1.0f32; LANES]; CHAINS];
+        let mut acc = [[1.0f32; LANES]; PEAK_CHAINS];
         for _ in 0..rounds {
             for chain in &mut acc {
                 for v in chain.iter_mut() {
@@ -389,20 +389,17 @@ pub fn peak_madds_per_second(time: std::time::Duration) -> f64 {
     fn run_avx2(rounds: usize) -> f32 {
         run(rounds)
     }
-    let rounds = 100_000;
-    let start = std::time::Instant::now();
-    let mut done = 0usize;
-    while start.elapsed() < time {
-        #[cfg(target_arch = "x86_64")]
-        // SAFETY: called only where the CPU has AVX2.
-        let r = if std::is_x86_feature_detected!("avx2") { unsafe { run_avx2(rounds) } } else { run(rounds) };
-        #[cfg(not(target_arch = "x86_64"))]
-        let r = run(rounds);
-        std::hint::black_box(r);
-        done += rounds;
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2, checked just above.
+        return unsafe { run_avx2(rounds) };
     }
-    (done * CHAINS * LANES) as f64 / start.elapsed().as_secs_f64()
+    run(rounds)
 }
+
+const PEAK_CHAINS: usize = 12;
+/// The multiply-adds of one round of [`madd_chains`].
+pub const PEAK_MADDS_PER_ROUND: usize = PEAK_CHAINS * LANES;
 
 #[cfg(test)]
 mod tests {
