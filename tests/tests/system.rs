@@ -1229,6 +1229,11 @@ fn the_default_file_and_a_file_of_one_seed_live_the_default_life() {
     }
 }
 
+/// The concurrent lives of these tests, one at a time: each one's evolvers run free on every
+/// core they get, so two of them at once leave each a fraction of what the first test
+/// measures (generations per episode).
+static FREE_RUNNING: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 /// A concurrent experiment file: every evolver runs free, episodes paced to
 /// 13 s / 50 = 0.26 s.
 fn concurrent_config(name: &str) -> PathBuf {
@@ -1248,6 +1253,7 @@ fn numbers(h: &[String], rows: &[Vec<String>], name: &str) -> Vec<f64> {
 /// world evolver's short-term memory holds the last pairs in order.
 #[test]
 fn a_concurrent_life_over_ipc_evolves_while_the_robot_walks() {
+    let _alone = FREE_RUNNING.lock().unwrap_or_else(|e| e.into_inner());
     let dir = scratch("concurrent");
     let cfg = concurrent_config("life");
     assert_ok(&up(&dir, &["--iterations", "40", "--seed", "3", "--config", cfg.to_str().unwrap()]));
@@ -1300,6 +1306,7 @@ fn a_concurrent_life_over_ipc_evolves_while_the_robot_walks() {
 /// robot goes on with its last strategy while the strategy evolver is away.
 #[test]
 fn a_concurrent_life_survives_a_sigkill_of_each_evolver() {
+    let _alone = FREE_RUNNING.lock().unwrap_or_else(|e| e.into_inner());
     let dir = scratch("concurrent-kill");
     let cfg = concurrent_config("kill");
     let mut child = spawn_up(&dir, &["--iterations", "40", "--seed", "4", "--config", cfg.to_str().unwrap()]);

@@ -276,45 +276,54 @@ mod avx2 {
     use super::LANES;
     use std::arch::x86_64::*;
 
+    // Every function here carries the target feature itself, and none takes a closure: a
+    // helper compiled without AVX2 cannot inline the intrinsics, and each becomes a call (a
+    // build with other codegen units once ran thirty times slower so).
+
     /// [`super::tanh`] on eight lanes. `max(lo, x)` and `min(hi, x)` return `x` when it is
     /// NaN, as `f32::clamp` does.
-    #[inline(always)]
-    unsafe fn tanh(x: __m256) -> __m256 {
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn tanh(x: __m256) -> __m256 {
         let x = _mm256_min_ps(_mm256_set1_ps(4.97), _mm256_max_ps(_mm256_set1_ps(-4.97), x));
         let x2 = _mm256_mul_ps(x, x);
-        let c = _mm256_set1_ps;
         let p = _mm256_mul_ps(
             x,
             _mm256_add_ps(
-                c(135135.0),
-                _mm256_mul_ps(x2, _mm256_add_ps(c(17325.0), _mm256_mul_ps(x2, _mm256_add_ps(c(378.0), x2)))),
+                _mm256_set1_ps(135135.0),
+                _mm256_mul_ps(
+                    x2,
+                    _mm256_add_ps(_mm256_set1_ps(17325.0), _mm256_mul_ps(x2, _mm256_add_ps(_mm256_set1_ps(378.0), x2))),
+                ),
             ),
         );
         let q = _mm256_add_ps(
-            c(135135.0),
+            _mm256_set1_ps(135135.0),
             _mm256_mul_ps(
                 x2,
-                _mm256_add_ps(c(62370.0), _mm256_mul_ps(x2, _mm256_add_ps(c(3150.0), _mm256_mul_ps(x2, c(28.0))))),
+                _mm256_add_ps(
+                    _mm256_set1_ps(62370.0),
+                    _mm256_mul_ps(x2, _mm256_add_ps(_mm256_set1_ps(3150.0), _mm256_mul_ps(x2, _mm256_set1_ps(28.0)))),
+                ),
             ),
         );
-        _mm256_min_ps(c(1.0), _mm256_max_ps(c(-1.0), _mm256_div_ps(p, q)))
+        _mm256_min_ps(_mm256_set1_ps(1.0), _mm256_max_ps(_mm256_set1_ps(-1.0), _mm256_div_ps(p, q)))
     }
 
     /// One layer of `NO` neurons over `NI` inputs, `tanh` if `hidden`.
-    #[inline(always)]
-    unsafe fn dense<const NI: usize, const NO: usize>(w: &[f32], x: &[__m256; NI], hidden: bool) -> [__m256; NO] {
-        std::array::from_fn(|j| {
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn dense<const NI: usize, const NO: usize>(w: &[f32], x: &[__m256; NI], hidden: bool) -> [__m256; NO] {
+        let mut out = [_mm256_setzero_ps(); NO];
+        for (j, o) in out.iter_mut().enumerate() {
             let neuron = &w[j * (NI + 1)..(j + 1) * (NI + 1)];
             let mut acc = _mm256_set1_ps(neuron[0]);
             for (xi, &wi) in x.iter().zip(&neuron[1..]) {
                 acc = _mm256_add_ps(acc, _mm256_mul_ps(_mm256_set1_ps(wi), *xi));
             }
-            if hidden {
-                tanh(acc)
-            } else {
-                acc
-            }
-        })
+            *o = if hidden { tanh(acc) } else { acc };
+        }
+        out
     }
 
     /// A network of two hidden layers, `st`-strided samples in, the outputs to `out` with the
@@ -333,7 +342,10 @@ mod avx2 {
         let (w2, w3) = rest.split_at(H2 * (H1 + 1));
         assert!(w3.len() == NO * (H2 + 1) && inputs.len() >= NI * st && out.len() >= NO * st);
         for at in (0..st).step_by(LANES) {
-            let x: [__m256; NI] = std::array::from_fn(|i| _mm256_loadu_ps(inputs[i * st + at..][..LANES].as_ptr()));
+            let mut x = [_mm256_setzero_ps(); NI];
+            for (i, xi) in x.iter_mut().enumerate() {
+                *xi = _mm256_loadu_ps(inputs[i * st + at..][..LANES].as_ptr());
+            }
             let h1 = dense::<NI, H1>(w1, &x, true);
             let h2 = dense::<H1, H2>(w2, &h1, true);
             let y = dense::<H2, NO>(w3, &h2, false);
