@@ -39,6 +39,20 @@ fn job_ids(said: &str) -> (String, String) {
     (after("array job "), after("merge job "))
 }
 
+/// Submits the sweep of seeds 1..4 × `iterations` to the cluster as 2 tasks and waits until
+/// task 1 (seeds 1 and 3, one at a time) is more than `rows` iterations into seed 1's life;
+/// returns the array's and the merge's job ids and that life's `iterations.csv`.
+fn submitted_until_mid_life(cluster: &Path, iterations: &str, rows: usize) -> (String, String, PathBuf) {
+    let out = sweep(cluster, "1..4", iterations, &["--slurm", "2"]);
+    assert_ok(&out);
+    let (array, merge) = job_ids(&String::from_utf8_lossy(&out.stdout));
+    let life = cluster.join("shard-1").join("seed-1").join("iterations.csv");
+    wait_for("task 1 in the middle of a life", || {
+        std::fs::read_to_string(&life).is_ok_and(|t| t.lines().count() > rows)
+    });
+    (array, merge, life)
+}
+
 /// Whether a Slurm controller answers here with a node that can run jobs. Where
 /// `SLURM_CONF` is set (`tests/slurm/up.sh` was run, as `.ci/run` does) one must: a cluster
 /// that was meant to be up and is not fails the test rather than skipping it.
@@ -126,13 +140,7 @@ fn a_cancelled_task_resubmitted_resumes_and_the_sweep_is_the_same() {
     let dir = scratch("slurm-cancel");
     let (local, cluster) = (dir.join("local"), dir.join("cluster"));
     assert_ok(&sweep(&local, "1..4", "60", &[]));
-    let out = sweep(&cluster, "1..4", "60", &["--slurm", "2"]);
-    assert_ok(&out);
-    let said = String::from_utf8_lossy(&out.stdout).to_string();
-    let (array, _) = job_ids(&said);
-    // Task 1 runs seeds 1 and 3, one at a time: cancel it in the middle of seed 1's life.
-    let life = cluster.join("shard-1").join("seed-1").join("iterations.csv");
-    wait_for("task 1 in the middle of a life", || std::fs::read_to_string(&life).is_ok_and(|t| t.lines().count() > 20));
+    let (array, _, life) = submitted_until_mid_life(&cluster, "60", 20);
     assert_ok(&Command::new("scancel").arg(format!("{array}_1")).output().unwrap());
     until_gone(&array, Duration::from_secs(120));
     let rows = std::fs::read_to_string(&life).unwrap().lines().count() - 1;
@@ -154,11 +162,7 @@ fn the_sweep_survives_slurmd_down_for_ten_seconds() {
     let dir = scratch("slurm-slurmd");
     let (local, cluster) = (dir.join("local"), dir.join("cluster"));
     assert_ok(&sweep(&local, "1..4", "40", &[]));
-    let out = sweep(&cluster, "1..4", "40", &["--slurm", "2"]);
-    assert_ok(&out);
-    let (array, merge) = job_ids(&String::from_utf8_lossy(&out.stdout));
-    let life = cluster.join("shard-1").join("seed-1").join("iterations.csv");
-    wait_for("task 1 in the middle of a life", || std::fs::read_to_string(&life).is_ok_and(|t| t.lines().count() > 5));
+    let (array, merge, _) = submitted_until_mid_life(&cluster, "40", 5);
     let conf = PathBuf::from(std::env::var("SLURM_CONF").expect("tests/slurm/up.sh exports SLURM_CONF"));
     let pid = std::fs::read_to_string(conf.with_file_name("slurmd.pid")).unwrap();
     assert_ok(&Command::new("kill").arg("-9").arg(pid.trim()).output().unwrap());
