@@ -10,10 +10,7 @@ Run:
     .venv-peer/bin/python peers/mujoco_hexapod.py --batch gaits.json   # [[6 phases], ...] -> one result each
     ./target/release/environment bench --peer-python .venv-peer/bin/python
 
-Geometry (Z up, +X forward, +Y left): body box 0.40 x 0.20 x 0.05 m, 1.5 kg; hips at x = +0.15, 0, -0.15 and
-y = +-0.10; per leg a swing joint about the vertical axis, a 4 cm coxa (30 g), a lift joint about the leg's
-horizontal axis, a rigid leg (6 cm out, 10 cm down, 50 g) ending in a 12 mm foot sphere; friction 1.0.
-Leg order everywhere: L1 L2 L3 R1 R2 R3 (1 = front). Gait: swing_i = A_side * sin(2 pi f t + phi_i),
+The model is python/mdb_env/hexapod.py (the MuJoCo environment's too); friction 1.0. Gait: swing_i = A_side * sin(2 pi f t + phi_i),
 lift_i = B * max(0, cos(2 pi f t + phi_i)) (--swing triangle: sin -> (2/pi) asin(sin)), targets ramped in over 0.5 s; PD position actuators kp 15, kv 0.3,
 torque limit 2 N m. The defaults are the walk experiment's (0.5 Hz, A 0.4 rad, B 0.8 rad, triangle swing, 13 s);
 MuJoCo needs about 1/480 s per step for this robot (at 1/240 it walks 3.6 % short, at 1/60 it diverges).
@@ -21,73 +18,15 @@ MuJoCo needs about 1/480 s per step for this robot (at 1/240 it walks 3.6 % shor
 import argparse
 import json
 import math
+import os
+import sys
 import time
 
 import mujoco
-import mujoco.rollout
 import numpy as np
 
-HX, HY, HZ = 0.20, 0.10, 0.025
-BODY_M = 1.5
-HIP_X = [0.15, 0.0, -0.15]
-COXA_L, FEMUR_L, TIBIA_L, FOOT_R = 0.04, 0.06, 0.10, 0.012
-COXA_M, LEG_M = 0.03, 0.05
-LEGS = ["L1", "L2", "L3", "R1", "R2", "R3"]
-
-
-def mjcf(dt, kp, kv, tau, mu):
-    z0 = TIBIA_L + FOOT_R + 0.002
-    inertia = (BODY_M / 12 * (4 * HY**2 + 4 * HZ**2),
-               BODY_M / 12 * (4 * HX**2 + 4 * HZ**2),
-               BODY_M / 12 * (4 * HX**2 + 4 * HY**2))
-    legs = []
-    for name in LEGS:
-        s = 1 if name[0] == "L" else -1
-        hx = HIP_X[int(name[1]) - 1]
-        legs.append(f"""
-      <body name="coxa_{name}" pos="{hx} {s*HY} 0">
-        <joint name="sw_{name}" axis="0 0 {-s}"/>
-        <inertial pos="0 {s*COXA_L/2} 0" mass="{COXA_M}" diaginertia="5e-6 5e-6 5e-6"/>
-        <body name="leg_{name}" pos="0 {s*COXA_L} 0">
-          <joint name="li_{name}" axis="{s} 0 0"/>
-          <inertial pos="0 {s*FEMUR_L/2} {-TIBIA_L/2}" mass="{LEG_M}" diaginertia="6e-5 4e-5 3e-5"/>
-          <geom name="foot_{name}" type="sphere" size="{FOOT_R}" pos="0 {s*FEMUR_L} {-TIBIA_L}"/>
-        </body>
-      </body>""")
-    acts = [f'<position name="a_sw_{n}" joint="sw_{n}"/>' for n in LEGS]
-    acts += [f'<position name="a_li_{n}" joint="li_{n}"/>' for n in LEGS]
-    return f"""
-<mujoco model="hexapod">
-  <compiler angle="radian" autolimits="true"/>
-  <option timestep="{dt}" integrator="implicitfast" iterations="100" cone="pyramidal" solver="Newton"/>
-  <default>
-    <geom contype="2" conaffinity="1" friction="{mu} 0.005 0.0001"/>
-    <joint type="hinge"/>
-    <position kp="{kp}" kv="{kv}" forcerange="{-tau} {tau}"/>
-  </default>
-  <worldbody>
-    <geom name="floor" type="plane" size="50 50 1" contype="1" conaffinity="2"/>
-    <body name="torso" pos="0 0 {z0}">
-      <freejoint/>
-      <inertial pos="0 0 0" mass="{BODY_M}" diaginertia="{inertia[0]} {inertia[1]} {inertia[2]}"/>
-      <geom name="torso" type="box" size="{HX} {HY} {HZ}"/>{''.join(legs)}
-    </body>
-  </worldbody>
-  <actuator>
-    {chr(10).join(acts)}
-  </actuator>
-</mujoco>"""
-
-
-def controls(n, dt, freq, phases, amp_left, amp_right, lift, ramp, shape):
-    t = np.arange(n) * dt
-    gain = np.minimum(1.0, t / ramp) if ramp > 0 else np.ones(n)
-    theta = 2 * np.pi * freq * t[:, None] + np.asarray(phases)[None, :]
-    amp = np.array([amp_left] * 3 + [amp_right] * 3)
-    wave = np.sin(theta) if shape == "sine" else (2 / np.pi) * np.arcsin(np.sin(theta))
-    swing = gain[:, None] * amp[None, :] * wave
-    lifts = gain[:, None] * lift * np.maximum(0.0, np.cos(theta))
-    return np.concatenate([swing, lifts], axis=1)
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "python"))
+from mdb_env.hexapod import build, controls, heading_and_tilt, rollout  # noqa: E402
 
 
 def main():
@@ -110,8 +49,7 @@ def main():
     if a.seconds <= 0 or not math.isfinite(a.seconds):
         p.error("--seconds must be positive")
     dt = 1.0 / a.hz
-    model = mujoco.MjModel.from_xml_string(mjcf(dt, 15.0, 0.3, 2.0, 1.0))
-    data = mujoco.MjData(model)
+    model, data = build(dt)
     if a.batch:
         sets = json.load(open(a.batch))
         if not isinstance(sets, list) or not all(isinstance(s, list) and len(s) == 6 for s in sets):
@@ -134,20 +72,12 @@ def episode(model, data, dt, a, phases, repeats):
     """One episode of the gait with `phases`, timed `repeats` times (the median wall time)."""
     n = int(round(a.seconds / dt))
     u = controls(n, dt, a.freq, phases, a.amp_left, a.amp_right, a.lift, 0.5, a.swing)
-    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
     walls = []
     for _ in range(max(1, repeats)):
-        mujoco.mj_resetData(model, data)
-        s0 = np.empty(mujoco.mj_stateSize(model, spec))
-        mujoco.mj_getState(model, data, s0, spec)
         t0 = time.perf_counter()
-        state, _ = mujoco.rollout.rollout(model, data, s0[None, :], u[None, :, :])
+        pos, quat = rollout(model, data, u)
         walls.append(time.perf_counter() - t0)
-    qpos = state[0, :, 1:1 + model.nq]
-    pos, quat = qpos[:, 0:3], qpos[:, 3:7]
-    w, x, y, z = quat.T
-    yaw = np.unwrap(np.arctan2(2 * (x * y + w * z), 1 - 2 * (y * y + z * z)))
-    tilt = np.degrees(np.arccos(np.clip(1 - 2 * (x * x + y * y), -1, 1)))
+    yaw, tilt = heading_and_tilt(quat)
     walls.sort()
     wall = walls[len(walls) // 2]
     return {

@@ -61,6 +61,8 @@ fn reap(pid: u32, block: bool) -> Option<Ended> {
 struct Kid {
     role: Role,
     bin: PathBuf,
+    /// Arguments before the role's own (`run --prefix …`): a foreign environment's.
+    args: Vec<String>,
     /// The running process (reaped with [`reap`], never with `Child::wait`).
     child: Option<Child>,
     pid: u32,
@@ -89,6 +91,9 @@ pub struct Launch {
 /// their policy with exponential backoff, and given up on past the intensity limit.
 pub struct Processes {
     kids: Vec<Kid>,
+    /// The run's experiment fingerprint, given to every role as `MDB_EXPERIMENT` (the pair
+    /// log's header: what an environment not of this build cannot compute).
+    experiment: u64,
     prefix: String,
     config: PathBuf,
     run_dir: PathBuf,
@@ -119,13 +124,16 @@ impl Processes {
         }
         let mut kids = Vec::new();
         for &role in roles {
-            let bin = match launch.binaries.iter().find(|(r, _)| *r == role) {
-                Some((_, b)) => b.clone(),
-                None => binary(role)?,
+            let foreign = cfg.environment.as_ref().filter(|_| role == Role::Environment);
+            let (bin, args) = match (launch.binaries.iter().find(|(r, _)| *r == role), foreign) {
+                (Some((_, b)), _) => (b.clone(), Vec::new()),
+                (None, Some(e)) => (PathBuf::from(&e.command[0]), e.command[1..].to_vec()),
+                (None, None) => (binary(role)?, Vec::new()),
             };
             kids.push(Kid {
                 role,
                 bin,
+                args,
                 child: None,
                 pid: 0,
                 restarts: 0,
@@ -137,6 +145,7 @@ impl Processes {
         }
         let mut me = Self {
             kids,
+            experiment: mdb_node::checkpoint::experiment(cfg),
             prefix: prefix.to_string(),
             config: config.to_path_buf(),
             run_dir: run_dir.to_path_buf(),
@@ -168,7 +177,9 @@ impl Processes {
             .map_err(|e| fail(format!("cannot open {}: {e}", log_path.display())))?;
         let err = log.try_clone().map_err(|e| fail(format!("cannot share {}: {e}", log_path.display())))?;
         let mut cmd = Command::new(&self.kids[i].bin);
-        cmd.arg("run")
+        cmd.args(&self.kids[i].args)
+            .env("MDB_EXPERIMENT", self.experiment.to_string())
+            .arg("run")
             .arg("--prefix")
             .arg(&self.prefix)
             .arg("--config")

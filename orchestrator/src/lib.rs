@@ -254,6 +254,13 @@ pub fn up(o: &UpOptions) -> Result<Life, Error> {
             cfg.mode.name()
         )));
     }
+    if let (Some(e), true) = (&cfg.environment, o.in_process) {
+        return Err(Error::Usage(format!(
+            "--in-process runs every role as a thread of this process, and the experiment's environment is a program \
+             of its own ([environment] command = {:?}): run it without --in-process",
+            e.command
+        )));
+    }
     if !cfg.hosts.is_empty() {
         if o.in_process {
             return Err(Error::Usage(

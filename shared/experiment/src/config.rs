@@ -522,6 +522,19 @@ pub struct Config {
     /// and the certificate authority every host of the run is signed by.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub tls: Option<TlsConfig>,
+    /// An environment of the user's own in place of ours: the program that joins the run as
+    /// the environment role (`docs/protocol.md`); none by default: the rapier3d hexapod.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub environment: Option<EnvironmentConfig>,
+}
+
+/// A foreign environment: how to start it. The orchestrator appends the role's arguments,
+/// `run --prefix P --config C --run-dir D`, and supervises it like any role.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EnvironmentConfig {
+    /// The program and its own arguments, e.g. `["python3", "-m", "mdb_env.mujoco"]`.
+    pub command: Vec<String>,
 }
 
 /// The files of mutual TLS (PEM).
@@ -642,6 +655,7 @@ impl Config {
             hosts: BTreeMap::new(),
             placement: BTreeMap::new(),
             tls: None,
+            environment: None,
         }
     }
 
@@ -736,6 +750,7 @@ impl Config {
         let mut c = Checker::default();
         c.int("iterations", self.iterations, 1, 1_000_000);
         self.check_placement(&mut c);
+        self.check_environment(&mut c);
         c.real("realtime", self.realtime, 0.0, 100_000.0);
         c.real("publish_seconds", self.publish_seconds, 0.0, 60.0);
         if self.cycle == Cycle::Concurrent && self.strategy.generations == 0 {
@@ -1038,6 +1053,24 @@ impl Config {
     /// The host a role runs on: `None` for the orchestrator's own.
     pub fn host_of(&self, role: Role) -> Option<&str> {
         self.placement.get(role.name()).map(String::as_str)
+    }
+
+    fn check_environment(&self, c: &mut Checker) {
+        let Some(e) = &self.environment else { return };
+        match e.command.first() {
+            None => c.fail("environment.command", "[]".into(), "a program and its arguments, e.g. [\"python3\", \"-m\", \"mdb_env.mujoco\"]".into()),
+            Some(_) if e.command.iter().any(|a| a.is_empty() || a.contains('\0')) => c.fail(
+                "environment.command",
+                format!("{:?}", e.command),
+                "no empty argument, nor one with a NUL".into(),
+            ),
+            Some(_) if self.host_of(Role::Environment).is_some() => c.fail(
+                "environment.command",
+                format!("{:?}", e.command),
+                "an environment on the orchestrator's host: a foreign environment is not started by an agent (placement.environment)".into(),
+            ),
+            Some(_) => {}
+        }
     }
 
     fn check_placement(&self, c: &mut Checker) {

@@ -114,7 +114,7 @@ const OTHER: [Opt; 61] = [
 ];
 
 /// Keys that name things the user chooses (hosts, roles), and their parts.
-const NAMED: [Opt; 7] = [
+const NAMED: [Opt; 8] = [
     o("events[].leg", "a leg", "L1, L2, L3, R1, R2, R3", "The leg of `lock-leg`, `remove-leg`, `weak-motor`."),
     o(
         "events[].value",
@@ -142,6 +142,12 @@ const NAMED: [Opt; 7] = [
     ),
     o("tls.cert", "a file (PEM)", "a path", "This host's certificate, signed by `tls.ca`."),
     o("tls.key", "a file (PEM)", "a path", "This host's private key."),
+    o(
+        "environment.command",
+        "a list of strings",
+        "a program, then its arguments",
+        "An environment of your own in place of the rapier3d hexapod: the program the orchestrator starts (with `run --prefix P --config C --run-dir D` appended) and supervises as the environment role; `docs/protocol.md` is its contract.",
+    ),
 ];
 
 /// Every key of an experiment file, in the order of the reference.
@@ -291,7 +297,8 @@ mod tests {
         let text = "[restarts]\nstarts = 2\nlength = 100\ncheck = 10\npoor = 0.1\n\
                     [[events]]\nat = 2\nkind = \"weak-motor\"\nleg = \"L1\"\nvalue = 0.5\n\
                     [hosts.NAME]\nendpoint = \"tls/10.0.0.2:7447\"\n[placement]\nROLE = \"NAME\"\n\
-                    [tls]\nca = \"a\"\ncert = \"b\"\nkey = \"c\"\n[supervision.roles]\n";
+                    [tls]\nca = \"a\"\ncert = \"b\"\nkey = \"c\"\n[supervision.roles]\n\
+                    [environment]\ncommand = [\"env\"]\n";
         let c = Config::parse(text, None).unwrap();
         let mut keys: Vec<String> = values(&c).into_keys().collect();
         keys.retain(|k| k != "events");
