@@ -103,6 +103,25 @@ class Status(_Message):
     ]
 
 
+# Topic: payload, subscribing roles (whose inboxes a publisher notifies), subscriber buffer,
+# history (shared/wire/src/topics.rs). The environment's topics only.
+TOPICS = {
+    "perception": (Perception, ["strategy-evolver", "orchestrator"], 64, 1),
+    "pairs": (ActionPerceptionPair, ["world-evolver", "internal-evolver", "strategy-evolver", "orchestrator"], 64, 1),
+    "strategy": (CurrentStrategy, ["environment", "orchestrator"], 64, 1),
+    "episode": (EpisodeReport, ["orchestrator"], 64, 0),
+    "control": (Control, ["environment", "world-evolver", "internal-evolver", "strategy-evolver"], 16, 1),
+    "status": (Status, ["orchestrator"], 256, 0),
+}
+
+# What Rust's shared/node/src/shell.rs, transport.rs, error.rs and checkpoint.rs use.
+TICK = 0.5  # seconds a waiting role sleeps at most between looks at its deadlines
+HEARTBEAT = 1.0  # a status is repeated at least this often
+MAX_PORTS = 16  # publishers and subscribers a service admits (nodes: twice, notifiers: 4 x)
+EXIT_REFUSED = 78  # an error a restart cannot mend: the supervisor stops the run
+PAIR_LOG_MAGIC = b"MDBPAIR"
+PAIR_LOG_FORMAT = 6
+
 MESSAGES = [Perception, ActionPerceptionPair, CurrentModel, CurrentStrategy, EpisodeReport, Control, Status]
 
 # The closed sets of codes (shared/wire/src/role.rs and messages.rs).
@@ -118,15 +137,22 @@ def bit(role):
 
 
 def layout():
-    """Every message's size, alignment and fields' (offset, size): what docs/protocol.md states."""
-    out = {}
+    """What docs/protocol.md states, as this package has it: every message's type name, size,
+    alignment and fields' (offset, size), the topics and the constants."""
+    messages = {}
     for m in MESSAGES:
-        out[m.__name__] = {
+        messages[m.__name__] = {
+            "type_name": m.type_name(),
             "size": ctypes.sizeof(m),
             "align": ctypes.alignment(m),
             "fields": {name: [getattr(m, name).offset, getattr(m, name).size] for name, _ in m._fields_},
         }
-    return out
+    topics = {f"mdb/{t}": {"payload": p.__name__, "subscribers": s, "buffer": b, "history": h}
+              for t, (p, s, b, h) in TOPICS.items()}
+    constants = {"max_ports": MAX_PORTS, "exit_refused": EXIT_REFUSED, "pair_log_format": PAIR_LOG_FORMAT,
+                 "pair_log_magic": PAIR_LOG_MAGIC.decode(), "tick_ms": int(TICK * 1000),
+                 "heartbeat_ms": int(HEARTBEAT * 1000)}
+    return {"messages": messages, "topics": topics, "constants": constants}
 
 
 class Invalid(ValueError):

@@ -23,26 +23,9 @@ import iceoryx2 as iox
 
 from . import messages as m
 
-# What Rust's shared/node/src/shell.rs and transport.rs use, which the services must agree on.
-TICK = 0.5  # seconds a waiting role sleeps at most between looks at its deadlines
-HEARTBEAT = 1.0  # a status is repeated at least this often
-MAX_PORTS = 16
-EXIT_REFUSED = 78  # an error a restart cannot mend: the supervisor stops the run
-
-# Topic: service name, payload, subscribing roles (whose inboxes a publisher notifies), buffer, history
-# (shared/wire/src/topics.rs).
-TOPICS = {
-    "perception": (m.Perception, ["strategy-evolver", "orchestrator"], 64, 1),
-    "pairs": (m.ActionPerceptionPair, ["world-evolver", "internal-evolver", "strategy-evolver", "orchestrator"], 64, 1),
-    "strategy": (m.CurrentStrategy, ["environment", "orchestrator"], 64, 1),
-    "episode": (m.EpisodeReport, ["orchestrator"], 64, 0),
-    "control": (m.Control, ["environment", "world-evolver", "internal-evolver", "strategy-evolver"], 16, 1),
-    "status": (m.Status, ["orchestrator"], 256, 0),
-}
+from .messages import EXIT_REFUSED, HEARTBEAT, MAX_PORTS, PAIR_LOG_FORMAT, PAIR_LOG_MAGIC, TICK, TOPICS
 
 # The pair log (shared/node/src/checkpoint.rs): magic, format digit, experiment fingerprint.
-PAIR_LOG_MAGIC = b"MDBPAIR"
-PAIR_LOG_FORMAT = 6
 PAIR_LOG_HEADER = 16
 
 

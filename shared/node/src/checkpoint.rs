@@ -24,7 +24,7 @@ pub const FORMAT: u8 = 6;
 /// A checkpoint starts with this, then the format as an ASCII digit (`MDBCKPT3`).
 const CHECKPOINT_MAGIC: &[u8; 7] = b"MDBCKPT";
 /// The pair log starts with this, the format digit and the experiment (u64 LE).
-const LOG_MAGIC: &[u8; 7] = b"MDBPAIR";
+pub const LOG_MAGIC: &[u8; 7] = b"MDBPAIR";
 const LOG_HEADER: usize = 8 + 8;
 
 /// The most a checkpoint's state may claim to hold (bytes): a damaged or hostile file is

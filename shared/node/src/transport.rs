@@ -26,7 +26,7 @@ use std::time::{Duration, Instant};
 const MIN_WAIT: Duration = Duration::from_micros(1);
 
 /// Publishers, subscribers and nodes a service admits: room for every role plus restarts.
-const MAX_PORTS: usize = 16;
+pub const MAX_PORTS: usize = 16;
 
 /// What went wrong between a role and the run's shared memory.
 #[derive(Debug)]
