@@ -53,12 +53,24 @@ fn peak_madds_per_second(time: std::time::Duration) -> f64 {
 }
 
 /// Round trips of a `Control` to another process and its `Status` back, each side waiting on
-/// its inbox (no polling). Returns the round-trip times in µs.
-fn latency(messages: usize) -> Result<Vec<f64>, Error> {
+/// its inbox (no polling): the echo is this program's, or with `python` the Python one of
+/// python/mdb_env/echo.py. Returns the round-trip times in µs.
+fn latency(messages: usize, python: Option<&Path>) -> Result<Vec<f64>, Error> {
     let prefix = new_prefix();
-    let me = std::env::current_exe().map_err(|e| Error::Internal(format!("cannot locate the orchestrator: {e}")))?;
-    let mut cmd = Proc::new(me);
-    cmd.args(["bench-echo", "--prefix", &prefix]);
+    let cmd = match python {
+        None => {
+            let me =
+                std::env::current_exe().map_err(|e| Error::Internal(format!("cannot locate the orchestrator: {e}")))?;
+            let mut c = Proc::new(me);
+            c.args(["bench-echo", "--prefix", &prefix]);
+            c
+        }
+        Some(py) => {
+            let mut c = Proc::new(py);
+            c.args(["-m", "mdb_env.echo", "--prefix", &prefix]);
+            c
+        }
+    };
     let r = round_trips(&prefix, cmd, messages);
     remove_run_files(&prefix);
     r
@@ -89,7 +101,8 @@ pub struct BenchReport {
     pub iterations: u64,
     pub ipc_wall_seconds: Vec<f64>,
     pub local_wall_seconds: Vec<f64>,
-    pub ratio_local_over_ipc: f64,
+    /// None with a foreign environment, which runs only as a process.
+    pub ratio_local_over_ipc: Option<f64>,
     pub physics_episode_ms_median: f64,
     /// The world evolver's multiply-adds per iteration at a full memory, the multiply-adds a
     /// second this core sustains, and their quotient.
@@ -98,6 +111,11 @@ pub struct BenchReport {
     pub world_limit_ms: f64,
     pub round_trip_us_median: f64,
     pub round_trip_us_p99: f64,
+    /// With `--echo-python`: the round trip to the Python echo.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub python_round_trip_us_median: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub python_round_trip_us_p99: Option<f64>,
     pub processes: BTreeMap<String, ProcessTotal>,
     /// Across hosts (a build with zenoh): round trips through the bridges, and split lives.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -124,6 +142,7 @@ pub fn bench(
     iterations: u64,
     messages: usize,
     config: Option<&Path>,
+    echo_python: Option<&Path>,
 ) -> Result<String, Error> {
     if repeats == 0 || iterations == 0 || messages == 0 {
         return Err(Error::Usage("--repeats, --iterations and --messages must each be at least 1".into()));
@@ -133,6 +152,9 @@ pub fn bench(
         action: "create",
         source,
     })?;
+    let cfg = crate::effective_config(&UpOptions { config: config.map(Path::to_path_buf), ..UpOptions::default() })?;
+    // A foreign environment is a program of its own: its lives run as processes only.
+    let foreign = cfg.environment.is_some();
     let (mut ipc_walls, mut local_walls) = (Vec::new(), Vec::new());
     let mut last_ipc = BTreeMap::new();
     let mut physics = Vec::new();
@@ -142,12 +164,15 @@ pub fn bench(
         ipc_walls.push(wall);
         physics.extend(read_timings(&d.join("timings.csv"))?.iter().map(|t| t.physics_seconds));
         last_ipc = processes;
-        local_walls.push(life_of(&dir.join(format!("local-{r}")), iterations, true, config)?.0);
+        if !foreign {
+            local_walls.push(life_of(&dir.join(format!("local-{r}")), iterations, true, config)?.0);
+        }
     }
-    let rtt = latency(messages)?;
-    let (wi, wl) = (median(&ipc_walls), median(&local_walls));
+    let rtt = latency(messages, None)?;
+    let python_rtt = echo_python.map(|py| latency(messages, Some(py))).transpose()?;
+    let wi = median(&ipc_walls);
+    let wl = (!foreign).then(|| median(&local_walls));
     // The world evolver's arithmetic at a full memory, against what this core sustains.
-    let cfg = crate::effective_config(&UpOptions { config: config.map(Path::to_path_buf), ..UpOptions::default() })?;
     let rows = cfg.stm_capacity * if cfg.world_model.mirror { 2 } else { 1 };
     let madds = mdb_core::model::madds_per_iteration(&cfg.world_model, &cfg.world_layers(), rows);
     let peak = peak_madds_per_second(std::time::Duration::from_millis(300));
@@ -159,8 +184,13 @@ pub fn bench(
     out += "| what | median | target | detail |\n|---|---|---|---|\n";
     let wall_target = if iterations == 300 { "≤ 10 s" } else { "-" };
     out += &format!("| full life, 5 processes over ipc | {wi:.2} s | {wall_target} | runs {ipc_walls:.2?} |\n");
-    out += &format!("| full life, in-process (local) | {wl:.2} s | - | runs {local_walls:.2?} |\n");
-    out += &format!("| in-process / multi-process wall | {:.3} | ≤ 1.10 | |\n", wl / wi);
+    match wl {
+        Some(wl) => {
+            out += &format!("| full life, in-process (local) | {wl:.2} s | - | runs {local_walls:.2?} |\n");
+            out += &format!("| in-process / multi-process wall | {:.3} | ≤ 1.10 | |\n", wl / wi);
+        }
+        None => out += "| full life, in-process (local) | - | - | a foreign [environment] runs only as a process |\n",
+    }
     out += &format!("| wall per iteration (ipc) | {:.1} ms | - | |\n", 1e3 * wi / iterations as f64);
     out += &format!(
         "| physics per {} s episode | {:.1} ms | ≤ 30 ms | median of {} episodes |\n",
@@ -191,6 +221,15 @@ pub fn bench(
         median(&rtt),
         quantile(&rtt, 0.99),
     );
+    if let Some(v) = &python_rtt {
+        let min = v.iter().copied().fold(f64::INFINITY, f64::min);
+        out += &format!(
+            "| round trip to a Python process (iceoryx2's Python bindings), event-driven | {:.1} µs | - | p99 {:.1} µs, min {min:.1} µs, {:.2} × the Rust one |\n",
+            median(v),
+            quantile(v, 0.99),
+            median(v) / median(&rtt)
+        );
+    }
     #[cfg(not(feature = "zenoh"))]
     let hosts_report = None;
     #[cfg(feature = "zenoh")]
@@ -244,7 +283,7 @@ pub fn bench(
     };
     let report = BenchReport {
         iterations,
-        ratio_local_over_ipc: wl / wi,
+        ratio_local_over_ipc: wl.map(|wl| wl / wi),
         ipc_wall_seconds: ipc_walls,
         local_wall_seconds: local_walls,
         physics_episode_ms_median: 1e3 * median(&physics),
@@ -253,6 +292,8 @@ pub fn bench(
         world_limit_ms: limit_ms,
         round_trip_us_median: median(&rtt),
         round_trip_us_p99: quantile(&rtt, 0.99),
+        python_round_trip_us_median: python_rtt.as_deref().map(median),
+        python_round_trip_us_p99: python_rtt.as_deref().map(|v| quantile(v, 0.99)),
         processes: last_ipc,
         hosts: hosts_report,
     };

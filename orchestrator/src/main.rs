@@ -260,9 +260,14 @@ enum Command {
         /// Where the lives are recorded.
         #[arg(long, default_value = "runs/bench")]
         dir: PathBuf,
-        /// Experiment file of the lives (default: as `up`'s).
+        /// Experiment file of the lives (default: as `up`'s). With a foreign [environment], the
+        /// lives run as processes only (in-process refuses it).
         #[arg(long)]
         config: Option<PathBuf>,
+        /// Also time the round trip to a Python process over iceoryx2's Python bindings: this
+        /// interpreter, with the package of python/ (mdb_env) importable, runs its echo.
+        #[arg(long, value_name = "PYTHON")]
+        echo_python: Option<PathBuf>,
     },
     /// Serve runs whose experiment places roles on this host ([hosts], [placement]): start,
     /// supervise and restart them, and bridge their topics to the orchestrator over zenoh
@@ -514,9 +519,14 @@ fn main() -> ExitCode {
                 })
             })
         }
-        Command::Bench { repeats, iterations, messages, dir, config } => {
-            mdb_orchestrator::bench::bench(&dir, repeats, iterations, messages, config.as_deref())
-        }
+        Command::Bench { repeats, iterations, messages, dir, config, echo_python } => mdb_orchestrator::bench::bench(
+            &dir,
+            repeats,
+            iterations,
+            messages,
+            config.as_deref(),
+            echo_python.as_deref(),
+        ),
         Command::BenchEcho { prefix, listen, key } => {
             mdb_node::shell::die_with_parent();
             bench_echo(&prefix, listen.as_deref(), key.as_deref()).map(|_| String::new())
