@@ -182,7 +182,8 @@ pub fn bench(
         config.map_or("the default walk (experiments/walk.toml)".into(), |p| p.display().to_string())
     );
     out += "| what | median | target | detail |\n|---|---|---|---|\n";
-    let wall_target = if iterations == 300 { "≤ 10 s" } else { "-" };
+    // The targets are the default walk's, in this repository's rapier environment.
+    let wall_target = if iterations == 300 && !foreign { "≤ 10 s" } else { "-" };
     out += &format!("| full life, 5 processes over ipc | {wi:.2} s | {wall_target} | runs {ipc_walls:.2?} |\n");
     match wl {
         Some(wl) => {
@@ -193,8 +194,9 @@ pub fn bench(
     }
     out += &format!("| wall per iteration (ipc) | {:.1} ms | - | |\n", 1e3 * wi / iterations as f64);
     out += &format!(
-        "| physics per {} s episode | {:.1} ms | ≤ 30 ms | median of {} episodes |\n",
+        "| physics per {} s episode | {:.1} ms | {} | median of {} episodes |\n",
         cfg.walk.episode_seconds,
+        if foreign { "-" } else { "≤ 30 ms" },
         1e3 * median(&physics),
         physics.len()
     );

@@ -727,7 +727,7 @@ pub struct LivesTable {
 }
 
 impl LivesTable {
-    pub const HEADER: &'static str = "seed,mode,experiment,commit,iterations,settled_at,first_0_9,mean_efficiency_25,mean_efficiency_50,mean_efficiency_100,mean_efficiency,final_efficiency,final_gait,late_cones_reached,mse_180,peer_share_of_tripod,life_wall_seconds";
+    pub const HEADER: &'static str = "seed,mode,experiment,commit,iterations,settled_at,first_0_9,mean_efficiency_25,mean_efficiency_50,mean_efficiency_100,mean_efficiency,final_efficiency,final_gait,late_cones_reached,mse_180,peer_share_of_tripod,rapier_share_of_tripod,life_wall_seconds";
 
     /// The life in `dir`, whose sweep measures are `s` and efficiency curve `eff`.
     pub fn add(&mut self, dir: &Path, s: &crate::sweep::SeedResult, eff: &[f64]) -> Result<(), crate::error::Error> {
@@ -751,6 +751,7 @@ impl LivesTable {
             opt(s.late_cones_reached_share.map(|v| v.to_string())),
             opt(s.mse_180.map(|v| v.to_string())),
             opt(s.peer.map(|p| p.share_of_tripod.to_string())),
+            opt(s.rapier.map(|p| p.share_of_tripod.to_string())),
             format!("{}", s.wall_seconds),
         ];
         self.rows.push(fields.join(","));
@@ -832,6 +833,7 @@ pub fn column_meaning(column: &str) -> Option<String> {
         "late_cones_reached" => "turn: the share of cones reached after iteration 400",
         "mse_180" => "the world model's MSE at iteration 180",
         "peer_share_of_tripod" => "with --peer-python: its final gait's distance in the MuJoCo peer, as a share of the peer's tripod",
+        "rapier_share_of_tripod" => "a life of a foreign [environment]: its final gait's distance in the rapier hexapod, as a share of rapier's tripod",
         "life_wall_seconds" => "the wall seconds of the life",
         _ => return None,
     };

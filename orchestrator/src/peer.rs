@@ -7,6 +7,10 @@
 //! beside the tripod as the yardstick. A gait *walks in the peer* when it covers at least
 //! [`SHARE_OF_TRIPOD`] of the peer tripod's forward distance and ends within
 //! [`MAX_LATERAL_M`] of the straight line.
+//!
+//! The reverse check is for lives learnt in a foreign environment (`[environment] command`,
+//! the MuJoCo one of python/mdb_env): their final gaits walked in this repository's rapier
+//! hexapod, with the experiment's physics, beside rapier's tripod, by the same measure.
 
 use crate::error::Error;
 use crate::files::RunFileError;
@@ -102,8 +106,35 @@ pub fn walk(peer: &Peer, cfg: &Config, gaits: &[[f32; 6]], work: &Path) -> Resul
             sets.len()
         )));
     }
+    Ok(against_the_first(&episodes))
+}
+
+/// `gaits` walked in the rapier hexapod with `cfg`'s physics, gait and episode, each beside
+/// rapier's tripod (the reverse of [`walk`], for lives of a foreign environment).
+pub fn walk_in_rapier(cfg: &Config, gaits: &[[f32; 6]]) -> Result<Vec<PeerWalk>, Error> {
+    use mdb_environment::{gait::Gait, robot::Pose2, robot::RobotSpec, sim::run_episode};
+    let spec = RobotSpec::of(&cfg.physics);
+    let tripod = mdb_environment::gait::NAMED_GAITS[0].phases;
+    let episodes = std::iter::once(tripod)
+        .chain(gaits.iter().copied())
+        .map(|phases| {
+            let gait = Gait::new(&cfg.gait, phases);
+            run_episode(&spec, &cfg.physics, Pose2::default(), &gait, cfg.walk.episode_seconds, |_| false)
+                .map(|e| Episode {
+                    final_x: e.end.x as f64,
+                    final_y: e.end.y as f64,
+                    max_tilt_deg: e.max_tilt_deg as f64,
+                })
+                .map_err(|e| Error::Internal(format!("the gait {phases:?} in rapier: {e}")))
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok(against_the_first(&episodes))
+}
+
+/// Each episode as a [`PeerWalk`], its share of the first's (the tripod's) forward distance.
+fn against_the_first(episodes: &[Episode]) -> Vec<PeerWalk> {
     let yardstick = episodes[0].final_x;
-    Ok(episodes
+    episodes
         .iter()
         .map(|e| PeerWalk {
             forward: e.final_x,
@@ -111,7 +142,7 @@ pub fn walk(peer: &Peer, cfg: &Config, gaits: &[[f32; 6]], work: &Path) -> Resul
             max_tilt_deg: e.max_tilt_deg,
             share_of_tripod: e.final_x / yardstick,
         })
-        .collect())
+        .collect()
 }
 
 /// Removes the batch file (kept only while the peer runs).

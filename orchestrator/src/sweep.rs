@@ -262,6 +262,9 @@ pub struct SeedResult {
     /// The final gait in the MuJoCo peer (`--peer-python`).
     #[serde(default)]
     pub peer: Option<crate::peer::PeerWalk>,
+    /// The final gait in the rapier hexapod, for a life of a foreign environment.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rapier: Option<crate::peer::PeerWalk>,
     /// How the life ends against efficiency 0.9 (medians of 20, as `settled_at`).
     #[serde(default)]
     pub ending: Option<Ending>,
@@ -870,16 +873,23 @@ fn aggregate(o: &SweepOptions, out_dir: &Path, dirs: &[PathBuf], failures: &[(u6
             wall_seconds: s.as_ref().map_or(f64::NAN, |s| s.wall_seconds),
             final_strategy: s.as_ref().map(|s| s.final_strategy.clone()).unwrap_or_default(),
             peer: None,
+            rapier: None,
             ending: Some(end),
         });
     }
     let cfg = dirs.iter().find_map(|d| mdb_node::files::load_config(&d.join("config.toml")).ok());
-    if let (Some(peer), Some(cfg)) = (&o.peer, cfg.as_ref().filter(|c| c.task.walks())) {
-        let gaits: Vec<[f32; 6]> =
-            per_seed.iter().map(|s| <[f32; 6]>::try_from(s.final_strategy.as_slice()).unwrap_or([0.0; 6])).collect();
+    let walk_cfg = cfg.as_ref().filter(|c| c.task.walks());
+    let gaits: Vec<[f32; 6]> =
+        per_seed.iter().map(|s| <[f32; 6]>::try_from(s.final_strategy.as_slice()).unwrap_or([0.0; 6])).collect();
+    if let (Some(peer), Some(cfg)) = (&o.peer, walk_cfg) {
         let walks = crate::peer::walk(peer, cfg, &gaits, out_dir)?;
         crate::peer::clean(out_dir)?;
         per_seed.iter_mut().zip(walks.into_iter().skip(1)).for_each(|(s, w)| s.peer = Some(w));
+    }
+    // Lives learnt in a foreign environment: do their gaits walk in rapier?
+    if let Some(cfg) = walk_cfg.filter(|c| c.environment.is_some()) {
+        let walks = crate::peer::walk_in_rapier(cfg, &gaits)?;
+        per_seed.iter_mut().zip(walks.into_iter().skip(1)).for_each(|(s, w)| s.rapier = Some(w));
     }
     let diagnosed = match (o.diagnose, cfg.as_ref()) {
         (Some(every), Some(c)) if c.task.walks() && c.mode == Mode::Mdb => diagnose_lives(o, out_dir, dirs, every)?,
@@ -920,24 +930,33 @@ fn aggregate(o: &SweepOptions, out_dir: &Path, dirs: &[PathBuf], failures: &[(u6
     let tripods = per_seed.iter().filter(|s| s.final_gait_class.as_deref() == Some("tripod")).count();
     let (settled_rate, tripod_rate) = (Rate::of(settled.len(), per_seed.len()), Rate::of(tripods, per_seed.len()));
     let mut md = format!("# Sweep: task {}, seeds {:?}\n\n", task.name(), o.seeds);
-    let _ = writeln!(md, "| seed | settled at (eff. ≥ 0.9) | final efficiency | final gait | late cones reached | MSE at 180 | in the MuJoCo peer: forward (share of its tripod), lateral | wall s |\n|---|---|---|---|---|---|---|---|");
+    let in_rapier = per_seed.iter().any(|s| s.rapier.is_some());
+    let (rapier_head, rapier_rule) =
+        if in_rapier { (" in rapier: forward (share of its tripod), lateral |", "---|") } else { ("", "") };
+    let _ = writeln!(md, "| seed | settled at (eff. ≥ 0.9) | final efficiency | final gait | late cones reached | MSE at 180 | in the MuJoCo peer: forward (share of its tripod), lateral |{rapier_head} wall s |\n|---|---|---|---|---|---|---|{rapier_rule}---|");
+    let walked = |w: Option<crate::peer::PeerWalk>| {
+        w.map_or("-".into(), |p| {
+            format!(
+                "{:.3} m ({:.0} %), {:+.3} m{}",
+                p.forward,
+                100.0 * p.share_of_tripod,
+                p.lateral,
+                if p.walks() { "" } else { " ✗" }
+            )
+        })
+    };
     for s in &per_seed {
+        let rapier = if in_rapier { format!(" {} |", walked(s.rapier)) } else { String::new() };
         let _ = writeln!(
             md,
-            "| {} | {} | {:.3} | {} | {} | {} | {} | {:.1} |",
+            "| {} | {} | {:.3} | {} | {} | {} | {} |{rapier} {:.1} |",
             s.seed,
             s.settled_at.map_or("never".into(), |v| v.to_string()),
             s.final_efficiency,
             s.final_gait_class.as_deref().unwrap_or("-"),
             s.late_cones_reached_share.map_or("-".into(), |v| format!("{:.0} %", v * 100.0)),
             s.mse_180.map_or("-".into(), |v| format!("{v:.1e}")),
-            s.peer.map_or("-".into(), |p| format!(
-                "{:.3} m ({:.0} %), {:+.3} m{}",
-                p.forward,
-                100.0 * p.share_of_tripod,
-                p.lateral,
-                if p.walks() { "" } else { " ✗" }
-            )),
+            walked(s.peer),
             s.wall_seconds,
         );
     }
@@ -980,6 +999,17 @@ fn aggregate(o: &SweepOptions, out_dir: &Path, dirs: &[PathBuf], failures: &[(u6
                 crate::peer::MAX_LATERAL_M,
                 peered.iter().filter(|p| p.walks()).count(),
                 peered.len()
+            );
+        }
+        let in_rapier: Vec<&crate::peer::PeerWalk> = per_seed.iter().filter_map(|s| s.rapier.as_ref()).collect();
+        if !in_rapier.is_empty() {
+            let _ = writeln!(
+                md,
+                "| final gaits that walk in rapier (≥ {:.0} % of its tripod's distance, < {} m lateral) | {} of {} | (no second engine) |",
+                100.0 * crate::peer::SHARE_OF_TRIPOD,
+                crate::peer::MAX_LATERAL_M,
+                in_rapier.iter().filter(|p| p.walks()).count(),
+                in_rapier.len()
             );
         }
     } else {

@@ -18,7 +18,7 @@ fn experiment(file: &str) -> Config {
 }
 
 /// The files a user starts from, each a line of `docs/results.md` or of the README.
-const KEPT: [&str; 7] = [
+const KEPT: [&str; 8] = [
     "walk.toml",
     "walk-2002.toml",
     "turn.toml",
@@ -26,6 +26,7 @@ const KEPT: [&str; 7] = [
     "walk-tilt-mirror-poor.toml",
     "damage.toml",
     "walk-concurrent.toml",
+    "walk-mujoco.toml",
 ];
 
 #[test]
@@ -63,6 +64,14 @@ fn the_walk_files_are_the_default_and_the_paper_and_the_turn_file_is_the_papers_
     assert_eq!(tilt, Config::paper(Task::WalkTilt), "walk-tilt.toml is the walk with the inclinometer, nothing else");
     let turn = experiment("turn.toml");
     assert_eq!(turn, Config::paper(Task::Turn));
+}
+
+#[test]
+fn the_mujoco_file_is_the_default_walk_in_the_python_environment() {
+    let m = experiment("walk-mujoco.toml");
+    let command = &m.environment.as_ref().expect("an [environment]").command;
+    assert_eq!(command[1..], ["-m", "mdb_env.mujoco", "--hz", "480"], "{command:?}");
+    assert_eq!(Config { environment: None, ..m }, Config::default_experiment(Task::Walk), "otherwise the default walk");
 }
 
 #[test]

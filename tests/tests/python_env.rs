@@ -186,6 +186,35 @@ fn bench_times_a_mujoco_life_and_the_round_trip_to_python() {
     let _ = std::fs::remove_file(cfg);
 }
 
+/// A sweep of MuJoCo lives walks their final gaits in rapier, beside rapier's tripod: the
+/// reverse of the MuJoCo peer's check, in `sweep.md` and `lives.csv`.
+#[test]
+#[ignore = "needs MDB_ENV_PYTHON, a Python with python/requirements.txt"]
+fn a_sweep_of_mujoco_lives_walks_their_final_gaits_in_rapier() {
+    let py = python();
+    let cfg = mujoco_config("sweep", &py, "");
+    let dir = scratch("mujoco-sweep");
+    let out = Command::new(bin("orchestrator"))
+        .args(["sweep", "--seeds", "3..4", "--iterations", "4", "--jobs", "1"])
+        .arg("--config")
+        .arg(&cfg)
+        .arg("--dir")
+        .arg(&dir)
+        .env("PYTHONPATH", Path::new(env!("CARGO_MANIFEST_DIR")).join("../python"))
+        .output()
+        .unwrap();
+    assert_ok(&out);
+    let md = std::fs::read_to_string(dir.join("sweep.md")).unwrap();
+    assert!(md.contains("| final gaits that walk in rapier (≥ 80 % of its tripod's distance"), "{md}");
+    let (h, r) = csv(&dir.join("lives.csv"));
+    let shares: Vec<f64> = column(&h, &r, "rapier_share_of_tripod").iter().map(|v| v.parse().unwrap()).collect();
+    assert_eq!(shares.len(), 2);
+    assert!(shares.iter().all(|s| s.is_finite() && *s < 1.5), "{shares:?}");
+    assert!(column(&h, &r, "peer_share_of_tripod").iter().all(|v| v.is_empty()), "no MuJoCo peer was asked for");
+    let _ = std::fs::remove_dir_all(&dir);
+    let _ = std::fs::remove_file(cfg);
+}
+
 /// A foreign environment is a program of its own: `--in-process` refuses it, saying why, before
 /// anything is made of the run directory; an empty command is refused naming the key.
 #[test]
