@@ -1,7 +1,7 @@
 """The messages of the MDB's topics as ctypes structures: the same `repr(C)` layout, field for
 field, as shared/wire/src/messages.rs, and the same iceoryx2 type names, so a Python process
 opens the very services the Rust roles use. docs/protocol.md is the contract; a test of the
-Rust workspace (tests/tests/python_env.rs) checks these layouts against the Rust types.
+Rust workspace (tests/tests/protocol.rs) checks these layouts against the Rust types.
 
 Standard library only: importing this module needs neither iceoryx2 nor MuJoCo.
 """
