@@ -56,6 +56,14 @@ impl Record {
     /// Reads the run in `dir`: its config, `iterations.csv` and `trajectory.csv`.
     pub fn load(dir: &Path) -> Result<Self, Error> {
         let cfg = mdb_node::files::load_config(&dir.join("config.toml"))?;
+        if let Some(env) = &cfg.environment {
+            return Err(Error::Usage(format!(
+                "{}: its episodes were lived by its own environment ({:?}, the experiment's [environment] command); \
+                 a replay re-runs an episode in the rapier hexapod, which would not be the recorded one",
+                dir.display(),
+                env.command.join(" ")
+            )));
+        }
         let (_, rows) = read_iterations(&dir.join("iterations.csv"))?;
         let trajectory = read_trajectory(&dir.join("trajectory.csv"))?;
         Ok(Record { cfg, rows, trajectory })

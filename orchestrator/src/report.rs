@@ -692,7 +692,7 @@ pub fn report(dir: &Path) -> Result<Headline, Error> {
     // the first and last episodes animated, each replayed exactly from the record.
     let films = film(dir, &figs, walk, n as u64);
     if let Err(e) = &films {
-        let _ = writeln!(md, "The robot could not be filmed: {e}\n");
+        let _ = writeln!(md, "The robot is not filmed: {e}\n");
     }
     let (strips, animations) = films.unwrap_or_default();
     let at = figures.iter().position(|f| *f == "fig7_phases_final").map_or(figures.len(), |i| i + 1);

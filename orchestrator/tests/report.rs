@@ -47,7 +47,7 @@ fn assert_films(dir: &std::path::Path) {
         assert!(svg.matches("<animate ").count() >= 30, "{f} animates the body, the legs and the feet");
         assert!(md.contains(&format!("figures/{f}.svg")), "report.md links {f}");
     }
-    assert!(!md.contains("could not be filmed"), "{md}");
+    assert!(!md.contains("not filmed"), "{md}");
 }
 
 #[test]

@@ -82,6 +82,18 @@ fn a_mujoco_life_is_a_function_of_its_seed() {
     assert!(env_cpu > 0.5, "the Python environment's CPU is in processes.csv: {env_cpu} s");
     let log = std::fs::read_to_string(a.join("logs/environment.log")).unwrap();
     assert!(!log.contains("Traceback"), "{log}");
+    // The figures are drawn, but rapier cannot film a MuJoCo episode, and says so.
+    let md = std::fs::read_to_string(a.join("report.md")).unwrap();
+    assert!(md.contains("The robot is not filmed") && md.contains("lived by its own environment"), "{md}");
+    assert!(a.join("figures/fig5_efficiency.svg").is_file());
+    let out = Command::new(bin("orchestrator"))
+        .args(["replay", "--iteration", "3", "--animate"])
+        .arg(a.join("third.svg"))
+        .arg(&a)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("[environment] command"), "{err}");
     for d in [a, b, other] {
         let _ = std::fs::remove_dir_all(d);
     }
