@@ -18,7 +18,7 @@ fn experiment(file: &str) -> Config {
 }
 
 /// The files a user starts from, each a line of `docs/results.md` or of the README.
-const KEPT: [&str; 8] = [
+const KEPT: [&str; 9] = [
     "walk.toml",
     "walk-2002.toml",
     "turn.toml",
@@ -27,6 +27,7 @@ const KEPT: [&str; 8] = [
     "damage.toml",
     "walk-concurrent.toml",
     "walk-mujoco.toml",
+    "walk-design.toml",
 ];
 
 #[test]
@@ -72,6 +73,15 @@ fn the_mujoco_file_is_the_default_walk_in_the_python_environment() {
     let command = &m.environment.as_ref().expect("an [environment]").command;
     assert_eq!(command[1..], ["-m", "mdb_env.mujoco", "--hz", "480"], "{command:?}");
     assert_eq!(Config { environment: None, ..m }, Config::default_experiment(Task::Walk), "otherwise the default walk");
+}
+
+#[test]
+fn the_design_file_is_the_default_walk_with_a_design_of_8_first_strategies_and_recall() {
+    let d = experiment("walk-design.toml");
+    assert_eq!((d.strategy.design, d.strategy.recall), (8, 5));
+    let mut back = d.clone();
+    (back.strategy.design, back.strategy.recall) = (0, 0);
+    assert_eq!(back, Config::default_experiment(Task::Walk), "otherwise the default walk");
 }
 
 #[test]

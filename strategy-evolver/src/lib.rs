@@ -125,6 +125,13 @@ pub struct StrategyEvolver {
     params: StrategyConfig,
     state: StrategyEvolverState,
     venv: VirtualEnvironment,
+    /// The first strategies of each start (`strategy.design`), in their order.
+    design: Vec<Vec<f32>>,
+    /// With `strategy.recall`: the strategies of the last `stm_capacity` pairs and their real
+    /// internal states, by iteration. Not saved: a restarted evolver reads them again from the
+    /// pair log.
+    tried: std::collections::BTreeMap<u64, (Vec<f32>, f32)>,
+    stm_capacity: usize,
 }
 
 impl StrategyEvolver {
@@ -140,6 +147,9 @@ impl StrategyEvolver {
             params: cfg.strategy.clone(),
             state,
             venv: VirtualEnvironment::new(Codec::of(cfg)),
+            design: options::design(cfg),
+            tried: Default::default(),
+            stm_capacity: cfg.stm_capacity,
         }
     }
 
@@ -206,7 +216,10 @@ impl StrategyEvolver {
     /// Whether pairs matter to this evolver: a baseline's scores, or the outcomes the
     /// mechanism explores on. The paper's mechanism ignores them.
     pub fn observes_pairs(&self) -> bool {
-        self.state.direct.is_some() || self.state.explore.is_some() || self.state.long_term.is_some()
+        self.state.direct.is_some()
+            || self.state.explore.is_some()
+            || self.state.long_term.is_some()
+            || self.params.recall > 0
     }
 
     /// A baseline scores its last trial with pair `p`; the mechanism, when it explores on
@@ -220,6 +233,12 @@ impl StrategyEvolver {
         }
         if let Some(l) = &mut self.state.long_term {
             l.observe(p.iteration, p.internal_state);
+        }
+        if self.params.recall > 0 {
+            self.tried.insert(p.iteration, (p.genes.clone(), p.internal_state));
+            while self.tried.len() > self.stm_capacity {
+                self.tried.pop_first();
+            }
         }
     }
 
@@ -260,6 +279,9 @@ impl StrategyEvolver {
             Some(Phase::Start { local, .. } | Phase::Last { local }) => local,
             None => iteration,
         };
+        if let Some(genes) = local.checked_sub(1).and_then(|i| self.design.get(i as usize)).cloned() {
+            return self.send_designed(iteration, perception, genes);
+        }
         let warm = self.params.explore_every > 0
             && local.is_multiple_of(self.params.explore_every)
             && local <= self.params.explore_until;
@@ -270,6 +292,31 @@ impl StrategyEvolver {
             }
         }
         let (genes, predicted) = self.evolve(perception, optimism)?;
+        self.state.iteration = iteration;
+        let (w, i) = self.model_iterations();
+        let (wg, ig) = self.venv.model_generations();
+        let s = CurrentStrategy {
+            world_model_generation: wg,
+            internal_model_generation: ig,
+            generation: self.state.population.generation(),
+            ..CurrentStrategy::new(iteration, &genes, predicted, w.unwrap_or(0), i.unwrap_or(0))
+        };
+        self.remember(&s);
+        Ok(s)
+    }
+
+    /// Strategy `iteration` is one of the design's: sent with the models' prediction for it,
+    /// and, like an exploration, its outcome is no surprise (the models were not asked).
+    fn send_designed(
+        &mut self,
+        iteration: u64,
+        perception: &[f32],
+        genes: Vec<f32>,
+    ) -> Result<CurrentStrategy, StrategyError> {
+        let predicted = self.venv.predict(perception, &genes, 1)?[0];
+        if let Some(x) = self.state.explore.as_mut() {
+            x.explored = Some(iteration);
+        }
         self.state.iteration = iteration;
         let (w, i) = self.model_iterations();
         let (wg, ig) = self.venv.model_generations();
@@ -317,6 +364,13 @@ impl StrategyEvolver {
             result
         };
         pop.immigrate(self.params.immigrants);
+        if self.params.recall > 0 {
+            // The best walked so far, by the real internal state (signed: larger is better).
+            let mut best: Vec<&(Vec<f32>, f32)> = self.tried.values().collect();
+            best.sort_by(|a, b| (sign * b.1).total_cmp(&(sign * a.1)));
+            let genes: Vec<&[f32]> = best.iter().take(self.params.recall).map(|t| t.0.as_slice()).collect();
+            pop.implant(&genes);
+        }
         pop.invalidate();
         evaluate(pop)?;
         for _ in 0..self.params.generations {
@@ -489,6 +543,83 @@ mod tests {
         cfg.restarts.length = 8;
         assert!(cfg.validate().is_ok());
         assert_eq!(explores(&cfg, 40), [5, 13, 18]);
+    }
+
+    /// A design of the first strategies (`strategy.design` 6): six distinct corners of the
+    /// phase space (every phase 0 or π, L1 at 0), in an order that is the seed's, each sent
+    /// with the models' prediction and no surprise after it; then the models choose again
+    /// (here, where the members agree: L1 at π, which no corner has).
+    #[test]
+    fn a_design_comes_first_then_the_models_choose() {
+        let mut cfg = Config::paper(Task::Walk);
+        cfg.world_model.bootstrap = 2;
+        (cfg.strategy.optimism, cfg.strategy.optimism_surprise, cfg.strategy.pessimism) = (1.0, 0.1, 1.0);
+        (cfg.strategy.explore_once, cfg.strategy.design) = (true, 6);
+        assert!(cfg.validate().is_ok());
+        let designed = |cfg: &Config| -> Vec<Vec<f32>> {
+            let mut s = with_world(cfg, &disagreeing());
+            let mut sent = Vec::new();
+            for k in 1..=7u64 {
+                let st = s.propose(k, &[1.0]).unwrap();
+                s.observe(&outcome(k, &st, st.predicted_internal_state + 0.5), false);
+                sent.push(st.genes().to_vec());
+            }
+            sent
+        };
+        let a = designed(&cfg);
+        let corner = |g: &[f32]| g[0] == 0.0 && g.iter().all(|p| *p == 0.0 || *p == std::f32::consts::PI);
+        assert!(a[..6].iter().all(|g| corner(g)), "{a:?}");
+        let distinct: std::collections::BTreeSet<Vec<u32>> =
+            a[..6].iter().map(|g| g.iter().map(|p| p.to_bits()).collect()).collect();
+        assert_eq!(distinct.len(), 6, "no corner twice: {a:?}");
+        assert!(
+            (a[6][0] - std::f32::consts::PI).abs() < 0.3,
+            "then the models' choice, L1 where they agree: {:?}",
+            a[6]
+        );
+        assert_eq!(designed(&cfg), a, "the seed's order");
+        cfg.seed = 2;
+        assert_ne!(designed(&cfg)[..6], a[..6], "another seed, another order");
+        cfg.strategy.design = 33;
+        assert!(cfg.validate().unwrap_err().to_string().contains("strategy.design"), "at most the 32 corners");
+        (cfg.strategy.design, cfg.mode) = (6, Mode::HillClimb);
+        assert!(cfg.validate().unwrap_err().to_string().contains("mode hill-climb"), "the mechanism's only");
+        let mut turn = Config::paper(Task::Turn);
+        turn.strategy.design = 1;
+        assert!(turn.validate().is_err(), "the walk's phases only");
+    }
+
+    /// Recall (`strategy.recall` 1): the strategy of the short-term memory with the best real
+    /// internal state joins the strategy memory, and is sent when the models score it best
+    /// (here, with no breeding, a world model that prefers phase L1 near 2π); a worse-walked
+    /// one is not recalled, nor one older than the short-term memory.
+    #[test]
+    fn recall_puts_the_best_walked_strategy_before_the_models() {
+        let mut cfg = Config::paper(Task::Walk);
+        (cfg.strategy.recall, cfg.strategy.generations) = (1, 0);
+        assert!(cfg.validate().is_ok());
+        let top = [6.2831, 1.0, 2.0, 3.0, 4.0, 5.0];
+        let pair = |k: u64, genes: &[f32], real: f32| StoredPair {
+            iteration: k,
+            before: vec![1.0],
+            genes: genes.to_vec(),
+            after: vec![real],
+            internal_state: real,
+        };
+        let sent = |cfg: &Config, top_real: f32, other_real: f32| -> Vec<f32> {
+            let mut s = with_world(cfg, &climb());
+            s.observe(&pair(1, &top, top_real), false);
+            s.observe(&pair(2, &[3.0; 6], other_real), false);
+            s.propose(3, &[1.0]).unwrap().genes().to_vec()
+        };
+        assert_eq!(sent(&cfg, 0.1, 0.5), top, "the best walked, scored best by the models, is sent again");
+        assert_ne!(sent(&cfg, 0.5, 0.1), top, "the better-walked one is recalled instead");
+        cfg.stm_capacity = 1;
+        assert_ne!(sent(&cfg, 0.1, 0.5), top, "only the short-term memory's strategies are recalled");
+        cfg.strategy.recall = 2;
+        assert!(cfg.validate().unwrap_err().to_string().contains("strategy.recall"), "at most stm_capacity");
+        (cfg.strategy.recall, cfg.mode) = (1, Mode::HillClimb);
+        assert!(cfg.validate().unwrap_err().to_string().contains("mode hill-climb"));
     }
 
     /// A life of two starts of 2 (`[restarts]`): the first start is the life of one; strategy

@@ -5,9 +5,15 @@
 //! `optimism` × the members' disagreement, the optimism scaled by the last surprise, and away
 //! from it by `pessimism` as far as the models were right; it is sent with their mean. The
 //! surprise is |real − predicted internal state| of the last strategy, at most 1.
+//!
+//! And a **design** of the first strategies (`design`): gaits spread over the whole gene space
+//! instead of the models' choice from random beginnings.
 
 use mdb_experiment::config::{Config, StrategyConfig};
+use mdb_experiment::Stream;
 use mdb_wire::StoredPair;
+use rand::seq::SliceRandom;
+use rand::SeedableRng;
 use serde::{Deserialize, Serialize};
 
 use crate::SavedStrategy;
@@ -61,4 +67,24 @@ impl Explore {
             _ => 0.0,
         }
     }
+}
+
+/// The first `strategy.design` strategies of a walk: the corners of the phase space, every leg
+/// at the start or the middle of its range (phase 0 or π), L1 at 0 (a common shift of all six
+/// phases is nearly the same gait), in an order drawn from the run's seed. Empty when off.
+pub fn design(cfg: &Config) -> Vec<Vec<f32>> {
+    let n = cfg.strategy.design as usize;
+    if n == 0 {
+        return Vec::new();
+    }
+    let (genes, range) = (cfg.task.n_genes(), cfg.task.gene_range());
+    let half = range.width() / 2.0;
+    let mut corners: Vec<Vec<f32>> = (0..1usize << (genes - 1))
+        .map(|bits| {
+            (0..genes).map(|g| if g > 0 && bits >> (g - 1) & 1 == 1 { range.min + half } else { range.min }).collect()
+        })
+        .collect();
+    corners.shuffle(&mut rand_chacha::ChaCha8Rng::seed_from_u64(cfg.stream(Stream::Design)));
+    corners.truncate(n);
+    corners
 }

@@ -260,6 +260,22 @@ impl Population {
         }
     }
 
+    /// Replaces the least fit individuals (the unevaluated first) by `strategies`, one each,
+    /// as [`Population::immigrate`] does with random ones; each is confined to the bounds.
+    pub fn implant(&mut self, strategies: &[&[f32]]) {
+        let (n, g) = (self.params.population, self.n_genes);
+        let score = |i: usize| if self.evaluated[i] { self.fitness[i] } else { f32::NEG_INFINITY };
+        let mut order: Vec<usize> = (0..n).collect();
+        order.sort_by(|&a, &b| score(a).total_cmp(&score(b)).then(a.cmp(&b)));
+        for (&i, genes) in order.iter().zip(strategies) {
+            for ((gene, v), r) in self.genes[i * g..(i + 1) * g].iter_mut().zip(genes.iter()).zip(&self.ranges) {
+                *gene = r.confine(*v);
+            }
+            self.fitness[i] = f32::NEG_INFINITY;
+            self.evaluated[i] = false;
+        }
+    }
+
     /// Breeds the next generation from the current, evaluated one: elites survive with their
     /// fitness; the rest are children of tournament winners, recombined and mutated.
     pub fn breed(&mut self) {
@@ -506,6 +522,22 @@ mod tests {
             }
         }
         assert_eq!(p.best(), before.best(), "the best stays");
+    }
+
+    #[test]
+    fn implants_replace_the_least_fit_confined_to_the_bounds() {
+        let mut p =
+            Population::random(params(10), 2, &[GeneRange::clamped(0.0, 1.0)], &[GeneRange::clamped(0.0, 1.0)], 4);
+        p.evaluate(|x| -x.iter().sum::<f32>());
+        let fit: Vec<f32> = (0..10).map(|i| p.fitness(i)).collect();
+        let mut worst: Vec<usize> = (0..10).collect();
+        worst.sort_by(|&a, &b| fit[a].total_cmp(&fit[b]));
+        let best = p.individual(p.best()).to_vec();
+        p.implant(&[&[0.25, 0.5], &[2.0, -1.0]]);
+        assert_eq!(p.individual(worst[0]), [0.25, 0.5]);
+        assert_eq!(p.individual(worst[1]), [1.0, 0.0], "clamped into the bounds");
+        assert!(p.first_unevaluated().is_some());
+        assert_eq!(p.individual(p.best()), best, "the rest stay");
     }
 
     #[test]

@@ -219,6 +219,20 @@ pub struct StrategyConfig {
     pub explore_every: u64,
     #[serde(default)]
     pub explore_until: u64,
+    /// Beyond the paper (0 = off; the walk's phases, the mechanism only): the first `design`
+    /// strategies are a design spread over the whole gene space instead of the models' choice
+    /// from random beginnings: the gaits with every leg at phase 0 or π (L1 at 0, the common
+    /// phase being nearly irrelevant: 32 gaits), in an order drawn from the seed. The models
+    /// learn from their pairs as from any; the strategies after them are evolved in the models.
+    #[serde(default)]
+    pub design: u64,
+    /// Beyond the paper (0 = off; the mechanism only): before each strategy is evolved, the
+    /// `recall` strategies of the short-term memory's pairs with the best real internal
+    /// state replace the least fit of the strategy memory, so the gaits the robot has walked
+    /// best are among those the models score; one is sent again only if the models score it
+    /// best.
+    #[serde(default)]
+    pub recall: usize,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -617,6 +631,8 @@ impl Config {
                 immigrants: 0,
                 explore_every: 0,
                 explore_until: 0,
+                design: 0,
+                recall: 0,
             },
             gait: GaitConfig {
                 frequency: 0.5,
@@ -819,6 +835,42 @@ impl Config {
                 s.optimism_surprise.to_string(),
                 "0 unless strategy.optimism or strategy.pessimism > 0 (it switches between them)".into(),
             );
+        }
+        if s.design > 0 {
+            if !self.task.walks() {
+                c.fail(
+                    "strategy.design",
+                    s.design.to_string(),
+                    "0 in the turn task (a design of the walk's phases)".into(),
+                );
+            } else if self.mode != Mode::Mdb {
+                c.fail(
+                    "strategy.design",
+                    s.design.to_string(),
+                    format!(
+                        "0 in mode {} (the mechanism's first strategies; the baselines choose their own)",
+                        self.mode.name()
+                    ),
+                );
+            } else {
+                c.int("strategy.design", s.design, 0, 1 << (self.task.n_genes() - 1));
+            }
+        }
+        if s.recall > 0 {
+            if self.mode != Mode::Mdb {
+                c.fail(
+                    "strategy.recall",
+                    s.recall.to_string(),
+                    format!(
+                        "0 in mode {} (the mechanism's strategy memory; the baselines have none)",
+                        self.mode.name()
+                    ),
+                );
+            } else if self.restarts.starts > 1 {
+                c.fail("strategy.recall", s.recall.to_string(), "0 in a life of several starts ([restarts])".into());
+            } else {
+                c.int("strategy.recall", s.recall as u64, 0, self.stm_capacity.min(s.population) as u64);
+            }
         }
         c.int("strategy.explore_every", s.explore_every, 0, 1_000_000);
         c.int("strategy.explore_until", s.explore_until, 0, 1_000_000);

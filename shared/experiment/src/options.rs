@@ -49,7 +49,7 @@ const MODEL: [Opt; 14] = [
 ];
 
 /// The keys that are not a model's.
-const OTHER: [Opt; 61] = [
+const OTHER: [Opt; 63] = [
     o("base", "a choice", "\"default\", \"paper\"", "What the file's values are read over: the default experiment of its task (`experiments/walk.toml`), or the paper's values (`experiments/walk-2002.toml`). Not a value of the run: `config.toml` holds every value."),
     o("task", "a choice", "\"walk\", \"turn\", \"walk-tilt\"", "The task: learn to walk toward a cone (Sec. 4.2), learn to turn toward cones with the tripod (Sec. 4.3), or, beyond the paper, walk with an inclinometer (distance and peak tilt sensed)."),
     o("mode", "a choice", "\"mdb\", \"model-free\", \"random\", \"hill-climb\", \"cmaes\", \"bo\"", "How strategies are found: the mechanism, or a baseline without models that searches in the real world (`bo` needs a build with the feature). One iteration is one real episode in every mode."),
@@ -76,6 +76,8 @@ const OTHER: [Opt; 61] = [
     o("strategy.immigrants", WHOLE, "0..=strategy.population - strategy.elite", "Beyond the paper: before each strategy is evolved, this many of the least fit are replaced by random strategies."),
     o("strategy.explore_every", WHOLE, "0..=1000000", "Beyond the paper (0: off): a warm-up; every this-th iteration up to `explore_until` is chosen fully optimistic, as after a surprise. Needs optimism and optimism_surprise."),
     o("strategy.explore_until", "a whole number, an iteration", "0..=1000000", "The warm-up's last iteration (counted in each start with `[restarts]`)."),
+    o("strategy.design", "a whole number of strategies", "0..=32 (walk)", "Beyond the paper (0: off): the mechanism's first this many strategies are a design over the whole gene space, the gaits with every leg at phase 0 or π (L1 at 0), in an order drawn from the seed, instead of the models' choice from random beginnings."),
+    o("strategy.recall", WHOLE, "0..=stm_capacity (at most strategy.population)", "Beyond the paper (0: off): before each strategy is evolved, this many of the short-term memory's strategies, those with the best real internal state, replace the least fit of the strategy memory (sent again only if the models score them best)."),
     o("gait.frequency", "a number of Hz", "0.05..=5", "Stride frequency of every leg (fixed; only the phases are evolved, Sec. 4.2)."),
     o("gait.amplitude", "a number of rad", "0..=1.2", "Swing amplitude A of every leg."),
     o("gait.lift", "a number of rad", "0..=1.2", "Lift amplitude B: the foot is up while it swings forward."),

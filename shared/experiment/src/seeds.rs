@@ -17,6 +17,8 @@ pub enum Stream {
     Environment,
     /// The baselines without models ("DIRECT").
     Direct,
+    /// The order of the first strategies' design, `strategy.design` ("DESIGN").
+    Design,
 }
 
 /// The seed of stream `s` of a run seeded `seed`.
@@ -27,6 +29,7 @@ pub fn stream(seed: u64, s: Stream) -> u64 {
         Stream::Strategy => 0x5354_5241_5445_4759,
         Stream::Environment => 0x454e_5649_524f_4e4d,
         Stream::Direct => 0x4449_5245_4354,
+        Stream::Design => 0x4445_5349_474e,
     }
 }
 
@@ -44,7 +47,8 @@ mod tests {
 
     #[test]
     fn streams_differ_and_gaussians_are_standard() {
-        let all = [Stream::World, Stream::Internal, Stream::Strategy, Stream::Environment, Stream::Direct];
+        let all =
+            [Stream::World, Stream::Internal, Stream::Strategy, Stream::Environment, Stream::Direct, Stream::Design];
         let seeds: std::collections::BTreeSet<u64> = all.iter().map(|s| stream(1, *s)).collect();
         assert_eq!(seeds.len(), all.len());
         let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(5);
