@@ -598,7 +598,7 @@ mod tests {
         let mut cfg = Config::paper(Task::Walk);
         (cfg.strategy.recall, cfg.strategy.generations) = (1, 0);
         assert!(cfg.validate().is_ok());
-        let top = [6.2831, 1.0, 2.0, 3.0, 4.0, 5.0];
+        let top = [std::f32::consts::TAU - 1e-4, 1.0, 2.0, 3.0, 4.0, 5.0];
         let pair = |k: u64, genes: &[f32], real: f32| StoredPair {
             iteration: k,
             before: vec![1.0],
