@@ -254,14 +254,26 @@ impl StrategyEvolver {
     /// remembers it.
     pub fn propose(&mut self, iteration: u64, perception: &[f32]) -> Result<CurrentStrategy, StrategyError> {
         if let Some(d) = &mut self.state.direct {
-            let genes = direct::propose(
-                self.mode,
-                self.task,
-                self.params.mutation_sigma,
-                &mut self.state.population,
-                d,
-                iteration,
-            );
+            // The hill climber may begin with the mechanism's design (`strategy.design`), and
+            // climbs from the best of it.
+            let designed = match self.mode {
+                Mode::HillClimb => iteration.checked_sub(1).and_then(|i| self.design.get(i as usize)).cloned(),
+                _ => None,
+            };
+            let genes = match designed {
+                Some(genes) => {
+                    d.trial = Some(direct::Trial { iteration, genes: genes.clone(), individual: None });
+                    genes
+                }
+                None => direct::propose(
+                    self.mode,
+                    self.task,
+                    self.params.mutation_sigma,
+                    &mut self.state.population,
+                    d,
+                    iteration,
+                ),
+            };
             self.state.iteration = iteration;
             let s = CurrentStrategy {
                 generation: self.state.population.generation(),
@@ -582,8 +594,27 @@ mod tests {
         assert_ne!(designed(&cfg)[..6], a[..6], "another seed, another order");
         cfg.strategy.design = 33;
         assert!(cfg.validate().unwrap_err().to_string().contains("strategy.design"), "at most the 32 corners");
-        (cfg.strategy.design, cfg.mode) = (6, Mode::HillClimb);
-        assert!(cfg.validate().unwrap_err().to_string().contains("mode hill-climb"), "the mechanism's only");
+        (cfg.strategy.design, cfg.mode) = (6, Mode::Cmaes);
+        assert!(
+            cfg.validate().unwrap_err().to_string().contains("mode cmaes"),
+            "the mechanism's and the hill climber's"
+        );
+        // The hill climber tries the design first, then climbs from the best of it.
+        let mut hc = Config::paper(Task::Walk);
+        (hc.mode, hc.strategy.design) = (Mode::HillClimb, 6);
+        hc.validate().unwrap();
+        let mut s = StrategyEvolver::new(&hc);
+        let mut tried = Vec::new();
+        for k in 1..=7u64 {
+            let st = s.propose(k, &[1.0]).unwrap();
+            // The 4th walks best (distance 0.1), the others 0.5.
+            s.observe(&outcome(k, &st, if k == 4 { 0.1 } else { 0.5 }), false);
+            tried.push(st.genes().to_vec());
+        }
+        assert_eq!(tried[..6], a[..6], "the same design as the mechanism's (the same seed)");
+        let step: f32 =
+            tried[6].iter().zip(&tried[3]).map(|(x, y)| (x - y).abs().min(std::f32::consts::TAU - (x - y).abs())).sum();
+        assert!(step < 3.0, "the 7th is a step from the best of the design: {:?} from {:?}", tried[6], tried[3]);
         let mut turn = Config::paper(Task::Turn);
         turn.strategy.design = 1;
         assert!(turn.validate().is_err(), "the walk's phases only");

@@ -219,7 +219,7 @@ pub struct StrategyConfig {
     pub explore_every: u64,
     #[serde(default)]
     pub explore_until: u64,
-    /// Beyond the paper (0 = off; the walk's phases, the mechanism only): the first `design`
+    /// Beyond the paper (0 = off; the walk's phases, the mechanism and the hill climber): the first `design`
     /// strategies are a design spread over the whole gene space instead of the models' choice
     /// from random beginnings: the gaits with every leg at phase 0 or π (L1 at 0, the common
     /// phase being nearly irrelevant: 32 gaits), in an order drawn from the seed. The models
@@ -843,12 +843,12 @@ impl Config {
                     s.design.to_string(),
                     "0 in the turn task (a design of the walk's phases)".into(),
                 );
-            } else if self.mode != Mode::Mdb {
+            } else if !matches!(self.mode, Mode::Mdb | Mode::HillClimb) {
                 c.fail(
                     "strategy.design",
                     s.design.to_string(),
                     format!(
-                        "0 in mode {} (the mechanism's first strategies; the baselines choose their own)",
+                        "0 in mode {} (the first strategies of the mechanism and of the hill climber; the other baselines choose their own)",
                         self.mode.name()
                     ),
                 );
