@@ -75,6 +75,15 @@ fn the_mujoco_file_is_the_default_walk_in_the_python_environment() {
     assert_eq!(Config { environment: None, ..m }, Config::default_experiment(Task::Walk), "otherwise the default walk");
 }
 
+/// An option added later leaves the fingerprint of every experiment written before it as it
+/// was (it is not written when off): here `walk-mujoco.toml`'s, as `lives.csv` states it (seed
+/// 0), recorded by the build before `strategy.design` and `strategy.recall`.
+#[test]
+fn options_added_later_leave_the_fingerprints_of_earlier_experiments() {
+    let m = Config { seed: 0, ..experiment("walk-mujoco.toml") };
+    assert_eq!(format!("{:016x}", mdb_node::checkpoint::experiment(&m)), "4845fe1a9a1de361");
+}
+
 #[test]
 fn the_design_file_is_the_default_walk_with_a_design_of_8_first_strategies_and_recall() {
     let d = experiment("walk-design.toml");

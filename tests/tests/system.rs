@@ -355,11 +355,11 @@ fn a_sweep_stops_on_sigterm_and_the_same_command_finishes_it() {
     }
     assert!(std::fs::read_to_string(&cfg).unwrap().contains("seed = 7\n"), "left as it is");
     // One whose experiment file this build cannot read (another build's option) is named so.
-    std::fs::write(&cfg, before.replace("[strategy]\n", "[strategy]\nrecall = 0\n")).unwrap();
+    std::fs::write(&cfg, before.replace("[strategy]\n", "[strategy]\nof_another_build = 0\n")).unwrap();
     let out = sweep(&agg).output().unwrap();
     let text = String::from_utf8_lossy(&out.stdout).to_string() + &String::from_utf8_lossy(&out.stderr);
-    assert!(text.contains("seed-2 holds a life this build cannot read") && text.contains("recall"), "{text}");
-    assert!(std::fs::read_to_string(&cfg).unwrap().contains("recall = 0\n"), "left as it is");
+    assert!(text.contains("seed-2 holds a life this build cannot read") && text.contains("of_another_build"), "{text}");
+    assert!(std::fs::read_to_string(&cfg).unwrap().contains("of_another_build = 0\n"), "left as it is");
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -224,15 +224,22 @@ pub struct StrategyConfig {
     /// from random beginnings: the gaits with every leg at phase 0 or π (L1 at 0, the common
     /// phase being nearly irrelevant: 32 gaits), in an order drawn from the seed. The models
     /// learn from their pairs as from any; the strategies after them are evolved in the models.
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "is_zero")]
     pub design: u64,
     /// Beyond the paper (0 = off; the mechanism only): before each strategy is evolved, the
     /// `recall` strategies of the short-term memory's pairs with the best real internal
     /// state replace the least fit of the strategy memory, so the gaits the robot has walked
     /// best are among those the models score; one is sent again only if the models score it
     /// best.
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "is_zero")]
     pub recall: usize,
+}
+
+/// Whether an option is off: an option added later is left out of the written experiment when
+/// off, so every experiment written before it keeps its fingerprint
+/// (`mdb_node::checkpoint::experiment`), and its runs can be resumed and its sweeps go on.
+fn is_zero<T: Default + PartialEq>(v: &T) -> bool {
+    *v == T::default()
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
