@@ -209,6 +209,10 @@ pub fn values(c: &Config) -> BTreeMap<String, String> {
     if let Ok(t) = toml::Table::try_from(c) {
         walk(&t, "", &mut out);
     }
+    // Options written only when on (so that earlier experiments keep their fingerprints):
+    // shown with their value all the same.
+    out.entry("strategy.design".into()).or_insert_with(|| c.strategy.design.to_string());
+    out.entry("strategy.recall".into()).or_insert_with(|| c.strategy.recall.to_string());
     out
 }
 
