@@ -990,27 +990,23 @@ fn aggregate(o: &SweepOptions, out_dir: &Path, dirs: &[PathBuf], failures: &[(u6
         };
         let _ =
             writeln!(md, "| world-model error small | median MSE at 180: {mse} | \"very small about iteration 180\" |");
-        let peered: Vec<&crate::peer::PeerWalk> = per_seed.iter().filter_map(|s| s.peer.as_ref()).collect();
-        if !peered.is_empty() {
-            let _ = writeln!(
-                md,
-                "| final gaits that walk in the MuJoCo peer (≥ {:.0} % of its tripod's distance, < {} m lateral) | {} of {} | (no second engine) |",
-                100.0 * crate::peer::SHARE_OF_TRIPOD,
-                crate::peer::MAX_LATERAL_M,
-                peered.iter().filter(|p| p.walks()).count(),
-                peered.len()
-            );
-        }
-        let in_rapier: Vec<&crate::peer::PeerWalk> = per_seed.iter().filter_map(|s| s.rapier.as_ref()).collect();
-        if !in_rapier.is_empty() {
-            let _ = writeln!(
-                md,
-                "| final gaits that walk in rapier (≥ {:.0} % of its tripod's distance, < {} m lateral) | {} of {} | (no second engine) |",
-                100.0 * crate::peer::SHARE_OF_TRIPOD,
-                crate::peer::MAX_LATERAL_M,
-                in_rapier.iter().filter(|p| p.walks()).count(),
-                in_rapier.len()
-            );
+        // The final gaits walked in the other engine: the MuJoCo peer, or rapier for a foreign
+        // environment's lives.
+        let engines = [
+            ("the MuJoCo peer", per_seed.iter().filter_map(|s| s.peer).collect::<Vec<_>>()),
+            ("rapier", per_seed.iter().filter_map(|s| s.rapier).collect()),
+        ];
+        for (engine, walked) in engines {
+            if !walked.is_empty() {
+                let _ = writeln!(
+                    md,
+                    "| final gaits that walk in {engine} (≥ {:.0} % of its tripod's distance, < {} m lateral) | {} of {} | (no second engine) |",
+                    100.0 * crate::peer::SHARE_OF_TRIPOD,
+                    crate::peer::MAX_LATERAL_M,
+                    walked.iter().filter(|p| p.walks()).count(),
+                    walked.len()
+                );
+            }
         }
     } else {
         let sh: Vec<f64> = per_seed.iter().filter_map(|s| s.late_cones_reached_share).collect();

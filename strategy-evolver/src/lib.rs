@@ -304,17 +304,7 @@ impl StrategyEvolver {
             }
         }
         let (genes, predicted) = self.evolve(perception, optimism)?;
-        self.state.iteration = iteration;
-        let (w, i) = self.model_iterations();
-        let (wg, ig) = self.venv.model_generations();
-        let s = CurrentStrategy {
-            world_model_generation: wg,
-            internal_model_generation: ig,
-            generation: self.state.population.generation(),
-            ..CurrentStrategy::new(iteration, &genes, predicted, w.unwrap_or(0), i.unwrap_or(0))
-        };
-        self.remember(&s);
-        Ok(s)
+        Ok(self.send(iteration, &genes, predicted))
     }
 
     /// Strategy `iteration` is one of the design's: sent with the models' prediction for it,
@@ -329,6 +319,11 @@ impl StrategyEvolver {
         if let Some(x) = self.state.explore.as_mut() {
             x.explored = Some(iteration);
         }
+        Ok(self.send(iteration, &genes, predicted))
+    }
+
+    /// The strategy of `iteration` from the models' current versions, remembered.
+    fn send(&mut self, iteration: u64, genes: &[f32], predicted: f32) -> CurrentStrategy {
         self.state.iteration = iteration;
         let (w, i) = self.model_iterations();
         let (wg, ig) = self.venv.model_generations();
@@ -336,10 +331,10 @@ impl StrategyEvolver {
             world_model_generation: wg,
             internal_model_generation: ig,
             generation: self.state.population.generation(),
-            ..CurrentStrategy::new(iteration, &genes, predicted, w.unwrap_or(0), i.unwrap_or(0))
+            ..CurrentStrategy::new(iteration, genes, predicted, w.unwrap_or(0), i.unwrap_or(0))
         };
         self.remember(&s);
-        Ok(s)
+        s
     }
 
     /// Entering iteration `k` of a life of several starts: a start's first strategy comes

@@ -24,21 +24,27 @@ fn mujoco_config(name: &str, py: &str, extra: &str) -> PathBuf {
     p
 }
 
-/// `orchestrator up` with `python/` on the Python path of its children (the package is not
-/// installed, only its requirements).
-fn orchestrator(run_dir: &Path, args: &[&str]) -> Command {
+/// The orchestrator with `args`, and `python/` on the Python path of its children (the
+/// package is not installed, only its requirements).
+fn orchestrator(args: &[&str]) -> Command {
     let mut c = Command::new(bin("orchestrator"));
-    c.arg("up").arg("--run-dir").arg(run_dir).args(args);
-    c.env("PYTHONPATH", Path::new(env!("CARGO_MANIFEST_DIR")).join("../python"));
+    c.args(args).env("PYTHONPATH", Path::new(env!("CARGO_MANIFEST_DIR")).join("../python"));
+    c
+}
+
+/// `orchestrator up --run-dir RUN_DIR ARGS`.
+fn up_in(run_dir: &Path, args: &[&str]) -> Command {
+    let mut c = orchestrator(&["up"]);
+    c.arg("--run-dir").arg(run_dir).args(args);
     c
 }
 
 fn life(run_dir: &Path, args: &[&str]) -> Output {
-    orchestrator(run_dir, args).output().expect("orchestrator runs")
+    up_in(run_dir, args).output().expect("orchestrator runs")
 }
 
 fn spawn(run_dir: &Path, args: &[&str]) -> Child {
-    orchestrator(run_dir, args).stdout(Stdio::null()).stderr(Stdio::null()).spawn().expect("orchestrator starts")
+    up_in(run_dir, args).stdout(Stdio::null()).stderr(Stdio::null()).spawn().expect("orchestrator starts")
 }
 
 fn rows(run: &Path) -> usize {
@@ -173,15 +179,14 @@ fn bench_times_a_mujoco_life_and_the_round_trip_to_python() {
     let py = python();
     let cfg = mujoco_config("bench", &py, "");
     let dir = scratch("mujoco-bench");
-    let out = Command::new(bin("orchestrator"))
-        .args(["bench", "--repeats", "1", "--iterations", "3", "--messages", "200", "--echo-python", &py])
-        .arg("--dir")
-        .arg(&dir)
-        .arg("--config")
-        .arg(&cfg)
-        .env("PYTHONPATH", Path::new(env!("CARGO_MANIFEST_DIR")).join("../python"))
-        .output()
-        .unwrap();
+    let out =
+        orchestrator(&["bench", "--repeats", "1", "--iterations", "3", "--messages", "200", "--echo-python", &py])
+            .arg("--dir")
+            .arg(&dir)
+            .arg("--config")
+            .arg(&cfg)
+            .output()
+            .unwrap();
     assert_ok(&out);
     let table = String::from_utf8_lossy(&out.stdout);
     assert!(table.contains("a foreign [environment] runs only as a process"), "{table}");
@@ -206,13 +211,11 @@ fn a_sweep_of_mujoco_lives_walks_their_final_gaits_in_rapier() {
     let py = python();
     let cfg = mujoco_config("sweep", &py, "");
     let dir = scratch("mujoco-sweep");
-    let out = Command::new(bin("orchestrator"))
-        .args(["sweep", "--seeds", "3..4", "--iterations", "4", "--jobs", "1"])
+    let out = orchestrator(&["sweep", "--seeds", "3..4", "--iterations", "4", "--jobs", "1"])
         .arg("--config")
         .arg(&cfg)
         .arg("--dir")
         .arg(&dir)
-        .env("PYTHONPATH", Path::new(env!("CARGO_MANIFEST_DIR")).join("../python"))
         .output()
         .unwrap();
     assert_ok(&out);

@@ -248,10 +248,7 @@ impl Population {
             return;
         }
         let (n, g) = (self.params.population, self.n_genes);
-        let score = |i: usize| if self.evaluated[i] { self.fitness[i] } else { f32::NEG_INFINITY };
-        let mut order: Vec<usize> = (0..n).collect();
-        order.sort_by(|&a, &b| score(a).total_cmp(&score(b)).then(a.cmp(&b)));
-        for &i in order.iter().take(k.min(n)) {
+        for i in self.least_fit_first().into_iter().take(k.min(n)) {
             for (gene, r) in self.genes[i * g..(i + 1) * g].iter_mut().zip(&self.ranges) {
                 *gene = self.rng.random_range(r.min..r.max);
             }
@@ -260,14 +257,19 @@ impl Population {
         }
     }
 
+    /// The individuals from the least fit (the unevaluated first) to the fittest, ties by index.
+    fn least_fit_first(&self) -> Vec<usize> {
+        let score = |i: usize| if self.evaluated[i] { self.fitness[i] } else { f32::NEG_INFINITY };
+        let mut order: Vec<usize> = (0..self.params.population).collect();
+        order.sort_by(|&a, &b| score(a).total_cmp(&score(b)).then(a.cmp(&b)));
+        order
+    }
+
     /// Replaces the least fit individuals (the unevaluated first) by `strategies`, one each,
     /// as [`Population::immigrate`] does with random ones; each is confined to the bounds.
     pub fn implant(&mut self, strategies: &[&[f32]]) {
-        let (n, g) = (self.params.population, self.n_genes);
-        let score = |i: usize| if self.evaluated[i] { self.fitness[i] } else { f32::NEG_INFINITY };
-        let mut order: Vec<usize> = (0..n).collect();
-        order.sort_by(|&a, &b| score(a).total_cmp(&score(b)).then(a.cmp(&b)));
-        for (&i, genes) in order.iter().zip(strategies) {
+        let g = self.n_genes;
+        for (i, genes) in self.least_fit_first().into_iter().zip(strategies) {
             for ((gene, v), r) in self.genes[i * g..(i + 1) * g].iter_mut().zip(genes.iter()).zip(&self.ranges) {
                 *gene = r.confine(*v);
             }
