@@ -55,7 +55,7 @@ def nearest_tripod(phases):
 
 def life(run_dir):
     """The strategies of a life, in order, from its iterations.csv: dicts of the iteration, the
-    gait (six phases) and the real internal state."""
+    gait (six phases), the real internal state and the efficiency (None without the column)."""
     path = f"{run_dir}/iterations.csv"
     try:
         with open(path, newline="") as f:
@@ -65,6 +65,7 @@ def life(run_dir):
                 "iteration": int(r["iteration"]),
                 "gait": [float(r["phase_" + leg]) for leg in LEGS],
                 "internal_state": float(r["internal_state"]),
+                "efficiency": float(r["efficiency"]) if "efficiency" in r else None,
             }
             for r in rows
         ]

@@ -92,26 +92,85 @@ pub fn phase_sets(n: usize, seed: u64) -> Vec<(String, [f32; 6])> {
 /// Scores every set, on `jobs` threads; the result keeps the order of `sets`. A gait whose
 /// physics diverged is an error that names it.
 pub fn evaluate(cfg: &Config, at: u64, sets: &[(String, [f32; 6])], jobs: usize) -> Result<Vec<Sample>, Diverged> {
-    let jobs = jobs.clamp(1, 64);
-    let chunk = sets.len().div_ceil(jobs).max(1);
-    let scored = |part: &[(String, [f32; 6])]| -> Result<Vec<Sample>, Diverged> {
-        part.iter()
-            .map(|(k, p)| {
-                score(cfg, at, *p, k).map_err(|e| Diverged { what: format!("gait {k} {p:.3?}: {}", e.what), ..e })
-            })
-            .collect()
-    };
+    let scored = on_threads(sets, jobs, |(k, p)| {
+        score(cfg, at, *p, k).map_err(|e| Diverged { what: format!("gait {k} {p:.3?}: {}", e.what), ..e })
+    });
+    scored
+        .ok_or_else(|| Diverged { at_seconds: 0.0, what: "a landscape thread panicked".into() })?
+        .into_iter()
+        .collect()
+}
+
+/// `f` of every item, on `jobs` threads (each a contiguous part), in the items' order; `None`
+/// if a thread panicked.
+fn on_threads<I: Sync, O: Send>(items: &[I], jobs: usize, f: impl Fn(&I) -> O + Sync) -> Option<Vec<O>> {
+    let chunk = items.len().div_ceil(jobs.clamp(1, 64)).max(1);
+    let f = &f;
     std::thread::scope(|s| {
-        let handles: Vec<_> = sets.chunks(chunk).map(|part| s.spawn(move || scored(part))).collect();
-        let mut out = Vec::with_capacity(sets.len());
+        let handles: Vec<_> =
+            items.chunks(chunk).map(|part| s.spawn(move || part.iter().map(f).collect::<Vec<O>>())).collect();
+        let mut out = Vec::with_capacity(items.len());
         for h in handles {
-            match h.join() {
-                Ok(r) => out.extend(r?),
-                Err(_) => return Err(Diverged { at_seconds: 0.0, what: "a landscape thread panicked".into() }),
-            }
+            out.extend(h.join().ok()?);
         }
-        Ok(out)
+        Some(out)
     })
+}
+
+/// The best walk the robot of one iteration can reach, as [`optimum`] found it.
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
+pub struct Optimum {
+    pub efficiency: f32,
+    pub phases: [f32; 6],
+    /// Simulated episodes spent on the search.
+    pub episodes: usize,
+    /// CMA-ES runs (restarts) within them.
+    pub runs: usize,
+}
+
+/// CMA-ES's population in [`optimum`]: larger than its default (10 in six dimensions), for a
+/// landscape with many local optima.
+const OPTIMUM_POPULATION: usize = 16;
+/// Each run's initial step (rad) and its budget of episodes.
+const OPTIMUM_STEP: f64 = 0.6;
+const OPTIMUM_RUN: usize = 320;
+
+/// The best efficiency the robot of iteration `at` (after the events up to it: a damaged
+/// robot) can walk, searched offline over at least `episodes` simulated episodes: the named
+/// and the 32 binary gaits, then CMA-ES runs from the three best of them and from random phase
+/// sets (seeded), each of up to [`OPTIMUM_RUN`] episodes, until the budget is spent. A gait
+/// whose physics diverged scores 0. One seed gives one result, whatever the threads.
+pub fn optimum(cfg: &Config, at: u64, episodes: usize, seed: u64) -> Optimum {
+    let eff = |p: [f32; 6]| score(cfg, at, p, "optimum").map_or(0.0, |s| s.efficiency);
+    let structured: Vec<[f32; 6]> = phase_sets(0, seed).into_iter().map(|(_, p)| p).collect();
+    let scored = on_threads(&structured, 2, |p| eff(*p)).unwrap_or_else(|| vec![0.0; structured.len()]);
+    let mut order: Vec<usize> = (0..structured.len()).collect();
+    order.sort_by(|&a, &b| scored[b].total_cmp(&scored[a]));
+    let mut best =
+        Optimum { efficiency: scored[order[0]], phases: structured[order[0]], episodes: scored.len(), runs: 0 };
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let wrap = |x: &cmaes::DVector<f64>| -> [f32; 6] { std::array::from_fn(|i| (x[i] as f32).rem_euclid(TAU)) };
+    while best.episodes < episodes {
+        let start: [f32; 6] = match order.get(best.runs).filter(|_| best.runs < 3) {
+            Some(&i) => structured[i],
+            None => std::array::from_fn(|_| rng.random_range(0.0..TAU)),
+        };
+        let budget = OPTIMUM_RUN.min(episodes - best.episodes).max(OPTIMUM_POPULATION);
+        let objective = |x: &cmaes::DVector<f64>| -(eff(wrap(x)) as f64);
+        let options = cmaes::CMAESOptions::new(start.map(f64::from).to_vec(), OPTIMUM_STEP)
+            .population_size(OPTIMUM_POPULATION)
+            .max_function_evals(budget)
+            .seed(seed.wrapping_add(best.runs as u64));
+        let Ok(mut es) = options.build(objective) else { break };
+        let end = es.run_parallel();
+        best.episodes += es.function_evals();
+        best.runs += 1;
+        if let Some(b) = end.overall_best.filter(|b| (-b.value as f32) > best.efficiency) {
+            best.efficiency = -b.value as f32;
+            best.phases = wrap(&b.point);
+        }
+    }
+    best
 }
 
 /// Quartiles and mean of a set of values.

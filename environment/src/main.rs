@@ -26,6 +26,8 @@ enum Command {
     TryGait(TryGait),
     /// Score many gaits on the walk task and say where the tripod ranks.
     Landscape(Landscape),
+    /// The best efficiency the robot can walk (a damaged one too): CMA-ES over simulated episodes.
+    Optimum(OptimumArgs),
     /// Physics speed and accuracy: the walk episode at the configured and a fine step, and the MuJoCo peer.
     Bench(Bench),
     /// Join a run's cycle over iceoryx2 (started by the orchestrator).
@@ -53,7 +55,7 @@ struct TryGait {
     /// Solver iterations per step (default: the config's).
     #[arg(long)]
     solver_iterations: Option<u32>,
-    /// Experiment file (default: the paper's experiment for the task).
+    /// Experiment file (default: the default experiment of the task, as `orchestrator up`).
     #[arg(long)]
     config: Option<PathBuf>,
     /// Print one JSON object.
@@ -79,7 +81,7 @@ struct Landscape {
     /// Threads [default: the CPUs this process may use].
     #[arg(long)]
     jobs: Option<usize>,
-    /// Experiment file whose robot, gait and events to score (default: the paper's walk).
+    /// Experiment file whose robot, gait and events to score (default: the default walk).
     #[arg(long)]
     config: Option<PathBuf>,
     /// Score the robot as it is in this iteration of the config's life: after the events
@@ -89,6 +91,26 @@ struct Landscape {
     /// Also write every sample as JSON to this file.
     #[arg(long)]
     json: Option<PathBuf>,
+}
+
+#[derive(clap::Args)]
+struct OptimumArgs {
+    /// Experiment file whose robot, gait and events to use (default: the default walk).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// The robot as it is in this iteration of the config's life: after the events that hold
+    /// there (a damaged robot).
+    #[arg(long, default_value_t = 1)]
+    at: u64,
+    /// Simulated episodes to spend, at least.
+    #[arg(long, default_value_t = 1000)]
+    episodes: usize,
+    /// Seed of the search's random starts and CMA-ES's samples.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Print one JSON object.
+    #[arg(long)]
+    json: bool,
 }
 
 #[derive(clap::Args)]
@@ -212,8 +234,44 @@ fn load(task: Option<Task>, path: &Option<PathBuf>) -> Result<Config, String> {
                 _ => Ok(cfg),
             }
         }
-        None => Ok(Config::paper(task.unwrap_or(Task::Walk))),
+        None => Ok(Config::default_experiment(task.unwrap_or(Task::Walk))),
     }
+}
+
+fn optimum(a: OptimumArgs) -> Result<(), String> {
+    let cfg = load(None, &a.config)?;
+    if !cfg.task.walks() {
+        return Err(format!("--config: the optimum is of walk gaits; this experiment's task is {}", cfg.task.name()));
+    }
+    if a.at < 1 || a.at > cfg.iterations {
+        return Err(format!("--at: {} is not an iteration of the life (1..={})", a.at, cfg.iterations));
+    }
+    if a.episodes == 0 {
+        return Err("--episodes: must be at least 1".into());
+    }
+    let t0 = Instant::now();
+    let best = landscape::optimum(&cfg, a.at, a.episodes, a.seed);
+    if a.json {
+        println!("{}", serde_json::to_string(&best).map_err(|e| e.to_string())?);
+        return Ok(());
+    }
+    let changes: Vec<String> =
+        cfg.events.iter().filter(|e| e.holds_at(a.at) && e.kind.changes_world()).map(|e| e.label()).collect();
+    println!(
+        "robot of iteration {}: {}",
+        a.at,
+        if changes.is_empty() { "intact".to_string() } else { changes.join(", ") }
+    );
+    println!(
+        "best efficiency {:.3} at phases {:.3?} ({}), after {} episodes in {} CMA-ES runs, {:.1} s",
+        best.efficiency,
+        best.phases,
+        classify(&best.phases, 0.5),
+        best.episodes,
+        best.runs,
+        t0.elapsed().as_secs_f64()
+    );
+    Ok(())
 }
 
 fn try_gait(a: TryGait) -> Result<(), String> {
@@ -348,7 +406,7 @@ fn run_landscape(a: Landscape) -> Result<(), String> {
     let t0 = Instant::now();
     let all = landscape::evaluate(&cfg, a.at, &sets, jobs).map_err(|e| e.to_string())?;
     let changes: Vec<String> =
-        cfg.events.iter().filter(|e| e.at <= a.at && e.kind.changes_world()).map(|e| e.label()).collect();
+        cfg.events.iter().filter(|e| e.holds_at(a.at) && e.kind.changes_world()).map(|e| e.label()).collect();
     if !changes.is_empty() {
         println!("robot of iteration {}: {}", a.at, changes.join(", "));
     }
@@ -422,6 +480,7 @@ fn main() -> ExitCode {
     let r = match cli.command {
         Command::TryGait(a) => try_gait(a),
         Command::Landscape(a) => run_landscape(a),
+        Command::Optimum(a) => optimum(a),
         Command::Bench(a) => bench(a),
         Command::Run(a) => return mdb_node::shell::exit("environment", mdb_environment::node::main(a)),
     };

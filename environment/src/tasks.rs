@@ -386,8 +386,8 @@ mod tests {
         let tripod = crate::gait::NAMED_GAITS[0].phases;
         let mut cfg = Config::paper(Task::Walk);
         cfg.events = vec![
-            Event { at: 2, kind: EventKind::LockLeg, leg: Some("L2".into()), value: None },
-            Event { at: 3, kind: EventKind::ConeDistance, leg: None, value: Some(1.5) },
+            Event { at: 2, kind: EventKind::LockLeg, leg: Some("L2".into()), value: None, until: None },
+            Event { at: 3, kind: EventKind::ConeDistance, leg: None, value: Some(1.5), until: None },
         ];
         let mut env = Environment::new(&cfg);
         let intact = env.apply(&tripod).unwrap();
@@ -416,7 +416,7 @@ mod tests {
         let tripod = crate::gait::NAMED_GAITS[0].phases;
         let walk = |kind, value| {
             let mut cfg = Config::paper(Task::Walk);
-            cfg.events = vec![Event { at: 1, kind, leg: Some("R2".into()), value }];
+            cfg.events = vec![Event { at: 1, kind, leg: Some("R2".into()), value, until: None }];
             Environment::new(&cfg).apply(&tripod).unwrap()
         };
         let intact = Environment::new(&Config::paper(Task::Walk)).apply(&tripod).unwrap();

@@ -45,6 +45,8 @@ fn bad_arguments_fail_and_name_the_argument() {
         (vec!["try-gait", "--task", "swim"], "swim"),
         (vec!["try-gait", "--config", "/nonexistent.toml"], "/nonexistent.toml"),
         (vec!["landscape", "--samples", "0"], "--samples"),
+        (vec!["optimum", "--at", "0"], "--at"),
+        (vec!["optimum", "--episodes", "0"], "--episodes"),
     ] {
         let (ok, _, err) = env(&args);
         assert!(!ok, "{args:?} should fail");
@@ -79,4 +81,29 @@ fn try_gait_films_the_episode() {
     let (ok, _, err) = env(&["try-gait", "--animate", "/nonexistent-dir/a.svg"]);
     assert!(!ok && err.contains("--animate /nonexistent-dir/a.svg"), "{err}");
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// `optimum` searches the best walk of the robot of an iteration: the damaged robot's is below
+/// the intact one's, whose best is at least the tripod's; one seed gives one answer.
+#[test]
+fn optimum_finds_the_damaged_robots_best_below_the_intact_one() {
+    let dir = std::env::temp_dir().join(format!("mdb-env-optimum-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let cfg = dir.join("lock.toml");
+    std::fs::write(&cfg, "[[events]]\nat = 5\nuntil = 9\nkind = \"lock-leg\"\nleg = \"L2\"\n").unwrap();
+    let best = |at: &str| -> serde_json::Value {
+        let (ok, out, err) =
+            env(&["optimum", "--config", cfg.to_str().unwrap(), "--at", at, "--episodes", "60", "--json"]);
+        assert!(ok, "{err}");
+        serde_json::from_str(&out).unwrap()
+    };
+    let (intact, damaged, healed) = (best("1"), best("5"), best("9"));
+    let eff = |v: &serde_json::Value| v["efficiency"].as_f64().unwrap();
+    assert!(eff(&intact) >= 0.98, "at least the tripod's 0.987: {intact}");
+    assert!(eff(&damaged) < eff(&intact) - 0.03, "a seized leg costs: {damaged}");
+    assert_eq!(healed, intact, "healed, the same robot and the same search");
+    assert!(damaged["episodes"].as_u64().unwrap() >= 60 && damaged["runs"].as_u64().unwrap() >= 1);
+    let (ok, out, _) = env(&["optimum", "--config", cfg.to_str().unwrap(), "--at", "5", "--episodes", "40"]);
+    assert!(ok && out.contains("robot of iteration 5: lock-leg L2") && out.contains("best efficiency"), "{out}");
+    let _ = std::fs::remove_dir_all(&dir);
 }

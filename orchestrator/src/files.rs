@@ -443,6 +443,19 @@ pub struct IterationRow {
     pub concurrent: Option<ConcurrentColumns>,
 }
 
+impl IterationRow {
+    /// The robot's surprise at the episode: how far the internal state it reached is from
+    /// the one its models predicted (0 when a value is missing).
+    pub fn surprise(&self) -> f64 {
+        let s = (self.internal_state - self.predicted_internal_state).abs() as f64;
+        if s.is_finite() {
+            s
+        } else {
+            0.0
+        }
+    }
+}
+
 /// What the concurrent cycle adds to a row: which strategy the episode applied, the model
 /// versions (generations) it was evolved on, and the generations each evolver ran during the
 /// episode (counted from the models and strategies sent for it, to within one send).

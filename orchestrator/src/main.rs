@@ -106,9 +106,10 @@ enum Command {
         /// The task of every life (as `up --task`).
         #[arg(long)]
         task: Option<Task>,
-        /// Experiment file of every life (as `up --config`).
+        /// Experiment file of every life (as `up --config`). Given more than once, a grid: the
+        /// sweep of each file in DIR/NAME (its name without .toml), and grid.md across them.
         #[arg(long)]
-        config: Option<PathBuf>,
+        config: Vec<PathBuf>,
         /// Iterations of every life (default: the experiment's).
         #[arg(long, value_parser = whole)]
         iterations: Option<u64>,
@@ -157,6 +158,10 @@ enum Command {
         /// With --slurm: return when the merge has ended, with the aggregate.
         #[arg(long, requires = "slurm")]
         wait: bool,
+        /// Simulated episodes over which the best of a robot changed by an event is searched
+        /// (CMA-ES, once per sweep directory: `optima.json`).
+        #[arg(long, value_name = "N", default_value_t = mdb_orchestrator::sweep::OPTIMUM_EPISODES, value_parser = clap::value_parser!(usize))]
+        optimum_episodes: usize,
     },
     /// Overlay the efficiency and MSE curves of runs or sweeps, with their numbers and how their experiments differ.
     Compare {
@@ -483,6 +488,7 @@ fn main() -> ExitCode {
             allow_missing,
             slurm,
             wait,
+            optimum_episodes,
         } => {
             let modes = modes.as_deref().map_or(Ok(Vec::new()), mdb_orchestrator::sweep::parse_modes);
             let shard = shard
@@ -499,11 +505,11 @@ fn main() -> ExitCode {
                 let name = task.map_or("walk", |t| t.name());
                 let dir =
                     dir.unwrap_or_else(|| PathBuf::from("runs").join(format!("sweep-{name}-{}", std::process::id())));
-                mdb_orchestrator::sweep::sweep(&mdb_orchestrator::sweep::SweepOptions {
+                let o = mdb_orchestrator::sweep::SweepOptions {
                     seeds,
                     modes,
                     task,
-                    config,
+                    config: config.first().cloned(),
                     iterations,
                     jobs,
                     in_process,
@@ -516,7 +522,13 @@ fn main() -> ExitCode {
                     merge,
                     slurm: slurm.map(|tasks| mdb_orchestrator::sweep::Slurm { tasks, wait }),
                     allow_missing,
-                })
+                    optimum_episodes,
+                };
+                if config.len() > 1 {
+                    mdb_orchestrator::sweep::grid(&o, &config)
+                } else {
+                    mdb_orchestrator::sweep::sweep(&o)
+                }
             })
         }
         Command::Bench { repeats, iterations, messages, dir, config, echo_python } => mdb_orchestrator::bench::bench(

@@ -8,7 +8,7 @@
 //! Fig. 8 (world-model MSE of predicted distance and angle), Figs. 9/10 (top-view paths of
 //! consecutive early and late iterations, with the cones). Both: CPU share per process.
 
-use crate::adapt::{adaptation, best_so_far, first_reaching, settled_at};
+use crate::adapt::{adaptation, best_so_far, first_reaching, settled_at, Life, ALARM_WINDOW, HEALED};
 use crate::error::Error;
 use crate::files::{read_iterations, read_json, read_processes, read_trajectory, ConeWindow, Headline, Summary};
 use mdb_core::ltm::LongTermMemory;
@@ -111,9 +111,11 @@ fn line_chart_seconds(path: &Path, title: &str, y_label: &str, series: &[Series]
     chart(path, title, "time since the start (s)", y_label, series, false, &[]).map_err(fig(path))
 }
 
-/// The scheduled events of an experiment as marks for [`line_chart_marked`].
+/// The scheduled events of an experiment (and their healings) as marks for
+/// [`line_chart_marked`].
 pub fn event_marks(cfg: &Config) -> Vec<(f64, String)> {
-    cfg.events.iter().map(|e| (e.at as f64, e.label())).collect()
+    let heals = cfg.events.iter().filter_map(|e| Some((e.until? as f64, format!("{} heals", e.label()))));
+    cfg.events.iter().map(|e| (e.at as f64, e.label())).chain(heals).collect()
 }
 
 /// [`line_chart`] with labelled vertical marks (scheduled events) at the given iterations.
@@ -427,10 +429,12 @@ pub fn report(dir: &Path) -> Result<Headline, Error> {
     let mode = cfg.as_ref().map_or(Mode::Mdb, |c| c.mode);
     let events = cfg.as_ref().map(|c| c.events.clone()).unwrap_or_default();
     let marks = cfg.as_ref().map(event_marks).unwrap_or_default();
+    let surprise: Vec<f64> = rows.iter().map(|r| r.surprise()).collect();
+    let life = Life { efficiency: &eff, surprise: &surprise };
     let adaptations: Vec<_> = events
         .iter()
         .filter(|e| e.kind.changes_world())
-        .filter_map(|e| adaptation(&eff, e.at, &e.label(), None))
+        .filter_map(|e| adaptation(life, e.at, e.until, &e.label(), None))
         .collect();
     let has_models = mse.iter().any(|m| m.is_finite());
     let mut headline = Headline {
@@ -607,17 +611,31 @@ pub fn report(dir: &Path) -> Result<Headline, Error> {
         "| first iteration whose episode reaches efficiency 0.9 | {} |",
         headline.first_reached_0_9.map_or("never".into(), |s| s.to_string())
     );
+    let episodes = |v: Option<u64>| v.map_or("never".into(), |r| format!("{r} episodes"));
     for a in &adaptations {
         let _ = writeln!(
             md,
-            "| event at {}: {} | efficiency before {:.3}, dip {:.3}, back to {:.3} (80 % of before; the sweep also uses the changed robot's best) after {} |",
+            "| event at {}: {} | efficiency before {:.3}, dip {:.3}; surprise noticed after {} ({} false alarms in the {ALARM_WINDOW} before); back to {:.3} (80 % of before; the sweep also uses the changed robot's best) after {} |",
             a.at,
             a.event,
             a.before,
             a.dip,
+            episodes(a.noticed_after),
+            a.false_alarms,
             a.target,
-            a.recovered_after.map_or("never".into(), |r| format!("{r} iterations"))
+            episodes(a.recovered_after)
         );
+        if let Some(h) = &a.healing {
+            let _ = writeln!(
+                md,
+                "| healed at {}: {} | efficiency before {:.3}; surprise noticed after {}; back to {HEALED} after {} |",
+                h.at,
+                a.event,
+                h.before,
+                episodes(h.noticed_after),
+                episodes(h.healed_after)
+            );
+        }
     }
     let mut mse_at: Vec<(&String, &Option<f64>)> = headline.world_model_mse_at.iter().collect();
     mse_at.sort_by_key(|(k, _)| k.parse::<u64>().unwrap_or(u64::MAX));

@@ -110,6 +110,9 @@ pub fn submit(o: &SweepOptions, tasks: usize, wait: bool) -> Result<String, Erro
     if let Some(k) = o.diagnose {
         merge_args.extend(["--diagnose".into(), k.to_string()]);
     }
+    if o.optimum_episodes != crate::sweep::OPTIMUM_EPISODES {
+        merge_args.extend(["--optimum-episodes".into(), o.optimum_episodes.to_string()]);
+    }
     if let Some(p) = &o.peer {
         merge_args.extend(["--peer-python".into(), quoted(&absolute(&p.python)?.display().to_string())]);
         merge_args.extend(["--peer-script".into(), quoted(&absolute(&p.script)?.display().to_string())]);

@@ -2,7 +2,9 @@
 //! as median with interquartile band, the iteration each seed settled at, the final gait
 //! class per seed, and `sweep.md` beside the paper's numbers.
 
-use crate::adapt::{adaptation, best_so_far, ending, first_reaching, mean_of_first, settled_at, Adaptation, Ending};
+use crate::adapt::{
+    adaptation, best_so_far, ending, first_reaching, mean_of_first, settled_at, Adaptation, Ending, Life, HEALED,
+};
 use crate::diagnose::{DiagnoseOptions, DiagnoseRow};
 use crate::error::Error;
 use crate::files::{read_iterations, read_json, write_json, Summary};
@@ -47,6 +49,8 @@ pub struct SweepOptions {
     pub slurm: Option<Slurm>,
     /// A merge of shards with failed or missing lives writes the aggregate of the others.
     pub allow_missing: bool,
+    /// Simulated episodes the changed robot's best is searched over ([`OPTIMUM_EPISODES`]).
+    pub optimum_episodes: usize,
 }
 
 /// `sweep --slurm N [--wait]`.
@@ -399,13 +403,13 @@ pub fn sweep(o: &SweepOptions) -> Result<String, Error> {
         let dir = mode_dir(m);
         let dirs: Vec<PathBuf> = o.seeds.iter().map(|s| dir.join(format!("seed-{s}"))).collect();
         let failed: Vec<(u64, &str)> = failures.iter().filter(|f| f.0 == m).map(|f| (f.1, f.2.as_str())).collect();
-        let Aggregate { md, curves, seeds } = aggregate(o, &dir, &dirs, &failed)?;
-        for (s, eff) in seeds.iter().zip(&curves) {
-            table.add(&dir.join(format!("seed-{}", s.seed)), s, eff)?;
+        let Aggregate { md, lives, seeds } = aggregate(o, &dir, &dirs, &failed)?;
+        for (s, l) in seeds.iter().zip(&lives) {
+            table.add(&dir.join(format!("seed-{}", s.seed)), s, &l.efficiency)?;
         }
         out += &md;
         out.push('\n');
-        per_mode.push((m.unwrap_or_default(), curves));
+        per_mode.push((m.unwrap_or_default(), lives));
     }
     table.write(&o.dir.join("lives.csv"))?;
     if !o.modes.is_empty() {
@@ -413,6 +417,95 @@ pub fn sweep(o: &SweepOptions) -> Result<String, Error> {
         out += &compare_modes(o, &per_mode, cfg.as_ref())?;
     }
     Ok(out)
+}
+
+/// A sweep of several experiment files (a grid of conditions: one damage per file, say): the
+/// sweep of each in `dir/STEM` (its lives, shards and merges as one sweep's), then `grid.md`
+/// and `grid.json`, one row per file and scheduled change, and `grid.md` printed.
+pub fn grid(o: &SweepOptions, configs: &[PathBuf]) -> Result<String, Error> {
+    if o.slurm.is_some() {
+        return Err(Error::Usage(
+            "--slurm takes one --config; for a grid of files, run an array of `sweep --shard auto` and one `sweep --merge`".into(),
+        ));
+    }
+    let mut stems: Vec<(PathBuf, String)> = Vec::new();
+    for c in configs {
+        let stem = c.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+        if stem.is_empty() || stems.iter().any(|(_, s)| *s == stem) {
+            return Err(Error::Usage(format!(
+                "--config {}: each file of a grid needs its own name (its directory is DIR/NAME)",
+                c.display()
+            )));
+        }
+        stems.push((c.clone(), stem));
+    }
+    let sub = |c: &Path, stem: &str| SweepOptions {
+        config: Some(c.to_path_buf()),
+        dir: o.dir.join(stem),
+        merge: o.merge.iter().map(|m| m.join(stem)).collect(),
+        ..o.clone()
+    };
+    // Every file is checked before any life runs.
+    for (c, stem) in &stems {
+        let s = sub(c, stem);
+        for m in s.modes.iter().copied().map(Some).chain(s.modes.is_empty().then_some(None)) {
+            crate::effective_config(&s.life(m, o.seeds.first().copied().unwrap_or(1), &s.dir))?;
+        }
+    }
+    let mut out = String::new();
+    for (c, stem) in &stems {
+        out += &sweep(&sub(c, stem))?;
+        out.push('\n');
+    }
+    if o.shard.is_some() {
+        return Ok(out);
+    }
+    let mut md = format!(
+        "# Grid: {} experiment files, seeds {:?}\n\nEach change of the world as `sweep.md` measures it (the files' directories have one each). Recovered: the median of the last 5 episodes back at 80 % of the lower of the level before and the changed robot's best (CMA-ES over {} simulated episodes). Noticed: the robot's own surprise (|real − predicted|) sustained. Healed: back at {HEALED} after the change is undone. Medians count a life that never got there as beyond every other; minutes are the robot's, at the experiment's episode length.\n\n| experiment | change | changed robot's best | recovered within {RECOVERY_LIMIT} | median recovery, episodes (robot min) | noticed after (median) | false alarms / intact episodes | healed within {HEALED_LIMIT} | median healing, episodes (robot min) | healing noticed after |\n|---|---|---|---|---|---|---|---|---|---|\n",
+        stems.len(),
+        o.seeds,
+        o.optimum_episodes
+    );
+    let mut rows = Vec::new();
+    for (c, stem) in &stems {
+        let dir = o.dir.join(stem);
+        let seconds = crate::effective_config(&sub(c, stem).life(None, 1, &dir))
+            .map_or(f64::NAN, |c| c.walk.episode_seconds as f64);
+        let parts: Vec<(String, PathBuf)> = if o.modes.is_empty() {
+            vec![(stem.clone(), dir)]
+        } else {
+            o.modes.iter().map(|m| (format!("{stem} ({})", m.name()), dir.join(m.name()))).collect()
+        };
+        for (name, d) in parts {
+            let record: SweepRecord = read_json(&d.join("sweep.json"))?;
+            let mut events: Vec<(u64, String)> =
+                record.adaptation.iter().map(|(_, a)| (a.at, a.event.clone())).collect();
+            events.dedup();
+            for (at, event) in events {
+                let v: Vec<(u64, Adaptation)> =
+                    record.adaptation.iter().filter(|(_, a)| a.at == at && a.event == event).cloned().collect();
+                let t = Tally::of(&v);
+                let count = |n: usize, of: usize| format!("{n} of {of}");
+                let _ = writeln!(
+                    md,
+                    "| {name} | {event} at {at} | {} | {} | {} | {} | {} / {} | {} | {} | {} |",
+                    t.optimum.map_or("-".into(), |v| format!("{v:.3}")),
+                    count(t.recovered, t.lives),
+                    episodes(t.median_recovery, seconds),
+                    never_or(t.median_noticed),
+                    t.false_alarms,
+                    crate::adapt::ALARM_WINDOW * t.lives,
+                    if t.healings == 0 { "-".into() } else { count(t.healed, t.healings) },
+                    if t.healings == 0 { "-".into() } else { episodes(t.median_healing, seconds) },
+                    if t.healings == 0 { "-".into() } else { never_or(t.median_heal_noticed) },
+                );
+                rows.push((name.clone(), event, at, t));
+            }
+        }
+    }
+    write_text(&o.dir.join("grid.md"), &md)?;
+    write_json(&o.dir.join("grid.json"), &rows)?;
+    Ok(out + &md + &format!("\ngrid in {}", o.dir.join("grid.md").display()))
 }
 
 /// Runs shard `i` of `n` of the sweep's lives and writes `shard.json`; no aggregate.
@@ -629,9 +722,9 @@ fn copy_dir(from: &Path, to: &Path) -> Result<(), Error> {
 }
 
 /// The modes against real iterations: `modes.md`, `modes_efficiency.svg`, `modes_applied.svg`.
-/// `per_mode`: each mode's efficiency per iteration, one curve per seed.
+/// `per_mode`: each mode's lives.
 /// `cfg`: the experiment of the lives (their scheduled events are marked and measured).
-fn compare_modes(o: &SweepOptions, per_mode: &[(Mode, Vec<Vec<f64>>)], cfg: Option<&Config>) -> Result<String, Error> {
+fn compare_modes(o: &SweepOptions, per_mode: &[(Mode, Vec<Lived>)], cfg: Option<&Config>) -> Result<String, Error> {
     let palette = [
         RGBColor(200, 30, 30),
         RGBColor(30, 60, 200),
@@ -647,25 +740,24 @@ fn compare_modes(o: &SweepOptions, per_mode: &[(Mode, Vec<Vec<f64>>)], cfg: Opti
         o.seeds
     );
     let mut medians = Vec::new();
-    for (i, (mode, effs)) in per_mode.iter().enumerate() {
-        let firsts: Vec<Option<u64>> = effs.iter().map(|e| first_reaching(e, 0.9)).collect();
-        let settled: Vec<Option<u64>> = effs.iter().map(|e| settled_at(e, 0.9, 20)).collect();
-        let bests: Vec<Vec<f64>> = effs.iter().map(|e| best_so_far(e)).collect();
+    for (i, (mode, lives)) in per_mode.iter().enumerate() {
+        let effs = || lives.iter().map(|l| l.efficiency.as_slice());
+        let firsts: Vec<Option<u64>> = effs().map(|e| first_reaching(e, 0.9)).collect();
+        let settled: Vec<Option<u64>> = effs().map(|e| settled_at(e, 0.9, 20)).collect();
+        let bests: Vec<Vec<f64>> = effs().map(best_so_far).collect();
         let n = bests.iter().map(Vec::len).max().unwrap_or(0);
         series.push((mode.name(), across_seeds(&bests, 0.5), palette[i % palette.len()]));
         // What the robot did: the sliding median of 20 of its episodes, median over seeds.
-        applied.push((mode.name(), across_seeds(&sliding_medians(effs), 0.5), palette[i % palette.len()]));
+        applied.push((mode.name(), across_seeds(&sliding_medians(lives), 0.5), palette[i % palette.len()]));
         // Seeds that never got there count as beyond the life (the median is then a bound).
-        let beyond =
-            |v: &[Option<u64>]| -> Vec<f64> { v.iter().map(|x| x.map_or(f64::INFINITY, |x| x as f64)).collect() };
-        let med = |v: &[Option<u64>]| finite_or_beyond(median(&beyond(v)), n);
+        let med = |v: &[Option<u64>]| finite_or_beyond(median_beyond(v.iter().copied()), n);
         let rate = |v: &[Option<u64>]| {
             let r = Rate::of(v.iter().flatten().count(), v.len());
             format!("{} of {} ({r})", r.count, r.lives)
         };
         // The mean over lives of each life's mean of its first k episodes (`-` when a life is shorter).
         let walked = |k: Option<usize>| {
-            let means: Option<Vec<f64>> = effs.iter().map(|e| mean_of_first(e, k.unwrap_or(e.len()))).collect();
+            let means: Option<Vec<f64>> = effs().map(|e| mean_of_first(e, k.unwrap_or(e.len()))).collect();
             means
                 .filter(|m| !m.is_empty())
                 .map_or("-".into(), |m| format!("{:.2}", m.iter().sum::<f64>() / m.len() as f64))
@@ -684,7 +776,7 @@ fn compare_modes(o: &SweepOptions, per_mode: &[(Mode, Vec<Vec<f64>>)], cfg: Opti
             walked(None),
             firsts.iter().map(|f| f.map_or("-".into(), |x| x.to_string())).collect::<Vec<_>>().join(" "),
         );
-        medians.push((mode.name(), median(&beyond(&firsts))));
+        medians.push((mode.name(), median_beyond(firsts.iter().copied())));
     }
     if let Some(mdb) = medians.iter().find(|m| m.0 == "mdb") {
         let others: Vec<&(&str, f64)> = medians.iter().filter(|m| m.0 != "mdb").collect();
@@ -718,8 +810,8 @@ fn compare_modes(o: &SweepOptions, per_mode: &[(Mode, Vec<Vec<f64>>)], cfg: Opti
             md,
             "\nAdaptation to the scheduled changes (each mode's target: 80 % of the lower of its own median of the 20 iterations before and the changed robot's best; see each mode's sweep.md):\n\n| mode | event | recovery |\n|---|---|---|"
         );
-        for (mode, effs) in per_mode {
-            for (e, v) in adaptations(&o.dir, cfg, &o.seeds, effs) {
+        for (mode, lives) in per_mode {
+            for (e, v) in adaptations(o, cfg, lives) {
                 let _ = writeln!(md, "| {} | {} at {} | {} |", mode.name(), e.label(), e.at, recovery(&v));
             }
         }
@@ -766,89 +858,170 @@ pub(crate) fn across_seeds(curves: &[Vec<f64>], q: f64) -> Vec<(f64, f64)> {
 }
 
 /// Each curve as the median of its last 20 values.
-fn sliding_medians(curves: &[Vec<f64>]) -> Vec<Vec<f64>> {
-    curves.iter().map(|c| sliding_median(c, 20)).collect()
+fn sliding_medians(lives: &[Lived]) -> Vec<Vec<f64>> {
+    lives.iter().map(|l| sliding_median(&l.efficiency, 20)).collect()
 }
 
-/// The damaged robot's best efficiency at each scheduled event, from the landscape (200
-/// random and the 37 structured gaits), cached in `dir/landscape.json` for the sweep's modes.
-fn damaged_optima(dir: &Path, cfg: &Config) -> Vec<Option<f64>> {
-    /// `landscape.json`: the changed robot's best per event, for the events it was made for.
+/// Simulated episodes the changed robot's best is searched over (CMA-ES, offline), unless
+/// `sweep --optimum-episodes` says otherwise: within 0.003 of a search three times as long.
+pub const OPTIMUM_EPISODES: usize = 1000;
+
+/// The changed robot's best efficiency at each scheduled event ([`landscape::optimum`] over
+/// `episodes`), cached in `dir/optima.json` for the sweep's modes and later runs. None for a
+/// foreign environment (its robot is not rapier's).
+///
+/// [`landscape::optimum`]: mdb_environment::landscape::optimum
+fn damaged_optima(dir: &Path, cfg: &Config, episodes: usize) -> Vec<Option<f64>> {
+    /// `optima.json`: the changed robot's best per event, for the events it was made for.
     #[derive(Serialize, Deserialize)]
     struct Optima {
         events: Vec<String>,
-        optima: Vec<Option<f64>>,
+        episodes: usize,
+        optima: Vec<Option<mdb_environment::landscape::Optimum>>,
     }
-    let cache = dir.join("landscape.json");
+    let cache = dir.join("optima.json");
     let key: Vec<String> = cfg.events.iter().map(|e| format!("{} at {}", e.label(), e.at)).collect();
-    if let Some(c) = read_json::<Optima>(&cache).ok().filter(|c| c.events == key) {
-        return c.optima;
-    }
-    let v: Vec<Option<f64>> = cfg
-        .events
-        .iter()
-        .map(|e| {
-            // A landscape whose physics diverged has no known optimum (the measure then
-            // uses the level before the event alone).
-            (cfg.task.walks() && e.kind.changes_world())
-                .then(|| {
-                    let sets = mdb_environment::landscape::phase_sets(200, 1);
-                    let all = mdb_environment::landscape::evaluate(cfg, e.at, &sets, 2).ok()?;
-                    Some(all.iter().map(|s| s.efficiency as f64).fold(f64::NEG_INFINITY, f64::max))
-                })
-                .flatten()
-        })
-        .collect();
-    let _ = crate::files::write_json(&cache, &Optima { events: key, optima: v.clone() });
-    v
+    let cached = read_json::<Optima>(&cache).ok().filter(|c| c.events == key && c.episodes == episodes);
+    let optima = cached.map(|c| c.optima).unwrap_or_else(|| {
+        let v: Vec<_> = cfg
+            .events
+            .iter()
+            .map(|e| {
+                (cfg.task.walks() && e.kind.changes_world() && cfg.environment.is_none())
+                    .then(|| mdb_environment::landscape::optimum(cfg, e.at, episodes, 1))
+            })
+            .collect();
+        let record = Optima { events: key, episodes, optima: v.clone() };
+        let _ = crate::files::write_json(&cache, &record);
+        v
+    });
+    optima.iter().map(|o| o.as_ref().map(|o| o.efficiency as f64)).collect()
 }
 
-/// Within how many iterations of an event a seed must recover to count (the measure).
+/// Within how many iterations of an event a seed must recover to count.
 const RECOVERY_LIMIT: u64 = 20;
 
 /// The adaptation of each seed's curve to each scheduled change of the world, against the
-/// changed robot's best from the landscape.
+/// changed robot's best (searched once, for the sweep's directory).
 fn adaptations<'a>(
-    dir: &Path,
+    o: &SweepOptions,
     cfg: &'a Config,
-    seeds: &[u64],
-    curves: &[Vec<f64>],
+    lives: &[Lived],
 ) -> Vec<(&'a mdb_experiment::events::Event, Vec<(u64, Adaptation)>)> {
-    let optima = damaged_optima(dir, cfg);
+    let optima = damaged_optima(&o.dir, cfg, o.optimum_episodes);
     cfg.events
         .iter()
         .zip(optima)
         .filter(|(e, _)| e.kind.changes_world())
         .map(|(e, opt)| {
-            let v = seeds.iter().zip(curves).filter_map(|(s, c)| Some((*s, adaptation(c, e.at, &e.label(), opt)?)));
+            let v = lives.iter().filter_map(|l| {
+                let life = Life { efficiency: &l.efficiency, surprise: &l.surprise };
+                Some((l.seed, adaptation(life, e.at, e.until, &e.label(), opt)?))
+            });
             (e, v.collect())
         })
         .collect()
 }
 
-/// "recovered within 20 iterations in 5 of 10 seeds; median 24 iterations"
-fn recovery(v: &[(u64, Adaptation)]) -> String {
-    let ok = v.iter().filter(|(_, a)| a.recovered_after.is_some_and(|x| x <= RECOVERY_LIMIT)).count();
-    let after: Vec<f64> = v.iter().map(|(_, a)| a.recovered_after.map_or(f64::INFINITY, |x| x as f64)).collect();
-    let med = median(&after);
-    format!(
-        "recovered within {RECOVERY_LIMIT} iterations in {ok} of {} seeds; median {}",
-        v.len(),
-        if med.is_finite() { format!("{med:.0} iterations") } else { "never".into() }
-    )
+/// Within how many episodes of its healing a seed must walk at [`HEALED`] again to count.
+const HEALED_LIMIT: u64 = 5;
+
+/// What the lives of one event did, over seeds: the numbers of the grid's table.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Tally {
+    pub lives: usize,
+    pub optimum: Option<f64>,
+    /// Lives back at their target within [`RECOVERY_LIMIT`] episodes, and the median of all
+    /// (a life that never recovered counts as beyond every other: `None` when the median is).
+    pub recovered: usize,
+    pub median_recovery: Option<f64>,
+    pub median_noticed: Option<f64>,
+    /// False alarms over every life's [`crate::adapt::ALARM_WINDOW`] intact episodes.
+    pub false_alarms: u64,
+    /// Lives healed: walking at [`HEALED`] within [`HEALED_LIMIT`] episodes of the healing.
+    pub healings: usize,
+    pub healed: usize,
+    pub median_healing: Option<f64>,
+    pub median_heal_noticed: Option<f64>,
 }
 
-/// What [`aggregate`] made of one mode's lives: `sweep.md`'s text, each life's efficiency curve
-/// and its measures (in the same order).
+impl Tally {
+    fn of(v: &[(u64, Adaptation)]) -> Self {
+        let med = |x: Vec<Option<u64>>| Some(median_beyond(x)).filter(|m| m.is_finite());
+        let heals: Vec<&crate::adapt::Healing> = v.iter().filter_map(|(_, a)| a.healing.as_ref()).collect();
+        Tally {
+            lives: v.len(),
+            optimum: v.iter().find_map(|(_, a)| a.optimum),
+            recovered: v.iter().filter(|(_, a)| a.recovered_after.is_some_and(|x| x <= RECOVERY_LIMIT)).count(),
+            median_recovery: med(v.iter().map(|(_, a)| a.recovered_after).collect()),
+            median_noticed: med(v.iter().map(|(_, a)| a.noticed_after).collect()),
+            false_alarms: v.iter().map(|(_, a)| a.false_alarms).sum(),
+            healings: heals.len(),
+            healed: heals.iter().filter(|h| h.healed_after.is_some_and(|x| x <= HEALED_LIMIT)).count(),
+            median_healing: med(heals.iter().map(|h| h.healed_after).collect()),
+            median_heal_noticed: med(heals.iter().map(|h| h.noticed_after).collect()),
+        }
+    }
+}
+
+/// The median of what lives reached, a life that never got there counting as beyond every
+/// other (infinite when the median is such a life).
+fn median_beyond(v: impl IntoIterator<Item = Option<u64>>) -> f64 {
+    median(&v.into_iter().map(|x| x.map_or(f64::INFINITY, |x| x as f64)).collect::<Vec<_>>())
+}
+
+/// "never", or a median to the episode.
+fn never_or(m: Option<f64>) -> String {
+    m.map_or("never".into(), |m| format!("{m:.0}"))
+}
+
+/// "never", or a median of episodes with what it is in the robot's time.
+fn episodes(v: Option<f64>, seconds: f64) -> String {
+    v.map_or("never".into(), |e| format!("{e:.0} ({:.1} min)", e * seconds / 60.0))
+}
+
+/// "recovered within 20 iterations in 5 of 10 seeds; median 24 iterations; ..."
+fn recovery(v: &[(u64, Adaptation)]) -> String {
+    let t = Tally::of(v);
+    let mut line = format!(
+        "recovered within {RECOVERY_LIMIT} iterations in {} of {} seeds; median {} iterations; surprise noticed after a median of {} ({} false alarms in the {} intact episodes before)",
+        t.recovered,
+        t.lives,
+        never_or(t.median_recovery),
+        never_or(t.median_noticed),
+        t.false_alarms,
+        crate::adapt::ALARM_WINDOW * t.lives,
+    );
+    if t.healings > 0 {
+        line += &format!(
+            "; healed (back at {HEALED} within {HEALED_LIMIT}) in {} of {}, median {}, noticed after {}",
+            t.healed,
+            t.healings,
+            never_or(t.median_healing),
+            never_or(t.median_heal_noticed)
+        );
+    }
+    line
+}
+
+/// What [`aggregate`] made of one mode's lives: `sweep.md`'s text, each life's curves and its
+/// measures (in the same order).
 struct Aggregate {
     md: String,
-    curves: Vec<Vec<f64>>,
+    lives: Vec<Lived>,
     seeds: Vec<SeedResult>,
+}
+
+/// One life of a sweep, as the comparisons read it: its efficiency and surprise per episode.
+struct Lived {
+    seed: u64,
+    efficiency: Vec<f64>,
+    surprise: Vec<f64>,
 }
 
 fn aggregate(o: &SweepOptions, out_dir: &Path, dirs: &[PathBuf], failures: &[(u64, &str)]) -> Result<Aggregate, Error> {
     let mut per_seed = Vec::new();
-    let mut curves: Vec<Vec<f64>> = Vec::new();
+    let mut lives: Vec<Lived> = Vec::new();
     let mut mses: Vec<Vec<f64>> = Vec::new();
     let mut task = o.task.unwrap_or(Task::Walk);
     for (seed, dir) in o.seeds.iter().zip(dirs) {
@@ -861,7 +1034,7 @@ fn aggregate(o: &SweepOptions, out_dir: &Path, dirs: &[PathBuf], failures: &[(u6
         let s: Option<Summary> = read_json(&dir.join("summary.json")).ok();
         let eff: Vec<f64> = rows.iter().map(|r| r.efficiency as f64).collect();
         let end = ending(&eff, 0.9, 20);
-        curves.push(eff);
+        lives.push(Lived { seed: *seed, efficiency: eff, surprise: rows.iter().map(|r| r.surprise()).collect() });
         mses.push(rows.iter().map(|r| r.world_model_mse as f64).collect());
         per_seed.push(SeedResult {
             seed: *seed,
@@ -895,7 +1068,7 @@ fn aggregate(o: &SweepOptions, out_dir: &Path, dirs: &[PathBuf], failures: &[(u6
         (Some(every), Some(c)) if c.task.walks() && c.mode == Mode::Mdb => diagnose_lives(o, out_dir, dirs, every)?,
         _ => Vec::new(),
     };
-    let sm = sliding_medians(&curves);
+    let sm = sliding_medians(&lives);
     let (blue, grey) = (RGBColor(30, 60, 200), RGBColor(150, 150, 200));
     // Median and interquartile band over seeds.
     let quartiles = |c: &[Vec<f64>]| {
@@ -1020,20 +1193,26 @@ fn aggregate(o: &SweepOptions, out_dir: &Path, dirs: &[PathBuf], failures: &[(u6
     if let Some(cfg) = cfg.filter(|c| !c.events.is_empty()) {
         let _ = writeln!(
             md,
-            "\n## Adaptation to the scheduled events\n\nTarget: 80 % of the lower of the median efficiency of the 20 iterations before the event and the changed robot's best (landscape of 237 gaits); recovered when the median of the last 5 iterations is back at the target.\n\n| seed | event | before | dip | changed robot's best | target | recovered after (iterations) |\n|---|---|---|---|---|---|---|"
+            "\n## Adaptation to the scheduled events\n\nTarget: 80 % of the lower of the median efficiency of the 20 iterations before the event and the changed robot's best (CMA-ES, offline, over {} simulated episodes); recovered when the median of the last 5 iterations is back at the target (before any healing). Noticed: the median of the robot's last 3 surprises (|real − predicted internal state|) is 4 times the median of the 20 before the event. Healed: the median of the last 5 iterations after the healing is back at {HEALED}.\n\n| seed | event | before | dip | changed robot's best | target | recovered after (iterations) | noticed after | false alarms before | healed after | healing noticed after |\n|---|---|---|---|---|---|---|---|---|---|---|",
+            o.optimum_episodes
         );
-        let per_event = adaptations(&o.dir, &cfg, &o.seeds, &curves);
+        let per_event = adaptations(o, &cfg, &lives);
+        let never = |v: Option<u64>| v.map_or("never".into(), |r| r.to_string());
         for (seed, a) in per_event.iter().flat_map(|(_, v)| v) {
             let _ = writeln!(
                 md,
-                "| {seed} | {} at {} | {:.3} | {:.3} | {} | {:.3} | {} |",
+                "| {seed} | {} at {} | {:.3} | {:.3} | {} | {:.3} | {} | {} | {} | {} | {} |",
                 a.event,
                 a.at,
                 a.before,
                 a.dip,
                 a.optimum.map_or("-".into(), |v| format!("{v:.3}")),
                 a.target,
-                a.recovered_after.map_or("never".into(), |r| r.to_string())
+                never(a.recovered_after),
+                never(a.noticed_after),
+                a.false_alarms,
+                a.healing.as_ref().map_or("-".into(), |h| never(h.healed_after)),
+                a.healing.as_ref().map_or("-".into(), |h| never(h.noticed_after)),
             );
             recoveries.push((*seed, a.clone()));
         }
@@ -1067,12 +1246,12 @@ fn aggregate(o: &SweepOptions, out_dir: &Path, dirs: &[PathBuf], failures: &[(u6
     let record =
         SweepRecord { task, settled: settled_rate, tripods: tripod_rate, seeds: per_seed, adaptation: recoveries };
     crate::files::write_json(&out_dir.join("sweep.json"), &record)?;
-    Ok(Aggregate { md: md + &format!("\nsweep in {}", out_dir.display()), curves, seeds: record.seeds })
+    Ok(Aggregate { md: md + &format!("\nsweep in {}", out_dir.display()), lives, seeds: record.seeds })
 }
 
 /// The longest life of the modes' curves.
-fn n_iterations(per_mode: &[(Mode, Vec<Vec<f64>>)]) -> usize {
-    per_mode.iter().flat_map(|m| m.1.iter().map(Vec::len)).max().unwrap_or(0)
+fn n_iterations(per_mode: &[(Mode, Vec<Lived>)]) -> usize {
+    per_mode.iter().flat_map(|m| m.1.iter().map(|l| l.efficiency.len())).max().unwrap_or(0)
 }
 
 /// A median of iterations, or "> n" when it lies beyond the life.

@@ -18,7 +18,7 @@ fn experiment(file: &str) -> Config {
 }
 
 /// The files a user starts from, each a line of `docs/results.md` or of the README.
-const KEPT: [&str; 9] = [
+const KEPT: [&str; 10] = [
     "walk.toml",
     "walk-2002.toml",
     "turn.toml",
@@ -28,6 +28,7 @@ const KEPT: [&str; 9] = [
     "walk-concurrent.toml",
     "walk-mujoco.toml",
     "walk-design.toml",
+    "walk-memory.toml",
 ];
 
 #[test]
@@ -103,6 +104,60 @@ fn the_damage_files_are_the_default_and_the_papers_walk_with_a_leg_locked_at_150
         assert_eq!((d.events[0].at, d.events[0].label()), (150, "lock-leg L2".to_string()));
         assert_eq!(Config { events: Vec::new(), ..d }, base, "{file}: otherwise its base walk");
     }
+}
+
+/// The damage grid: every leg locked, one removed, one motor weak and the ground slippery,
+/// each over the default walk from 150 to 224, healed at 225.
+#[test]
+fn the_damage_grid_is_the_default_walk_with_one_change_from_150_healed_at_225() {
+    let dir = shipped().join("damage");
+    let mut labels: Vec<String> = Vec::new();
+    for e in std::fs::read_dir(&dir).unwrap() {
+        let path = e.unwrap().path();
+        let c = mdb_node::files::load_config(&path).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(c.events.len(), 1, "{}", path.display());
+        let ev = &c.events[0];
+        assert_eq!((ev.at, ev.until), (150, Some(225)), "{}", path.display());
+        assert_eq!(Config { events: Vec::new(), ..c.clone() }, Config::default_experiment(Task::Walk));
+        let name = path.file_stem().unwrap().to_string_lossy().into_owned();
+        let expected = match ev.leg.as_deref() {
+            Some(leg) => format!("{}-{leg}", ev.kind.name().split('-').next().unwrap()),
+            None => "friction-half".into(),
+        };
+        assert_eq!(name, expected, "a file is named by its change");
+        labels.push(ev.label());
+    }
+    labels.sort();
+    let mut want: Vec<String> = mdb_experiment::events::LEGS.iter().map(|l| format!("lock-leg {l}")).collect();
+    want.extend(["friction 0.5", "remove-leg L1", "weak-motor R3 0.3"].map(String::from));
+    want.sort();
+    assert_eq!(labels, want);
+}
+
+/// The long-term memory: `walk-memory.toml` is the default walk with it (and recall), and
+/// `damage-memory/` is the damage grid with the same, file for file.
+#[test]
+fn the_memory_files_are_the_default_walk_and_the_damage_grid_with_a_long_term_memory() {
+    let walk = experiment("walk-memory.toml");
+    assert_eq!((walk.strategy.long_term_memory, walk.strategy.recall), (5, 5));
+    let mut back = walk.clone();
+    (back.strategy.long_term_memory, back.strategy.recall) = (0, 0);
+    assert_eq!(back, Config::default_experiment(Task::Walk), "otherwise the default walk");
+    let mut names: Vec<String> = Vec::new();
+    for e in std::fs::read_dir(shipped().join("damage-memory")).unwrap() {
+        let path = e.unwrap().path();
+        let name = path.file_name().unwrap().to_string_lossy().into_owned();
+        let c = mdb_node::files::load_config(&path).unwrap_or_else(|e| panic!("{e}"));
+        let damage = mdb_node::files::load_config(&shipped().join("damage").join(&name)).unwrap();
+        assert_eq!(
+            Config { strategy: damage.strategy.clone(), ..c.clone() },
+            damage,
+            "{name}: the damage file's change"
+        );
+        assert_eq!(c.strategy, walk.strategy, "{name}: with the memory of walk-memory.toml");
+        names.push(name);
+    }
+    assert_eq!(names.len(), std::fs::read_dir(shipped().join("damage")).unwrap().count(), "every change of the grid");
 }
 
 #[test]

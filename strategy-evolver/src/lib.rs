@@ -131,6 +131,9 @@ pub struct StrategyEvolver {
     /// internal states, by iteration. Not saved: a restarted evolver reads them again from the
     /// pair log.
     tried: std::collections::BTreeMap<u64, (Vec<f32>, f32)>,
+    /// With `strategy.long_term_memory`: the best-walked strategies `tried` has forgotten
+    /// (iteration, genes, real internal state), best first. Rebuilt from the pair log too.
+    forgotten: Vec<(u64, Vec<f32>, f32)>,
     stm_capacity: usize,
 }
 
@@ -149,6 +152,7 @@ impl StrategyEvolver {
             venv: VirtualEnvironment::new(Codec::of(cfg)),
             design: options::design(cfg),
             tried: Default::default(),
+            forgotten: Vec::new(),
             stm_capacity: cfg.stm_capacity,
         }
     }
@@ -219,7 +223,12 @@ impl StrategyEvolver {
         self.state.direct.is_some()
             || self.state.explore.is_some()
             || self.state.long_term.is_some()
-            || self.params.recall > 0
+            || self.remembers_tried()
+    }
+
+    /// Whether the strategies walked are remembered (`recall`, `long_term_memory`).
+    fn remembers_tried(&self) -> bool {
+        self.params.recall > 0 || self.params.long_term_memory > 0
     }
 
     /// A baseline scores its last trial with pair `p`; the mechanism, when it explores on
@@ -234,10 +243,12 @@ impl StrategyEvolver {
         if let Some(l) = &mut self.state.long_term {
             l.observe(p.iteration, p.internal_state);
         }
-        if self.params.recall > 0 {
+        if self.remembers_tried() {
             self.tried.insert(p.iteration, (p.genes.clone(), p.internal_state));
             while self.tried.len() > self.stm_capacity {
-                self.tried.pop_first();
+                if let Some((it, (genes, real))) = self.tried.pop_first() {
+                    self.forget(it, genes, real);
+                }
             }
         }
     }
@@ -294,6 +305,9 @@ impl StrategyEvolver {
         if let Some(genes) = local.checked_sub(1).and_then(|i| self.design.get(i as usize)).cloned() {
             return self.send_designed(iteration, perception, genes);
         }
+        if let Some(genes) = self.recalled(surprise) {
+            return self.send_designed(iteration, perception, genes);
+        }
         let warm = self.params.explore_every > 0
             && local.is_multiple_of(self.params.explore_every)
             && local <= self.params.explore_until;
@@ -305,6 +319,38 @@ impl StrategyEvolver {
         }
         let (genes, predicted) = self.evolve(perception, optimism)?;
         Ok(self.send(iteration, &genes, predicted))
+    }
+
+    /// A strategy the short-term memory forgot, kept in the long-term memory
+    /// (`long_term_memory` best, by their real internal state).
+    fn forget(&mut self, iteration: u64, genes: Vec<f32>, real: f32) {
+        let k = self.params.long_term_memory;
+        if k == 0 {
+            return;
+        }
+        let sign = self.task.objective().sign();
+        let at = self.forgotten.partition_point(|f| sign * f.2 >= sign * real);
+        if at < k {
+            self.forgotten.insert(at, (iteration, genes, real));
+            self.forgotten.truncate(k);
+        }
+    }
+
+    /// After a full surprise, the best-walked forgotten strategy that is another gait than the
+    /// last one sent and is not in the short-term memory (walked again lately), if any.
+    fn recalled(&self, surprise: f32) -> Option<Vec<f32>> {
+        if self.params.long_term_memory == 0 || surprise < self.params.optimism_surprise {
+            return None;
+        }
+        let last = self.state.last.last()?;
+        let width = self.task.gene_range().width();
+        self.forgotten
+            .iter()
+            .find(|(_, genes, _)| {
+                options::gait_distance(genes, &last.genes, width) > options::OTHER_GAIT
+                    && !self.tried.values().any(|t| t.0 == *genes)
+            })
+            .map(|f| f.1.clone())
     }
 
     /// Strategy `iteration` is one of the design's: sent with the models' prediction for it,
@@ -429,13 +475,12 @@ mod tests {
 
     /// The real outcome of strategy `s` at iteration `k`: distance (and internal state) `real`.
     fn outcome(k: u64, s: &CurrentStrategy, real: f32) -> StoredPair {
-        StoredPair {
-            iteration: k,
-            before: vec![1.0],
-            genes: s.genes().to_vec(),
-            after: vec![real],
-            internal_state: real,
-        }
+        pair(k, s.genes(), real)
+    }
+
+    /// The pair of iteration `k`: `genes` walked from 1 m to `real`.
+    fn pair(k: u64, genes: &[f32], real: f32) -> StoredPair {
+        StoredPair { iteration: k, before: vec![1.0], genes: genes.to_vec(), after: vec![real], internal_state: real }
     }
 
     /// A walk strategy evolver given `world` and the identity internal model.
@@ -625,13 +670,6 @@ mod tests {
         (cfg.strategy.recall, cfg.strategy.generations) = (1, 0);
         assert!(cfg.validate().is_ok());
         let top = [std::f32::consts::TAU - 1e-4, 1.0, 2.0, 3.0, 4.0, 5.0];
-        let pair = |k: u64, genes: &[f32], real: f32| StoredPair {
-            iteration: k,
-            before: vec![1.0],
-            genes: genes.to_vec(),
-            after: vec![real],
-            internal_state: real,
-        };
         let sent = |cfg: &Config, top_real: f32, other_real: f32| -> Vec<f32> {
             let mut s = with_world(cfg, &climb());
             s.observe(&pair(1, &top, top_real), false);
@@ -646,6 +684,50 @@ mod tests {
         assert!(cfg.validate().unwrap_err().to_string().contains("strategy.recall"), "at most stm_capacity");
         (cfg.strategy.recall, cfg.mode) = (1, Mode::HillClimb);
         assert!(cfg.validate().unwrap_err().to_string().contains("mode hill-climb"));
+    }
+
+    /// The long-term memory (`strategy.long_term_memory` 2): the strategies the short-term
+    /// memory forgot, best-walked first; after a full surprise the best that is another gait
+    /// than the last one sent (not a common shift of it) and not walked lately is sent instead
+    /// of the models' choice. No surprise, no recall.
+    #[test]
+    fn a_surprise_recalls_the_best_forgotten_gait() {
+        let mut cfg = Config::default_experiment(Task::Walk);
+        (cfg.strategy.long_term_memory, cfg.strategy.generations, cfg.stm_capacity) = (2, 0, 2);
+        cfg.strategy.explore_every = 0;
+        assert!(cfg.validate().is_ok());
+        let (pi, tau) = (std::f32::consts::PI, std::f32::consts::TAU);
+        let last = [0.5, 0.5 + pi, 0.5, 0.5 + pi, 0.5, 0.5 + pi];
+        let same = last.map(|p| (p + 1.0) % tau);
+        let other = [0.0, 0.0, pi, pi, 0.0, 0.0];
+        let sent = |fourth: [f32; 6], real5: f32| -> (Vec<u64>, Vec<f32>) {
+            let mut s = with_world(&cfg, &climb());
+            for (k, g, real) in [(1, same, 0.01), (2, other, 0.02), (3, [3.0; 6], 0.5), (4, fourth, 0.4)] {
+                s.observe(&pair(k, &g, real), false);
+            }
+            // Strategy 5 was `last`, predicted at 0.05 m from the cone.
+            s.remember(&CurrentStrategy::new(5, &last, 0.05, 0, 0));
+            s.observe(&pair(5, &last, real5), false);
+            let kept = s.forgotten.iter().map(|f| f.0).collect();
+            (kept, s.propose(6, &[1.0]).unwrap().genes().to_vec())
+        };
+        let (kept, genes) = sent([2.0; 6], 0.4);
+        assert_eq!(kept, [1, 2], "the two best forgotten, best first (3 was worse)");
+        assert_eq!(genes, other, "surprised by 0.35 m: another gait, the best forgotten one");
+        assert_ne!(sent([2.0; 6], 0.06).1, other, "surprised by 0.01 m: the models choose");
+        assert_ne!(sent(other, 0.4).1, other, "walked lately (in the short-term memory): not recalled");
+        cfg.strategy.optimism_surprise = 0.0;
+        assert!(cfg.validate().unwrap_err().to_string().contains("strategy.long_term_memory"));
+    }
+
+    /// Gaits are compared by their phases relative to L1's, on the circle.
+    #[test]
+    fn the_distance_of_gaits_is_relative_to_l1_and_on_the_circle() {
+        let tau = std::f32::consts::TAU;
+        let d = |a: &[f32], b: &[f32]| options::gait_distance(a, b, tau);
+        assert!(d(&[0.0, 1.0, 2.0], &[1.0, 2.0, 3.0]) < 1e-6, "a common shift is the same gait");
+        assert!((d(&[0.0, 0.0], &[0.0, 3.0]) - 3.0).abs() < 1e-6);
+        assert!((d(&[0.0, 0.1], &[0.0, tau - 0.1]) - 0.2).abs() < 1e-5, "across 0");
     }
 
     /// A life of two starts of 2 (`[restarts]`): the first start is the life of one; strategy

@@ -7,7 +7,9 @@
 //! surprise is |real − predicted internal state| of the last strategy, at most 1.
 //!
 //! And a **design** of the first strategies (`design`): gaits spread over the whole gene space
-//! instead of the models' choice from random beginnings.
+//! instead of the models' choice from random beginnings; and a **long-term memory** of the
+//! best-walked strategies the short-term memory forgot (`long_term_memory`), recalled after a
+//! surprise.
 
 use mdb_experiment::config::{Config, StrategyConfig};
 use mdb_experiment::Stream;
@@ -87,4 +89,20 @@ pub fn design(cfg: &Config) -> Vec<Vec<f32>> {
     corners.shuffle(&mut rand_chacha::ChaCha8Rng::seed_from_u64(cfg.stream(Stream::Design)));
     corners.truncate(n);
     corners
+}
+
+/// How far apart two gaits are at least to be other gaits for the long-term memory (rad).
+pub const OTHER_GAIT: f32 = 1.0;
+
+/// The largest difference of one leg's phase relative to L1's between two gaits, on the circle
+/// of `width` (a common shift of all six phases is the same gait).
+pub fn gait_distance(a: &[f32], b: &[f32], width: f32) -> f32 {
+    let (a0, b0) = (a.first().copied().unwrap_or(0.0), b.first().copied().unwrap_or(0.0));
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| {
+            let d = ((x - a0) - (y - b0)).rem_euclid(width);
+            d.min(width - d)
+        })
+        .fold(0.0, f32::max)
 }

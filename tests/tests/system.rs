@@ -1051,6 +1051,58 @@ fn a_sweep_of_an_invalid_experiment_is_refused_at_once_naming_the_field() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// `sweep --config A --config B`: a grid, the sweep of each file in DIR/NAME and `grid.md`
+/// with one row per change, measured against the changed robot's best (CMA-ES, cached), with
+/// the healing; files of the same name, and a grid on Slurm, are refused before any life.
+#[test]
+fn a_sweep_of_several_files_is_a_grid_with_one_row_per_change() {
+    let dir = scratch("sweep-grid");
+    std::fs::create_dir_all(dir.join("other")).unwrap();
+    let lock = dir.join("lock.toml");
+    std::fs::write(&lock, "[[events]]\nat = 12\nuntil = 22\nkind = \"lock-leg\"\nleg = \"R2\"\n").unwrap();
+    let slip = dir.join("slip.toml");
+    std::fs::write(&slip, "[[events]]\nat = 12\nuntil = 22\nkind = \"friction\"\nvalue = 0.5\n").unwrap();
+    let agg = dir.join("agg");
+    let grid = |files: &[&Path], extra: &[&str]| {
+        let mut c = Command::new(bin("orchestrator"));
+        c.args(["sweep", "--seeds", "2", "--iterations", "30", "--in-process", "--optimum-episodes", "60", "--dir"]);
+        c.arg(&agg).args(extra);
+        for f in files {
+            c.arg("--config").arg(f);
+        }
+        c.output().expect("orchestrator sweep runs")
+    };
+    let same = dir.join("other").join("lock.toml");
+    std::fs::copy(&lock, &same).unwrap();
+    let out = grid(&[&lock, &same], &[]);
+    assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("its own name"));
+    let out = grid(&[&lock, &slip], &["--slurm", "2"]);
+    assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("--slurm takes one --config"));
+    assert!(!agg.exists(), "refused before any life");
+    let out = grid(&[&lock, &slip], &[]);
+    assert_ok(&out);
+    let md = std::fs::read_to_string(agg.join("grid.md")).unwrap();
+    assert!(md.contains("| lock | lock-leg R2 at 12 |") && md.contains("| slip | friction 0.5 at 12 |"), "{md}");
+    assert!(md.contains("CMA-ES over 60 simulated episodes"), "{md}");
+    let rows: serde_json::Value = serde_json::from_slice(&std::fs::read(agg.join("grid.json")).unwrap()).unwrap();
+    let rows = rows.as_array().unwrap();
+    assert_eq!(rows.len(), 2);
+    for row in rows {
+        let t = &row[3];
+        assert_eq!((t["lives"].as_u64(), t["healings"].as_u64()), (Some(1), Some(1)), "{row}");
+        let best = t["optimum"].as_f64().unwrap();
+        assert!(best > 0.5 && best <= 1.0, "the changed robot walks, at best {best}");
+    }
+    for name in ["lock", "slip"] {
+        let optima: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(agg.join(name).join("optima.json")).unwrap()).unwrap();
+        assert!(optima["episodes"] == 60 && optima["optima"][0]["episodes"].as_u64().unwrap() >= 60, "{optima}");
+        let sweep_md = std::fs::read_to_string(agg.join(name).join("sweep.md")).unwrap();
+        assert!(sweep_md.contains("| healed after |"), "{sweep_md}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// A life that fails is named in sweep.md with its error, and the others are aggregated; when
 /// every life fails, the sweep fails with one of their errors. (A failed life used to be listed
 /// by seed only, and a sweep of failed lives ended in "nothing to draw".)

@@ -274,3 +274,42 @@ fn starts_gives_up_a_poor_draw_while_a_full_start_still_fits() {
         let _ = std::fs::remove_dir_all(&d);
     }
 }
+
+/// A made-up grid of one file, two lives of 9 iterations, the change at 3 and the healing at 5:
+/// on a tripod before, on the changed robot's best while damaged, on the tripod again after
+/// (seed 2 at 0.9 or better: healed on its old gait).
+/// `damage.py` measures each stretch and whose gait the robot walked.
+#[test]
+fn damage_measures_the_stretches_of_a_grid_and_whose_gait_was_walked() {
+    let dir = std::env::temp_dir().join(format!("mdb-tools-damage-{}", std::process::id()));
+    let cond = dir.join("lock");
+    let pi = std::f64::consts::PI;
+    let best = [0.0, 0.0, pi, pi, 0.0, 0.0];
+    for seed in [1, 2] {
+        let mut csv =
+            String::from("iteration,efficiency,phase_L1,phase_L2,phase_L3,phase_R1,phase_R2,phase_R3,internal_state\n");
+        for k in 1..=9 {
+            let (eff, g) = match k {
+                3 | 4 => (0.3, best),
+                // Seed 2 heals at 0.95, seed 1 at 0.8 only.
+                _ => (if k < 3 { 0.9 } else { [0.8, 0.95][seed - 1] }, [0.5, 0.5 + pi, 0.5, 0.5 + pi, 0.5, 0.5 + pi]),
+            };
+            let g: Vec<String> = g.iter().map(|p| p.to_string()).collect();
+            csv += &format!("{k},{eff},{},0.1\n", g.join(","));
+        }
+        std::fs::create_dir_all(cond.join(format!("seed-{seed}"))).unwrap();
+        std::fs::write(cond.join(format!("seed-{seed}/iterations.csv")), csv).unwrap();
+    }
+    std::fs::write(cond.join("sweep.json"), "{}").unwrap();
+    let optima = format!("{{\"optima\": [{{\"efficiency\": 0.95, \"phases\": {best:?}}}]}}");
+    std::fs::write(cond.join("optima.json"), optima).unwrap();
+    let out = run("damage.py", &[dir.to_str().unwrap(), "--at", "3", "--until", "5"]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    // Healed: the median of the two lives' 0.8 and 0.95; seed 2 healed within 5, on its old gait.
+    let row = "| lock | 0.950 | 0.900 | 0.300 | - | 0.875 | - | 0 % / 100 % | 100 % / 0 % | 1 / 0 |";
+    assert!(text.contains(row), "{text}");
+    let bad = run("damage.py", &[dir.to_str().unwrap(), "--at", "5", "--until", "3"]);
+    assert!(!bad.status.success() && String::from_utf8_lossy(&bad.stderr).contains("--at 5"));
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -233,6 +233,14 @@ pub struct StrategyConfig {
     /// best.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub recall: usize,
+    /// Beyond the paper (0 = off; the mechanism's walk, with `optimism_surprise`): a long-term
+    /// memory of the `long_term_memory` best-walked strategies the short-term memory has
+    /// forgotten. After a full surprise (|real − predicted| ≥ `optimism_surprise`), the best
+    /// of them that is another gait than the last one (a relative phase more than 1 rad away)
+    /// and not in the short-term memory is walked again, instead of an exploration: the old
+    /// body's gait, tried when the body may be the old one again.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub long_term_memory: usize,
 }
 
 /// Whether an option is off: an option added later is left out of the written experiment when
@@ -640,6 +648,7 @@ impl Config {
                 explore_until: 0,
                 design: 0,
                 recall: 0,
+                long_term_memory: 0,
             },
             gait: GaitConfig {
                 frequency: 0.5,
@@ -877,6 +886,23 @@ impl Config {
                 c.fail("strategy.recall", s.recall.to_string(), "0 in a life of several starts ([restarts])".into());
             } else {
                 c.int("strategy.recall", s.recall as u64, 0, self.stm_capacity.min(s.population) as u64);
+            }
+        }
+        if s.long_term_memory > 0 {
+            let why = if self.mode != Mode::Mdb {
+                Some(format!("0 in mode {} (the mechanism's memory of strategies)", self.mode.name()))
+            } else if !self.task.walks() {
+                Some("0 in the turn task (it compares gaits by their phases)".into())
+            } else if s.optimism_surprise == 0.0 {
+                Some("0 unless strategy.optimism_surprise > 0 (a surprise is what recalls)".into())
+            } else if self.restarts.starts > 1 {
+                Some("0 in a life of several starts ([restarts])".into())
+            } else {
+                None
+            };
+            match why {
+                Some(why) => c.fail("strategy.long_term_memory", s.long_term_memory.to_string(), why),
+                None => c.int("strategy.long_term_memory", s.long_term_memory as u64, 0, 1000),
             }
         }
         c.int("strategy.explore_every", s.explore_every, 0, 1_000_000);

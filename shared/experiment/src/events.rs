@@ -12,13 +12,15 @@
 //! kind = "weak-motor"      # the leg's motors give `value` times their torque
 //! leg = "R1"
 //! value = 0.3
+//! until = 250              # optional: the first iteration in which the change is undone
 //! ```
 //!
 //! Kinds: `lock-leg` (leg), `remove-leg` (leg: it no longer touches anything), `weak-motor`
 //! (leg, value in (0, 1]), `friction` (value: the friction coefficient of every contact with
-//! the ground), `cone-distance` (value, m: where the walk task's cone stands). Events
+//! the ground), `cone-distance` (value, m: where the walk task's cone stands). A change with
+//! `until` lasts from `at` to `until - 1`: the leg heals, the friction comes back. Events
 //! accumulate: the world of iteration k is the configured world changed by every event with
-//! `at <= k`, in file order. So the world of any iteration is a pure function of the config,
+//! `at <= k < until`, in file order. So the world of any iteration is a pure function of the config,
 //! which is what lets a restarted environment resume in the right world.
 //!
 //! One kind changes the mechanism instead of the world, for experiments on memory:
@@ -84,6 +86,9 @@ pub struct Event {
     pub leg: Option<String>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub value: Option<f32>,
+    /// The first iteration in which the change is undone (the leg heals); none: it stays.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub until: Option<u64>,
 }
 
 impl Event {
@@ -98,6 +103,11 @@ impl Event {
             s.push_str(&format!(" {v}"));
         }
         s
+    }
+
+    /// Whether the change holds in iteration `k`.
+    pub fn holds_at(&self, k: u64) -> bool {
+        self.at <= k && self.until.is_none_or(|u| k < u)
     }
 
     /// Checks the event against a life of `iterations` for `task`; the error says what is
@@ -128,6 +138,15 @@ impl Event {
             }
             (Some(v), false) => return Err((field("value"), v.to_string(), format!("no value for kind {kind}"))),
             (None, false) => {}
+        }
+        match self.until {
+            Some(u) if !self.kind.changes_world() => {
+                return Err((field("until"), u.to_string(), format!("no until for kind {kind}: it is not a change")))
+            }
+            Some(u) if u <= self.at || u > iterations => {
+                return Err((field("until"), u.to_string(), format!("{}..={iterations} (after at)", self.at + 1)))
+            }
+            _ => {}
         }
         if self.kind == EventKind::ConeDistance && !walk {
             return Err((field("kind"), format!("\"{kind}\""), "cone-distance is an event of the walk task".into()));
@@ -166,10 +185,10 @@ pub struct Conditions {
 }
 
 impl Conditions {
-    /// The world of iteration `k`: every event with `at <= k` applied in order.
+    /// The world of iteration `k`: every event that holds at `k` applied in order.
     pub fn at(events: &[Event], k: u64) -> Self {
         let mut c = Self { legs: [LegCondition::default(); 6], friction: None, cone_distance: None };
-        for e in events.iter().filter(|e| e.at <= k) {
+        for e in events.iter().filter(|e| e.holds_at(k)) {
             let leg = e.leg_index();
             match (e.kind, leg) {
                 (EventKind::LockLeg, Some(i)) => c.legs[i].locked = true,
@@ -196,7 +215,7 @@ mod tests {
     use super::*;
 
     fn ev(at: u64, kind: EventKind, leg: Option<&str>, value: Option<f32>) -> Event {
-        Event { at, kind, leg: leg.map(str::to_string), value }
+        Event { at, kind, leg: leg.map(str::to_string), value, until: None }
     }
 
     #[test]
@@ -214,6 +233,21 @@ mod tests {
         let c = Conditions::at(&events, 250);
         assert!(c.legs[1].locked, "a lock stays");
         assert_eq!((c.legs[3].torque, c.friction), (0.3, Some(0.4)));
+    }
+
+    #[test]
+    fn a_change_with_until_is_undone_there() {
+        let heals = [Event { until: Some(225), ..ev(150, EventKind::LockLeg, Some("L2"), None) }];
+        assert!(Conditions::at(&heals, 149).intact());
+        assert!(Conditions::at(&heals, 150).legs[1].locked && Conditions::at(&heals, 224).legs[1].locked);
+        assert!(Conditions::at(&heals, 225).intact() && Conditions::at(&heals, 300).intact(), "healed");
+        assert!(heals[0].check(0, 300, true).is_ok());
+        for (until, why) in [(150, "151..=300"), (301, "151..=300")] {
+            let e = Event { until: Some(until), ..heals[0].clone() }.check(0, 300, true).unwrap_err();
+            assert!(e.0 == "events[0].until" && e.2.contains(why), "{e:?}");
+        }
+        let e = Event { until: Some(200), ..ev(150, EventKind::ClearMemory, None, None) }.check(1, 300, true);
+        assert!(e.unwrap_err().0 == "events[1].until");
     }
 
     #[test]

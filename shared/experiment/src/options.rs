@@ -49,7 +49,7 @@ const MODEL: [Opt; 14] = [
 ];
 
 /// The keys that are not a model's.
-const OTHER: [Opt; 63] = [
+const OTHER: [Opt; 65] = [
     o("base", "a choice", "\"default\", \"paper\"", "What the file's values are read over: the default experiment of its task (`experiments/walk.toml`), or the paper's values (`experiments/walk-2002.toml`). Not a value of the run: `config.toml` holds every value."),
     o("task", "a choice", "\"walk\", \"turn\", \"walk-tilt\"", "The task: learn to walk toward a cone (Sec. 4.2), learn to turn toward cones with the tripod (Sec. 4.3), or, beyond the paper, walk with an inclinometer (distance and peak tilt sensed)."),
     o("mode", "a choice", "\"mdb\", \"model-free\", \"random\", \"hill-climb\", \"cmaes\", \"bo\"", "How strategies are found: the mechanism, or a baseline without models that searches in the real world (`bo` needs a build with the feature). One iteration is one real episode in every mode."),
@@ -78,6 +78,7 @@ const OTHER: [Opt; 63] = [
     o("strategy.explore_until", "a whole number, an iteration", "0..=1000000", "The warm-up's last iteration (counted in each start with `[restarts]`)."),
     o("strategy.design", "a whole number of strategies", "0..=32 (walk)", "Beyond the paper (0: off): the first this many strategies of the mechanism (or of the hill climber, which climbs from the best of them) are a design over the whole gene space, the gaits with every leg at phase 0 or π (L1 at 0), in an order drawn from the seed, instead of the models' choice from random beginnings."),
     o("strategy.recall", WHOLE, "0..=stm_capacity (at most strategy.population)", "Beyond the paper (0: off): before each strategy is evolved, this many of the short-term memory's strategies, those with the best real internal state, replace the least fit of the strategy memory (sent again only if the models score them best)."),
+    o("strategy.long_term_memory", WHOLE, "0..=1000 (walk, mode mdb, with optimism_surprise)", "Beyond the paper (0: off): a long-term memory of this many best-walked strategies the short-term memory has forgotten; after a full surprise the best of them that is another gait than the last (a relative phase more than 1 rad away) is walked again instead of an exploration (the old body's gait, when the body may be the old one again)."),
     o("gait.frequency", "a number of Hz", "0.05..=5", "Stride frequency of every leg (fixed; only the phases are evolved, Sec. 4.2)."),
     o("gait.amplitude", "a number of rad", "0..=1.2", "Swing amplitude A of every leg."),
     o("gait.lift", "a number of rad", "0..=1.2", "Lift amplitude B: the foot is up while it swings forward."),
@@ -113,6 +114,7 @@ const OTHER: [Opt; 63] = [
     o("restarts.poor", "a number, in the internal state's unit", "any, with restarts.check", "The internal state a start must have beaten by its `check`-th iteration (walk: metres from the cone)."),
     o("events[].at", "a whole number, an iteration", "1..=iterations", "`[[events]]`: the first iteration that runs in the changed world."),
     o("events[].kind", "a choice", "\"lock-leg\", \"remove-leg\", \"weak-motor\", \"friction\", \"cone-distance\", \"clear-memory\"", "What changes: a leg seized, a leg without contact, a motor's torque, the friction, the cone's distance; or, for experiments on memory, the models' short-term memories emptied. Nothing tells the mechanism."),
+    o("events[].until", "a whole number, an iteration", "at + 1..=iterations, optional", "The first iteration in which the change is undone (the leg heals, the friction comes back); absent: it stays."),
 ];
 
 /// Keys that name things the user chooses (hosts, roles), and their parts.
@@ -213,6 +215,7 @@ pub fn values(c: &Config) -> BTreeMap<String, String> {
     // shown with their value all the same.
     out.entry("strategy.design".into()).or_insert_with(|| c.strategy.design.to_string());
     out.entry("strategy.recall".into()).or_insert_with(|| c.strategy.recall.to_string());
+    out.entry("strategy.long_term_memory".into()).or_insert_with(|| c.strategy.long_term_memory.to_string());
     out
 }
 
@@ -308,7 +311,10 @@ mod tests {
         let c = Config::parse(text, None).unwrap();
         let mut keys: Vec<String> = values(&c).into_keys().collect();
         keys.retain(|k| k != "events");
-        keys.extend(["events[].at", "events[].kind", "events[].leg", "events[].value", "base"].map(String::from));
+        keys.extend(
+            ["events[].at", "events[].kind", "events[].leg", "events[].value", "events[].until", "base"]
+                .map(String::from),
+        );
         keys.sort();
         keys
     }
