@@ -86,10 +86,18 @@ pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Re
     // The strategy the last episode applied (concurrent: a repeat of it is stale).
     let mut applied = last.as_ref().map(|l| l.strategy_generation);
     shell.report(RoleState::Ready, 0, 0, 0, 0)?;
+    // Concurrent: whether a strategy was evolved on models that learnt the last episode.
+    let knows = |s: &CurrentStrategy, next: u64| s.world_model_iteration + 1 >= next;
+    let fresh_wait = Duration::from_secs_f32(cfg.fresh_seconds);
     loop {
         let go_on =
             concurrent && current.is_some() && shell.last_iteration().is_some_and(|l| env.state().iteration < l);
-        if shell.wait(if go_on { Duration::ZERO } else { timeout })? == Wake::Terminate {
+        let next = env.state().iteration + 1;
+        let pause = match &current {
+            Some(c) if go_on && !knows(c, next) => fresh_wait.saturating_sub(since.elapsed()),
+            _ => Duration::ZERO,
+        };
+        if shell.wait(if go_on { pause } else { timeout })? == Wake::Terminate {
             break;
         }
         let Some(last_iteration) = shell.last_iteration() else { continue };
@@ -129,6 +137,10 @@ pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Re
         }
         let stale_ok = since.elapsed() > timeout && current.is_some();
         let (strategy, stale) = match (fresh, current) {
+            (_, Some(s)) if concurrent && !knows(&s, next) && since.elapsed() < fresh_wait => {
+                shell.report(RoleState::Waiting, next - 1, 0, Role::StrategyEvolver.bit(), invalid)?;
+                continue;
+            }
             (_, Some(s)) if concurrent => (s, applied == Some(s.generation)),
             (Some(s), _) => (s, false),
             (None, Some(s)) if stale_ok => (s, true),

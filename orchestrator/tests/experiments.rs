@@ -198,9 +198,12 @@ fn the_explore_exploit_variants_carry_its_mechanism_unchanged_and_the_concurrent
     assert_eq!(damage.events, load("damage.toml").events);
     assert_eq!(Config { events: Vec::new(), ..damage }, ee);
     let c = load("walk-concurrent.toml");
-    assert_eq!((c.cycle, c.realtime), (mdb_experiment::Cycle::Concurrent, 50.0));
     assert_eq!(
-        Config { cycle: mdb_experiment::Cycle::LockStep, realtime: 0.0, ..c },
+        (c.cycle, c.realtime, c.think_steps, c.fresh_seconds),
+        (mdb_experiment::Cycle::Concurrent, 50.0, 1, 1.0)
+    );
+    assert_eq!(
+        Config { cycle: mdb_experiment::Cycle::LockStep, realtime: 0.0, think_steps: 0, fresh_seconds: 0.0, ..c },
         Config::default_experiment(Task::Walk),
         "the concurrent cycle over the default walk"
     );

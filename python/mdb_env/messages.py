@@ -120,7 +120,7 @@ HEARTBEAT = 1.0  # a status is repeated at least this often
 MAX_PORTS = 16  # publishers and subscribers a service admits (nodes: twice, notifiers: 4 x)
 EXIT_REFUSED = 78  # an error a restart cannot mend: the supervisor stops the run
 PAIR_LOG_MAGIC = b"MDBPAIR"
-PAIR_LOG_FORMAT = 6
+PAIR_LOG_FORMAT = 7
 
 MESSAGES = [Perception, ActionPerceptionPair, CurrentModel, CurrentStrategy, EpisodeReport, Control, Status]
 

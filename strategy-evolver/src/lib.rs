@@ -15,7 +15,7 @@ use mdb_core::ga::{GaParams, Population};
 use mdb_core::ltm::LongTermMemory;
 use mdb_core::{Codec, VenvError, VirtualEnvironment};
 use mdb_experiment::config::{Config, Mode, StrategyConfig};
-use mdb_experiment::{Phase, Stream};
+use mdb_experiment::{Cycle, Phase, Stream};
 use mdb_wire::messages::{CurrentModel, CurrentStrategy};
 use mdb_wire::{StoredPair, Task};
 use serde::{Deserialize, Serialize};
@@ -61,9 +61,10 @@ impl From<VenvError> for StrategyError {
 pub struct StrategyEvolverState {
     pub population: Population,
     pub iteration: u64,
-    /// The last two strategies (the newest last), sent again after a restart: a strategy is
-    /// saved before it is sent, so a kill in between must not lose it, and a resumed run's
-    /// records may still lack the one before.
+    /// The last strategies, one per iteration, the newest last (two in lock-step, three in
+    /// the concurrent cycle), sent again after a restart: a strategy is saved before it is
+    /// sent, so a kill in between must not lose it, and a resumed run's records may still lack
+    /// the one before.
     pub last: Vec<SavedStrategy>,
     /// The baselines' state (modes other than `mdb`, see [`direct`]).
     #[serde(default)]
@@ -135,6 +136,9 @@ pub struct StrategyEvolver {
     /// (iteration, genes, real internal state), best first. Rebuilt from the pair log too.
     forgotten: Vec<(u64, Vec<f32>, f32)>,
     stm_capacity: usize,
+    /// Strategies kept in `state.last`: two in lock-step, three in the concurrent cycle
+    /// (whose robot may walk the one before the newest chosen).
+    kept: usize,
 }
 
 impl StrategyEvolver {
@@ -154,6 +158,10 @@ impl StrategyEvolver {
             tried: Default::default(),
             forgotten: Vec::new(),
             stm_capacity: cfg.stm_capacity,
+            kept: match cfg.cycle {
+                Cycle::LockStep => 2,
+                Cycle::Concurrent => 3,
+            },
         }
     }
 
@@ -259,6 +267,10 @@ impl StrategyEvolver {
     pub fn model_iterations(&self) -> (Option<u64>, Option<u64>) {
         self.venv.model_iterations()
     }
+    /// The generations of the current models (a new version of a model changes them).
+    pub fn model_generations(&self) -> (u64, u64) {
+        self.venv.model_generations()
+    }
 
     /// Evolves the strategy memory against the current models and returns the best strategy
     /// for `iteration`, starting from `perception` (a baseline: its next real trial), and
@@ -314,7 +326,7 @@ impl StrategyEvolver {
         let optimism = options::optimism(&self.params, if warm { f32::INFINITY } else { surprise });
         if let Some(x) = self.state.explore.as_mut() {
             if optimism > 0.0 {
-                x.explored = Some(iteration);
+                x.explore(iteration);
             }
         }
         let (genes, predicted) = self.evolve(perception, optimism)?;
@@ -363,7 +375,7 @@ impl StrategyEvolver {
     ) -> Result<CurrentStrategy, StrategyError> {
         let predicted = self.venv.predict(perception, &genes, 1)?[0];
         if let Some(x) = self.state.explore.as_mut() {
-            x.explored = Some(iteration);
+            x.explore(iteration);
         }
         Ok(self.send(iteration, &genes, predicted))
     }
@@ -437,14 +449,14 @@ impl StrategyEvolver {
         Ok((genes, predicted))
     }
 
-    /// Keeps `s` among the last two strategies (what a surprise is measured against): one
-    /// per iteration, the newest (the concurrent cycle sends several for one episode).
+    /// Keeps `s` among the last strategies (what a surprise is measured against): one per
+    /// iteration, the newest (the concurrent cycle sends several for one episode).
     fn remember(&mut self, s: &CurrentStrategy) {
         if self.state.last.last().is_some_and(|l| l.iteration == s.iteration) {
             self.state.last.pop();
         }
         self.state.last.push(SavedStrategy::of(s));
-        if self.state.last.len() > 2 {
+        if self.state.last.len() > self.kept {
             self.state.last.remove(0);
         }
     }

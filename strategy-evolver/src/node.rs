@@ -55,7 +55,7 @@ pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Re
     let role = Served { shell, inlets, out, core, files, timeout };
     match cfg.cycle {
         Cycle::LockStep => run_lock_step(role),
-        Cycle::Concurrent => run_concurrent(role, Duration::from_secs_f32(cfg.publish_seconds)),
+        Cycle::Concurrent => run_concurrent(role, Duration::from_secs_f32(cfg.publish_seconds), cfg.think_steps),
     }
 }
 
@@ -196,19 +196,23 @@ fn run_lock_step<S: Service>(role: Served<'_, S>) -> Result<(), RoleError> {
 /// The concurrent cycle (Sec. 3: "when the agent needs one, provides it"): the strategy
 /// memory evolves without pause against the newest models from the newest perception, and
 /// the best strategy, evolved in steps of `strategy.generations` generations, is sent at most
-/// every `publish` (at once for a new perception), named for the episode it is meant for
-/// (the newest perception's iteration). It waits (sleeps in its inbox) only until it has a
-/// perception and both models.
-fn run_concurrent<S: Service>(role: Served<'_, S>, publish: Duration) -> Result<(), RoleError> {
+/// every `publish` (at once for a new perception), named for the newest perception's
+/// iteration (the environment walks the newest strategy it has). It waits (sleeps in its
+/// inbox) until it has a perception and both models, and, with `think` steps per input
+/// (`think_steps`; 0: without pause), after that many strategies until a new model or
+/// perception comes.
+fn run_concurrent<S: Service>(role: Served<'_, S>, publish: Duration, think: u32) -> Result<(), RoleError> {
     let Served { mut shell, mut inlets, out, mut core, files, timeout } = role;
     let mut newest: Option<Perception> = None;
     let mut saved = Instant::now();
     let mut sent = Instant::now();
     let mut told = Instant::now() - CONCURRENT_STATUS;
     let mut resent = false;
+    let mut steps = 0u32;
     loop {
         let (w, i) = core.model_iterations();
-        let ready = newest.is_some() && w.is_some() && i.is_some();
+        let rested = think > 0 && steps >= think;
+        let ready = newest.is_some() && w.is_some() && i.is_some() && !rested;
         if shell.wait(if ready { Duration::ZERO } else { timeout })? == Wake::Terminate {
             break;
         }
@@ -217,14 +221,23 @@ fn run_concurrent<S: Service>(role: Served<'_, S>, publish: Duration) -> Result<
             out.resync()?;
         }
         let mut fresh = false;
+        let models = core.model_generations();
         for p in inlets.take_in(&mut core)? {
             if newest.is_none_or(|n| p.iteration >= n.iteration) {
                 fresh |= newest.is_none_or(|n| p.iteration > n.iteration);
                 newest = Some(p);
             }
         }
+        if fresh || core.model_generations() != models {
+            steps = 0;
+        }
         let invalid = inlets.invalid(&shell);
         let (w, i) = core.model_iterations();
+        if think > 0 && steps >= think {
+            let waiting_on = Role::WorldEvolver.bit() | Role::Environment.bit();
+            shell.report(RoleState::Waiting, core.state().iteration, generation(&core), waiting_on, invalid)?;
+            continue;
+        }
         let Some(p) = newest.filter(|_| w.is_some() && i.is_some()) else {
             let waiting_on = if newest.is_none() { Role::Environment.bit() } else { 0 }
                 | if w.is_none() { Role::WorldEvolver.bit() } else { 0 }
@@ -235,7 +248,9 @@ fn run_concurrent<S: Service>(role: Served<'_, S>, publish: Duration) -> Result<
         let s = core
             .propose(p.iteration, p.sensed())
             .map_err(|e| RoleError::core(format!("strategy {}", p.iteration), e))?;
-        if fresh || sent.elapsed() >= publish {
+        steps += 1;
+        // The last strategy before a rest is sent whatever the clock says.
+        if fresh || sent.elapsed() >= publish || (think > 0 && steps >= think) {
             out.send(&s)?;
             sent = Instant::now();
         }

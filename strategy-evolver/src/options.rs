@@ -37,37 +37,63 @@ pub fn optimism(params: &StrategyConfig, surprise: f32) -> f32 {
 /// What optimism on surprise remembers.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Explore {
-    /// The newest strategy applied: its iteration and real internal state.
-    pub last: Option<(u64, f32)>,
-    /// The last iteration whose strategy was chosen optimistic (an exploration).
-    pub explored: Option<u64>,
+    /// The newest strategy applied: its iteration, real internal state and genes.
+    pub last: Option<(u64, f32, Vec<f32>)>,
+    /// The last iterations whose strategies were chosen optimistic (explorations), oldest
+    /// first, at most [`Explore::KEPT`].
+    pub explored: Vec<u64>,
 }
 
 impl Explore {
+    /// Explorations remembered: in the concurrent cycle the strategy walked may be an older
+    /// one than the newest chosen.
+    const KEPT: usize = 3;
+
     /// The state of the options that watch the real outcomes, if any is on.
     pub fn new(cfg: &Config) -> Option<Self> {
-        (cfg.strategy.optimism_surprise > 0.0).then_some(Self { last: None, explored: None })
+        (cfg.strategy.optimism_surprise > 0.0).then_some(Self { last: None, explored: Vec::new() })
     }
 
     /// Remembers the real outcome of a strategy (each iteration once).
     pub fn remember(&mut self, p: &StoredPair) {
-        if self.last.is_none_or(|(it, _)| p.iteration > it) {
-            self.last = Some((p.iteration, p.internal_state));
+        if self.last.as_ref().is_none_or(|(it, ..)| p.iteration > *it) {
+            self.last = Some((p.iteration, p.internal_state, p.genes.clone()));
         }
     }
 
-    /// How wrong the models were about the strategy of iteration `k - 1` (0 if unknown; 0
-    /// with `explore_once` if that strategy was an exploration, whose outcome the models
-    /// were not expected to know).
+    /// Remembers that the strategy of `iteration` is an exploration.
+    pub fn explore(&mut self, iteration: u64) {
+        if self.explored.last() != Some(&iteration) {
+            self.explored.push(iteration);
+        }
+        if self.explored.len() > Self::KEPT {
+            self.explored.remove(0);
+        }
+    }
+
+    /// How wrong the models were about the strategy walked in iteration `k - 1` (0 if
+    /// unknown; 0 with `explore_once` if that strategy was an exploration, whose outcome the
+    /// models were not expected to know). The strategy is the one sent for that iteration, or,
+    /// when the robot walked another (the concurrent cycle's environment walks the newest it
+    /// has, an older one when a robot acts before the next is evolved), the one sent with the
+    /// genes it walked.
     pub fn surprise(&self, params: &StrategyConfig, sent: &[SavedStrategy], k: u64) -> f32 {
-        let Some((it, real)) = self.last else { return 0.0 };
-        if params.explore_once && self.explored == Some(it) {
+        let Some((it, real, genes)) = &self.last else { return 0.0 };
+        if *it + 1 != k {
             return 0.0;
         }
-        match sent.iter().find(|s| s.iteration == it) {
-            Some(s) if it + 1 == k => (real - s.predicted).abs().min(1.0),
-            _ => 0.0,
+        let walked = sent.iter().find(|s| s.iteration == *it && s.genes == *genes);
+        let Some(s) = walked.or_else(|| sent.iter().rev().find(|s| s.genes == *genes)) else {
+            // Lock-step after a stale episode: the models' prediction for this iteration.
+            return match sent.iter().find(|s| s.iteration == *it) {
+                Some(s) if !(params.explore_once && self.explored.contains(it)) => (real - s.predicted).abs().min(1.0),
+                _ => 0.0,
+            };
+        };
+        if params.explore_once && self.explored.contains(&s.iteration) {
+            return 0.0;
         }
+        (real - s.predicted).abs().min(1.0)
     }
 }
 

@@ -512,6 +512,17 @@ pub struct Config {
     /// (s); it evolves without pause in between.
     #[serde(default = "default_publish_seconds")]
     pub publish_seconds: f32,
+    /// Concurrent cycle (beyond the paper; 0: off, the paper's processes evolve without
+    /// pause): the steps an evolver evolves for each new input, then it waits for the next. A
+    /// model evolver's input is a pair and its step `generations` generations; the strategy
+    /// evolver's is a model or a perception, and its step one strategy (`strategy.generations`).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub think_steps: u32,
+    /// Concurrent cycle (beyond the paper; 0: off, the robot walks at once the newest strategy
+    /// it has): between episodes the environment waits up to this long (s) for a strategy
+    /// evolved on models that learnt the episode just walked.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub fresh_seconds: f32,
     /// One seed determines the whole run (each role derives its own stream from it).
     pub seed: u64,
     pub iterations: u64,
@@ -618,6 +629,8 @@ impl Config {
             cycle: Cycle::LockStep,
             realtime: 0.0,
             publish_seconds: default_publish_seconds(),
+            think_steps: 0,
+            fresh_seconds: 0.0,
             seed: 1,
             iterations: match task {
                 Task::Walk | Task::WalkTilt => 300,
@@ -797,6 +810,22 @@ impl Config {
                 "cycle",
                 "\"concurrent\"".into(),
                 "\"lock-step\" with a baseline mode: a baseline's next trial needs the last one's outcome".into(),
+            );
+        }
+        if self.think_steps > 0 && self.cycle != Cycle::Concurrent {
+            c.fail(
+                "think_steps",
+                self.think_steps.to_string(),
+                "0 with cycle = \"lock-step\" (each role evolves once per message there)".into(),
+            );
+        }
+        c.int("think_steps", self.think_steps.into(), 0, 100_000);
+        c.real("fresh_seconds", self.fresh_seconds, 0.0, 60.0);
+        if self.fresh_seconds > 0.0 && self.cycle != Cycle::Concurrent {
+            c.fail(
+                "fresh_seconds",
+                self.fresh_seconds.to_string(),
+                "0 with cycle = \"lock-step\" (each strategy there is evolved on the last episode)".into(),
             );
         }
         if self.realtime > 0.0 && self.cycle != Cycle::Concurrent {
@@ -1434,6 +1463,10 @@ mod tests {
             ("cycle = \"concurrent\"\n[strategy]\ngenerations = 0\n", "strategy.generations", "concurrent"),
             ("cycle = \"concurrent\"\nmode = \"cmaes\"\n", "cycle", "baseline"),
             ("realtime = 1.0\n", "realtime", "lock-step"),
+            ("think_steps = 1\n", "think_steps", "lock-step"),
+            ("fresh_seconds = 1\n", "fresh_seconds", "lock-step"),
+            ("cycle = \"concurrent\"\nfresh_seconds = -1\n", "fresh_seconds", "0..=60"),
+            ("cycle = \"concurrent\"\nthink_steps = 100001\n", "think_steps", "0..=100000"),
             ("cycle = \"concurrent\"\nrealtime = -1\n", "realtime", "0..=100000"),
         ] {
             let e = Config::from_toml_str(&format!("base = \"paper\"\n{text}"), None).unwrap_err();

@@ -49,13 +49,15 @@ const MODEL: [Opt; 14] = [
 ];
 
 /// The keys that are not a model's.
-const OTHER: [Opt; 65] = [
+const OTHER: [Opt; 67] = [
     o("base", "a choice", "\"default\", \"paper\"", "What the file's values are read over: the default experiment of its task (`experiments/walk.toml`), or the paper's values (`experiments/walk-2002.toml`). Not a value of the run: `config.toml` holds every value."),
     o("task", "a choice", "\"walk\", \"turn\", \"walk-tilt\"", "The task: learn to walk toward a cone (Sec. 4.2), learn to turn toward cones with the tripod (Sec. 4.3), or, beyond the paper, walk with an inclinometer (distance and peak tilt sensed)."),
     o("mode", "a choice", "\"mdb\", \"model-free\", \"random\", \"hill-climb\", \"cmaes\", \"bo\"", "How strategies are found: the mechanism, or a baseline without models that searches in the real world (`bo` needs a build with the feature). One iteration is one real episode in every mode."),
     o("cycle", "a choice", "\"lock-step\", \"concurrent\"", "Each role waits for the message it needs (one seed, one life, byte for byte), or the paper's concurrent evolutionary processes (Sec. 3), which depend on the clock."),
     o("realtime", "a number, simulated seconds per wall second", "0..=100000; 0 in lock-step", "The concurrent cycle's pace: an episode lasts at least its simulated time / this (1: the robot's own pace; 0: as fast as the physics). 0 in lock-step."),
     o("publish_seconds", SECONDS, "0..=60", "The concurrent cycle: an evolver sends its current model or strategy at most this often."),
+    o("fresh_seconds", SECONDS, "0..=60; 0 in lock-step", "Beyond the paper (0: off, the robot walks at once the newest strategy it has): in the concurrent cycle the environment waits between episodes up to this long for a strategy evolved on models that learnt the episode just walked."),
+    o("think_steps", WHOLE, "0..=100000; 0 in lock-step", "Beyond the paper (0: off, the paper's processes evolve without pause): in the concurrent cycle an evolver evolves this many steps for each new input, then waits for the next. The model evolvers' input is a pair, their step `generations` generations; the strategy evolver's is a model or a perception, its step one strategy of `strategy.generations` (1: the lock-step cycle's budget)."),
     o("seed", WHOLE, "0..=18446744073709551615", "One seed determines the whole life; each role draws its own stream from it."),
     o("iterations", WHOLE, "1..=1000000", "Iterations of the cycle, one real episode each."),
     o("stm_capacity", "a whole number of pairs", "1..=100000", "The short-term memory's size (Sec. 4.2: a FIFO of 40 action-perception pairs)."),
@@ -213,6 +215,8 @@ pub fn values(c: &Config) -> BTreeMap<String, String> {
     }
     // Options written only when on (so that earlier experiments keep their fingerprints):
     // shown with their value all the same.
+    out.entry("fresh_seconds".into()).or_insert_with(|| c.fresh_seconds.to_string());
+    out.entry("think_steps".into()).or_insert_with(|| c.think_steps.to_string());
     out.entry("strategy.design".into()).or_insert_with(|| c.strategy.design.to_string());
     out.entry("strategy.recall".into()).or_insert_with(|| c.strategy.recall.to_string());
     out.entry("strategy.long_term_memory".into()).or_insert_with(|| c.strategy.long_term_memory.to_string());

@@ -19,8 +19,9 @@ use std::path::{Path, PathBuf};
 /// adds the long-term memory of a life of several starts to the evolvers' states; format 5
 /// gives that memory the starts begun and abandoned (`[restarts] check`, `poor`); format 6
 /// drops the options no experiment used (the short-term memory's forgetting rules, exploration
-/// and fallback on surprise) from the saved states.
-pub const FORMAT: u8 = 6;
+/// and fallback on surprise) from the saved states; format 7 keeps the strategy evolver's last
+/// explorations, not only the newest (the concurrent cycle has two pending).
+pub const FORMAT: u8 = 7;
 /// A checkpoint starts with this, then the format as an ASCII digit (`MDBCKPT3`).
 const CHECKPOINT_MAGIC: &[u8; 7] = b"MDBCKPT";
 /// The pair log starts with this, the format digit and the experiment (u64 LE).

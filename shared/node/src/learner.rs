@@ -197,27 +197,31 @@ pub fn serve<S: Service, L: Learner>(
     let concurrent = (cfg.cycle == Cycle::Concurrent).then(|| Duration::from_secs_f32(cfg.publish_seconds));
     shell.report(RoleState::Ready, learner.iteration(), learner.generation(), 0, 0)?;
     match concurrent {
-        Some(publish) if learner.generations() > 0 => serve_concurrent(shell, learner, ports, publish),
+        Some(publish) if learner.generations() > 0 => serve_concurrent(shell, learner, ports, publish, cfg.think_steps),
         _ => serve_lock_step(shell, learner, ports),
     }
 }
 
 /// The concurrent cycle: new pairs enter the short-term memory between generations, which
 /// go on in steps of `generations()`; the current model is sent at most every `publish`. A
-/// role waits (sleeps in its inbox) only until the first pair.
+/// role waits (sleeps in its inbox) until the first pair, and, with `think` steps per pair
+/// (`think_steps`; 0: without pause), after that many steps until the next.
 fn serve_concurrent<S: Service, L: Learner>(
     mut shell: Shell<S>,
     mut learner: L,
     mut ports: Ports<'_, S>,
     publish: Duration,
+    think: u32,
 ) -> Result<(), RoleError> {
     let every = learner.generations();
     let mut sent = Instant::now();
     let mut started = false;
     let mut saved = Instant::now();
     let mut told = Instant::now() - CONCURRENT_STATUS;
+    let mut steps = 0u32;
     loop {
-        let idle = !started || learner.iteration() == 0;
+        let rested = think > 0 && steps >= think;
+        let idle = !started || learner.iteration() == 0 || rested;
         if shell.wait(if idle { ports.peer_timeout } else { Duration::ZERO })? == Wake::Terminate {
             // What arrived before the end goes into the memory that is saved.
             for p in ports.pairs.drain()? {
@@ -248,13 +252,19 @@ fn serve_concurrent<S: Service, L: Learner>(
             learner.push(&p);
             fresh = true;
         }
-        if learner.iteration() == 0 {
-            let invalid = ports.pairs.invalid();
-            shell.report(RoleState::Waiting, 0, learner.generation(), Role::Environment.bit(), invalid)?;
+        if fresh {
+            steps = 0;
+        }
+        if learner.iteration() == 0 || (think > 0 && steps >= think) {
+            let invalid = ports.pairs.invalid() + shell.invalid_control();
+            let (it, g) = (learner.iteration(), learner.generation());
+            shell.report(RoleState::Waiting, it, g, Role::Environment.bit(), invalid)?;
             continue;
         }
         let m = learner.evolve(every);
-        if fresh || sent.elapsed() >= publish {
+        steps += 1;
+        // The last model before a rest is sent whatever the clock says.
+        if fresh || sent.elapsed() >= publish || (think > 0 && steps >= think) {
             ports.out.send(&m)?;
             sent = Instant::now();
         }
