@@ -132,3 +132,43 @@ pub fn gait_distance(a: &[f32], b: &[f32], width: f32) -> f32 {
         })
         .fold(0.0, f32::max)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sent(iteration: u64, gene: f32, predicted: f32) -> SavedStrategy {
+        SavedStrategy {
+            iteration,
+            genes: vec![gene; 6],
+            predicted,
+            world_model_iteration: 0,
+            internal_model_iteration: 0,
+            world_model_generation: 0,
+            internal_model_generation: 0,
+            generation: iteration,
+        }
+    }
+
+    /// The concurrent cycle: the robot walked in episode 4 the strategy sent for 3 (the one
+    /// for 4 came after the episode began). The surprise is measured against what it walked,
+    /// and that strategy, an exploration, is no surprise with `explore_once`.
+    #[test]
+    fn the_surprise_is_that_of_the_strategy_walked() {
+        let params = Config::default_experiment(mdb_wire::Task::Walk).strategy;
+        assert!(params.explore_once && params.optimism_surprise > 0.0);
+        let strategies = [sent(3, 1.0, 0.2), sent(4, 2.0, 0.5)];
+        let walked =
+            StoredPair { iteration: 4, before: vec![1.0], genes: vec![1.0; 6], after: vec![0.6], internal_state: 0.6 };
+        let mut x = Explore { last: None, explored: Vec::new() };
+        x.remember(&walked);
+        assert!((x.surprise(&params, &strategies, 5) - 0.4).abs() < 1e-6, "against the prediction for 3");
+        assert_eq!(x.surprise(&params, &strategies, 6), 0.0, "only for the next strategy");
+        x.explore(3);
+        x.explore(4);
+        assert_eq!(x.surprise(&params, &strategies, 5), 0.0, "3 was an exploration");
+        let mut y = Explore { last: None, explored: vec![3] };
+        y.remember(&StoredPair { genes: vec![2.0; 6], ..walked });
+        assert!((y.surprise(&params, &strategies, 5) - 0.1).abs() < 1e-6, "lock-step: the strategy of 4");
+    }
+}

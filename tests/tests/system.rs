@@ -1354,6 +1354,33 @@ fn a_concurrent_life_over_ipc_evolves_while_the_robot_walks() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// The concurrent cycle over the default mechanism, thinking once per new input and walking
+/// only strategies evolved on the last episode (`think_steps`, `fresh_seconds`, as
+/// experiments/walk-concurrent.toml): each pair gives the world model one step of 10
+/// generations, and the strategy of episode k was evolved on the model that learnt pair k - 1
+/// (without the wait it is the one before: a strategy chosen before the last outcome came).
+#[test]
+fn a_concurrent_life_that_thinks_once_per_input_walks_strategies_of_the_last_episode() {
+    let _alone = FREE_RUNNING.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = scratch("concurrent-think");
+    let cfg = std::env::temp_dir().join(format!("mdb-concurrent-think-{}.toml", std::process::id()));
+    // A wait longer than any load on the machine, so that every episode waits for its strategy.
+    let text = "cycle = \"concurrent\"\nrealtime = 50.0\nthink_steps = 1\nfresh_seconds = 20.0\n";
+    std::fs::write(&cfg, text).unwrap();
+    assert_ok(&up(&dir, &["--iterations", "30", "--seed", "5", "--config", cfg.to_str().unwrap()]));
+    let (h, rows) = csv(&dir.join("iterations.csv"));
+    assert_eq!(column(&h, &rows, "iteration"), one_to(30), "no gap");
+    let world = numbers(&h, &rows, "world_generations");
+    assert!(world.iter().skip(1).all(|g| *g == 10.0), "one step of 10 generations per pair: {world:?}");
+    let known = numbers(&h, &rows, "strategy_world_model_generation");
+    let expected: Vec<f64> = (0..30).map(|k| 10.0 * f64::from(k)).collect();
+    assert_eq!(known, expected, "episode k walks a strategy evolved on the model of pair k - 1");
+    let stale = numbers(&h, &rows, "stale");
+    assert!(stale.iter().all(|s| *s == 0.0), "{stale:?}");
+    let _ = std::fs::remove_file(&cfg);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 /// A concurrent life with one SIGKILL of each evolver completes with no gap: the
 /// robot goes on with its last strategy while the strategy evolver is away.
 #[test]
