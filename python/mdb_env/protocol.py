@@ -356,9 +356,11 @@ def _perception(iteration, sensed):
 def run(robot, cfg, prefix, run_dir, experiment):
     """The environment role until shut down. Lock-step: episode k applies strategy k. Concurrent:
     episodes back to back, each with the newest strategy at its start (stale when no new one came
-    since the last episode), paced to `realtime` x the simulated time if set."""
+    since the last episode), paced to `realtime` x the simulated time if set; with `fresh_seconds`,
+    waiting between episodes up to that long for a strategy whose world model learnt the last one."""
     concurrent = cfg.get("cycle", "lock-step") == "concurrent"
     realtime = float(cfg.get("realtime", 0.0))
+    fresh_wait = float(cfg.get("fresh_seconds", 0.0))
     timeout = float(cfg["timeouts"]["peer_seconds"])
     shell = Shell(Channel(prefix))
     strategies = shell.ch.subscriber("strategy")
@@ -379,10 +381,17 @@ def run(robot, cfg, prefix, run_dir, experiment):
     def check(s):
         m.validate_strategy(s, robot.n_genes)
 
+    def knows(s, nxt):
+        # The strategy was evolved on a world model that learnt the episode before `nxt`.
+        return s.world_model_iteration + 1 >= nxt
+
     shell.report(m.READY, 0)
     while True:
         go_on = concurrent and current is not None and shell.last_iteration is not None and iteration < shell.last_iteration
-        if not shell.wait(0.0 if go_on else timeout):
+        pause = 0.0
+        if go_on and not knows(current, iteration + 1):
+            pause = max(0.0, fresh_wait - (time.monotonic() - since))
+        if not shell.wait(pause if go_on else timeout):
             break
         if shell.last_iteration is None:
             continue
@@ -410,6 +419,9 @@ def run(robot, cfg, prefix, run_dir, experiment):
             shell.report(m.DONE, nxt - 1, 0, invalid)
             continue
         stale_ok = time.monotonic() - since > timeout and current is not None
+        if concurrent and current is not None and not knows(current, nxt) and time.monotonic() - since < fresh_wait:
+            shell.report(m.WAITING, nxt - 1, m.bit("strategy-evolver"), invalid)
+            continue
         if concurrent and current is not None:
             strategy, stale = current, applied == current.generation
         elif fresh is not None:
