@@ -86,17 +86,21 @@ pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Re
     // The strategy the last episode applied (concurrent: a repeat of it is stale).
     let mut applied = last.as_ref().map(|l| l.strategy_generation);
     shell.report(RoleState::Ready, 0, 0, 0, 0)?;
-    // Concurrent: whether a strategy was evolved on models that learnt the last episode.
-    let knows = |s: &CurrentStrategy, next: u64| s.world_model_iteration + 1 >= next;
+    // Concurrent (`fresh_seconds`): how much longer to wait for a strategy evolved on models
+    // that learnt the last episode, before episode `next` walks an older one.
     let fresh_wait = Duration::from_secs_f32(cfg.fresh_seconds);
+    let fresh_pause = |s: &CurrentStrategy, next: u64, since: Instant| {
+        if s.world_model_iteration + 1 >= next {
+            Duration::ZERO
+        } else {
+            fresh_wait.saturating_sub(since.elapsed())
+        }
+    };
     loop {
         let go_on =
             concurrent && current.is_some() && shell.last_iteration().is_some_and(|l| env.state().iteration < l);
         let next = env.state().iteration + 1;
-        let pause = match &current {
-            Some(c) if go_on && !knows(c, next) => fresh_wait.saturating_sub(since.elapsed()),
-            _ => Duration::ZERO,
-        };
+        let pause = current.as_ref().filter(|_| go_on).map_or(Duration::ZERO, |c| fresh_pause(c, next, since));
         if shell.wait(if go_on { pause } else { timeout })? == Wake::Terminate {
             break;
         }
@@ -137,7 +141,7 @@ pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Re
         }
         let stale_ok = since.elapsed() > timeout && current.is_some();
         let (strategy, stale) = match (fresh, current) {
-            (_, Some(s)) if concurrent && !knows(&s, next) && since.elapsed() < fresh_wait => {
+            (_, Some(s)) if concurrent && !fresh_pause(&s, next, since).is_zero() => {
                 shell.report(RoleState::Waiting, next - 1, 0, Role::StrategyEvolver.bit(), invalid)?;
                 continue;
             }

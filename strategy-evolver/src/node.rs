@@ -7,7 +7,7 @@ use crate::{StrategyEvolver, StrategyEvolverState};
 use iceoryx2::prelude::Service;
 use mdb_experiment::{Config, Cycle};
 use mdb_node::checkpoint::RunFiles;
-use mdb_node::learner::{CONCURRENT_SAVE, CONCURRENT_STATUS};
+use mdb_node::learner::{Budget, CONCURRENT_SAVE, CONCURRENT_STATUS};
 use mdb_node::transport::{Inlet, Outlet};
 use mdb_node::{RoleError, Shell, Wake};
 use mdb_wire::messages::{CurrentModel, CurrentStrategy};
@@ -55,7 +55,9 @@ pub fn run<S: Service>(cfg: &Config, prefix: &str, run_dir: Option<&Path>) -> Re
     let role = Served { shell, inlets, out, core, files, timeout };
     match cfg.cycle {
         Cycle::LockStep => run_lock_step(role),
-        Cycle::Concurrent => run_concurrent(role, Duration::from_secs_f32(cfg.publish_seconds), cfg.think_steps),
+        Cycle::Concurrent => {
+            run_concurrent(role, Duration::from_secs_f32(cfg.publish_seconds), Budget::new(cfg.think_steps))
+        }
     }
 }
 
@@ -201,18 +203,16 @@ fn run_lock_step<S: Service>(role: Served<'_, S>) -> Result<(), RoleError> {
 /// inbox) until it has a perception and both models, and, with `think` steps per input
 /// (`think_steps`; 0: without pause), after that many strategies until a new model or
 /// perception comes.
-fn run_concurrent<S: Service>(role: Served<'_, S>, publish: Duration, think: u32) -> Result<(), RoleError> {
+fn run_concurrent<S: Service>(role: Served<'_, S>, publish: Duration, mut think: Budget) -> Result<(), RoleError> {
     let Served { mut shell, mut inlets, out, mut core, files, timeout } = role;
     let mut newest: Option<Perception> = None;
     let mut saved = Instant::now();
     let mut sent = Instant::now();
     let mut told = Instant::now() - CONCURRENT_STATUS;
     let mut resent = false;
-    let mut steps = 0u32;
     loop {
         let (w, i) = core.model_iterations();
-        let rested = think > 0 && steps >= think;
-        let ready = newest.is_some() && w.is_some() && i.is_some() && !rested;
+        let ready = newest.is_some() && w.is_some() && i.is_some() && !think.spent();
         if shell.wait(if ready { Duration::ZERO } else { timeout })? == Wake::Terminate {
             break;
         }
@@ -229,11 +229,11 @@ fn run_concurrent<S: Service>(role: Served<'_, S>, publish: Duration, think: u32
             }
         }
         if fresh || core.model_generations() != models {
-            steps = 0;
+            think.input();
         }
         let invalid = inlets.invalid(&shell);
         let (w, i) = core.model_iterations();
-        if think > 0 && steps >= think {
+        if think.spent() {
             let waiting_on = Role::WorldEvolver.bit() | Role::Environment.bit();
             shell.report(RoleState::Waiting, core.state().iteration, generation(&core), waiting_on, invalid)?;
             continue;
@@ -248,9 +248,9 @@ fn run_concurrent<S: Service>(role: Served<'_, S>, publish: Duration, think: u32
         let s = core
             .propose(p.iteration, p.sensed())
             .map_err(|e| RoleError::core(format!("strategy {}", p.iteration), e))?;
-        steps += 1;
+        think.step();
         // The last strategy before a rest is sent whatever the clock says.
-        if fresh || sent.elapsed() >= publish || (think > 0 && steps >= think) {
+        if fresh || sent.elapsed() >= publish || think.spent() {
             out.send(&s)?;
             sent = Instant::now();
         }

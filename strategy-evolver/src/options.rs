@@ -82,18 +82,18 @@ impl Explore {
         if *it + 1 != k {
             return 0.0;
         }
-        let walked = sent.iter().find(|s| s.iteration == *it && s.genes == *genes);
-        let Some(s) = walked.or_else(|| sent.iter().rev().find(|s| s.genes == *genes)) else {
+        let walked = sent
+            .iter()
+            .find(|s| s.iteration == *it && s.genes == *genes)
+            .or_else(|| sent.iter().rev().find(|s| s.genes == *genes))
             // Lock-step after a stale episode: the models' prediction for this iteration.
-            return match sent.iter().find(|s| s.iteration == *it) {
-                Some(s) if !(params.explore_once && self.explored.contains(it)) => (real - s.predicted).abs().min(1.0),
-                _ => 0.0,
-            };
-        };
-        if params.explore_once && self.explored.contains(&s.iteration) {
-            return 0.0;
+            .or_else(|| sent.iter().find(|s| s.iteration == *it));
+        match walked {
+            Some(s) if !(params.explore_once && self.explored.contains(&s.iteration)) => {
+                (real - s.predicted).abs().min(1.0)
+            }
+            _ => 0.0,
         }
-        (real - s.predicted).abs().min(1.0)
     }
 }
 

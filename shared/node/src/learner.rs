@@ -197,8 +197,35 @@ pub fn serve<S: Service, L: Learner>(
     let concurrent = (cfg.cycle == Cycle::Concurrent).then(|| Duration::from_secs_f32(cfg.publish_seconds));
     shell.report(RoleState::Ready, learner.iteration(), learner.generation(), 0, 0)?;
     match concurrent {
-        Some(publish) if learner.generations() > 0 => serve_concurrent(shell, learner, ports, publish, cfg.think_steps),
+        Some(publish) if learner.generations() > 0 => {
+            serve_concurrent(shell, learner, ports, publish, Budget::new(cfg.think_steps))
+        }
         _ => serve_lock_step(shell, learner, ports),
+    }
+}
+
+/// The concurrent cycle's thinking budget (`think_steps`): the steps a role evolves for each
+/// new input before it rests until the next; 0 is without bound.
+#[derive(Debug, Clone, Copy)]
+pub struct Budget {
+    per_input: u32,
+    steps: u32,
+}
+
+impl Budget {
+    pub fn new(per_input: u32) -> Self {
+        Self { per_input, steps: 0 }
+    }
+    /// A new input came: the budget is whole again.
+    pub fn input(&mut self) {
+        self.steps = 0;
+    }
+    pub fn step(&mut self) {
+        self.steps += 1;
+    }
+    /// No step is left for the inputs so far.
+    pub fn spent(&self) -> bool {
+        self.per_input > 0 && self.steps >= self.per_input
     }
 }
 
@@ -211,17 +238,15 @@ fn serve_concurrent<S: Service, L: Learner>(
     mut learner: L,
     mut ports: Ports<'_, S>,
     publish: Duration,
-    think: u32,
+    mut think: Budget,
 ) -> Result<(), RoleError> {
     let every = learner.generations();
     let mut sent = Instant::now();
     let mut started = false;
     let mut saved = Instant::now();
     let mut told = Instant::now() - CONCURRENT_STATUS;
-    let mut steps = 0u32;
     loop {
-        let rested = think > 0 && steps >= think;
-        let idle = !started || learner.iteration() == 0 || rested;
+        let idle = !started || learner.iteration() == 0 || think.spent();
         if shell.wait(if idle { ports.peer_timeout } else { Duration::ZERO })? == Wake::Terminate {
             // What arrived before the end goes into the memory that is saved.
             for p in ports.pairs.drain()? {
@@ -253,18 +278,18 @@ fn serve_concurrent<S: Service, L: Learner>(
             fresh = true;
         }
         if fresh {
-            steps = 0;
+            think.input();
         }
-        if learner.iteration() == 0 || (think > 0 && steps >= think) {
+        if learner.iteration() == 0 || think.spent() {
             let invalid = ports.pairs.invalid() + shell.invalid_control();
             let (it, g) = (learner.iteration(), learner.generation());
             shell.report(RoleState::Waiting, it, g, Role::Environment.bit(), invalid)?;
             continue;
         }
         let m = learner.evolve(every);
-        steps += 1;
+        think.step();
         // The last model before a rest is sent whatever the clock says.
-        if fresh || sent.elapsed() >= publish || (think > 0 && steps >= think) {
+        if fresh || sent.elapsed() >= publish || think.spent() {
             ports.out.send(&m)?;
             sent = Instant::now();
         }
