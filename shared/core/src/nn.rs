@@ -356,6 +356,144 @@ mod avx2 {
     }
 }
 
+/// The 7-4-4-1 kernel of [`avx2`] on sixteen lanes, two blocks of them at a time (so that one
+/// block's chain of dependent operations fills the other's waits): the same operations on
+/// each lane in the same order, so the same bits. What is left of the stride at the end, 16
+/// or 8 samples, is one block, loaded and stored under a mask.
+#[cfg(target_arch = "x86_64")]
+mod avx512 {
+    use std::arch::x86_64::*;
+
+    // As in `avx2`: the target feature on every function that touches an intrinsic.
+
+    /// [`super::tanh`] on `B` blocks of sixteen lanes (`max(lo, x)` and `min(hi, x)` return `x`
+    /// when it is NaN).
+    #[inline]
+    #[target_feature(enable = "avx512f")]
+    fn tanh<const B: usize>(v: [__m512; B]) -> [__m512; B] {
+        let mut out = v;
+        for o in &mut out {
+            let x = _mm512_min_ps(_mm512_set1_ps(4.97), _mm512_max_ps(_mm512_set1_ps(-4.97), *o));
+            let x2 = _mm512_mul_ps(x, x);
+            let p = _mm512_mul_ps(
+                x,
+                _mm512_add_ps(
+                    _mm512_set1_ps(135135.0),
+                    _mm512_mul_ps(
+                        x2,
+                        _mm512_add_ps(
+                            _mm512_set1_ps(17325.0),
+                            _mm512_mul_ps(x2, _mm512_add_ps(_mm512_set1_ps(378.0), x2)),
+                        ),
+                    ),
+                ),
+            );
+            let q = _mm512_add_ps(
+                _mm512_set1_ps(135135.0),
+                _mm512_mul_ps(
+                    x2,
+                    _mm512_add_ps(
+                        _mm512_set1_ps(62370.0),
+                        _mm512_mul_ps(
+                            x2,
+                            _mm512_add_ps(_mm512_set1_ps(3150.0), _mm512_mul_ps(x2, _mm512_set1_ps(28.0))),
+                        ),
+                    ),
+                ),
+            );
+            *o = _mm512_min_ps(_mm512_set1_ps(1.0), _mm512_max_ps(_mm512_set1_ps(-1.0), _mm512_div_ps(p, q)));
+        }
+        out
+    }
+
+    /// One layer of `NO` neurons over `NI` inputs on `B` blocks, `tanh` if `hidden`.
+    #[inline]
+    #[target_feature(enable = "avx512f")]
+    fn dense<const NI: usize, const NO: usize, const B: usize>(
+        w: &[f32],
+        x: &[[__m512; B]; NI],
+        hidden: bool,
+    ) -> [[__m512; B]; NO] {
+        let mut out = [[_mm512_setzero_ps(); B]; NO];
+        for (j, o) in out.iter_mut().enumerate() {
+            let neuron = &w[j * (NI + 1)..(j + 1) * (NI + 1)];
+            let mut acc = [_mm512_set1_ps(neuron[0]); B];
+            for (xi, &wi) in x.iter().zip(&neuron[1..]) {
+                let wv = _mm512_set1_ps(wi);
+                for (a, xb) in acc.iter_mut().zip(xi) {
+                    *a = _mm512_add_ps(*a, _mm512_mul_ps(wv, *xb));
+                }
+            }
+            *o = if hidden { tanh(acc) } else { acc };
+        }
+        out
+    }
+
+    /// `B` blocks of sixteen samples from `at` on (the last one under `last`), through the
+    /// network, to `out`.
+    #[inline]
+    #[target_feature(enable = "avx512f")]
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn blocks<const NI: usize, const H1: usize, const H2: usize, const NO: usize, const B: usize>(
+        (w1, w2, w3): (&[f32], &[f32], &[f32]),
+        inputs: &[f32],
+        st: usize,
+        at: usize,
+        last: __mmask16,
+        out: &mut [f32],
+    ) {
+        let mask = |b: usize| if b + 1 == B { last } else { 0xffff };
+        let mut x = [[_mm512_setzero_ps(); B]; NI];
+        for (i, xi) in x.iter_mut().enumerate() {
+            for (b, xb) in xi.iter_mut().enumerate() {
+                // SAFETY: the caller's masks keep every lane read within `inputs`.
+                *xb = unsafe { _mm512_maskz_loadu_ps(mask(b), inputs.as_ptr().add(i * st + at + 16 * b)) };
+            }
+        }
+        let h1 = dense::<NI, H1, B>(w1, &x, true);
+        let h2 = dense::<H1, H2, B>(w2, &h1, true);
+        let y = dense::<H2, NO, B>(w3, &h2, false);
+        for (o, yo) in y.iter().enumerate() {
+            for (b, yb) in yo.iter().enumerate() {
+                // SAFETY: as for the loads, within `out`.
+                unsafe { _mm512_mask_storeu_ps(out.as_mut_ptr().add(o * st + at + 16 * b), mask(b), *yb) };
+            }
+        }
+    }
+
+    /// A network of two hidden layers, `st`-strided samples in (`st` a multiple of eight), the
+    /// outputs to `out` with the same stride.
+    ///
+    /// # Safety
+    /// The CPU must have AVX-512F.
+    #[target_feature(enable = "avx512f")]
+    pub unsafe fn two_hidden<const NI: usize, const H1: usize, const H2: usize, const NO: usize>(
+        weights: &[f32],
+        inputs: &[f32],
+        st: usize,
+        out: &mut [f32],
+    ) {
+        let (w1, rest) = weights.split_at(H1 * (NI + 1));
+        let (w2, w3) = rest.split_at(H2 * (H1 + 1));
+        assert!(w3.len() == NO * (H2 + 1) && inputs.len() >= NI * st && out.len() >= NO * st);
+        assert!(st.is_multiple_of(super::LANES));
+        let w = (w1, w2, w3);
+        let mut at = 0;
+        // SAFETY (each call): the blocks lie within the stride, the last under its mask.
+        while at + 32 <= st {
+            unsafe { blocks::<NI, H1, H2, NO, 2>(w, inputs, st, at, 0xffff, out) };
+            at += 32;
+        }
+        let rest = st - at;
+        let last = if rest.is_multiple_of(16) { 0xffff } else { 0x00ff };
+        match rest.div_ceil(16) {
+            0 => {}
+            1 => unsafe { blocks::<NI, H1, H2, NO, 1>(w, inputs, st, at, last, out) },
+            _ => unsafe { blocks::<NI, H1, H2, NO, 2>(w, inputs, st, at, last, out) },
+        }
+    }
+}
+
 fn forward_layers_dispatch(
     layers: &[usize],
     weights: &[f32],
@@ -364,6 +502,12 @@ fn forward_layers_dispatch(
     a: &mut [f32],
     b: &mut [f32],
 ) -> bool {
+    #[cfg(target_arch = "x86_64")]
+    if layers == [7, 4, 4, 1] && std::is_x86_feature_detected!("avx512f") {
+        // SAFETY: the CPU has AVX-512F, checked just above.
+        unsafe { avx512::two_hidden::<7, 4, 4, 1>(weights, inputs, st, a) };
+        return true;
+    }
     #[cfg(target_arch = "x86_64")]
     if std::is_x86_feature_detected!("avx2") {
         // SAFETY: the CPU has AVX2, checked just above.
@@ -453,6 +597,40 @@ mod tests {
         input[LANES] = x1;
         let out = ev.forward(&topo, &w, &input, 1);
         assert!((out[0] - y).abs() < 1e-5, "{} vs {y}", out[0]);
+    }
+
+    /// The kernel this CPU runs (AVX-512, AVX2 or portable) gives the portable code's bits, for
+    /// every length of a batch (whole blocks, a masked tail), weights that saturate `tanh`, and
+    /// a NaN input (it stays in its own sample).
+    #[test]
+    fn the_dispatched_kernel_gives_the_portable_bits() {
+        let topo = Topology::new(&[7, 4, 4, 1]).unwrap();
+        let mut x = 0x2545_f491_4f6c_dd1du64;
+        let mut rnd = move |scale: f32| {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            ((x >> 40) as f32 / (1u64 << 24) as f32 - 0.5) * 2.0 * scale
+        };
+        let mut ev = BatchEvaluator::new();
+        for n in 1..=100 {
+            let st = stride(n);
+            let w: Vec<f32> = (0..57).map(|i| rnd(if i % 5 == 0 { 5.0 } else { 1.5 })).collect();
+            let mut inputs: Vec<f32> = (0..7 * st).map(|_| rnd(3.0)).collect();
+            if n == 37 {
+                inputs[3 * st + 20] = f32::NAN;
+            }
+            let fast = ev.forward(&topo, &w, &inputs, n).to_vec();
+            let (mut a, mut b) = (vec![0.0; 4 * st], vec![0.0; 4 * st]);
+            let in_a = forward_layers(topo.layers(), &w, &inputs, st, &mut a, &mut b);
+            let slow = if in_a { &a[..st] } else { &b[..st] };
+            for s in 0..n {
+                assert_eq!(fast[s].to_bits(), slow[s].to_bits(), "n {n}, sample {s}: {} vs {}", fast[s], slow[s]);
+            }
+            if n == 37 {
+                assert!(fast[20].is_nan() && fast[19].is_finite() && fast[21].is_finite());
+            }
+        }
     }
 
     #[test]
