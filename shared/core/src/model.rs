@@ -132,6 +132,8 @@ pub struct ModelEvolver {
     state: ModelEvolverState,
     data: Dataset,
     eval: BatchEvaluator,
+    /// The scratch of the other threads that evolve bootstrap members.
+    spare: Vec<BatchEvaluator>,
     /// Where the bootstrap members' resamples come from, and their training rows.
     bootstrap_seed: u64,
     member_data: Vec<Dataset>,
@@ -187,6 +189,7 @@ impl ModelEvolver {
             state,
             data,
             eval: BatchEvaluator::new(),
+            spare: Vec::new(),
             bootstrap_seed: seed,
             member_data,
             mirror: cfg.mirror,
@@ -223,6 +226,7 @@ impl ModelEvolver {
             state,
             data,
             eval: BatchEvaluator::new(),
+            spare: Vec::new(),
             bootstrap_seed: 0,
             mirror: false,
             member_data: Vec::new(),
@@ -363,12 +367,16 @@ impl ModelEvolver {
     /// the best individual becomes the current model of this iteration.
     /// In a life of several starts, the pair's outcome counts for its start, and the pair
     /// that ends a start turns the memories ([`ModelEvolver::turn`]).
+    /// The lock-step cycle's call, in which the other roles wait for this one: the model
+    /// memories of a bootstrap ensemble evolve side by side on the machine's cores (each has
+    /// its own random stream and resample, so the models are the same on any number).
     pub fn learn(&mut self, pair: &ActionPerceptionPair) -> CurrentModel {
         if let Some(l) = self.state.long_term.as_mut() {
             l.observe(pair.iteration, pair.internal_state);
         }
         self.push(pair);
-        let m = self.evolve(self.generations);
+        let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+        let m = self.evolve_on(self.generations, threads);
         self.turn(pair.iteration + 1).unwrap_or(m)
     }
 
@@ -408,20 +416,43 @@ impl ModelEvolver {
     }
 
     /// Evolves the populations `generations` more against the short-term memory as it is;
-    /// the best individual becomes the current model.
+    /// the best individual becomes the current model. On one thread: the concurrent cycle's
+    /// call, in which the other evolvers think at the same time.
     pub fn evolve(&mut self, generations: usize) -> CurrentModel {
-        let (topo, data, eval) = (&self.topo, &self.data, &mut self.eval);
+        self.evolve_on(generations, 1)
+    }
+
+    /// [`Self::evolve`] with the model memories shared out over up to `threads` threads.
+    fn evolve_on(&mut self, generations: usize, threads: usize) -> CurrentModel {
+        let (topo, data) = (&self.topo, &self.data);
         match self.state.population.as_mut() {
             Some(pop) => {
-                let best = pop.evolve(generations, |w| -eval.mse(topo, w, data));
+                // This thread takes the paper's memory and the first members, each other
+                // thread as many of the rest.
+                let per = (1 + self.state.members.len()).div_ceil(threads.max(1));
+                let mut work: Vec<(&mut Member, &Dataset)> =
+                    self.state.members.iter_mut().zip(&self.member_data).collect();
+                let (mine, others) = work.split_at_mut((per - 1).min(self.member_data.len()));
+                let evolve_members = |eval: &mut BatchEvaluator, group: &mut [(&mut Member, &Dataset)]| {
+                    for (m, data) in group {
+                        // A resample with no pair yet leaves its member as it is.
+                        if !data.is_empty() {
+                            m.best = m.population.evolve(generations, |w| -eval.mse(topo, w, data));
+                        }
+                    }
+                };
+                self.spare.resize_with(others.len().div_ceil(per), BatchEvaluator::new);
+                let (eval, spare) = (&mut self.eval, &mut self.spare);
+                let best = std::thread::scope(|s| {
+                    for (group, ev) in others.chunks_mut(per).zip(spare.iter_mut()) {
+                        s.spawn(move || evolve_members(ev, group));
+                    }
+                    let best = pop.evolve(generations, |w| -eval.mse(topo, w, data));
+                    evolve_members(eval, mine);
+                    best
+                });
                 self.state.best = best;
                 self.state.mse = -pop.fitness(best);
-                for (m, data) in self.state.members.iter_mut().zip(&self.member_data) {
-                    // A resample with no pair yet leaves its member as it is.
-                    if !data.is_empty() {
-                        m.best = m.population.evolve(generations, |w| -eval.mse(topo, w, data));
-                    }
-                }
             }
             None => {
                 // Identity: its error is the mean squared difference between input and target
@@ -511,6 +542,29 @@ mod tests {
     #[test]
     fn a_bootstrap_ensemble_sends_its_members_and_resumes_exactly() {
         resumes_exactly(3);
+    }
+
+    /// A bootstrap ensemble's memories evolved on 1, 2, 3 or 8 threads give the same models,
+    /// to the bit.
+    #[test]
+    fn the_members_evolve_alike_on_any_number_of_threads() {
+        let mut cfg = Config::paper(Task::Walk).world_model;
+        (cfg.bootstrap, cfg.population, cfg.generations) = (5, 60, 3);
+        let models = |threads: usize| {
+            let mut w = walk_world(&[7, 4, 4, 1], &cfg, 11, synthetic_row);
+            (1..=4u64)
+                .map(|k| {
+                    let genes = [k as f32, 1.0, 2.0, 3.0, 4.0, 0.5 * k as f32];
+                    w.push(&ActionPerceptionPair::new(k, &[1.0], &genes, &[0.1 * k as f32], 0.1, false));
+                    w.evolve_on(cfg.generations, threads)
+                })
+                .collect::<Vec<_>>()
+        };
+        let one = models(1);
+        assert_eq!(one[3].members, 5);
+        for threads in [2, 3, 8] {
+            assert_eq!(models(threads), one, "{threads} threads");
+        }
     }
 
     #[test]
