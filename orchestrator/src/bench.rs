@@ -196,8 +196,8 @@ pub fn bench(
     out += &format!(
         "| physics per {} s episode | {:.1} ms | {} | median of {} episodes |\n",
         cfg.walk.episode_seconds,
-        if foreign { "-" } else { "≤ 30 ms" },
         1e3 * median(&physics),
+        if foreign { "-" } else { "≤ 30 ms" },
         physics.len()
     );
     for (role, v) in &last_ipc {

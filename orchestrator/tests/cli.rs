@@ -141,6 +141,11 @@ fn bench_runs_the_experiment_it_is_given() {
     let (ok, out, err) = orch(&[&args[..], &[paper.to_str().unwrap()]].concat());
     assert!(ok, "{err}");
     assert!(out.contains("walk-2002.toml") && out.contains("in-process / multi-process"), "{out}");
+    // Each row reads what, median, target: the physics row's median is a time in ms.
+    let physics = out.lines().find(|l| l.starts_with("| physics per 13 s episode |")).expect(&out);
+    let cells: Vec<&str> = physics.split('|').map(str::trim).collect();
+    let ms: f64 = cells[2].strip_suffix(" ms").and_then(|v| v.parse().ok()).unwrap_or_else(|| panic!("{physics}"));
+    assert!(ms > 0.0 && cells[3] == "≤ 30 ms", "{physics}");
     for life in ["ipc-0", "local-0"] {
         let cfg = std::fs::read_to_string(dir.join(life).join("config.toml")).unwrap();
         assert!(cfg.contains("steps_per_second = 30") && !cfg.contains("explore_every = 5"), "{life}: {cfg}");
