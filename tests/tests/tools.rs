@@ -313,3 +313,28 @@ fn damage_measures_the_stretches_of_a_grid_and_whose_gait_was_walked() {
     assert!(!bad.status.success() && String::from_utf8_lossy(&bad.stderr).contains("--at 5"));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `tools/same-lives.sh` lives the nine recorded lives with this build and prints one hash of
+/// each; a directory without an orchestrator is refused by name.
+#[test]
+fn same_lives_prints_a_hash_of_each_recorded_life() {
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tools/same-lives.sh");
+    let bins = bin("orchestrator").parent().expect("the binaries' directory").to_path_buf();
+    let out_dir = std::env::temp_dir().join(format!("mdb-same-lives-{}", std::process::id()));
+    let out = Command::new("bash").arg(&script).arg(&bins).arg(&out_dir).output().unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{stdout}{}", String::from_utf8_lossy(&out.stderr));
+    let lines: Vec<&str> = stdout.lines().collect();
+    assert_eq!(lines.len(), 9, "{stdout}");
+    let mut hashes = std::collections::BTreeSet::new();
+    for l in &lines {
+        let hash = l.split_whitespace().nth(1).unwrap_or_default();
+        assert!(hash.len() == 16 && hash.chars().all(|c| c.is_ascii_hexdigit()), "{l}");
+        hashes.insert(hash.to_string());
+    }
+    assert_eq!(hashes.len(), 9, "nine different lives: {stdout}");
+    let missing = out_dir.join("nowhere");
+    let bad = Command::new("bash").arg(&script).arg(&missing).arg(&out_dir).output().unwrap();
+    assert!(!bad.status.success() && String::from_utf8_lossy(&bad.stderr).contains("no orchestrator in"));
+    std::fs::remove_dir_all(&out_dir).unwrap();
+}
