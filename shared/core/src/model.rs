@@ -132,7 +132,7 @@ pub struct ModelEvolver {
     state: ModelEvolverState,
     data: Dataset,
     eval: BatchEvaluator,
-    /// The scratch of the other threads that evolve bootstrap members.
+    /// The scratch of the other pieces of work that evolve bootstrap members.
     spare: Vec<BatchEvaluator>,
     /// Where the bootstrap members' resamples come from, and their training rows.
     bootstrap_seed: u64,
@@ -367,16 +367,20 @@ impl ModelEvolver {
     /// the best individual becomes the current model of this iteration.
     /// In a life of several starts, the pair's outcome counts for its start, and the pair
     /// that ends a start turns the memories ([`ModelEvolver::turn`]).
-    /// The lock-step cycle's call, in which the other roles wait for this one: the model
-    /// memories of a bootstrap ensemble evolve side by side on the machine's cores (each has
-    /// its own random stream and resample, so the models are the same on any number).
     pub fn learn(&mut self, pair: &ActionPerceptionPair) -> CurrentModel {
+        self.learn_in(pair, 1, run_in_turn)
+    }
+
+    /// [`Self::learn`] with the model memories of a bootstrap ensemble shared out into up to
+    /// `parts` pieces of work, which `run` runs (side by side, in the lock-step cycle's
+    /// process loop, where the other roles wait for this one). Each memory has its own random
+    /// stream and resample, so the models are the same however the work is run.
+    pub fn learn_in(&mut self, pair: &ActionPerceptionPair, parts: usize, run: impl FnOnce(Parts<'_>)) -> CurrentModel {
         if let Some(l) = self.state.long_term.as_mut() {
             l.observe(pair.iteration, pair.internal_state);
         }
         self.push(pair);
-        let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
-        let m = self.evolve_on(self.generations, threads);
+        let m = self.evolve_in(self.generations, parts, run);
         self.turn(pair.iteration + 1).unwrap_or(m)
     }
 
@@ -416,24 +420,24 @@ impl ModelEvolver {
     }
 
     /// Evolves the populations `generations` more against the short-term memory as it is;
-    /// the best individual becomes the current model. On one thread: the concurrent cycle's
-    /// call, in which the other evolvers think at the same time.
+    /// the best individual becomes the current model (the concurrent cycle's call).
     pub fn evolve(&mut self, generations: usize) -> CurrentModel {
-        self.evolve_on(generations, 1)
+        self.evolve_in(generations, 1, run_in_turn)
     }
 
-    /// [`Self::evolve`] with the model memories shared out over up to `threads` threads.
-    fn evolve_on(&mut self, generations: usize, threads: usize) -> CurrentModel {
+    /// [`Self::evolve`] with the model memories shared out into up to `parts` pieces of work
+    /// for `run`.
+    fn evolve_in(&mut self, generations: usize, parts: usize, run: impl FnOnce(Parts<'_>)) -> CurrentModel {
         let (topo, data) = (&self.topo, &self.data);
         match self.state.population.as_mut() {
             Some(pop) => {
-                // This thread takes the paper's memory and the first members, each other
-                // thread as many of the rest.
-                let per = (1 + self.state.members.len()).div_ceil(threads.max(1));
+                // The first piece is the paper's memory and the first members, each other
+                // piece as many of the rest.
+                let per = (1 + self.state.members.len()).div_ceil(parts.max(1));
                 let mut work: Vec<(&mut Member, &Dataset)> =
                     self.state.members.iter_mut().zip(&self.member_data).collect();
                 let (mine, others) = work.split_at_mut((per - 1).min(self.member_data.len()));
-                let evolve_members = |eval: &mut BatchEvaluator, group: &mut [(&mut Member, &Dataset)]| {
+                let evolve_members = move |eval: &mut BatchEvaluator, group: &mut [(&mut Member, &Dataset)]| {
                     for (m, data) in group {
                         // A resample with no pair yet leaves its member as it is.
                         if !data.is_empty() {
@@ -443,14 +447,19 @@ impl ModelEvolver {
                 };
                 self.spare.resize_with(others.len().div_ceil(per), BatchEvaluator::new);
                 let (eval, spare) = (&mut self.eval, &mut self.spare);
-                let best = std::thread::scope(|s| {
+                let mut best = 0;
+                {
+                    let first = &mut best;
+                    let pop = &mut *pop;
+                    let mut pieces: Parts<'_> = vec![Box::new(move || {
+                        *first = pop.evolve(generations, |w| -eval.mse(topo, w, data));
+                        evolve_members(eval, mine);
+                    })];
                     for (group, ev) in others.chunks_mut(per).zip(spare.iter_mut()) {
-                        s.spawn(move || evolve_members(ev, group));
+                        pieces.push(Box::new(move || evolve_members(ev, group)));
                     }
-                    let best = pop.evolve(generations, |w| -eval.mse(topo, w, data));
-                    evolve_members(eval, mine);
-                    best
-                });
+                    run(pieces);
+                }
                 self.state.best = best;
                 self.state.mse = -pop.fitness(best);
             }
@@ -464,6 +473,14 @@ impl ModelEvolver {
         }
         self.current()
     }
+}
+
+/// Pieces of one iteration's work that may run side by side (see [`ModelEvolver::learn_in`]).
+pub type Parts<'a> = Vec<Box<dyn FnOnce() + Send + 'a>>;
+
+/// Runs the pieces one after the other.
+pub fn run_in_turn(parts: Parts<'_>) {
+    parts.into_iter().for_each(|p| p());
 }
 
 /// The multiply-adds of one lock-step iteration of a model evolver of `layers` over a memory of
@@ -556,7 +573,9 @@ mod tests {
                 .map(|k| {
                     let genes = [k as f32, 1.0, 2.0, 3.0, 4.0, 0.5 * k as f32];
                     w.push(&ActionPerceptionPair::new(k, &[1.0], &genes, &[0.1 * k as f32], 0.1, false));
-                    w.evolve_on(cfg.generations, threads)
+                    w.evolve_in(cfg.generations, threads, |parts| {
+                        std::thread::scope(|s| parts.into_iter().for_each(|p| drop(s.spawn(p))))
+                    })
                 })
                 .collect::<Vec<_>>()
         };

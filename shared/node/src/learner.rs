@@ -56,7 +56,7 @@ macro_rules! learner_newtype {
         impl $crate::learner::Learner for $t {
             type State = $state;
             fn learn(&mut self, pair: &$crate::wire::ActionPerceptionPair) -> $crate::wire::CurrentModel {
-                self.0.learn(pair)
+                self.0.learn_in(pair, $crate::learner::cores(), $crate::learner::side_by_side)
             }
             fn push(&mut self, pair: &$crate::wire::ActionPerceptionPair) {
                 self.0.push(pair)
@@ -126,6 +126,27 @@ pub fn catch_up<L: Learner>(learner: &mut L, files: RunFiles, until: u64) -> Res
 /// Saves the learner's state as the role's checkpoint.
 pub fn save<L: Learner>(learner: &L, files: RunFiles, role: Role) -> Result<(), RoleError> {
     learner.save(files, role)
+}
+
+/// The CPUs this process may use: the pieces a lock-step model evolver's work is shared into
+/// (its bootstrap members; the other roles wait for it meanwhile).
+pub fn cores() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
+}
+
+/// Runs pieces of work side by side, the first on this thread and each other on its own, and
+/// returns when all are done.
+pub fn side_by_side(parts: Vec<Box<dyn FnOnce() + Send + '_>>) {
+    std::thread::scope(|s| {
+        let mut parts = parts.into_iter();
+        let first = parts.next();
+        for p in parts {
+            s.spawn(p);
+        }
+        if let Some(p) = first {
+            p();
+        }
+    })
 }
 
 /// How often a free-running evolver tells its status and saves its checkpoint (it evolves
