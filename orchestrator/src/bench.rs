@@ -5,14 +5,18 @@
 //!   separate processes);
 //! * CPU per iteration of every process, and the physics time per episode;
 //! * event-driven round-trip latency between two processes over our transport;
-//! * peak resident memory of every process.
+//! * peak resident memory of every process;
+//! * with `--baseline`, the same lives with another build's roles, in turn with these, and
+//!   the ratios (the comparison to trust on a shared machine, whose speed drifts).
 
+use crate::children::Launch;
 use crate::error::Error;
 use crate::files::{read_timings, write_json, ProcessTotal};
 use crate::UpOptions;
 use mdb_experiment::stats::{median, quantile};
 use mdb_node::latency::{LatencyError, Pinger};
 use mdb_node::transport::{new_prefix, remove_run_files};
+use mdb_wire::Role;
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -25,6 +29,7 @@ fn life_of(
     iterations: u64,
     in_process: bool,
     config: Option<&Path>,
+    launch: &Launch,
 ) -> Result<(f64, BTreeMap<String, ProcessTotal>), Error> {
     let _ = std::fs::remove_dir_all(dir);
     let o = UpOptions {
@@ -33,6 +38,7 @@ fn life_of(
         in_process,
         quiet: true,
         config: config.map(Path::to_path_buf),
+        launch: launch.clone(),
         ..UpOptions::default()
     };
     let life = crate::up(&o).map_err(|e| Error::Life { dir: dir.to_path_buf(), source: Box::new(e) })?;
@@ -116,10 +122,56 @@ pub struct BenchReport {
     pub python_round_trip_us_median: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub python_round_trip_us_p99: Option<f64>,
+    /// Each role's median over the lives over ipc.
     pub processes: BTreeMap<String, ProcessTotal>,
+    /// With `--baseline`: the same lives with the baseline's roles, in turn with these.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub baseline: Option<BaselineReport>,
     /// Across hosts (a build with zenoh): round trips through the bridges, and split lives.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub hosts: Option<HostsReport>,
+}
+
+/// The `--baseline` part of [`BenchReport`]: the baseline's lives over ipc.
+#[derive(Debug, Clone, Serialize)]
+pub struct BaselineReport {
+    pub binaries: PathBuf,
+    pub ipc_wall_seconds: Vec<f64>,
+    pub physics_episode_ms_median: f64,
+    pub processes: BTreeMap<String, ProcessTotal>,
+}
+
+/// The roles' binaries of another build, in `dir` (a `target/release` of it, or a copy).
+fn baseline_launch(dir: &Path) -> Result<Launch, Error> {
+    let roles = [Role::Environment, Role::WorldEvolver, Role::InternalEvolver, Role::StrategyEvolver];
+    let binaries = roles
+        .into_iter()
+        .map(|r| {
+            let path = dir.join(r.name());
+            if path.is_file() {
+                Ok((r, path))
+            } else {
+                Err(Error::Usage(format!("--baseline {}: no {} there", dir.display(), r.name())))
+            }
+        })
+        .collect::<Result<_, _>>()?;
+    Ok(Launch { binaries, ..Launch::default() })
+}
+
+/// Each role's median CPU and largest peak memory over several lives.
+fn median_processes(lives: &[BTreeMap<String, ProcessTotal>]) -> BTreeMap<String, ProcessTotal> {
+    let mut roles: BTreeMap<String, (Vec<f64>, Option<f64>)> = BTreeMap::new();
+    for life in lives {
+        for (role, p) in life {
+            let e = roles.entry(role.clone()).or_default();
+            e.0.push(p.cpu_seconds);
+            e.1 = match (e.1, p.peak_rss_mb) {
+                (Some(a), Some(b)) => Some(a.max(b)),
+                (a, b) => a.or(b),
+            };
+        }
+    }
+    roles.into_iter().map(|(r, (cpu, rss))| (r, ProcessTotal { cpu_seconds: median(&cpu), peak_rss_mb: rss })).collect()
 }
 
 /// The cross-host part of [`BenchReport`].
@@ -143,6 +195,7 @@ pub fn bench(
     messages: usize,
     config: Option<&Path>,
     echo_python: Option<&Path>,
+    baseline: Option<&Path>,
 ) -> Result<String, Error> {
     if repeats == 0 || iterations == 0 || messages == 0 {
         return Err(Error::Usage("--repeats, --iterations and --messages must each be at least 1".into()));
@@ -155,19 +208,30 @@ pub fn bench(
     let cfg = crate::effective_config(&UpOptions { config: config.map(Path::to_path_buf), ..UpOptions::default() })?;
     // A foreign environment is a program of its own: its lives run as processes only.
     let foreign = cfg.environment.is_some();
-    let (mut ipc_walls, mut local_walls) = (Vec::new(), Vec::new());
-    let mut last_ipc = BTreeMap::new();
+    let base_launch = baseline.map(baseline_launch).transpose()?;
+    let (mut ipc_walls, mut local_walls, mut ipc_processes) = (Vec::new(), Vec::new(), Vec::new());
     let mut physics = Vec::new();
+    let (mut base_walls, mut base_physics, mut base_processes) = (Vec::new(), Vec::new(), Vec::new());
+    let ours = Launch::default();
     for r in 0..repeats {
+        // The baseline's life and this build's in turn, so that both see the machine alike.
+        if let Some(launch) = &base_launch {
+            let d: PathBuf = dir.join(format!("baseline-{r}"));
+            let (wall, processes) = life_of(&d, iterations, false, config, launch)?;
+            base_walls.push(wall);
+            base_physics.extend(read_timings(&d.join("timings.csv"))?.iter().map(|t| t.physics_seconds));
+            base_processes.push(processes);
+        }
         let d: PathBuf = dir.join(format!("ipc-{r}"));
-        let (wall, processes) = life_of(&d, iterations, false, config)?;
+        let (wall, processes) = life_of(&d, iterations, false, config, &ours)?;
         ipc_walls.push(wall);
         physics.extend(read_timings(&d.join("timings.csv"))?.iter().map(|t| t.physics_seconds));
-        last_ipc = processes;
+        ipc_processes.push(processes);
         if !foreign {
-            local_walls.push(life_of(&dir.join(format!("local-{r}")), iterations, true, config)?.0);
+            local_walls.push(life_of(&dir.join(format!("local-{r}")), iterations, true, config, &ours)?.0);
         }
     }
+    let processes = median_processes(&ipc_processes);
     let rtt = latency(messages, None)?;
     let python_rtt = echo_python.map(|py| latency(messages, Some(py))).transpose()?;
     let wi = median(&ipc_walls);
@@ -200,7 +264,7 @@ pub fn bench(
         if foreign { "-" } else { "≤ 30 ms" },
         physics.len()
     );
-    for (role, v) in &last_ipc {
+    for (role, v) in &processes {
         let (target, limit) = if role == "world-evolver" {
             let l = format!(
                 "; arithmetic limit {limit_ms:.2} ms ({:.1} M multiply-adds at a full memory, this core's {:.1} G/s)",
@@ -217,6 +281,34 @@ pub fn bench(
             v.peak_rss_mb.map_or("-".into(), |m| format!("{m:.1}"))
         );
     }
+    let mut base_out = String::new();
+    let baseline_report = base_launch.is_some().then(|| {
+        let base = median_processes(&base_processes);
+        let bw = median(&base_walls);
+        let per_iteration = |p: &ProcessTotal| 1e3 * p.cpu_seconds / iterations as f64;
+        let bp = 1e3 * median(&base_physics);
+        base_out += &format!(
+            "\nThe baseline's roles ({}) and this build's, life by life in turn, over ipc:\n\n",
+            baseline.unwrap_or(Path::new("")).display()
+        );
+        base_out += "| what | baseline | this build | this / baseline |\n|---|---|---|---|\n";
+        base_out += &format!("| full life | {bw:.2} s | {wi:.2} s | {:.3} |\n", wi / bw);
+        let ours_physics = 1e3 * median(&physics);
+        base_out +=
+            &format!("| physics per episode | {bp:.1} ms | {ours_physics:.1} ms | {:.3} |\n", ours_physics / bp);
+        for (role, b) in &base {
+            if let Some(o) = processes.get(role) {
+                let (b, o) = (per_iteration(b), per_iteration(o));
+                base_out += &format!("| CPU per iteration: {role} | {b:.2} ms | {o:.2} ms | {:.3} |\n", o / b);
+            }
+        }
+        BaselineReport {
+            binaries: baseline.unwrap_or(Path::new("")).to_path_buf(),
+            ipc_wall_seconds: base_walls,
+            physics_episode_ms_median: bp,
+            processes: base,
+        }
+    });
     let min = rtt.iter().copied().fold(f64::INFINITY, f64::min);
     out += &format!(
         "| round trip between two processes, event-driven | {:.1} µs | - | p99 {:.1} µs, min {min:.1} µs |\n",
@@ -296,11 +388,12 @@ pub fn bench(
         round_trip_us_p99: quantile(&rtt, 0.99),
         python_round_trip_us_median: python_rtt.as_deref().map(median),
         python_round_trip_us_p99: python_rtt.as_deref().map(|v| quantile(v, 0.99)),
-        processes: last_ipc,
+        processes,
+        baseline: baseline_report,
         hosts: hosts_report,
     };
     write_json(&dir.join("bench.json"), &report)?;
-    Ok(out + &format!("\n(also {})", dir.join("bench.json").display()))
+    Ok(out + &base_out + &format!("\n(also {})", dir.join("bench.json").display()))
 }
 
 /// Across hosts: the round trip through two bridges and zenoh, over loopback and
@@ -394,7 +487,7 @@ pub mod hosts {
         let mut result = Ok(());
         for r in 0..repeats {
             let d = dir.join(format!("split-{r}"));
-            match life_of(&d, iterations, false, Some(&cfg)) {
+            match life_of(&d, iterations, false, Some(&cfg), &Launch::default()) {
                 Ok((wall, _)) => walls.push(wall),
                 Err(e) => {
                     result = Err(e);

@@ -273,6 +273,11 @@ enum Command {
         /// interpreter, with the package of python/ (mdb_env) importable, runs its echo.
         #[arg(long, value_name = "PYTHON")]
         echo_python: Option<PathBuf>,
+        /// Also live each repeat with the roles of another build (the directory of its
+        /// environment and evolvers, e.g. a copy of its target/release), in turn with this
+        /// build's, and print their ratios: on a shared machine, the comparison to trust.
+        #[arg(long, value_name = "DIR")]
+        baseline: Option<PathBuf>,
     },
     /// Serve runs whose experiment places roles on this host ([hosts], [placement]): start,
     /// supervise and restart them, and bridge their topics to the orchestrator over zenoh
@@ -531,14 +536,17 @@ fn main() -> ExitCode {
                 }
             })
         }
-        Command::Bench { repeats, iterations, messages, dir, config, echo_python } => mdb_orchestrator::bench::bench(
-            &dir,
-            repeats,
-            iterations,
-            messages,
-            config.as_deref(),
-            echo_python.as_deref(),
-        ),
+        Command::Bench { repeats, iterations, messages, dir, config, echo_python, baseline } => {
+            mdb_orchestrator::bench::bench(
+                &dir,
+                repeats,
+                iterations,
+                messages,
+                config.as_deref(),
+                echo_python.as_deref(),
+                baseline.as_deref(),
+            )
+        }
         Command::BenchEcho { prefix, listen, key } => {
             mdb_node::shell::die_with_parent();
             bench_echo(&prefix, listen.as_deref(), key.as_deref()).map(|_| String::new())

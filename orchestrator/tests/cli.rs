@@ -150,6 +150,16 @@ fn bench_runs_the_experiment_it_is_given() {
         let cfg = std::fs::read_to_string(dir.join(life).join("config.toml")).unwrap();
         assert!(cfg.contains("steps_per_second = 30") && !cfg.contains("explore_every = 5"), "{life}: {cfg}");
     }
+    // With a baseline (here this build's own roles), each repeat lives it too, in turn.
+    let bins = std::path::Path::new(env!("CARGO_BIN_EXE_orchestrator")).parent().unwrap();
+    let (ok, out, err) = orch(&[&args[..], &[paper.to_str().unwrap(), "--baseline", bins.to_str().unwrap()]].concat());
+    assert!(ok, "{err}");
+    let full = out.lines().find(|l| l.starts_with("| full life | ")).unwrap_or_else(|| panic!("{out}"));
+    let ratio: f64 = full.split('|').nth(4).and_then(|c| c.trim().parse().ok()).unwrap_or_else(|| panic!("{full}"));
+    assert!(ratio > 0.0 && out.contains("| CPU per iteration: world-evolver |"), "{out}");
+    assert!(dir.join("baseline-0").join("iterations.csv").is_file());
+    let (ok, _, err) = orch(&["bench", "--dir", d, "--baseline", "/nonexistent"]);
+    assert!(!ok && err.contains("--baseline /nonexistent: no environment there"), "{err}");
     let (ok, _, err) = orch(&["bench", "--dir", d, "--config", "/nonexistent.toml"]);
     assert!(!ok && err.contains("/nonexistent.toml"), "{err}");
     std::fs::remove_dir_all(&dir).unwrap();
