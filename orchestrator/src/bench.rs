@@ -158,6 +158,25 @@ fn baseline_launch(dir: &Path) -> Result<Launch, Error> {
     Ok(Launch { binaries, ..Launch::default() })
 }
 
+/// The lives over ipc of one build: their wall times, every episode's physics time, and what
+/// each life's processes used.
+#[derive(Default)]
+struct IpcLives {
+    walls: Vec<f64>,
+    physics: Vec<f64>,
+    processes: Vec<BTreeMap<String, ProcessTotal>>,
+}
+
+impl IpcLives {
+    fn live(&mut self, dir: &Path, iterations: u64, config: Option<&Path>, launch: &Launch) -> Result<(), Error> {
+        let (wall, processes) = life_of(dir, iterations, false, config, launch)?;
+        self.walls.push(wall);
+        self.physics.extend(read_timings(&dir.join("timings.csv"))?.iter().map(|t| t.physics_seconds));
+        self.processes.push(processes);
+        Ok(())
+    }
+}
+
 /// Each role's median CPU and largest peak memory over several lives.
 fn median_processes(lives: &[BTreeMap<String, ProcessTotal>]) -> BTreeMap<String, ProcessTotal> {
     let mut roles: BTreeMap<String, (Vec<f64>, Option<f64>)> = BTreeMap::new();
@@ -208,30 +227,21 @@ pub fn bench(
     let cfg = crate::effective_config(&UpOptions { config: config.map(Path::to_path_buf), ..UpOptions::default() })?;
     // A foreign environment is a program of its own: its lives run as processes only.
     let foreign = cfg.environment.is_some();
-    let base_launch = baseline.map(baseline_launch).transpose()?;
-    let (mut ipc_walls, mut local_walls, mut ipc_processes) = (Vec::new(), Vec::new(), Vec::new());
-    let mut physics = Vec::new();
-    let (mut base_walls, mut base_physics, mut base_processes) = (Vec::new(), Vec::new(), Vec::new());
-    let ours = Launch::default();
+    let base = baseline.map(|d| baseline_launch(d).map(|launch| (d, launch))).transpose()?;
+    let (mut ours, mut theirs, mut local_walls) = (IpcLives::default(), IpcLives::default(), Vec::new());
     for r in 0..repeats {
         // The baseline's life and this build's in turn, so that both see the machine alike.
-        if let Some(launch) = &base_launch {
-            let d: PathBuf = dir.join(format!("baseline-{r}"));
-            let (wall, processes) = life_of(&d, iterations, false, config, launch)?;
-            base_walls.push(wall);
-            base_physics.extend(read_timings(&d.join("timings.csv"))?.iter().map(|t| t.physics_seconds));
-            base_processes.push(processes);
+        if let Some((_, launch)) = &base {
+            theirs.live(&dir.join(format!("baseline-{r}")), iterations, config, launch)?;
         }
-        let d: PathBuf = dir.join(format!("ipc-{r}"));
-        let (wall, processes) = life_of(&d, iterations, false, config, &ours)?;
-        ipc_walls.push(wall);
-        physics.extend(read_timings(&d.join("timings.csv"))?.iter().map(|t| t.physics_seconds));
-        ipc_processes.push(processes);
+        ours.live(&dir.join(format!("ipc-{r}")), iterations, config, &Launch::default())?;
         if !foreign {
-            local_walls.push(life_of(&dir.join(format!("local-{r}")), iterations, true, config, &ours)?.0);
+            let d = dir.join(format!("local-{r}"));
+            local_walls.push(life_of(&d, iterations, true, config, &Launch::default())?.0);
         }
     }
-    let processes = median_processes(&ipc_processes);
+    let (ipc_walls, physics) = (ours.walls, ours.physics);
+    let processes = median_processes(&ours.processes);
     let rtt = latency(messages, None)?;
     let python_rtt = echo_python.map(|py| latency(messages, Some(py))).transpose()?;
     let wi = median(&ipc_walls);
@@ -282,31 +292,31 @@ pub fn bench(
         );
     }
     let mut base_out = String::new();
-    let baseline_report = base_launch.is_some().then(|| {
-        let base = median_processes(&base_processes);
-        let bw = median(&base_walls);
+    let baseline_report = base.map(|(bdir, _)| {
+        let processes_before = median_processes(&theirs.processes);
+        let bw = median(&theirs.walls);
         let per_iteration = |p: &ProcessTotal| 1e3 * p.cpu_seconds / iterations as f64;
-        let bp = 1e3 * median(&base_physics);
+        let bp = 1e3 * median(&theirs.physics);
         base_out += &format!(
             "\nThe baseline's roles ({}) and this build's, life by life in turn, over ipc:\n\n",
-            baseline.unwrap_or(Path::new("")).display()
+            bdir.display()
         );
         base_out += "| what | baseline | this build | this / baseline |\n|---|---|---|---|\n";
         base_out += &format!("| full life | {bw:.2} s | {wi:.2} s | {:.3} |\n", wi / bw);
         let ours_physics = 1e3 * median(&physics);
         base_out +=
             &format!("| physics per episode | {bp:.1} ms | {ours_physics:.1} ms | {:.3} |\n", ours_physics / bp);
-        for (role, b) in &base {
+        for (role, b) in &processes_before {
             if let Some(o) = processes.get(role) {
                 let (b, o) = (per_iteration(b), per_iteration(o));
                 base_out += &format!("| CPU per iteration: {role} | {b:.2} ms | {o:.2} ms | {:.3} |\n", o / b);
             }
         }
         BaselineReport {
-            binaries: baseline.unwrap_or(Path::new("")).to_path_buf(),
-            ipc_wall_seconds: base_walls,
+            binaries: bdir.to_path_buf(),
+            ipc_wall_seconds: theirs.walls,
             physics_episode_ms_median: bp,
-            processes: base,
+            processes: processes_before,
         }
     });
     let min = rtt.iter().copied().fold(f64::INFINITY, f64::min);

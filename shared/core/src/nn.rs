@@ -250,6 +250,18 @@ fn forward_layers(layers: &[usize], weights: &[f32], inputs: &[f32], st: usize, 
     (layers.len() - 1).is_multiple_of(2)
 }
 
+/// The weights of a network of two hidden layers, layer by layer (see [`Topology`] for the
+/// layout), for the SIMD kernels.
+#[cfg(target_arch = "x86_64")]
+fn two_hidden_weights<const NI: usize, const H1: usize, const H2: usize, const NO: usize>(
+    weights: &[f32],
+) -> (&[f32], &[f32], &[f32]) {
+    let (w1, rest) = weights.split_at(H1 * (NI + 1));
+    let (w2, w3) = rest.split_at(H2 * (H1 + 1));
+    assert!(w3.len() == NO * (H2 + 1), "weights do not fit the topology");
+    (w1, w2, w3)
+}
+
 /// [`forward_layers`] compiled for AVX2 where the CPU has it: the same operations in the same
 /// order, eight lanes at once instead of four (no fused multiply-add: the bits are the same
 /// as the baseline build's on every machine).
@@ -338,9 +350,8 @@ mod avx2 {
         st: usize,
         out: &mut [f32],
     ) {
-        let (w1, rest) = weights.split_at(H1 * (NI + 1));
-        let (w2, w3) = rest.split_at(H2 * (H1 + 1));
-        assert!(w3.len() == NO * (H2 + 1) && inputs.len() >= NI * st && out.len() >= NO * st);
+        let (w1, w2, w3) = super::two_hidden_weights::<NI, H1, H2, NO>(weights);
+        assert!(inputs.len() >= NI * st && out.len() >= NO * st);
         for at in (0..st).step_by(LANES) {
             let mut x = [_mm256_setzero_ps(); NI];
             for (i, xi) in x.iter_mut().enumerate() {
@@ -473,11 +484,8 @@ mod avx512 {
         st: usize,
         out: &mut [f32],
     ) {
-        let (w1, rest) = weights.split_at(H1 * (NI + 1));
-        let (w2, w3) = rest.split_at(H2 * (H1 + 1));
-        assert!(w3.len() == NO * (H2 + 1) && inputs.len() >= NI * st && out.len() >= NO * st);
-        assert!(st.is_multiple_of(super::LANES));
-        let w = (w1, w2, w3);
+        let w = super::two_hidden_weights::<NI, H1, H2, NO>(weights);
+        assert!(inputs.len() >= NI * st && out.len() >= NO * st && st.is_multiple_of(super::LANES));
         let mut at = 0;
         // SAFETY (each call): the blocks lie within the stride, the last under its mask.
         while at + 32 <= st {

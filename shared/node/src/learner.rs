@@ -131,7 +131,9 @@ pub fn save<L: Learner>(learner: &L, files: RunFiles, role: Role) -> Result<(), 
 /// The CPUs this process may use: the pieces a lock-step model evolver's work is shared into
 /// (its bootstrap members; the other roles wait for it meanwhile).
 pub fn cores() -> usize {
-    std::thread::available_parallelism().map_or(1, |n| n.get())
+    // Asked once: on Linux the answer reads the affinity and the cgroup's quota.
+    static CORES: std::sync::OnceLock<usize> = std::sync::OnceLock::new();
+    *CORES.get_or_init(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
 }
 
 /// Runs pieces of work side by side, the first on this thread and each other on its own, and
