@@ -18,7 +18,7 @@ fn experiment(file: &str) -> Config {
 }
 
 /// The files a user starts from, each a line of `docs/results.md` or of the README.
-const KEPT: [&str; 10] = [
+const KEPT: [&str; 11] = [
     "walk.toml",
     "walk-2002.toml",
     "turn.toml",
@@ -29,6 +29,7 @@ const KEPT: [&str; 10] = [
     "walk-mujoco.toml",
     "walk-design.toml",
     "walk-memory.toml",
+    "walk-early.toml",
 ];
 
 #[test]
@@ -92,6 +93,15 @@ fn the_design_file_is_the_default_walk_with_a_design_of_8_first_strategies_and_r
     let mut back = d.clone();
     (back.strategy.design, back.strategy.recall) = (0, 0);
     assert_eq!(back, Config::default_experiment(Task::Walk), "otherwise the default walk");
+}
+
+#[test]
+fn the_early_file_is_the_design_file_with_a_distance_cost_and_no_warm_up() {
+    let e = experiment("walk-early.toml");
+    assert_eq!((e.strategy.distance_cost, e.strategy.explore_every), (0.1, 0));
+    let mut back = e.clone();
+    (back.strategy.distance_cost, back.strategy.explore_every) = (0.0, 5);
+    assert_eq!(back, experiment("walk-design.toml"), "otherwise the design file");
 }
 
 #[test]

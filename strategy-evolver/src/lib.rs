@@ -234,9 +234,10 @@ impl StrategyEvolver {
             || self.remembers_tried()
     }
 
-    /// Whether the strategies walked are remembered (`recall`, `long_term_memory`).
+    /// Whether the strategies walked are remembered (`recall`, `long_term_memory`,
+    /// `distance_cost`).
     fn remembers_tried(&self) -> bool {
-        self.params.recall > 0 || self.params.long_term_memory > 0
+        self.params.recall > 0 || self.params.long_term_memory > 0 || self.params.distance_cost > 0.0
     }
 
     /// A baseline scores its last trial with pair `p`; the mechanism, when it explores on
@@ -416,15 +417,29 @@ impl StrategyEvolver {
         let sign = self.task.objective().sign();
         let (pop, venv) = (&mut self.state.population, &mut self.venv);
         let n = pop.len();
+        let (cost, width, g) = (self.params.distance_cost, self.task.gene_range().width(), self.task.n_genes());
+        let walked: Vec<&[f32]> =
+            if cost > 0.0 { self.tried.values().map(|t| t.0.as_slice()).collect() } else { Vec::new() };
         let mut evaluate = |pop: &mut Population| -> Result<(), VenvError> {
             let mut result = Ok(());
-            pop.evaluate_batch(|genes, fit| match venv.predict(perception, genes, n) {
-                Ok(_) if optimism != 0.0 => {
-                    let (mean, spread) = venv.last_prediction();
-                    fit.iter_mut().zip(mean.iter().zip(spread)).for_each(|(f, (i, sd))| *f = sign * i + optimism * sd)
+            pop.evaluate_batch(|genes, fit| {
+                match venv.predict(perception, genes, n) {
+                    Ok(_) if optimism != 0.0 => {
+                        let (mean, spread) = venv.last_prediction();
+                        fit.iter_mut()
+                            .zip(mean.iter().zip(spread))
+                            .for_each(|(f, (i, sd))| *f = sign * i + optimism * sd)
+                    }
+                    Ok(predicted) => fit.iter_mut().zip(predicted).for_each(|(f, i)| *f = sign * i),
+                    Err(e) => result = Err(e),
                 }
-                Ok(predicted) => fit.iter_mut().zip(predicted).for_each(|(f, i)| *f = sign * i),
-                Err(e) => result = Err(e),
+                if !walked.is_empty() {
+                    for (f, s) in fit.iter_mut().zip(genes.chunks_exact(g)) {
+                        let near =
+                            walked.iter().map(|w| options::gait_distance(s, w, width)).fold(f32::INFINITY, f32::min);
+                        *f -= cost * near;
+                    }
+                }
             });
             result
         };
@@ -444,8 +459,11 @@ impl StrategyEvolver {
         }
         let best = pop.best();
         let genes = pop.individual(best).to_vec();
-        let predicted =
-            if optimism != 0.0 { self.venv.predict(perception, &genes, 1)?[0] } else { sign * pop.fitness(best) };
+        let predicted = if optimism != 0.0 || !walked.is_empty() {
+            self.venv.predict(perception, &genes, 1)?[0]
+        } else {
+            sign * pop.fitness(best)
+        };
         Ok((genes, predicted))
     }
 
@@ -730,6 +748,37 @@ mod tests {
         assert_ne!(sent(other, 0.4).1, other, "walked lately (in the short-term memory): not recalled");
         cfg.strategy.optimism_surprise = 0.0;
         assert!(cfg.validate().unwrap_err().to_string().contains("strategy.long_term_memory"));
+    }
+
+    /// `strategy.distance_cost`: the models (`climb`) promise most with L1's phase near 2π;
+    /// the only strategy walked has every phase at 1 rad. Without the cost the robot is sent
+    /// to the models' maximum, far from it; with a cost larger than anything the models promise
+    /// it is sent a gait near the one walked, with the models' prediction for it.
+    #[test]
+    fn a_distance_cost_keeps_strategies_near_the_gaits_walked() {
+        let walked = [1.0; 6];
+        let width = Task::Walk.gene_range().width();
+        let sent = |cost: f32| -> (f32, CurrentStrategy, StrategyEvolver) {
+            let mut cfg = Config::paper(Task::Walk);
+            cfg.strategy.distance_cost = cost;
+            cfg.validate().unwrap();
+            let mut s = with_world(&cfg, &climb());
+            s.observe(&pair(1, &walked, 0.5), false);
+            let st = s.propose(2, &[1.0]).unwrap();
+            (options::gait_distance(st.genes(), &walked, width), st, s)
+        };
+        let (far, ..) = sent(0.0);
+        let (near, st, mut s) = sent(10.0);
+        assert!(far > 2.0, "without the cost, the models' maximum: {far} rad from the walked gait");
+        assert!(near < 0.5, "with it, near the walked gait: {near} rad");
+        let predicted = s.venv.predict(&[1.0], st.genes(), 1).unwrap()[0];
+        assert_eq!(st.predicted_internal_state, predicted, "sent with the models' prediction, not the cost");
+        let mut turn = Config::paper(Task::Turn);
+        turn.strategy.distance_cost = 0.1;
+        assert!(turn.validate().unwrap_err().to_string().contains("strategy.distance_cost"));
+        let mut hc = Config::paper(Task::Walk);
+        (hc.mode, hc.strategy.distance_cost) = (Mode::HillClimb, 0.1);
+        assert!(hc.validate().unwrap_err().to_string().contains("mode hill-climb"));
     }
 
     /// Gaits are compared by their phases relative to L1's, on the circle.

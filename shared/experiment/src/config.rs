@@ -241,6 +241,14 @@ pub struct StrategyConfig {
     /// body's gait, tried when the body may be the old one again.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub long_term_memory: usize,
+    /// Beyond the paper (0 = off; the mechanism's walk): pessimism where the models have no
+    /// pairs. A strategy is scored away from the objective by `distance_cost` × its distance
+    /// (rad: the largest difference of a leg's phase relative to L1's) to the nearest strategy
+    /// of the short-term memory's pairs, so the robot steps from gaits it has walked, as far
+    /// as the models promise enough to pay for the step, instead of to a maximum the models
+    /// put where they have seen nothing.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub distance_cost: f32,
 }
 
 /// Whether an option is off: an option added later is left out of the written experiment when
@@ -662,6 +670,7 @@ impl Config {
                 design: 0,
                 recall: 0,
                 long_term_memory: 0,
+                distance_cost: 0.0,
             },
             gait: GaitConfig {
                 frequency: 0.5,
@@ -932,6 +941,19 @@ impl Config {
             match why {
                 Some(why) => c.fail("strategy.long_term_memory", s.long_term_memory.to_string(), why),
                 None => c.int("strategy.long_term_memory", s.long_term_memory as u64, 0, 1000),
+            }
+        }
+        if s.distance_cost != 0.0 {
+            let why = if self.mode != Mode::Mdb {
+                Some(format!("0 in mode {} (the mechanism's strategies, evolved in the models)", self.mode.name()))
+            } else if !self.task.walks() {
+                Some("0 in the turn task (it measures distances between gaits' phases)".into())
+            } else {
+                None
+            };
+            match why {
+                Some(why) => c.fail("strategy.distance_cost", s.distance_cost.to_string(), why),
+                None => c.real("strategy.distance_cost", s.distance_cost, 0.0, 100.0),
             }
         }
         c.int("strategy.explore_every", s.explore_every, 0, 1_000_000);

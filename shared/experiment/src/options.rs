@@ -49,7 +49,7 @@ const MODEL: [Opt; 14] = [
 ];
 
 /// The keys that are not a model's.
-const OTHER: [Opt; 67] = [
+const OTHER: [Opt; 68] = [
     o("base", "a choice", "\"default\", \"paper\"", "What the file's values are read over: the default experiment of its task (`experiments/walk.toml`), or the paper's values (`experiments/walk-2002.toml`). Not a value of the run: `config.toml` holds every value."),
     o("task", "a choice", "\"walk\", \"turn\", \"walk-tilt\"", "The task: learn to walk toward a cone (Sec. 4.2), learn to turn toward cones with the tripod (Sec. 4.3), or, beyond the paper, walk with an inclinometer (distance and peak tilt sensed)."),
     o("mode", "a choice", "\"mdb\", \"model-free\", \"random\", \"hill-climb\", \"cmaes\", \"bo\"", "How strategies are found: the mechanism, or a baseline without models that searches in the real world (`bo` needs a build with the feature). One iteration is one real episode in every mode."),
@@ -81,6 +81,7 @@ const OTHER: [Opt; 67] = [
     o("strategy.design", "a whole number of strategies", "0..=32 (walk)", "Beyond the paper (0: off): the first this many strategies of the mechanism (or of the hill climber, which climbs from the best of them) are a design over the whole gene space, the gaits with every leg at phase 0 or π (L1 at 0), in an order drawn from the seed, instead of the models' choice from random beginnings."),
     o("strategy.recall", WHOLE, "0..=stm_capacity (at most strategy.population)", "Beyond the paper (0: off): before each strategy is evolved, this many of the short-term memory's strategies, those with the best real internal state, replace the least fit of the strategy memory (sent again only if the models score them best)."),
     o("strategy.long_term_memory", WHOLE, "0..=1000 (walk, mode mdb, with optimism_surprise)", "Beyond the paper (0: off): a long-term memory of this many best-walked strategies the short-term memory has forgotten; after a full surprise the best of them that is another gait than the last (a relative phase more than 1 rad away) is walked again instead of an exploration (the old body's gait, when the body may be the old one again)."),
+    o("strategy.distance_cost", "a number, in the internal state's unit per rad (walk: m/rad)", "0..=100 (walk, mode mdb)", "Beyond the paper (0: off): a strategy is scored away from the objective by this × its distance (the largest difference of a leg's phase relative to L1's) to the nearest strategy of the short-term memory's pairs: the robot steps from gaits it has walked instead of to a maximum the models put where they have no pairs."),
     o("gait.frequency", "a number of Hz", "0.05..=5", "Stride frequency of every leg (fixed; only the phases are evolved, Sec. 4.2)."),
     o("gait.amplitude", "a number of rad", "0..=1.2", "Swing amplitude A of every leg."),
     o("gait.lift", "a number of rad", "0..=1.2", "Lift amplitude B: the foot is up while it swings forward."),
@@ -220,6 +221,7 @@ pub fn values(c: &Config) -> BTreeMap<String, String> {
     out.entry("strategy.design".into()).or_insert_with(|| c.strategy.design.to_string());
     out.entry("strategy.recall".into()).or_insert_with(|| c.strategy.recall.to_string());
     out.entry("strategy.long_term_memory".into()).or_insert_with(|| c.strategy.long_term_memory.to_string());
+    out.entry("strategy.distance_cost".into()).or_insert_with(|| c.strategy.distance_cost.to_string());
     out
 }
 
