@@ -96,11 +96,14 @@ fn the_design_file_is_the_default_walk_with_a_design_of_8_first_strategies_and_r
 }
 
 #[test]
-fn the_early_file_is_the_design_file_with_a_distance_cost_and_no_warm_up() {
+fn the_early_file_is_the_design_file_with_a_distance_cost_every_pair_and_no_warm_up() {
     let e = experiment("walk-early.toml");
-    assert_eq!((e.strategy.distance_cost, e.strategy.explore_every), (0.1, 0));
+    assert_eq!(
+        (e.strategy.distance_cost, e.strategy.explore_every, e.world_model.bootstrap_every_pair),
+        (0.1, 0, true)
+    );
     let mut back = e.clone();
-    (back.strategy.distance_cost, back.strategy.explore_every) = (0.0, 5);
+    (back.strategy.distance_cost, back.strategy.explore_every, back.world_model.bootstrap_every_pair) = (0.0, 5, false);
     assert_eq!(back, experiment("walk-design.toml"), "otherwise the design file");
 }
 

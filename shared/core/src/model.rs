@@ -136,6 +136,8 @@ pub struct ModelEvolver {
     spare: Vec<BatchEvaluator>,
     /// Where the bootstrap members' resamples come from, and their training rows.
     bootstrap_seed: u64,
+    /// `bootstrap_every_pair`: each pair counts once more in every member's resample.
+    every_pair: usize,
     member_data: Vec<Dataset>,
     /// Every pair also teaches its mirror image (`world_model.mirror`).
     mirror: bool,
@@ -191,6 +193,7 @@ impl ModelEvolver {
             eval: BatchEvaluator::new(),
             spare: Vec::new(),
             bootstrap_seed: seed,
+            every_pair: cfg.bootstrap_every_pair as usize,
             member_data,
             mirror: cfg.mirror,
         })
@@ -228,6 +231,7 @@ impl ModelEvolver {
             eval: BatchEvaluator::new(),
             spare: Vec::new(),
             bootstrap_seed: 0,
+            every_pair: 0,
             mirror: false,
             member_data: Vec::new(),
         })
@@ -356,9 +360,9 @@ impl ModelEvolver {
         }
         self.data.fill(rows.iter().map(|(_, x, y)| (x.as_slice(), y.as_slice())));
         for (m, data) in self.member_data.iter_mut().enumerate() {
-            let seed = self.bootstrap_seed;
+            let (seed, every) = (self.bootstrap_seed, self.every_pair);
             data.fill_counted(
-                rows.iter().map(|(k, x, y)| (x.as_slice(), y.as_slice(), bootstrap_count(seed, m + 1, *k))),
+                rows.iter().map(|(k, x, y)| (x.as_slice(), y.as_slice(), every + bootstrap_count(seed, m + 1, *k))),
             );
         }
     }
@@ -679,6 +683,33 @@ mod tests {
         let mut plain = walk_world(&[7, 4, 4, 1], &cfg, 5, synthetic_row);
         plain.push(&ActionPerceptionPair::new(1, &[1.0], &genes, &[0.7], 0.7, false));
         assert_eq!(plain.data.len(), 1);
+    }
+
+    /// With `bootstrap_every_pair`, each pair counts once more than its Poisson draw in every
+    /// member's resample: none is missing from a member, and the draws are the same.
+    #[test]
+    fn every_pair_counts_at_least_once_in_each_member_with_bootstrap_every_pair() {
+        let mut cfg = Config::paper(Task::Walk).world_model;
+        cfg.bootstrap = 5;
+        let pairs = 1..=30u64;
+        let counted = |every: bool| {
+            cfg.bootstrap_every_pair = every;
+            let mut w = walk_world(&[7, 4, 4, 1], &cfg, 5, synthetic_row);
+            for k in pairs.clone() {
+                w.push(&ActionPerceptionPair::new(k, &[1.0], &[k as f32; 6], &[0.5], 0.5, false));
+            }
+            w.member_data.iter().map(|d| d.len()).collect::<Vec<_>>()
+        };
+        let draws: Vec<usize> = (1..5).map(|m| pairs.clone().map(|k| bootstrap_count(5, m, k)).sum()).collect();
+        assert!(
+            (1..5).any(|m| pairs.clone().any(|k| bootstrap_count(5, m, k) == 0)),
+            "some member draws some pair 0 times"
+        );
+        assert_eq!(counted(false), draws, "Poisson(1) draws");
+        assert_eq!(counted(true), draws.iter().map(|d| d + 30).collect::<Vec<_>>(), "1 + the same draws");
+        let mut one = Config::paper(Task::Walk);
+        one.world_model.bootstrap_every_pair = true;
+        assert!(one.validate().unwrap_err().to_string().contains("world_model.bootstrap_every_pair"));
     }
 
     #[test]

@@ -161,6 +161,13 @@ pub struct ModelConfig {
     /// it is symmetric left to right — that tells the model of gaits the robot has not tried.
     #[serde(default)]
     pub mirror: bool,
+    /// Beyond the paper (false = off; with `bootstrap` > 1): every pair counts 1 + Poisson(1)
+    /// times in each other member's resample instead of Poisson(1), so every member has learnt
+    /// every pair the robot walked (with Poisson(1) a pair is missing from about a third of
+    /// them, which then pull the ensemble's mean for a gait walked once toward their guess);
+    /// the members still differ in how much each pair weighs, and where there are no pairs.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub bootstrap_every_pair: bool,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -625,6 +632,7 @@ impl Config {
             ensemble: 1,
             bootstrap: 1,
             mirror: false,
+            bootstrap_every_pair: false,
         };
         let (wm_pop, im_kind) = match task {
             Task::Walk => (700, InternalKind::Identity),
@@ -1303,6 +1311,13 @@ impl Checker {
         self.real(&format!("{name}.init_range"), m.init_range, 0.0, m.weight_limit);
         self.int(&format!("{name}.ensemble"), m.ensemble as u64, 1, m.population as u64);
         self.int(&format!("{name}.bootstrap"), m.bootstrap as u64, 1, 64);
+        if m.bootstrap_every_pair && m.bootstrap < 2 {
+            self.fail(
+                &format!("{name}.bootstrap_every_pair"),
+                "true".into(),
+                format!("false unless {name}.bootstrap > 1 (it is how the members resample)"),
+            );
+        }
         if m.ensemble > 1 && m.bootstrap > 1 {
             self.fail(
                 &format!("{name}.bootstrap"),

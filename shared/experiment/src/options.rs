@@ -31,7 +31,7 @@ const SHARE: &str = "a share, 0 to 1";
 const SECONDS: &str = "a number of seconds";
 
 /// The keys of a population of networks, `world_model.*` and `internal_model.network.*`.
-const MODEL: [Opt; 14] = [
+const MODEL: [Opt; 15] = [
     o("hidden", "a list of whole numbers", "at most 4 hidden layers of 1..=64 neurons", "The hidden layers' sizes (Sec. 4.2: \"two hidden layers with 4 neurons each\"; Sec. 4.3: 3 and 3 for the internal model)."),
     o("population", WHOLE, "2..=1000000", "Individuals of the GA (Sec. 4.2: 700 world models; Sec. 4.3: 600 world and 300 internal models)."),
     o("crossover", SHARE, "0..=1", "Probability that a child is a crossover of two parents (Sec. 4.2: 60 %)."),
@@ -46,6 +46,7 @@ const MODEL: [Opt; 14] = [
     o("ensemble", WHOLE, "1..=population", "The current model sent on is the mean of this many best individuals (1: the paper's single best)."),
     o("bootstrap", WHOLE, "1..=64, and as many networks as a message holds (8 of the walk's 57 weights)", "Beyond the paper (1: off): model memories evolved side by side, the first on the whole short-term memory, each other on a bootstrap resample of it; their spread is what the models do not know (`strategy.optimism`). 1 unless `ensemble` is 1."),
     o("mirror", "true or false", "false for the turn and for the internal model", "Beyond the paper (the walks' world model): every pair also teaches its mirror image, the left legs' phases swapped with the right legs' (the robot is symmetric)."),
+    o("bootstrap_every_pair", "true or false", "false unless bootstrap > 1", "Beyond the paper (false: off): every pair counts 1 + Poisson(1) times in each other member's resample instead of Poisson(1), so every member has learnt every pair walked; they differ in how much each weighs."),
 ];
 
 /// The keys that are not a model's.
@@ -221,6 +222,10 @@ pub fn values(c: &Config) -> BTreeMap<String, String> {
     out.entry("strategy.design".into()).or_insert_with(|| c.strategy.design.to_string());
     out.entry("strategy.recall".into()).or_insert_with(|| c.strategy.recall.to_string());
     out.entry("strategy.long_term_memory".into()).or_insert_with(|| c.strategy.long_term_memory.to_string());
+    for prefix in ["world_model", "internal_model.network"] {
+        let m = if prefix == "world_model" { &c.world_model } else { &c.internal_model.network };
+        out.entry(format!("{prefix}.bootstrap_every_pair")).or_insert_with(|| m.bootstrap_every_pair.to_string());
+    }
     out.entry("strategy.distance_cost".into()).or_insert_with(|| c.strategy.distance_cost.to_string());
     out
 }
