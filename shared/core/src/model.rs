@@ -692,7 +692,7 @@ mod tests {
         let mut cfg = Config::paper(Task::Walk).world_model;
         cfg.bootstrap = 5;
         let pairs = 1..=30u64;
-        let counted = |every: bool| {
+        let mut counted = |every: bool| {
             cfg.bootstrap_every_pair = every;
             let mut w = walk_world(&[7, 4, 4, 1], &cfg, 5, synthetic_row);
             for k in pairs.clone() {
