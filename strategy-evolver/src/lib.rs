@@ -412,7 +412,8 @@ impl StrategyEvolver {
     /// Sec. 3: the strategy memory evolves in the virtual environment; the fittest individual
     /// and the internal state the models predict for it. With `optimism` (beyond the paper) a
     /// strategy is scored toward the objective by the spread of the world model's members,
-    /// but sent with their mean.
+    /// and with `distance_cost` away from it by its distance to the nearest gait walked, but
+    /// sent with their mean.
     fn evolve(&mut self, perception: &[f32], optimism: f32) -> Result<(Vec<f32>, f32), StrategyError> {
         let sign = self.task.objective().sign();
         let (pop, venv) = (&mut self.state.population, &mut self.venv);

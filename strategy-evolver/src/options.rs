@@ -9,7 +9,8 @@
 //! And a **design** of the first strategies (`design`): gaits spread over the whole gene space
 //! instead of the models' choice from random beginnings; and a **long-term memory** of the
 //! best-walked strategies the short-term memory forgot (`long_term_memory`), recalled after a
-//! surprise.
+//! surprise; and a cost per rad of the distance to the nearest gait walked (`distance_cost`,
+//! with [`gait_distance`]).
 
 use mdb_experiment::config::{Config, StrategyConfig};
 use mdb_experiment::Stream;
